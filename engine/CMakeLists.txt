@@ -1,0 +1,6 @@
+# btfz_engine: Vulkan context, compute kernels (projection, selection, membership, decoding,
+# training) and their plain C++ references.
+file(GLOB BTFZ_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(btfz_engine STATIC ${BTFZ_ENGINE_SOURCES})
+target_include_directories(btfz_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(btfz_engine PUBLIC btfz_format Vulkan::Vulkan Threads::Threads PRIVATE btfz_shaders)

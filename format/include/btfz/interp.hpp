@@ -1,0 +1,60 @@
+// Angular interpolation between sampled directions (SparseBTF supplement Eq. 1), as defined
+// normatively in spec/btfz-v1.md section "Angular interpolation". GLSL twin: shaders/btfz_decode.glsl.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include "btfz/model.hpp"
+
+namespace btfz {
+
+// The two nearest samples of a direction and their weights (w[0] + w[1] = 1).
+struct AngularPair {
+    uint32_t index[2] = {0, 0};
+    float weight[2] = {1.f, 0.f};
+};
+
+inline void direction_to_vector(Direction d, float v[3]) {
+    v[0] = std::sin(d.theta) * std::cos(d.phi);
+    v[1] = std::sin(d.theta) * std::sin(d.phi);
+    v[2] = std::cos(d.theta);
+}
+
+// Nearest = largest dot product of unit vectors (smallest great-circle angle); ties go to the lower
+// index. The second nearest is the best of the others by the same rule. With angles a0 <= a1
+// (a = acos(clamp(dot, -1, 1))): w0 = a1 / (a0 + a1), w1 = a0 / (a0 + a1); when a0 + a1 == 0, or
+// the table has one direction, w = (1, 0) and both indices name the nearest.
+inline AngularPair nearest_two(const std::vector<Direction>& table, Direction d) {
+    float q[3];
+    direction_to_vector(d, q);
+    AngularPair r;
+    float best[2] = {-2.f, -2.f};
+    for (uint32_t i = 0; i < table.size(); ++i) {
+        float t[3];
+        direction_to_vector(table[i], t);
+        const float dot = q[0] * t[0] + q[1] * t[1] + q[2] * t[2];
+        if (dot > best[0]) {
+            best[1] = best[0]; r.index[1] = r.index[0];
+            best[0] = dot; r.index[0] = i;
+        } else if (dot > best[1]) {
+            best[1] = dot; r.index[1] = i;
+        }
+    }
+    if (table.size() < 2) {
+        r.index[1] = r.index[0];
+        return r;
+    }
+    const float a0 = std::acos(std::fmin(1.f, std::fmax(-1.f, best[0])));
+    const float a1 = std::acos(std::fmin(1.f, std::fmax(-1.f, best[1])));
+    if (a0 + a1 <= 0.f) {
+        r.weight[0] = 1.f; r.weight[1] = 0.f;
+        return r;
+    }
+    r.weight[0] = a1 / (a0 + a1);
+    r.weight[1] = a0 / (a0 + a1);
+    return r;
+}
+
+}  // namespace btfz

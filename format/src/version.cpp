@@ -1,0 +1,1 @@
+namespace btfz { const char* format_version() { return BTFZ_VERSION_STRING; } }

@@ -1,0 +1,6 @@
+# All compute shaders of the engine, compiled to SPIR-V and embedded (target btfz_shaders).
+file(GLOB BTFZ_SHADER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.comp)
+file(GLOB BTFZ_SHADER_HEADERS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.h ${CMAKE_CURRENT_SOURCE_DIR}/*.glsl)
+btfz_embed_shaders(TARGET btfz_shaders SOURCES ${BTFZ_SHADER_SOURCES}
+                   INCLUDE_DIRS ${CMAKE_CURRENT_SOURCE_DIR} DEPENDS ${BTFZ_SHADER_HEADERS})
+target_include_directories(btfz_shaders PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

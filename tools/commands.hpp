@@ -1,0 +1,30 @@
+// The btfz subcommands. Each returns the process exit code (see cli.hpp) and may throw
+// cli::UsageError (exit 1) or std::exception (exit 4, message printed).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace btfz::cmd {
+using Argv = std::vector<std::string>;
+
+// tools/cmd_engine.cpp
+int devices(const Argv&);
+int compress(const Argv&);
+int bench(const Argv&);  // dispatches: projection, encode, train, sources
+int render(const Argv&);
+
+// tools/cmd_format.cpp
+int info(const Argv&);
+int validate(const Argv&);
+int plan(const Argv&);
+
+// tools/cmd_io.cpp
+int export_image(const Argv&);
+int import_sparsebtf(const Argv&);
+int bench_sources(const Argv&);
+
+// tools/cmd_train.cpp
+int train(const Argv&);
+int bench_train(const Argv&);
+}  // namespace btfz::cmd

@@ -1,0 +1,62 @@
+// btfz: one command-line program, a subcommand per job.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+
+#include "cli.hpp"
+#include "commands.hpp"
+
+namespace {
+struct Command {
+    const char* name;
+    int (*run)(const btfz::cmd::Argv&);
+    const char* help;
+};
+
+const Command kCommands[] = {
+    {"compress", btfz::cmd::compress, "compress a BTF source into a .btfz material"},
+    {"train", btfz::cmd::train, "train a dictionary ensemble (Algorithm 1) into an ensemble .btfz"},
+    {"info", btfz::cmd::info, "describe a .btfz file (chunks, streams, storage formula)"},
+    {"validate", btfz::cmd::validate, "check a .btfz file against the spec"},
+    {"plan", btfz::cmd::plan, "storage breakdown and tau for a budget, before compressing"},
+    {"export", btfz::cmd::export_image, "write one light/view image of a source or .btfz as EXR"},
+    {"render", btfz::cmd::render, "render a .btfz (or compare with its source) to EXR"},
+    {"import-sparsebtf", btfz::cmd::import_sparsebtf, "convert the SparseBTF release files into .btfz"},
+    {"devices", btfz::cmd::devices, "list Vulkan devices and their limits"},
+    {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources"},
+};
+
+void usage(FILE* f) {
+    std::fprintf(f, "btfz %s: SparseBTF compression of measured BTFs\n\nusage: btfz COMMAND [ARGS]\n\n",
+                 BTFZ_VERSION_STRING);
+    for (const auto& c : kCommands) std::fprintf(f, "  %-18s %s\n", c.name, c.help);
+    std::fprintf(f, "\nbtfz COMMAND --help shows a command's options.\n");
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+        usage(argc < 2 ? stderr : stdout);
+        return argc < 2 ? btfz::cli::kUsage : 0;
+    }
+    if (!std::strcmp(argv[1], "--version")) {
+        std::printf("btfz %s\n", BTFZ_VERSION_STRING);
+        return 0;
+    }
+    for (const auto& c : kCommands) {
+        if (std::strcmp(argv[1], c.name) != 0) continue;
+        btfz::cmd::Argv args(argv + 2, argv + argc);
+        try {
+            return c.run(args);
+        } catch (const btfz::cli::UsageError& e) {
+            std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.what(), c.name);
+            return btfz::cli::kUsage;
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "btfz %s: error: %s\n", c.name, e.what());
+            return btfz::cli::kFailed;
+        }
+    }
+    std::fprintf(stderr, "btfz: unknown command '%s'\n\n", argv[1]);
+    usage(stderr);
+    return btfz::cli::kUsage;
+}
