@@ -24,3 +24,77 @@ namespace btfz::gpu {
 }  // namespace btfz::gpu
 #endif
 #endif
+
+#ifdef __cplusplus
+namespace btfz::gpu {
+#endif
+
+// mode_product.comp: out[t][a + A*(i + n*b)] = sum_j in[map_in[t]][a + A*(j + n*b)] * M[map_mat[t]](j, i)
+// with M stored row-padded: M(j, i) = mat[mat_index * n * n4 + j * n4 + i], n4 = n rounded up to 4.
+BTFZ_STRUCT(ModeProductParams) {
+    BTFZ_UINT A;
+    BTFZ_UINT n;
+    BTFZ_UINT B;
+    BTFZ_UINT n4;
+    BTFZ_UINT in_stride;   // floats between input tensors
+    BTFZ_UINT out_stride;  // floats between output tensors
+    BTFZ_UINT count;       // output tensors in this dispatch
+    BTFZ_UINT vec4_path;   // 1 when A % 4 == 0 (four consecutive a share j and b)
+};
+
+// gemm.comp: C[m + M*c] = sum_k A[m + M*k] * B[k*N4 + c]  (A column-major, B row-major padded)
+BTFZ_STRUCT(GemmParams) {
+    BTFZ_UINT M;
+    BTFZ_UINT N;
+    BTFZ_UINT K;
+    BTFZ_UINT N4;
+};
+
+// Selection state of one segment (one data point projected on one dictionary).
+BTFZ_STRUCT(SelectState) {
+    BTFZ_UINT prefix;      // decided high bits of the key for the current stage
+    BTFZ_UINT remaining;   // elements still to pick among those matching the prefix
+    BTFZ_UINT t_abs;       // threshold |s| bits (after pass 2)
+    BTFZ_UINT t_idx;       // threshold inverted index (after pass 4; 0 when no tie-break needed)
+    BTFZ_UINT need_ties;   // 1 when the threshold |s| is shared by more elements than needed
+    BTFZ_UINT counter;     // compaction slot counter
+    BTFZ_UINT pad0;
+    BTFZ_UINT pad1;
+};
+
+BTFZ_STRUCT(SelectParams) {
+    BTFZ_UINT N;           // elements per segment
+    BTFZ_UINT segments;
+    BTFZ_UINT tau;
+    BTFZ_UINT pass;        // histogram pass 0..4
+};
+
+// Result of the error/early-stopping decision of one segment.
+BTFZ_STRUCT(DecideResult) {
+    BTFZ_UINT count;       // coefficients kept
+    BTFZ_UINT reached;     // error <= epsilon
+    BTFZ_FLOAT err_hi;     // error (sum of squares) as a float-float pair
+    BTFZ_FLOAT err_lo;
+};
+
+BTFZ_STRUCT(DecideParams) {
+    BTFZ_UINT segments;
+    BTFZ_UINT tau;
+    BTFZ_UINT K;
+    BTFZ_UINT early_stop;
+    BTFZ_FLOAT threshold_hi;   // epsilon * N as float-float
+    BTFZ_FLOAT threshold_lo;
+    BTFZ_UINT gram;            // 1: Gram error model
+    BTFZ_UINT m1;
+    BTFZ_UINT m2;
+    BTFZ_UINT nL;
+    BTFZ_UINT nV;
+    BTFZ_UINT pad;
+};
+
+#define BTFZ_HIST_BINS 4096u
+#define BTFZ_HIST_ITEMS 16u    // elements per invocation in histogram/compaction passes
+
+#ifdef __cplusplus
+}  // namespace btfz::gpu
+#endif

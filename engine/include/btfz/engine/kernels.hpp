@@ -1,0 +1,74 @@
+// The engine's kernels: projection onto an ensemble, sparse selection with early stopping and
+// membership (SparseBTF Algorithm 2). Two implementations with one interface: Vulkan compute
+// (vulkan_kernels.cpp + shaders/) and a plain C++ reference (reference_kernels.cpp) for tests.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "btfz/model.hpp"
+
+namespace btfz::engine {
+
+class Context;
+
+struct EncodeParams {
+    uint32_t tau = 64;           // at most tau coefficients per data point
+    float epsilon = 1e-5f;       // stop once the error per element is <= epsilon
+    bool early_stop = true;      // false: always keep tau (Algorithm 1's selection)
+    ErrorModel error_model = ErrorModel::Energy;
+    bool keep_all = false;       // also return every dictionary's selection (training needs them)
+};
+
+// Algorithm 2's result for one data point.
+struct PointCode {
+    uint8_t membership = 0;
+    std::vector<uint32_t> locations;  // decreasing |value|; equal |value|: lower location first
+    std::vector<float> values;
+    double error = 0;                 // error per element with the kept coefficients
+    std::vector<uint32_t> dict_count;  // per dictionary: coefficients kept (<= tau)
+    std::vector<double> dict_error;    // per dictionary: error per element at dict_count
+    bool reached = false;              // the chosen dictionary reached epsilon
+    // keep_all: per dictionary, its first dict_count[k] coefficients (same order rule).
+    std::vector<std::vector<uint32_t>> all_locations;
+    std::vector<std::vector<float>> all_values;
+};
+
+// Validation of user-facing parameters; throws std::invalid_argument naming parameter and value.
+void check_ensemble(const Ensemble& e);
+void check_encode_params(const Ensemble& e, const EncodeParams& p);
+// Throws std::invalid_argument naming the data point and element of the first NaN or Inf.
+void check_finite(const float* X, uint64_t n_per_point, uint32_t count);
+
+// Membership rule (spec section "Membership"): among dictionaries that reached epsilon, the one with
+// the fewest coefficients (ties: least error, then lowest index); if none did, the least error
+// (ties: lowest index).
+uint32_t choose_membership(const std::vector<uint32_t>& count, const std::vector<double>& error,
+                           const std::vector<uint8_t>& reached);
+
+class Kernels {
+public:
+    virtual ~Kernels() = default;
+    virtual std::string name() const = 0;
+    // Makes `e` the current ensemble (uploads it, precomputes Gram matrices). Must be called first
+    // and again whenever the dictionaries change.
+    virtual void set_ensemble(const Ensemble& e) = 0;
+    // S[(p * K + k) * N + idx] = (X_p x1 U1k^T x2 U2k^T x3 U3k^T x4 U4k^T)[idx], N = shape.size().
+    virtual void project(const float* X, uint32_t count, float* S) = 0;
+    // X[p * N + idx] = (S_p x1 U1k x2 U2k x3 U3k x4 U4k)[idx] with k = dict[p].
+    virtual void reconstruct(const float* S, const uint8_t* dict, uint32_t count, float* X) = 0;
+    // Algorithm 2 for `count` data points X[p * N ...].
+    virtual void encode(const float* X, uint32_t count, const EncodeParams& p, PointCode* out) = 0;
+};
+
+std::unique_ptr<Kernels> make_reference_kernels();
+std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx);
+
+// Gram matrices G(j,k) = U(j,k)^T U(j,k) in double, same layout as Ensemble::mode.
+std::array<std::vector<double>, 4> gram_matrices(const Ensemble& e);
+
+}  // namespace btfz::engine

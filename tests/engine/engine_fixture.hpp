@@ -1,0 +1,43 @@
+// Shared helpers of the engine tests: one Vulkan context per test binary (with validation when
+// installed), random ensembles and sparse-plus-noise data points.
+#pragma once
+
+#include <cstdlib>
+#include <memory>
+#include <vector>
+
+#include "btfz/engine/context.hpp"
+#include "btfz/engine/ensemble.hpp"
+#include "btfz/engine/kernels.hpp"
+
+namespace btfz::test {
+
+inline engine::Context& context() {
+    static std::unique_ptr<engine::Context> ctx = [] {
+        setenv("BTFZ_VALIDATION", "1", 0);
+        return std::make_unique<engine::Context>();
+    }();
+    return *ctx;
+}
+
+// count data points, each the reconstruction of `nnz` random coefficients on a random dictionary of
+// `e` plus Gaussian noise of standard deviation `noise`. dict_of[p] receives the planted dictionary.
+inline std::vector<float> sparse_points(const Ensemble& e, uint32_t count, uint32_t nnz, double noise,
+                                        uint64_t seed, std::vector<uint8_t>* dict_of = nullptr) {
+    const uint64_t N = e.shape.size();
+    engine::Rng rng(seed);
+    auto ref = engine::make_reference_kernels();
+    ref->set_ensemble(e);
+    std::vector<float> S(count * N, 0.f), X(count * N);
+    std::vector<uint8_t> dict(count);
+    for (uint32_t p = 0; p < count; ++p) {
+        dict[p] = uint8_t(rng.next() % e.K);
+        for (uint32_t z = 0; z < nnz; ++z) S[p * N + rng.next() % N] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
+    }
+    ref->reconstruct(S.data(), dict.data(), count, X.data());
+    for (auto& v : X) v += float(noise * rng.normal());
+    if (dict_of) *dict_of = dict;
+    return X;
+}
+
+}  // namespace btfz::test
