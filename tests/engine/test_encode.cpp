@@ -1,0 +1,152 @@
+// Algorithm 2 (selection, early stopping, membership) on Vulkan against the C++ reference.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "engine_fixture.hpp"
+
+using namespace btfz;
+
+namespace {
+
+// True when the reference's decision is fragile: its error at the decisive counts lies within
+// `tol` (relative) of epsilon, where float vs double rounding may legitimately flip it.
+bool near_threshold(const engine::PointCode& r, double eps, double tol) {
+    for (double e : r.dict_error)
+        if (std::fabs(e - eps) <= tol * eps) return true;
+    return false;
+}
+
+// Compares two selections: identical apart from exact-magnitude ties (and the tie rule makes even
+// those identical, so only float rounding at the cut can differ; that is counted and bounded).
+void compare(const engine::PointCode& g, const engine::PointCode& r, double eps, uint32_t& fragile) {
+    if (near_threshold(r, eps, 1e-4)) {
+        ++fragile;
+        return;
+    }
+    REQUIRE(g.membership == r.membership);
+    REQUIRE(g.dict_count == r.dict_count);
+    for (size_t k = 0; k < r.dict_error.size(); ++k)
+        CHECK(g.dict_error[k] == Approx(r.dict_error[k]).epsilon(1e-4).margin(1e-7));
+    REQUIRE(g.locations.size() == r.locations.size());
+    uint32_t mismatched = 0;
+    for (size_t z = 0; z < r.locations.size(); ++z) {
+        if (g.locations[z] != r.locations[z]) {
+            // Only allowed where |s| values are equal to float rounding (near-ties).
+            ++mismatched;
+            CHECK(std::fabs(std::fabs(g.values[z]) - std::fabs(r.values[z])) <= 1e-5 * std::fabs(r.values[0]));
+        }
+        CHECK(g.values[z] == Approx(r.values[z]).epsilon(1e-4).margin(1e-5 * std::fabs(r.values[0])));
+    }
+    CHECK(mismatched <= r.locations.size() / 10);
+}
+
+}  // namespace
+
+TEST_CASE("encode (Algorithm 2) matches the reference: energy and Gram errors, early stop on and off") {
+    std::random_device rd;
+    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
+    INFO("seed " << seed);
+    const Shape shapes[] = {{3, 2, 5, 7}, {4, 4, 9, 6}, {2, 3, 13, 11}};
+    auto gpu = engine::make_vulkan_kernels(test::context());
+    auto ref = engine::make_reference_kernels();
+    uint32_t fragile = 0, total = 0, i = 0;
+    for (const Shape& s : shapes) {
+        ++i;
+        const uint32_t K = 2 + i, P = 9;
+        const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i);
+        gpu->set_ensemble(e);
+        ref->set_ensemble(e);
+        const auto X = test::sparse_points(e, P, 12, 0.02, seed ^ (i * 77));
+        for (int model = 0; model < 2; ++model)
+            for (int stop = 0; stop < 2; ++stop) {
+                engine::EncodeParams prm;
+                prm.tau = 1 + uint32_t(s.size() / 7) + i * 3;
+                prm.epsilon = 5e-4f;
+                prm.early_stop = stop != 0;
+                prm.error_model = model ? ErrorModel::Gram : ErrorModel::Energy;
+                std::vector<engine::PointCode> g(P), r(P);
+                gpu->encode(X.data(), P, prm, g.data());
+                ref->encode(X.data(), P, prm, r.data());
+                INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " tau " << prm.tau
+                              << " model " << model << " stop " << stop);
+                for (uint32_t p = 0; p < P; ++p) {
+                    compare(g[p], r[p], prm.epsilon, fragile);
+                    ++total;
+                }
+            }
+    }
+    CHECK(fragile * 20 <= total);  // near-threshold decisions are rare on random data
+    CHECK(test::context().validation_errors() == 0);
+}
+
+TEST_CASE("early stopping keeps fewer coefficients and membership finds the planted dictionary") {
+    const Shape s{4, 3, 8, 8};
+    const uint32_t K = 4, P = 16;
+    const Ensemble e = engine::random_orthonormal_ensemble(K, s, 99);
+    std::vector<uint8_t> planted;
+    const auto X = test::sparse_points(e, P, 6, 1e-3, 5, &planted);
+    auto gpu = engine::make_vulkan_kernels(test::context());
+    gpu->set_ensemble(e);
+    engine::EncodeParams prm;
+    prm.tau = 40;
+    prm.epsilon = 1e-5f;
+    std::vector<engine::PointCode> g(P);
+    gpu->encode(X.data(), P, prm, g.data());
+    for (uint32_t p = 0; p < P; ++p) {
+        CHECK(g[p].membership == planted[p]);
+        CHECK(g[p].reached);
+        CHECK(g[p].locations.size() <= 8);   // 6 planted coefficients + noise
+        CHECK(g[p].error <= 1e-5);
+        for (size_t z = 1; z < g[p].values.size(); ++z)
+            CHECK(std::fabs(g[p].values[z - 1]) >= std::fabs(g[p].values[z]));
+    }
+}
+
+TEST_CASE("exact ties are broken by the lower location on both implementations") {
+    // An all-zero point: every |s| ties at 0, so the kept set must be locations 0..tau-1.
+    const Shape s{3, 3, 4, 5};
+    const Ensemble e = engine::random_orthonormal_ensemble(2, s, 3);
+    std::vector<float> X(s.size(), 0.f);
+    engine::EncodeParams prm;
+    prm.tau = 17;
+    prm.early_stop = false;
+    for (int impl = 0; impl < 2; ++impl) {
+        auto k = impl ? engine::make_vulkan_kernels(test::context()) : engine::make_reference_kernels();
+        k->set_ensemble(e);
+        engine::PointCode pc;
+        k->encode(X.data(), 1, prm, &pc);
+        REQUIRE(pc.locations.size() == 17);
+        for (uint32_t z = 0; z < 17; ++z) CHECK(pc.locations[z] == z);
+        CHECK(pc.membership == 0);
+    }
+}
+
+TEST_CASE("bad parameters and data are rejected with the parameter named") {
+    const Shape s{2, 2, 3, 3};
+    const Ensemble e = engine::random_orthonormal_ensemble(2, s, 1);
+    auto gpu = engine::make_vulkan_kernels(test::context());
+    gpu->set_ensemble(e);
+    std::vector<float> X(s.size(), 1.f);
+    engine::PointCode pc;
+    engine::EncodeParams prm;
+    prm.tau = 37;
+    CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("tau = 37"));
+    prm.tau = 4;
+    X[5] = std::nanf("");
+    CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("element 5 is NaN"));
+    X[5] = INFINITY;
+    CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("Inf"));
+    Ensemble big = e;
+    big.K = 256;
+    CHECK_THROWS_WITH(gpu->set_ensemble(big), Catch::Contains("K = 256"));
+    Ensemble huge;
+    huge.K = 1;
+    huge.shape = Shape{16, 16, 256, 256};
+    for (int j = 0; j < 4; ++j) huge.mode[j].assign(uint64_t(huge.shape.dim(j)) * huge.shape.dim(j), 0.f);
+    CHECK_THROWS_WITH(gpu->set_ensemble(huge), Catch::Contains("2^24"));
+    prm.epsilon = -1;
+    X[5] = 0;
+    CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("epsilon"));
+}
