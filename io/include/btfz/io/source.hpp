@@ -30,6 +30,11 @@ public:
     //   out[(((c * nV + v) * nL + l) * h + ty) * w + tx]      c = 0 R, 1 G, 2 B
     // For w = m1 and h = m2 the block of channel c is exactly one data point in the Shape layout.
     virtual void read_rgb(int64_t x0, int64_t y0, uint32_t w, uint32_t h, float* out) const = 0;
+
+    // The whole image of one (light, view) pair: out has 3 * width * height floats,
+    // out[(c * height + y) * width + x]. The default reads small blocks through read_rgb(), so it
+    // costs a full pass; sources that can address one pair directly override it.
+    virtual void read_image(uint32_t l, uint32_t v, float* out) const;
 };
 
 // Opens a source from its command-line form: a Bonn .btf file, an image folder (EXR per

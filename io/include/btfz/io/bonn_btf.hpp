@@ -1,0 +1,67 @@
+// Bonn BTF files, DFMF variant (REFERENCE.md section 5): per colour channel a factorisation
+// value(x, y, l, v) = sum_k U[v * nL + l, k] * SxV[y * width + x, k]. The small U factors are held in
+// memory; SxV rows are read from the file for each requested region, so memory does not grow with the
+// texel count. The file's colour model and cosine flag are undone, giving linear RGB.
+#pragma once
+
+#include <cstdint>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "btfz/io/source.hpp"
+
+namespace btfz::io {
+
+// What the header of a DFMF file says (exposed for tests and `describe()`).
+struct DfmfHeader {
+    bool rotations_flag = false;  // signature ends in 'R'
+    uint32_t version = 0;
+    uint32_t cosine_flag = 0;
+    std::vector<std::string> channel_names;
+    int32_t colour_model = 0;
+    float colour_mean[3] = {0, 0, 0};
+    float colour_matrix[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    uint32_t width = 0, height = 0;
+    std::vector<Direction> lights, views;
+    struct Channel {
+        uint8_t scalar_size = 4;
+        uint32_t k = 0, rows = 0, cols = 0;
+        uint64_t u_offset = 0, sxv_offset = 0;  // file offsets of U and SxV
+    };
+    std::vector<Channel> channels;
+};
+
+class BonnBtfSource : public Source {
+public:
+    // Parses and validates the whole layout (sizes, counts, directions, exact file length) and loads
+    // the U factors; throws std::runtime_error naming the file, the field and the byte offset.
+    explicit BonnBtfSource(const std::string& path);
+    ~BonnBtfSource() override;
+
+    uint32_t width() const override { return h_.width; }
+    uint32_t height() const override { return h_.height; }
+    const std::vector<Direction>& lights() const override { return h_.lights; }
+    const std::vector<Direction>& views() const override { return h_.views; }
+    std::string describe() const override;
+    void read_rgb(int64_t x0, int64_t y0, uint32_t w, uint32_t h, float* out) const override;
+    void read_image(uint32_t l, uint32_t v, float* out) const override;
+
+    const DfmfHeader& header() const { return h_; }
+
+private:
+    // SxV rows of texels [x0, x0 + n) in row y of channel c, as float, into out (n * k).
+    void read_sxv(int c, uint32_t x0, uint32_t y, uint32_t n, float* out) const;
+    void to_rgb(const float c[3], uint32_t l, float rgb[3]) const;
+    template <class Pairs>
+    void decode(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const Pairs& pairs, float* out) const;
+
+    std::string path_;
+    DfmfHeader h_;
+    std::vector<std::vector<float>> u_;  // per channel rows x k
+    mutable std::ifstream file_;
+    mutable std::vector<uint8_t> raw_;
+};
+
+}  // namespace btfz::io
