@@ -98,3 +98,31 @@ BTFZ_STRUCT(DecideParams) {
 #ifdef __cplusplus
 }  // namespace btfz::gpu
 #endif
+
+#ifdef __cplusplus
+namespace btfz::gpu {
+#endif
+// decode.comp: one texel query (sampled indices l, v or unit directions).
+BTFZ_STRUCT(DecodeQuery) {
+    BTFZ_UINT x;
+    BTFZ_UINT y;
+    BTFZ_UINT l;
+    BTFZ_UINT v;
+    BTFZ_FLOAT lx;
+    BTFZ_FLOAT ly;
+    BTFZ_FLOAT lz;
+    BTFZ_FLOAT vx;
+    BTFZ_FLOAT vy;
+    BTFZ_FLOAT vz;
+    BTFZ_UINT pad0;
+    BTFZ_UINT pad1;
+};
+BTFZ_STRUCT(DecodeParams) {
+    BTFZ_UINT count;
+    BTFZ_UINT mode;
+    BTFZ_UINT pad0;
+    BTFZ_UINT pad1;
+};
+#ifdef __cplusplus
+}  // namespace btfz::gpu
+#endif

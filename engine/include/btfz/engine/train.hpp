@@ -1,0 +1,161 @@
+// Dictionary-ensemble training: SparseBTF Algorithm 1 (deterministic annealing over soft
+// memberships, orthogonal Procrustes dictionary updates), one colour channel at a time.
+//
+// The driver (train.cpp) is shared; the per-batch work of lines 9-16 (projection, selection,
+// errors, memberships, Z accumulation) runs in a TrainBackend: Vulkan (train_vulkan.cpp) or a
+// plain C++ reference (train_reference.cpp) used by the tests at tiny sizes.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "btfz/model.hpp"
+
+namespace btfz::engine {
+
+class Context;
+
+struct TrainParams {
+    uint32_t K = 8;             // dictionaries
+    uint32_t tau = 64;          // coefficients kept per data point and dictionary (line 10)
+    float epsilon = 1e-5f;      // recorded with the channel; Algorithm 1 keeps tau always
+    uint64_t seed = 1;          // random orthonormal initialisation (line 1)
+    double beta_start = 0.02;   // first inverse temperature (line 2 sets 0.01, line 4 doubles it)
+    // Inner loop (lines 5-22): stop when the largest dictionary change
+    // max_{k,j} ||U_new - U_old||_F / sqrt(n_j) is below dict_tol, or after max_iterations.
+    double dict_tol = 1e-4;
+    uint32_t max_iterations = 30;
+    // Outer loop (lines 3-23): stop when M is near binary, (1/N_l) ||M - round(M)||_F^2 < binary_tol,
+    // or after max_rounds. (The paper writes floor(M); round(M) is what "near binary" means.)
+    double binary_tol = 1e-6;
+    uint32_t max_rounds = 24;
+    // Pairs (point, dictionary) with M[i,k] below this weight do not contribute to Z (their
+    // contribution is below float rounding of the sum); the same rule in both backends.
+    double weight_floor = 1e-9;
+    uint32_t batch = 64;        // data points per backend call (fixed: it also fixes summation order)
+};
+
+// The training set, read a batch at a time (so its size is bounded by time, not memory).
+class TrainingSet {
+public:
+    virtual ~TrainingSet() = default;
+    virtual Shape shape() const = 0;
+    virtual uint64_t count() const = 0;
+    // Data points [first, first + n): out[(p - first) * N + idx] in the Shape layout.
+    virtual void read(uint64_t first, uint32_t n, float* out) = 0;
+};
+
+// A training set held in memory (tests, small runs).
+class MemoryTrainingSet final : public TrainingSet {
+public:
+    MemoryTrainingSet(Shape s, std::vector<float> data);
+    Shape shape() const override { return shape_; }
+    uint64_t count() const override { return count_; }
+    void read(uint64_t first, uint32_t n, float* out) override;
+
+private:
+    Shape shape_;
+    std::vector<float> data_;
+    uint64_t count_;
+};
+
+// What one pass of lines 6-18 over (part of) the training set accumulates.
+struct TrainAccum {
+    std::array<std::vector<double>, 4> Z;  // Z(j,k)[r, l] = Z[j][k*n*n + l*n + r] (like Ensemble)
+    double free_energy = 0;   // sum_i -(1/beta) log sum_k exp(-beta e_ik): the annealing objective
+    double min_error = 0;     // sum_i min_k e_ik (squared error, tau coefficients)
+    double binary = 0;        // sum_i sum_k (M_ik - round M_ik)^2
+    std::vector<double> mass;        // per k: sum_i M_ik
+    std::vector<uint64_t> hard;      // per k: points whose largest M is k
+    uint64_t points = 0;
+    uint64_t pairs = 0;              // (point, dictionary) pairs that contributed to Z
+    void reset(const Ensemble& e);
+    void add(const TrainAccum& o);
+};
+
+class TrainBackend {
+public:
+    virtual ~TrainBackend() = default;
+    virtual std::string name() const = 0;
+    virtual void set_ensemble(const Ensemble& e) = 0;
+    // Lines 9-16 for `count` data points X[p * N ...] at inverse temperature beta, added to acc.
+    virtual void accumulate(const float* X, uint32_t count, const TrainParams& p, double beta,
+                            TrainAccum& acc) = 0;
+};
+
+std::unique_ptr<TrainBackend> make_reference_train_backend();
+std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx);
+
+// Polar factor of an n x n column-major matrix (line 20): U = Z (Z^T Z)^(-1/2), through a Jacobi
+// eigen-decomposition of Z^T Z in double. Directions where Z is rank deficient (atoms no point used)
+// are completed from `fallback` (the previous dictionary) so the result is always orthonormal.
+// Returns false (U = fallback) when Z is zero.
+bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vector<double>& U);
+
+// Where training stands; exactly what a checkpoint holds. Iteration boundaries only.
+struct TrainRound {
+    double beta = 0;
+    uint32_t iterations = 0;
+    std::vector<double> objective;   // free energy at the start of each iteration
+    std::vector<double> mean_error;  // mean min_k e_ik / N per element, same iterations
+    std::vector<double> dict_change; // after each iteration
+    double binary = 0;               // (1/N_l) ||M - round M||^2 at the last iteration
+};
+struct TrainState {
+    Ensemble ensemble;               // current dictionaries (exact floats)
+    uint32_t round = 0;              // rounds started (1-based once running)
+    uint32_t iteration = 0;          // iterations done in the current round
+    double beta = 0;
+    bool done = false;
+    double seconds = 0;              // training time spent so far
+    std::vector<TrainRound> rounds;
+    std::vector<double> mass;        // per k at the last iteration
+    std::vector<uint64_t> hard;
+};
+
+struct TrainProgress {
+    uint32_t round = 0, iteration = 0;
+    double beta = 0;
+    uint64_t points_done = 0, points_total = 0;
+    double mean_error = 0;   // per element, this iteration so far
+    double binary = 0;       // (1/points) ||M - round M||^2 so far
+    double points_per_s = 0;
+    double seconds_left = 0; // for this iteration (the number of iterations is not known ahead)
+};
+
+struct TrainHooks {
+    std::function<void(const TrainProgress&)> progress;          // after every batch
+    std::function<void(const TrainState&)> checkpoint;           // after every iteration
+    const std::atomic<bool>* stop = nullptr;  // checked between iterations and batches
+};
+
+// Initial state (line 1: seeded random orthonormal dictionaries; line 2).
+TrainState initial_train_state(const Shape& s, const TrainParams& p);
+// Runs Algorithm 1 from `state` until done or hooks.stop. Returns true when finished; false when
+// stopped (state is then the last completed iteration, a valid place to resume from).
+bool train(TrainingSet& data, const TrainParams& p, TrainBackend& backend, TrainState& state,
+           const TrainHooks& hooks = {});
+
+// One iteration of lines 6-21 from `e` (tests): the accumulated statistics and the updated ensemble.
+TrainAccum train_iteration(TrainingSet& data, const TrainParams& p, TrainBackend& backend, double beta,
+                           Ensemble& e);
+
+// Training metadata as JSON (the ensemble file's training_json; also the checkpoint's state).
+std::string train_state_json(const TrainParams& p, const TrainState& s);
+
+// Checkpoint: all channels finished so far plus the running one's state, dictionaries as exact
+// float32 (the ensemble file stores fp16, which would not resume to the same result).
+struct TrainCheckpoint {
+    std::string params_json;                     // the command's parameters (resume checks them)
+    std::vector<char> channel_names;             // one per channel started
+    std::vector<TrainState> states;
+};
+void write_train_checkpoint(const std::string& path, const TrainCheckpoint& c);  // atomic
+TrainCheckpoint read_train_checkpoint(const std::string& path);
+
+}  // namespace btfz::engine

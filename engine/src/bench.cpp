@@ -1,0 +1,99 @@
+// Benchmarks of the engine kernels against the device's own matrix-product ceiling.
+#include "btfz/engine/bench.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <vector>
+
+#include "btfz/engine/ensemble.hpp"
+#include "btfz_shared.h"
+
+namespace btfz::engine {
+
+namespace {
+double now() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+double gemm_gflops(Context& ctx) {
+    double best = 0;
+    for (uint32_t n : {256u, 512u, 1024u}) {
+        const uint32_t M = n, N = n, K = n, N4 = n;
+        std::vector<float> A(uint64_t(M) * K), B(uint64_t(K) * N4);
+        Rng rng(n);
+        for (auto& v : A) v = float(rng.uniform() - 0.5);
+        for (auto& v : B) v = float(rng.uniform() - 0.5);
+        Buffer a(ctx, A.size() * 4), b(ctx, B.size() * 4), c(ctx, uint64_t(M) * N * 4);
+        a.upload(A.data(), A.size() * 4);
+        b.upload(B.data(), B.size() * 4);
+        const Pipeline& pl = ctx.pipeline("gemm", 3, sizeof(gpu::GemmParams));
+        gpu::GemmParams p{M, N, K, N4};
+        const int reps = n <= 256 ? 8 : (n <= 512 ? 3 : 1);
+        auto run = [&](int r) {
+            Context::Recorder rec(ctx);
+            for (int i = 0; i < r; ++i) {
+                rec.dispatch(pl, {{&a}, {&b}, {&c}}, &p, (M / 4 + 63) / 64, N / 4);
+                rec.barrier();
+            }
+            rec.submit_and_wait();
+        };
+        run(1);  // warm-up (pipeline compile, page faults)
+        const double t0 = now();
+        run(reps);
+        const double dt = (now() - t0) / reps;
+        best = std::max(best, 2.0 * M * N * K / dt * 1e-9);
+        // Spot check a few entries of C so a broken shader cannot report a fast time.
+        std::vector<float> C(uint64_t(M) * N);
+        c.download(C.data(), C.size() * 4);
+        for (uint32_t t = 0; t < 8; ++t) {
+            const uint32_t i = uint32_t(rng.next() % M), j = uint32_t(rng.next() % N);
+            double ref = 0;
+            for (uint32_t k = 0; k < K; ++k) ref += double(A[i + uint64_t(M) * k]) * B[uint64_t(k) * N4 + j];
+            if (std::fabs(ref - C[i + uint64_t(M) * j]) > 1e-3 * std::sqrt(double(K)))
+                throw VulkanError("gemm benchmark: wrong product at (" + std::to_string(i) + ", " +
+                                  std::to_string(j) + ")");
+        }
+    }
+    return best;
+}
+
+ProjectionBench bench_projection(Kernels& k, const Shape& s, uint32_t K, uint32_t points, int repeats) {
+    const Ensemble e = random_orthonormal_ensemble(K, s, 1);
+    k.set_ensemble(e);
+    std::vector<float> X(s.size() * points);
+    Rng rng(2);
+    for (auto& v : X) v = float(rng.normal());
+    std::vector<float> S(s.size() * points * K);
+    k.project(X.data(), std::min<uint32_t>(points, 1), S.data());  // warm-up
+    double best = 1e30;
+    for (int r = 0; r < repeats; ++r) {
+        const double t0 = now();
+        k.project(X.data(), points, S.data());
+        best = std::min(best, now() - t0);
+    }
+    ProjectionBench b;
+    b.seconds = best;
+    const double flops = 2.0 * double(s.size()) * (s.m1 + s.m2 + s.nL + s.nV) * K * points;
+    b.gflops = flops / best * 1e-9;
+    return b;
+}
+
+double bench_encode(Kernels& k, const Shape& s, uint32_t K, uint32_t points, const EncodeParams& p, int repeats) {
+    const Ensemble e = random_orthonormal_ensemble(K, s, 3);
+    k.set_ensemble(e);
+    std::vector<float> X(s.size() * points);
+    Rng rng(4);
+    for (auto& v : X) v = float(rng.normal());
+    std::vector<PointCode> out(points);
+    double best = 1e30;
+    for (int r = 0; r < repeats; ++r) {
+        const double t0 = now();
+        k.encode(X.data(), points, p, out.data());
+        best = std::min(best, now() - t0);
+    }
+    return points / best;
+}
+
+}  // namespace btfz::engine
