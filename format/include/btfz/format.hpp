@@ -1,0 +1,94 @@
+// The .btfz container v1 (spec/btfz-v1.md): write and read materials and ensemble-only files.
+// Readers never trust a size from the file; every failure is a FormatError naming the chunk, the
+// byte offset and what was expected.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "btfz/issues.hpp"
+#include "btfz/model.hpp"
+
+namespace btfz {
+
+// What a FormatError is about, coarse enough for the C API's return codes.
+enum class ErrorKind { BadHeader, Version, Truncated, Corrupt, Limits, Unsupported, MissingEnsemble };
+
+struct FormatError : std::runtime_error {
+    FormatError(ErrorKind kind, int issue_id, std::string chunk, uint64_t offset, const std::string& message);
+    ErrorKind kind;
+    int issue_id;        // spec section "Validation"
+    std::string chunk;   // e.g. "header", "index", "LOCS[U] tile 3"
+    uint64_t offset;     // absolute byte offset in the file
+};
+
+// A file could not be opened, read or written (not a format problem).
+struct IoError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+struct WriteOptions {
+    uint32_t tile_patches_x = 8, tile_patches_y = 8;  // spatial tile size, in patches
+    int zstd_level = 6;
+    bool compress = true;  // zstd per chunk where it is smaller than the raw payload
+    // When set, the material does not embed its dictionaries: it names this ensemble file (written
+    // by write_ensemble) by content hash. The material's ensembles must equal the file's, bit for bit
+    // in fp16, channel by channel name.
+    std::string external_ensemble;
+};
+
+// Limits a reader enforces before it allocates (spec section "Reader limits").
+struct ReadLimits {
+    uint64_t max_chunk_bytes = uint64_t(1) << 31;  // uncompressed size of any one chunk
+    uint64_t max_total_bytes = uint64_t(1) << 34;  // sum of uncompressed sizes of all chunks
+    uint32_t max_chunks = 1u << 20;
+};
+
+void write_material(const std::string& path, const Material& m, const WriteOptions& opt = {});  // atomic
+std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt = {});
+
+// Whole material, all tiles. A material that names an external ensemble is resolved from the
+// file's folder (the file name recorded in ENSR first, then every .btfz there) by content hash.
+Material read_material(const std::string& path, const ReadLimits& limits = {});
+// From memory: an external ensemble is looked up in ensemble_dir (empty: not resolvable -> FormatError).
+Material read_material_memory(const uint8_t* data, size_t size, const ReadLimits& limits = {},
+                              const std::string& ensemble_dir = "");
+
+struct EnsembleChannel {
+    char name = 'Y';
+    uint32_t tau = 0;
+    float epsilon = 0;
+    Ensemble ensemble;
+};
+struct EnsembleSet {
+    std::vector<EnsembleChannel> channels;
+    std::string training_json;  // training metadata JSON text (skippable chunk "trai")
+};
+void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt = {});  // atomic
+std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt = {});
+EnsembleSet read_ensemble(const std::string& path, const ReadLimits& limits = {});
+EnsembleSet read_ensemble_memory(const uint8_t* data, size_t size, const ReadLimits& limits = {});
+
+// Content hash (SHA-256) of an ensemble file, spec section "Ensemble identity".
+using Hash256 = std::array<uint8_t, 32>;
+Hash256 ensemble_file_hash(const std::string& path);
+std::string hash_hex(const Hash256& h);
+
+// REFERENCE.md section 1 / spec section "Storage formula": coefficient streams (membership, counts,
+// locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries.
+uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel);
+
+struct StorageTerms {
+    uint64_t membership = 0, counts = 0, locations = 0, values = 0, dictionary = 0;
+    uint64_t total() const { return membership + counts + locations + values + dictionary; }
+};
+// One channel's terms of the formula.
+StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau);
+
+}  // namespace btfz

@@ -1,0 +1,82 @@
+// Byte layout constants of the .btfz container v1, named as in spec/btfz-v1.md. The spec is the
+// authority; this header only gives its numbers names so the reader, writer, validator and the
+// conformance generator cannot disagree.
+#pragma once
+
+#include <cstdint>
+
+namespace btfz::layout {
+
+// Section "Identifier": non-ASCII first byte (7-bit transfers), CR LF (CRLF <-> LF translation),
+// SUB (stops DOS `type`), final LF (LF -> CRLF translation). The '1' is the major version.
+constexpr uint8_t kIdentifier[12] = {0xAB, 'B', 'T', 'F', 'Z', ' ', '1', 0xBB, 0x0D, 0x0A, 0x1A, 0x0A};
+
+constexpr uint16_t kVersionMajor = 1;
+constexpr uint16_t kVersionMinor = 0;
+
+enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
+
+// Section "Header" (64 bytes at offset 0).
+constexpr uint32_t kHeaderBytes = 64;
+namespace header {
+constexpr uint32_t identifier = 0, version_major = 12, version_minor = 14, kind = 16, flags = 20,
+                   file_bytes = 24, index_offset = 32, chunk_count = 40, index_checksum = 44,
+                   reserved = 48, header_checksum = 60;
+}
+
+// Section "Chunk index": chunk_count entries of 40 bytes.
+constexpr uint32_t kEntryBytes = 40;
+namespace entry {
+constexpr uint32_t type = 0, channel = 4, compression = 5, flags = 6, tile = 8, checksum = 12,
+                   offset = 16, stored_bytes = 24, uncompressed_bytes = 32;
+}
+constexpr uint8_t kNoChannel = 0xFF;
+constexpr uint32_t kNoTile = 0xFFFFFFFFu;
+
+enum Compression : uint8_t { kCompressionNone = 0, kCompressionZstd = 1 };
+
+// Section "Alignment": every payload (and the index) starts at a multiple of this.
+constexpr uint64_t kAlignment = 64;
+
+// Section "Chunk types". First byte upper case: critical; lower case: skippable.
+constexpr uint32_t fourcc(char a, char b, char c, char d) {
+    return uint32_t(uint8_t(a)) | uint32_t(uint8_t(b)) << 8 | uint32_t(uint8_t(c)) << 16 |
+           uint32_t(uint8_t(d)) << 24;
+}
+constexpr uint32_t kMETA = fourcc('M', 'E', 'T', 'A');  // material metadata
+constexpr uint32_t kNORM = fourcc('N', 'O', 'R', 'M');  // per-angle normalisation
+constexpr uint32_t kDICT = fourcc('D', 'I', 'C', 'T');  // fp16 dictionary ensemble of one channel
+constexpr uint32_t kENSR = fourcc('E', 'N', 'S', 'R');  // reference to an external ensemble file
+constexpr uint32_t kMEMB = fourcc('M', 'E', 'M', 'B');  // membership stream, one tile
+constexpr uint32_t kCNTS = fourcc('C', 'N', 'T', 'S');  // coefficient-count stream, one tile
+constexpr uint32_t kLOCS = fourcc('L', 'O', 'C', 'S');  // location stream, one tile
+constexpr uint32_t kVALS = fourcc('V', 'A', 'L', 'S');  // value stream, one tile
+constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
+constexpr uint32_t ktrai = fourcc('t', 'r', 'a', 'i');  // training metadata JSON (skippable)
+
+// Section "META".
+constexpr uint32_t kMetaFixedBytes = 64;
+constexpr uint32_t kMetaChannelBytes = 16;
+constexpr uint64_t kMetaMaxBytes = 16u << 20;  // readers may refuse larger META chunks
+namespace meta {
+constexpr uint32_t width = 0, height = 4, m1 = 8, m2 = 12, nL = 16, nV = 20, K = 24, channel_count = 28,
+                   tile_patches_x = 32, tile_patches_y = 36, preprocess = 40, log_epsilon = 44,
+                   interpolation = 48, ensemble_source = 52, reserved = 56;
+}
+enum PreprocessBits : uint32_t { kPreLog = 1, kPreYuv = 2, kPreNormalize = 4, kPreKnown = 7 };
+enum Interpolation : uint32_t { kInterpNearestTwo = 0 };
+enum EnsembleSource : uint32_t { kEnsembleEmbedded = 0, kEnsembleExternal = 1 };
+constexpr uint32_t kMaxChannels = 3;
+constexpr uint32_t kMaxK = 256;                  // membership is one byte
+constexpr uint64_t kMaxShapeSize = 1u << 24;     // locations are three bytes
+constexpr uint32_t kMaxTau = 65535;              // counts are two bytes
+
+// Section "EMET".
+constexpr uint32_t kEmetFixedBytes = 32;
+constexpr uint32_t kEmetChannelBytes = 16;
+
+// Section "ENSR".
+constexpr uint32_t kHashBytes = 32;  // SHA-256
+constexpr uint32_t kEnsrMaxNameBytes = 255;
+
+}  // namespace btfz::layout

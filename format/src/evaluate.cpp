@@ -1,0 +1,78 @@
+// Texel reconstruction X[i1,i2,l,v] = sum_z s_z U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (REFERENCE.md
+// section 1) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1.
+#include "btfz/evaluate.hpp"
+
+#include <stdexcept>
+
+#include "btfz/colour.hpp"
+#include "btfz/half.hpp"
+#include "btfz/interp.hpp"
+
+namespace btfz {
+
+Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const auto& counts = m.channels[c].counts;
+        first_[c].assign(counts.size() + 1, 0);
+        for (size_t p = 0; p < counts.size(); ++p) first_[c][p + 1] = first_[c][p] + counts[p];
+        const char* names = m.pre.yuv ? "YUV" : "RGB";
+        for (int k = 0; k < 3; ++k)
+            if (m.channels[c].name == names[k]) slot_[k] = int(c);
+    }
+}
+
+float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
+    const SparseChannel& ch = m_.channels.at(c);
+    const Ensemble& e = ch.ensemble;
+    const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
+    if (x >= m_.width || y >= m_.height || l >= nL || v >= nV) throw std::out_of_range("btfz: texel or direction index");
+    const uint32_t p = x / m1 + m_.patches_x() * (y / m2);
+    const uint32_t k = ch.membership[p];
+    const uint32_t i1 = x % m1, i2 = y % m2;
+    const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
+    const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
+    const float* U3 = &e.mode[2][size_t(k) * nL * nL];
+    const float* U4 = &e.mode[3][size_t(k) * nV * nV];
+    float sum = 0;
+    for (uint64_t q = first_[c][p]; q < first_[c][p + 1]; ++q) {
+        uint32_t idx = ch.locations[size_t(q)];
+        const uint32_t l1 = idx % m1; idx /= m1;
+        const uint32_t l2 = idx % m2; idx /= m2;
+        const uint32_t l3 = idx % nL;
+        const uint32_t l4 = idx / nL;
+        // Column-major U(j,k)[row, atom] = mode[j][k n^2 + atom n + row] (model.hpp).
+        sum += half_to_float(ch.values[size_t(q)]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3[size_t(l3) * nL + l] * U4[size_t(l4) * nV + v];
+    }
+    return sum;
+}
+
+bool Evaluator::has_rgb() const { return slot_[0] >= 0 && slot_[1] >= 0 && slot_[2] >= 0; }
+
+float Evaluator::log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
+    return denormalize(m_.pre, l + uint32_t(m_.lights.size()) * v, value(c, x, y, l, v));
+}
+
+void Evaluator::rgb(uint32_t x, uint32_t y, uint32_t l, uint32_t v, float out[3]) const {
+    float c[3];
+    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? log_value(size_t(slot_[k]), x, y, l, v) : 0.f;
+    log_channels_to_rgb(m_.pre, c, out);
+}
+
+float Evaluator::log_value_at(size_t c, uint32_t x, uint32_t y, Direction light, Direction view) const {
+    const AngularPair pl = nearest_two(m_.lights, light), pv = nearest_two(m_.views, view);
+    float sum = 0;
+    for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+            const float w = pl.weight[a] * pv.weight[b];
+            if (w != 0.f) sum += w * log_value(c, x, y, pl.index[a], pv.index[b]);
+        }
+    return sum;
+}
+
+void Evaluator::rgb_at(uint32_t x, uint32_t y, Direction light, Direction view, float out[3]) const {
+    float c[3];
+    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? log_value_at(size_t(slot_[k]), x, y, light, view) : 0.f;
+    log_channels_to_rgb(m_.pre, c, out);
+}
+
+}  // namespace btfz

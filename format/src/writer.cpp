@@ -1,0 +1,219 @@
+// Material and ensemble writers: model -> chunk payloads (spec sections "META" .. "VALS", "EMET").
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include "atomic_file.hpp"
+#include "btfz/container.hpp"
+#include "btfz/half.hpp"
+#include "btfz/reader.hpp"
+#include "bytes.hpp"
+#include "tiling.hpp"
+
+namespace btfz {
+namespace {
+using namespace layout;
+
+[[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("btfz writer: " + what); }
+
+bool valid_name(char c) { return c == 'Y' || c == 'U' || c == 'V' || c == 'R' || c == 'G' || c == 'B'; }
+
+void check_ensemble(const Ensemble& e, const Shape& s, uint32_t K, char name) {
+    if (e.K != K || e.shape != s) bad(std::string("channel ") + name + ": ensemble K or shape differs from the material");
+    for (int j = 0; j < 4; ++j)
+        if (e.mode[j].size() != uint64_t(K) * s.dim(j) * s.dim(j))
+            bad(std::string("channel ") + name + ": ensemble mode " + std::to_string(j + 1) + " has the wrong size");
+}
+
+// Everything the spec requires of a material that a writer can know; the reader checks it again.
+void check_material(const Material& m, const WriteOptions& opt) {
+    if (!m.width || !m.height || !m.m1 || !m.m2) bad("width, height and patch size must be positive");
+    if (m.lights.empty() || m.views.empty()) bad("direction tables must not be empty");
+    const Shape s = m.shape();
+    if (s.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be < 2^24 (three-byte locations)");
+    if (m.K == 0 || m.K > kMaxK) bad("K must be 1..256");
+    if (m.channels.empty() || m.channels.size() > kMaxChannels) bad("1..3 channels");
+    if (opt.tile_patches_x == 0 || opt.tile_patches_y == 0) bad("tile size must be positive");
+    if (m.pre.normalize && (m.pre.mean.size() != uint64_t(s.nL) * s.nV || m.pre.stddev.size() != uint64_t(s.nL) * s.nV))
+        bad("normalisation needs nL*nV means and standard deviations");
+    const uint32_t P = m.patch_count();
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const SparseChannel& ch = m.channels[c];
+        if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
+        for (size_t d = 0; d < c; ++d)
+            if (m.channels[d].name == ch.name) bad("channel names must be distinct");
+        if (ch.tau > kMaxTau || ch.tau > s.size()) bad("tau must be <= 65535 and <= m1*m2*nL*nV");
+        if (opt.external_ensemble.empty()) check_ensemble(ch.ensemble, s, m.K, ch.name);
+        if (ch.membership.size() != P || ch.counts.size() != P) bad("membership and counts need one entry per patch");
+        uint64_t n = 0;
+        for (uint32_t p = 0; p < P; ++p) {
+            if (ch.membership[p] >= m.K) bad("membership must be < K");
+            if (ch.counts[p] > ch.tau) bad("a count exceeds tau");
+            n += ch.counts[p];
+        }
+        if (ch.locations.size() != n || ch.values.size() != n) bad("locations and values need sum(counts) entries");
+        for (uint32_t l : ch.locations)
+            if (l >= s.size()) bad("a location is >= m1*m2*nL*nV");
+    }
+}
+
+std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt) {
+    bytes::Out o;
+    o.u32(m.width); o.u32(m.height); o.u32(m.m1); o.u32(m.m2);
+    o.u32(uint32_t(m.lights.size())); o.u32(uint32_t(m.views.size())); o.u32(m.K);
+    o.u32(uint32_t(m.channels.size()));
+    o.u32(opt.tile_patches_x); o.u32(opt.tile_patches_y);
+    o.u32((m.pre.log ? uint32_t(kPreLog) : 0u) | (m.pre.yuv ? uint32_t(kPreYuv) : 0u) | (m.pre.normalize ? uint32_t(kPreNormalize) : 0u));
+    o.f32(m.pre.log_epsilon);
+    o.u32(kInterpNearestTwo);
+    o.u32(opt.external_ensemble.empty() ? kEnsembleEmbedded : kEnsembleExternal);
+    o.u32(0); o.u32(0);
+    for (const auto& ch : m.channels) {
+        o.u8(uint8_t(ch.name)); o.u8(uint8_t(ch.error_model)); o.u8(ch.encoded_with_fp16 ? 1 : 0); o.u8(0);
+        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
+    }
+    for (const auto& d : m.lights) { o.f32(d.theta); o.f32(d.phi); }
+    for (const auto& d : m.views) { o.f32(d.theta); o.f32(d.phi); }
+    o.u32(uint32_t(m.writer.size())); o.raw(m.writer.data(), m.writer.size());
+    o.u32(uint32_t(m.settings.size())); o.raw(m.settings.data(), m.settings.size());
+    return std::move(o.b);
+}
+
+std::vector<uint8_t> dict_payload(const Ensemble& e) {
+    bytes::Out o;
+    o.b.reserve(size_t(e.element_count() * 2));
+    for (int j = 0; j < 4; ++j)
+        for (float f : e.mode[j]) o.u16(float_to_half(f));
+    return std::move(o.b);
+}
+
+std::vector<uint8_t> ensr_payload(const Hash256& h, const std::string& name) {
+    bytes::Out o;
+    o.raw(h.data(), h.size());
+    o.u32(uint32_t(name.size()));
+    o.raw(name.data(), name.size());
+    return std::move(o.b);
+}
+
+std::string base_name(const std::string& path) {
+    const size_t s = path.find_last_of("/\\");
+    return s == std::string::npos ? path : path.substr(s + 1);
+}
+
+// The referenced ensemble must be exactly what the material was encoded with.
+void check_external(const Material& m, const EnsembleSet& e) {
+    for (const auto& ch : m.channels) {
+        const EnsembleChannel* found = nullptr;
+        for (const auto& ec : e.channels)
+            if (ec.name == ch.name) found = &ec;
+        if (!found) bad(std::string("external ensemble has no channel ") + ch.name);
+        if (found->ensemble.K != m.K || found->ensemble.shape != m.shape())
+            bad(std::string("external ensemble channel ") + ch.name + " has another K or shape");
+        if (!ch.ensemble.mode[0].empty()) {
+            check_ensemble(ch.ensemble, m.shape(), m.K, ch.name);
+            for (int j = 0; j < 4; ++j)
+                for (size_t i = 0; i < ch.ensemble.mode[j].size(); ++i)
+                    if (float_to_half(ch.ensemble.mode[j][i]) != float_to_half(found->ensemble.mode[j][i]))
+                        bad(std::string("channel ") + ch.name + ": dictionaries differ from the external ensemble");
+        }
+    }
+}
+}  // namespace
+
+std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt) {
+    check_material(m, opt);
+    std::vector<RawChunk> out;
+    out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt), true});
+    if (m.pre.normalize) {
+        bytes::Out o;
+        for (float f : m.pre.mean) o.f32(f);
+        for (float f : m.pre.stddev) o.f32(f);
+        out.push_back({kNORM, kNoChannel, kNoTile, std::move(o.b), true});
+    }
+    if (opt.external_ensemble.empty()) {
+        for (size_t c = 0; c < m.channels.size(); ++c)
+            out.push_back({kDICT, uint8_t(c), kNoTile, dict_payload(m.channels[c].ensemble), true});
+    } else {
+        const EnsembleSet e = read_ensemble(opt.external_ensemble);
+        check_external(m, e);
+        out.push_back({kENSR, kNoChannel, kNoTile,
+                       ensr_payload(ensemble_file_hash(opt.external_ensemble), base_name(opt.external_ensemble)), true});
+    }
+    const Tiling tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
+    std::vector<std::vector<uint64_t>> first(m.channels.size());  // first coefficient of each patch
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const auto& counts = m.channels[c].counts;
+        first[c].resize(counts.size() + 1, 0);
+        for (size_t p = 0; p < counts.size(); ++p) first[c][p + 1] = first[c][p] + counts[p];
+    }
+    std::vector<uint32_t> order;
+    for (uint32_t t = 0; t < tiling.count(); ++t) {
+        const std::vector<uint32_t> patches = tiling.patches(t);
+        for (size_t c = 0; c < m.channels.size(); ++c) {
+            const SparseChannel& ch = m.channels[c];
+            bytes::Out memb, cnts, locs, vals;
+            for (uint32_t p : patches) {
+                memb.u8(ch.membership[p]);
+                cnts.u16(ch.counts[p]);
+                // Decreasing |value| (spec "Progressive order"); stable, so ties keep the encoder's order.
+                order.resize(ch.counts[p]);
+                std::iota(order.begin(), order.end(), uint32_t(first[c][p]));
+                std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+                    return (ch.values[a] & 0x7fff) > (ch.values[b] & 0x7fff);
+                });
+                for (uint32_t i : order) {
+                    const size_t n = locs.grow(3);
+                    bytes::set_u24(&locs.b[n], ch.locations[i]);
+                    vals.u16(ch.values[i]);
+                }
+            }
+            out.push_back({kMEMB, uint8_t(c), t, std::move(memb.b), true});
+            out.push_back({kCNTS, uint8_t(c), t, std::move(cnts.b), true});
+            out.push_back({kLOCS, uint8_t(c), t, std::move(locs.b), true});
+            out.push_back({kVALS, uint8_t(c), t, std::move(vals.b), true});
+        }
+    }
+    return out;
+}
+
+std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
+    if (e.channels.empty() || e.channels.size() > kMaxChannels) bad("an ensemble file holds 1..3 channels");
+    const Ensemble& first = e.channels[0].ensemble;
+    if (first.K == 0 || first.K > kMaxK) bad("K must be 1..256");
+    if (first.shape.size() == 0 || first.shape.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be 1..2^24-1");
+    bytes::Out o;
+    o.u32(first.shape.m1); o.u32(first.shape.m2); o.u32(first.shape.nL); o.u32(first.shape.nV);
+    o.u32(first.K); o.u32(uint32_t(e.channels.size())); o.u32(0); o.u32(0);
+    for (size_t c = 0; c < e.channels.size(); ++c) {
+        const auto& ch = e.channels[c];
+        if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
+        for (size_t d = 0; d < c; ++d)
+            if (e.channels[d].name == ch.name) bad("channel names must be distinct");
+        check_ensemble(ch.ensemble, first.shape, first.K, ch.name);
+        o.u8(uint8_t(ch.name)); o.u8(0); o.u8(0); o.u8(0);
+        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
+    }
+    std::vector<RawChunk> out;
+    out.push_back({kEMET, kNoChannel, kNoTile, std::move(o.b), true});
+    for (size_t c = 0; c < e.channels.size(); ++c)
+        out.push_back({kDICT, uint8_t(c), kNoTile, dict_payload(e.channels[c].ensemble), true});
+    if (!e.training_json.empty())
+        out.push_back({ktrai, kNoChannel, kNoTile, std::vector<uint8_t>(e.training_json.begin(), e.training_json.end()), true});
+    return out;
+}
+
+std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt) {
+    return assemble(material_chunks(m, opt), AssembleOptions{kKindMaterial, kVersionMinor, opt.compress, opt.zstd_level});
+}
+void write_material(const std::string& path, const Material& m, const WriteOptions& opt) {
+    write_file_atomic(path, write_material_memory(m, opt));
+}
+std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt) {
+    return assemble(ensemble_chunks(e), AssembleOptions{kKindEnsemble, kVersionMinor, opt.compress, opt.zstd_level});
+}
+void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt) {
+    write_file_atomic(path, write_ensemble_memory(e, opt));
+}
+
+}  // namespace btfz
