@@ -41,8 +41,9 @@ void validate_directions(const std::vector<Direction>& t, const std::string& wha
         if (t[i].theta < 0 || t[i].theta > float(M_PI / 2) + 1e-6f) throw std::runtime_error(id + " is below the horizon");
         direction_to_vector(t[i], v[i].data());
         for (size_t j = 0; j < i; ++j) {
-            const double d = double(v[i][0]) * v[j][0] + double(v[i][1]) * v[j][1] + double(v[i][2]) * v[j][2];
-            if (d > std::cos(1e-4)) throw std::runtime_error(id + " duplicates direction " + std::to_string(j));
+            // Chord length ~ angle for close directions, and robust to rounding unlike acos(dot).
+            const double dx = double(v[i][0]) - v[j][0], dy = double(v[i][1]) - v[j][1], dz = double(v[i][2]) - v[j][2];
+            if (dx * dx + dy * dy + dz * dz < 1e-8) throw std::runtime_error(id + " duplicates direction " + std::to_string(j));
         }
     }
 }

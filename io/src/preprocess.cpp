@@ -17,8 +17,40 @@ uint32_t block_side(uint64_t pairs) {
 }
 }  // namespace
 
+namespace {
+// The reference's rounded forward constants (colour.hpp rgb_to_yuv) are not the exact inverse of its
+// rounded inverse constants (yuv_to_rgb, used by every decoder): the round trip is off by ~3e-5. Our
+// encoder therefore uses the exact inverse of the decoders' matrix, so decoding undoes it to float
+// precision; the two forward matrices differ by less than 3e-5 per coefficient.
+struct ExactYuv {
+    double m[3][3];
+    ExactYuv() {
+        double d[3][3];
+        for (int c = 0; c < 3; ++c) {
+            float e[3] = {0, 0, 0}, rgb[3];
+            e[c] = 1;
+            yuv_to_rgb(e, rgb);
+            for (int r = 0; r < 3; ++r) d[r][c] = rgb[r];
+        }
+        const double det = d[0][0] * (d[1][1] * d[2][2] - d[1][2] * d[2][1]) -
+                           d[0][1] * (d[1][0] * d[2][2] - d[1][2] * d[2][0]) +
+                           d[0][2] * (d[1][0] * d[2][1] - d[1][1] * d[2][0]);
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) {
+                const int r1 = (c + 1) % 3, r2 = (c + 2) % 3, c1 = (r + 1) % 3, c2 = (r + 2) % 3;
+                m[r][c] = (d[r1][c1] * d[r2][c2] - d[r1][c2] * d[r2][c1]) / det;
+            }
+    }
+};
+const ExactYuv kYuv;
+}  // namespace
+
 void forward_sample(const Preprocess& pre, uint32_t j, const float rgb[3], float c[3]) {
-    rgb_to_log_channels(pre, rgb, c);
+    double t[3] = {rgb[0], rgb[1], rgb[2]};
+    if (pre.log)
+        for (double& x : t) x = std::log(x + double(pre.log_epsilon));
+    for (int i = 0; i < 3; ++i)
+        c[i] = pre.yuv ? float(kYuv.m[i][0] * t[0] + kYuv.m[i][1] * t[1] + kYuv.m[i][2] * t[2]) : float(t[i]);
     for (int i = 0; i < 3; ++i) c[i] = normalize(pre, j, c[i]);
 }
 

@@ -175,12 +175,12 @@ struct Tile {
         j = std::clamp(j, 0, h - 1);
         return attr[size_t(j) * w + i].h;
     }
-    // Bilinear height at a point in image coordinates.
+    // Bilinear height at a point in image coordinates. The integer part is split off before the tile
+    // origin is subtracted, so results are bit-identical whichever tile a texel is rendered in.
     float height(float x, float y) const {
-        const float lx = x - float(ox), ly = y - float(oy);
-        const float fx = std::floor(lx), fy = std::floor(ly);
-        const int32_t i = int32_t(fx), j = int32_t(fy);
-        const float tx = lx - fx, ty = ly - fy;
+        const float fx = std::floor(x), fy = std::floor(y);
+        const int32_t i = int32_t(int64_t(fx) - ox), j = int32_t(int64_t(fy) - oy);
+        const float tx = x - fx, ty = y - fy;
         const float a = height_local(i, j), b = height_local(i + 1, j);
         const float c = height_local(i, j + 1), d = height_local(i + 1, j + 1);
         return (a + (b - a) * tx) * (1 - ty) + (c + (d - c) * tx) * ty;
@@ -373,9 +373,10 @@ void SyntheticSource::render(int64_t x0, int64_t y0, uint32_t w, uint32_t h, con
                     hx = float(cx) + hit * V[0];
                     hy = float(cy) + hit * V[1];
                 }
-                const float lx = hx - float(t.ox), ly = hy - float(t.oy);
-                const int32_t i = std::clamp(int32_t(std::floor(lx)), 0, t.w - 2), j = std::clamp(int32_t(std::floor(ly)), 0, t.h - 2);
-                const float fx = std::clamp(lx - i, 0.f, 1.f), fy = std::clamp(ly - j, 0.f, 1.f);
+                const float flx = std::floor(hx), fly = std::floor(hy);
+                const int32_t i = std::clamp(int32_t(int64_t(flx) - t.ox), 0, t.w - 2);
+                const int32_t j = std::clamp(int32_t(int64_t(fly) - t.oy), 0, t.h - 2);
+                const float fx = std::clamp(hx - flx, 0.f, 1.f), fy = std::clamp(hy - fly, 0.f, 1.f);
                 const float wgt[4] = {(1 - fx) * (1 - fy), fx * (1 - fy), (1 - fx) * fy, fx * fy};
                 const int32_t ci[4] = {i, i + 1, i, i + 1}, cj[4] = {j, j, j + 1, j + 1};
                 float n[3] = {0, 0, 0};

@@ -20,4 +20,11 @@ void write_exr(const std::string& path, const ExrImage& img);
 // Throws std::runtime_error naming the file when it cannot be read or lacks a channel.
 ExrImage read_exr_rgb(const std::string& path);
 
+// Size of an EXR's data window; checks that R, G and B exist. Throws naming the file.
+void exr_rgb_size(const std::string& path, uint32_t& width, uint32_t& height);
+
+// Rows [y0, y0 + rows) of an RGB EXR of the expected size into out[(c * rows + y) * width + x].
+void read_exr_rgb_rows(const std::string& path, uint32_t width, uint32_t height, uint32_t y0, uint32_t rows,
+                       float* out);
+
 }  // namespace btfz::io
