@@ -1,0 +1,199 @@
+// Algorithm 1 driver: deterministic annealing (outer loop, lines 3-4 and 23), dictionary
+// iterations (inner loop, lines 5-22) over a streamed training set, Procrustes update (line 20).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <stdexcept>
+
+#include "btfz/engine/ensemble.hpp"
+#include "btfz/engine/train.hpp"
+
+namespace btfz::engine {
+
+MemoryTrainingSet::MemoryTrainingSet(Shape s, std::vector<float> data)
+    : shape_(s), data_(std::move(data)), count_(s.size() ? data_.size() / s.size() : 0) {
+    if (s.size() == 0 || data_.size() % s.size() != 0)
+        throw std::invalid_argument("training set: data size is not a multiple of the data point size");
+}
+
+void MemoryTrainingSet::read(uint64_t first, uint32_t n, float* out) {
+    if (first + n > count_) throw std::out_of_range("training set: points past the end");
+    const uint64_t N = shape_.size();
+    std::copy(data_.begin() + first * N, data_.begin() + (first + n) * N, out);
+}
+
+namespace {
+
+void check_params(const Shape& s, const TrainParams& p) {
+    if (p.K < 1 || p.K > 255)
+        throw std::invalid_argument("--dicts: K = " + std::to_string(p.K) + " must be in 1..255");
+    if (p.tau < 1 || p.tau > s.size())
+        throw std::invalid_argument("--tau: " + std::to_string(p.tau) + " must be in 1.." +
+                                    std::to_string(s.size()) + " (the data point size)");
+    if (!(p.epsilon >= 0) || !std::isfinite(p.epsilon))
+        throw std::invalid_argument("--epsilon: must be a finite number >= 0");
+    if (!(p.beta_start > 0)) throw std::invalid_argument("beta_start must be > 0");
+    if (p.batch < 1) throw std::invalid_argument("batch must be >= 1");
+    if (p.max_iterations < 1 || p.max_rounds < 1) throw std::invalid_argument("iteration caps must be >= 1");
+}
+
+// One pass of lines 6-18 over the whole training set, in fixed batches (fixed summation order).
+bool accumulate_all(TrainingSet& data, const TrainParams& p, TrainBackend& be, double beta,
+                    const Ensemble& e, TrainAccum& acc, const TrainHooks* hooks, const TrainState* st) {
+    const uint64_t total = data.count(), N = data.shape().size();
+    acc.reset(e);
+    std::vector<float> X(uint64_t(p.batch) * N);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (uint64_t first = 0; first < total; first += p.batch) {
+        if (hooks && hooks->stop && hooks->stop->load()) return false;
+        const uint32_t n = uint32_t(std::min<uint64_t>(p.batch, total - first));
+        data.read(first, n, X.data());
+        // Each batch is summed on its own and then added: the same order for every backend and run.
+        TrainAccum part;
+        part.reset(e);
+        be.accumulate(X.data(), n, p, beta, part);
+        acc.add(part);
+        if (hooks && hooks->progress && st) {
+            const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            TrainProgress pr;
+            pr.round = st->round;
+            pr.iteration = st->iteration + 1;
+            pr.beta = beta;
+            pr.points_done = first + n;
+            pr.points_total = total;
+            pr.mean_error = acc.min_error / (double(acc.points) * N);
+            pr.binary = acc.binary / double(acc.points);
+            pr.points_per_s = el > 0 ? double(first + n) / el : 0;
+            pr.seconds_left = pr.points_per_s > 0 ? double(total - first - n) / pr.points_per_s : 0;
+            hooks->progress(pr);
+        }
+    }
+    return true;
+}
+
+// Line 20 for every k and j; returns max_{k,j} ||U_new - U_old||_F / sqrt(n_j).
+double procrustes_update(const TrainAccum& acc, Ensemble& e) {
+    double change = 0;
+    std::vector<double> U;
+    for (int j = 0; j < 4; ++j) {
+        const uint32_t n = e.shape.dim(j);
+        const uint64_t nn = uint64_t(n) * n;
+        for (uint32_t k = 0; k < e.K; ++k) {
+            float* cur = e.mode[j].data() + k * nn;
+            polar_factor(acc.Z[j].data() + k * nn, n, cur, U);
+            double d = 0;
+            for (uint64_t i = 0; i < nn; ++i) {
+                const float u = float(U[i]);
+                d += (double(u) - cur[i]) * (double(u) - cur[i]);
+                cur[i] = u;
+            }
+            change = std::max(change, std::sqrt(d / n));
+        }
+    }
+    return change;
+}
+
+}  // namespace
+
+TrainState initial_train_state(const Shape& s, const TrainParams& p) {
+    check_params(s, p);
+    TrainState st;
+    st.ensemble = random_orthonormal_ensemble(p.K, s, p.seed);  // line 1
+    st.round = 1;
+    st.beta = p.beta_start;  // line 2 (0.01) then line 4 (x2) of the first round
+    st.rounds.push_back(TrainRound{st.beta});
+    return st;
+}
+
+TrainAccum train_iteration(TrainingSet& data, const TrainParams& p, TrainBackend& be, double beta,
+                           Ensemble& e) {
+    check_params(data.shape(), p);
+    be.set_ensemble(e);
+    TrainAccum acc;
+    accumulate_all(data, p, be, beta, e, acc, nullptr, nullptr);
+    procrustes_update(acc, e);
+    return acc;
+}
+
+bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState& st, const TrainHooks& hooks) {
+    check_params(data.shape(), p);
+    if (st.ensemble.shape != data.shape() || st.ensemble.K != p.K)
+        throw std::invalid_argument("training state does not match the data shape or K");
+    if (data.count() == 0) throw std::invalid_argument("training set is empty");
+    const uint64_t N = data.shape().size();
+    while (!st.done) {
+        const auto t0 = std::chrono::steady_clock::now();
+        be.set_ensemble(st.ensemble);
+        TrainAccum acc;
+        if (!accumulate_all(data, p, be, st.beta, st.ensemble, acc, &hooks, &st)) return false;
+        Ensemble next = st.ensemble;
+        const double change = procrustes_update(acc, next);
+        TrainRound& r = st.rounds.back();
+        r.objective.push_back(acc.free_energy);
+        r.mean_error.push_back(acc.min_error / (double(acc.points) * N));
+        r.dict_change.push_back(change);
+        r.binary = acc.binary / double(acc.points);
+        r.iterations += 1;
+        st.iteration += 1;
+        st.ensemble = std::move(next);
+        st.mass = acc.mass;
+        st.hard = acc.hard;
+        // Line 22: the dictionaries converged (or the inner cap).
+        if (change < p.dict_tol || st.iteration >= p.max_iterations) {
+            // Line 23: M near binary (measured with this iteration's memberships), or the outer cap.
+            if (r.binary < p.binary_tol || st.round >= p.max_rounds) {
+                st.done = true;
+            } else {
+                st.round += 1;
+                st.iteration = 0;
+                st.beta *= 2;  // line 4
+                st.rounds.push_back(TrainRound{st.beta});
+            }
+        }
+        st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (hooks.checkpoint) hooks.checkpoint(st);
+    }
+    return true;
+}
+
+namespace {
+std::string num(double v) {
+    if (!std::isfinite(v)) return "null";
+    char b[40];
+    std::snprintf(b, sizeof b, "%.9g", v);
+    return b;
+}
+template <class T>
+std::string arr(const std::vector<T>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + num(double(v[i]));
+    return s + "]";
+}
+}  // namespace
+
+std::string train_state_json(const TrainParams& p, const TrainState& s) {
+    std::ostringstream o;
+    o << "{\"algorithm\":\"SparseBTF Algorithm 1 (deterministic annealing, Procrustes update)\""
+      << ",\"K\":" << p.K << ",\"tau\":" << p.tau << ",\"epsilon\":" << num(p.epsilon) << ",\"seed\":" << p.seed
+      << ",\"beta_start\":" << num(p.beta_start) << ",\"dict_tol\":" << num(p.dict_tol)
+      << ",\"max_iterations\":" << p.max_iterations << ",\"binary_tol\":" << num(p.binary_tol)
+      << ",\"max_rounds\":" << p.max_rounds << ",\"weight_floor\":" << num(p.weight_floor)
+      << ",\"batch\":" << p.batch << ",\"seconds\":" << num(s.seconds) << ",\"finished\":" << (s.done ? "true" : "false")
+      << ",\"rounds\":" << s.rounds.size() << ",\"final_beta\":" << num(s.beta);
+    uint32_t iters = 0;
+    for (const auto& r : s.rounds) iters += r.iterations;
+    o << ",\"iterations\":" << iters << ",\"membership_mass\":" << arr(s.mass)
+      << ",\"membership_histogram\":" << arr(s.hard) << ",\"per_round\":[";
+    for (size_t i = 0; i < s.rounds.size(); ++i) {
+        const auto& r = s.rounds[i];
+        o << (i ? "," : "") << "{\"beta\":" << num(r.beta) << ",\"iterations\":" << r.iterations
+          << ",\"objective\":" << arr(r.objective) << ",\"mean_error\":" << arr(r.mean_error)
+          << ",\"dict_change\":" << arr(r.dict_change) << ",\"binary\":" << num(r.binary) << "}";
+    }
+    o << "]}";
+    return o.str();
+}
+
+}  // namespace btfz::engine

@@ -1,0 +1,142 @@
+// Orthogonal Procrustes update of Algorithm 1, line 20: U = Z (Z^T Z)^(-1/2), the polar factor of Z.
+//
+// Computed on the host in double through a cyclic Jacobi eigen-decomposition of Z^T Z. Why here and
+// not Newton-Schulz on the device: the update costs O(K * sum_j n_j^3) once per iteration
+// (about 10^9 flops for K = 8 at the UBO2014 shape, ~1 s), while the Z accumulation before it costs
+// O(points * K * N * sum_j n_j) (~10^13 flops for 2880 points); the update is < 1e-4 of the work.
+// Jacobi in double is exact to rounding even when Z is ill-conditioned or rank deficient (atoms
+// that no point used), where Newton-Schulz in float converges slowly or not to an orthonormal U.
+#include <algorithm>
+#include <cmath>
+
+#include "btfz/engine/train.hpp"
+
+namespace btfz::engine {
+
+namespace {
+
+// Eigen-decomposition of the symmetric n x n matrix A (column-major, destroyed): A = V diag(w) V^T.
+void jacobi_eigen(std::vector<double>& A, uint32_t n, std::vector<double>& w, std::vector<double>& V) {
+    V.assign(uint64_t(n) * n, 0.0);
+    for (uint32_t i = 0; i < n; ++i) V[i * uint64_t(n) + i] = 1.0;
+    auto a = [&](uint32_t r, uint32_t c) -> double& { return A[c * uint64_t(n) + r]; };
+    for (int sweep = 0; sweep < 60; ++sweep) {
+        double off = 0, diag = 0;
+        for (uint32_t c = 0; c < n; ++c)
+            for (uint32_t r = 0; r < n; ++r) (r == c ? diag : off) += a(r, c) * a(r, c);
+        if (off <= 1e-30 * diag || off == 0) break;
+        for (uint32_t p = 0; p + 1 < n; ++p)
+            for (uint32_t q = p + 1; q < n; ++q) {
+                const double apq = a(p, q);
+                if (std::fabs(apq) < 1e-300) continue;
+                const double theta = (a(q, q) - a(p, p)) / (2 * apq);
+                const double t = (theta >= 0 ? 1.0 : -1.0) / (std::fabs(theta) + std::sqrt(theta * theta + 1));
+                const double c = 1 / std::sqrt(t * t + 1), s = t * c;
+                for (uint32_t k = 0; k < n; ++k) {  // A <- A J (columns p, q)
+                    const double akp = a(k, p), akq = a(k, q);
+                    a(k, p) = c * akp - s * akq;
+                    a(k, q) = s * akp + c * akq;
+                }
+                for (uint32_t k = 0; k < n; ++k) {  // A <- J^T A (rows p, q)
+                    const double apk = a(p, k), aqk = a(q, k);
+                    a(p, k) = c * apk - s * aqk;
+                    a(q, k) = s * apk + c * aqk;
+                }
+                for (uint32_t k = 0; k < n; ++k) {  // V <- V J
+                    double& vp = V[p * uint64_t(n) + k];
+                    double& vq = V[q * uint64_t(n) + k];
+                    const double x = vp, y = vq;
+                    vp = c * x - s * y;
+                    vq = s * x + c * y;
+                }
+            }
+    }
+    w.resize(n);
+    for (uint32_t i = 0; i < n; ++i) w[i] = a(i, i);
+}
+
+}  // namespace
+
+bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vector<double>& U) {
+    const uint64_t nn = uint64_t(n) * n;
+    U.assign(nn, 0.0);
+    double zmax = 0;
+    for (uint64_t i = 0; i < nn; ++i) zmax = std::max(zmax, std::fabs(Z[i]));
+    if (zmax == 0) {
+        for (uint64_t i = 0; i < nn; ++i) U[i] = fallback[i];
+        return false;
+    }
+    // A = Z^T Z (scaled by 1/zmax^2 to keep its range away from under/overflow; U is scale-free).
+    std::vector<double> Zs(Z, Z + nn), A(nn, 0.0), w, V;
+    for (auto& z : Zs) z /= zmax;
+    for (uint32_t c = 0; c < n; ++c)
+        for (uint32_t r = 0; r <= c; ++r) {
+            double s = 0;
+            for (uint32_t i = 0; i < n; ++i) s += Zs[r * uint64_t(n) + i] * Zs[c * uint64_t(n) + i];
+            A[c * uint64_t(n) + r] = A[r * uint64_t(n) + c] = s;
+        }
+    jacobi_eigen(A, n, w, V);
+    // Q's columns: q_i = Z v_i / sqrt(w_i) (orthonormal for w_i > 0). Then U = Q V^T, because
+    // Z = Q diag(sqrt w) V^T and (Z^T Z)^(-1/2) = V diag(1/sqrt w) V^T.
+    // Largest eigenvalues first so that rank-deficient directions are completed last.
+    std::vector<uint32_t> order(n);
+    for (uint32_t i = 0; i < n; ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return w[a] > w[b] || (w[a] == w[b] && a < b); });
+    const double wmax = std::max(w[order[0]], 1e-300);
+    std::vector<double> Q(nn, 0.0);
+    auto col = [&](std::vector<double>& M, uint32_t c) { return M.data() + c * uint64_t(n); };
+    std::vector<double> q(n);
+    for (uint32_t oi = 0; oi < n; ++oi) {
+        const uint32_t i = order[oi];
+        const double* v = col(V, i);
+        // Rank-deficient direction (relative eigenvalue below double rounding of Z^T Z): use the
+        // previous dictionary's direction U_old v_i instead of Z v_i; Gram-Schmidt makes it orthogonal.
+        const bool weak = w[i] <= 1e-24 * wmax * n;
+        for (uint32_t r = 0; r < n; ++r) {
+            double s = 0;
+            for (uint32_t c = 0; c < n; ++c) s += (weak ? double(fallback[c * uint64_t(n) + r]) : Zs[c * uint64_t(n) + r]) * v[c];
+            q[r] = s;
+        }
+        // Modified Gram-Schmidt against the columns already placed, twice (also cleans rounding in
+        // the well-conditioned case, where it changes q by rounding only).
+        for (int pass = 0; pass < 2; ++pass)
+            for (uint32_t pj = 0; pj < oi; ++pj) {
+                const double* o = col(Q, order[pj]);
+                double d = 0;
+                for (uint32_t r = 0; r < n; ++r) d += o[r] * q[r];
+                for (uint32_t r = 0; r < n; ++r) q[r] -= d * o[r];
+            }
+        double norm = 0;
+        for (double x : q) norm += x * x;
+        norm = std::sqrt(norm);
+        if (norm < 1e-8) {
+            // Degenerate even so: the first unit vector not yet spanned.
+            for (uint32_t u = 0; u < n && norm < 0.5; ++u) {
+                std::fill(q.begin(), q.end(), 0.0);
+                q[u] = 1;
+                for (int pass = 0; pass < 2; ++pass)
+                    for (uint32_t pj = 0; pj < oi; ++pj) {
+                        const double* o = col(Q, order[pj]);
+                        double d = 0;
+                        for (uint32_t r = 0; r < n; ++r) d += o[r] * q[r];
+                        for (uint32_t r = 0; r < n; ++r) q[r] -= d * o[r];
+                    }
+                norm = 0;
+                for (double x : q) norm += x * x;
+                norm = std::sqrt(norm);
+            }
+        }
+        double* dst = col(Q, i);
+        for (uint32_t r = 0; r < n; ++r) dst[r] = q[r] / norm;
+    }
+    // U = Q V^T: U[r, c] = sum_i Q[r, i] V[c, i].
+    for (uint32_t c = 0; c < n; ++c)
+        for (uint32_t r = 0; r < n; ++r) {
+            double s = 0;
+            for (uint32_t i = 0; i < n; ++i) s += Q[i * uint64_t(n) + r] * V[i * uint64_t(n) + c];
+            U[c * uint64_t(n) + r] = s;
+        }
+    return true;
+}
+
+}  // namespace btfz::engine
