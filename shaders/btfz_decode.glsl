@@ -11,7 +11,7 @@
 //   vec3  btfz_rgb_sampled(uint x, uint y, uint l, uint v)        linear RGB at sampled directions
 //   vec3  btfz_rgb(uint x, uint y, vec3 light, vec3 view)         linear RGB at any directions (Eq. 1)
 // Directions are unit vectors in the material's tangent frame (z = normal). Texel (x, y) must be
-// inside the image; slot 0/1/2 = Y/U/V (or R/G/B).
+// inside the image; slot 0/1/2 = Y/U/V (or R/G/B). An absent channel counts as 0 in log space.
 #ifndef BTFZ_DECODE_GLSL
 #define BTFZ_DECODE_GLSL
 
@@ -109,24 +109,26 @@ vec3 btfz_rgb_sampled(uint x, uint y, uint l, uint v) {
     const uint j = l + BTFZ_WORD(BTFZ_H_NL) * v;
     const float mean = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j), sd = btfz_f(BTFZ_WORD(BTFZ_H_STD) + j);
     vec3 c;
-    for (uint s = 0u; s < 3u; ++s) c[s] = mean + sd * btfz_value(s, x, y, l, v);
+    for (uint s = 0u; s < 3u; ++s) c[s] = btfz_has(s) ? mean + sd * btfz_value(s, x, y, l, v) : 0.0;
     return btfz_to_rgb(c);
 }
 
 // Two nearest sampled directions (largest dot product, ties to the lower index) and their
-// weights w0 = a1 / (a0 + a1), w1 = a0 / (a0 + a1) from the angles a0 <= a1 (spec "Angular
+// weights w0 = a1 / (a0 + a1), w1 = a0 / (a0 + a1) from the angles a0 <= a1, a = atan2(|d x t|, d.t) (spec "Angular
 // interpolation"); one direction, or a0 + a1 == 0, gives weights (1, 0).
 void btfz_nearest_two(uint table, uint n, vec3 d, out uvec2 idx, out vec2 w) {
     float b0 = -2.0, b1 = -2.0;
+    vec3 t0 = vec3(0, 0, 1), t1 = vec3(0, 0, 1);
     idx = uvec2(0u);
     for (uint i = 0u; i < n; ++i) {
         const vec3 t = vec3(btfz_f(table + 3u * i), btfz_f(table + 3u * i + 1u), btfz_f(table + 3u * i + 2u));
         const float dt = dot(d, t);
-        if (dt > b0) { b1 = b0; idx.y = idx.x; b0 = dt; idx.x = i; }
-        else if (dt > b1) { b1 = dt; idx.y = i; }
+        if (dt > b0) { b1 = b0; idx.y = idx.x; t1 = t0; b0 = dt; idx.x = i; t0 = t; }
+        else if (dt > b1) { b1 = dt; idx.y = i; t1 = t; }
     }
     if (n < 2u) { idx.y = idx.x; w = vec2(1.0, 0.0); return; }
-    const float a0 = acos(clamp(b0, -1.0, 1.0)), a1 = acos(clamp(b1, -1.0, 1.0));
+    // atan2(|d x t|, d . t): accurate near 0, where acos(dot) is not.
+    const float a0 = atan(length(cross(d, t0)), b0), a1 = atan(length(cross(d, t1)), b1);
     w = (a0 + a1 <= 0.0) ? vec2(1.0, 0.0) : vec2(a1, a0) / (a0 + a1);
 }
 
@@ -146,7 +148,7 @@ vec3 btfz_rgb(uint x, uint y, vec3 light, vec3 view) {
         }
     const float mean = wl.x * (wv.x * mn[0][0] + wv.y * mn[0][1]) + wl.y * (wv.x * mn[1][0] + wv.y * mn[1][1]);
     vec3 c;
-    for (uint s = 0u; s < 3u; ++s) c[s] = mean + btfz_eval(s, x, y, ls, wl, vs, wv, sc);
+    for (uint s = 0u; s < 3u; ++s) c[s] = btfz_has(s) ? mean + btfz_eval(s, x, y, ls, wl, vs, wv, sc) : 0.0;
     return btfz_to_rgb(c);
 }
 

@@ -18,7 +18,7 @@ endfunction()
 
 btfz_test_area(format btfz_format ${BTFZ_ZSTD})
 if(BTFZ_VULKAN)
-  btfz_test_area(engine btfz_engine)
+  btfz_test_area(engine btfz_engine btfz_io)
   btfz_test_area(io btfz_io btfz_engine)
   btfz_test_area(train btfz_engine btfz_io)
 endif()

@@ -36,6 +36,7 @@ void compare(const engine::PointCode& g, const engine::PointCode& r, double eps,
             // Only allowed where |s| values are equal to float rounding (near-ties).
             ++mismatched;
             CHECK(std::fabs(std::fabs(g.values[z]) - std::fabs(r.values[z])) <= 1e-5 * std::fabs(r.values[0]));
+            continue;
         }
         CHECK(g.values[z] == Approx(r.values[z]).epsilon(1e-4).margin(1e-5 * std::fabs(r.values[0])));
     }

@@ -24,21 +24,25 @@ inline void direction_to_vector(Direction d, float v[3]) {
 
 // Nearest = largest dot product of unit vectors (smallest great-circle angle); ties go to the lower
 // index. The second nearest is the best of the others by the same rule. With angles a0 <= a1
-// (a = acos(clamp(dot, -1, 1))): w0 = a1 / (a0 + a1), w1 = a0 / (a0 + a1); when a0 + a1 == 0, or
-// the table has one direction, w = (1, 0) and both indices name the nearest.
+// (a = atan2(|q x t|, q . t), accurate near 0 where acos is not): w0 = a1 / (a0 + a1),
+// w1 = a0 / (a0 + a1); when a0 + a1 == 0, or the table has one direction, w = (1, 0) and both
+// indices name the nearest.
 inline AngularPair nearest_two(const std::vector<Direction>& table, Direction d) {
     float q[3];
     direction_to_vector(d, q);
     AngularPair r;
     float best[2] = {-2.f, -2.f};
+    float vec[2][3] = {{0, 0, 1}, {0, 0, 1}};
     for (uint32_t i = 0; i < table.size(); ++i) {
         float t[3];
         direction_to_vector(table[i], t);
         const float dot = q[0] * t[0] + q[1] * t[1] + q[2] * t[2];
         if (dot > best[0]) {
+            for (int c = 0; c < 3; ++c) { vec[1][c] = vec[0][c]; vec[0][c] = t[c]; }
             best[1] = best[0]; r.index[1] = r.index[0];
             best[0] = dot; r.index[0] = i;
         } else if (dot > best[1]) {
+            for (int c = 0; c < 3; ++c) vec[1][c] = t[c];
             best[1] = dot; r.index[1] = i;
         }
     }
@@ -46,8 +50,12 @@ inline AngularPair nearest_two(const std::vector<Direction>& table, Direction d)
         r.index[1] = r.index[0];
         return r;
     }
-    const float a0 = std::acos(std::fmin(1.f, std::fmax(-1.f, best[0])));
-    const float a1 = std::acos(std::fmin(1.f, std::fmax(-1.f, best[1])));
+    auto angle = [&q](const float* t, float dot) {
+        const float cx = q[1] * t[2] - q[2] * t[1], cy = q[2] * t[0] - q[0] * t[2], cz = q[0] * t[1] - q[1] * t[0];
+        return std::atan2(std::sqrt(cx * cx + cy * cy + cz * cz), dot);
+    };
+    const float a0 = angle(vec[0], best[0]);
+    const float a1 = angle(vec[1], best[1]);
     if (a0 + a1 <= 0.f) {
         r.weight[0] = 1.f; r.weight[1] = 0.f;
         return r;

@@ -1,0 +1,72 @@
+// GPU decoding (btfz_decode.glsl) against the CPU evaluator of format/ on random materials.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "btfz/engine/decoder.hpp"
+#include "btfz/evaluate.hpp"
+#include "engine_fixture.hpp"
+#include "material_fixture.hpp"
+
+using namespace btfz;
+
+TEST_CASE("GPU decode equals the CPU evaluator: sampled values, sampled RGB, Eq. 1 RGB") {
+    std::random_device rd;
+    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
+    INFO("seed " << seed);
+    struct Case { uint32_t w, h, m1, m2, nL, nV, K, tau; };
+    const Case cases[] = {{13, 7, 4, 3, 5, 6, 3, 20}, {20, 20, 10, 10, 9, 7, 2, 40}, {5, 9, 2, 5, 1, 3, 1, 8}};
+    uint32_t i = 0;
+    for (const Case& c : cases) {
+        const Material m = test::random_material(c.w, c.h, c.m1, c.m2, c.nL, c.nV, c.K, c.tau, seed + i++);
+        const Evaluator ev(m);
+        engine::GpuDecoder dec(test::context(), m);
+        engine::Rng rng(seed ^ i);
+        std::vector<engine::TexelQuery> q(150);
+        for (auto& t : q) {
+            t.x = uint32_t(rng.next() % c.w);
+            t.y = uint32_t(rng.next() % c.h);
+            t.light = uint32_t(rng.next() % c.nL);
+            t.view = uint32_t(rng.next() % c.nV);
+            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+        }
+        const auto vals = dec.values(q);
+        const auto rgbs = dec.rgb_sampled(q);
+        const auto rgbd = dec.rgb(q);
+        for (size_t n = 0; n < q.size(); ++n) {
+            const auto& t = q[n];
+            for (size_t ch = 0; ch < 3; ++ch) {
+                const float r = ev.value(ch, t.x, t.y, t.light, t.view);
+                CHECK(vals[3 * n + ch] == Approx(r).epsilon(1e-4).margin(1e-4));
+            }
+            float a[3], b[3];
+            ev.rgb(t.x, t.y, t.light, t.view, a);
+            ev.rgb_at(t.x, t.y, t.light_dir, t.view_dir, b);
+            for (int ch = 0; ch < 3; ++ch) {
+                CHECK(rgbs[3 * n + ch] == Approx(a[ch]).epsilon(1e-4).margin(1e-6));
+                CHECK(rgbd[3 * n + ch] == Approx(b[ch]).epsilon(1e-3).margin(1e-6));
+            }
+        }
+    }
+    CHECK(test::context().validation_errors() == 0);
+}
+
+TEST_CASE("Eq. 1 at a sampled direction equals the sampled value") {
+    const Material m = test::random_material(10, 10, 5, 5, 6, 6, 2, 30, 42);
+    engine::GpuDecoder dec(test::context(), m);
+    std::vector<engine::TexelQuery> q;
+    for (uint32_t l = 0; l < 6; ++l) {
+        engine::TexelQuery t;
+        t.x = 3 + l;
+        t.y = 7;
+        t.light = l;
+        t.view = 5 - l;
+        t.light_dir = m.lights[l];
+        t.view_dir = m.views[5 - l];
+        q.push_back(t);
+    }
+    const auto a = dec.rgb_sampled(q), b = dec.rgb(q);
+    for (size_t i = 0; i < a.size(); ++i) CHECK(b[i] == Approx(a[i]).epsilon(1e-4));
+}
