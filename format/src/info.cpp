@@ -57,10 +57,10 @@ struct Summary {
             else if (c.type == kDICT && has_ch) add(ch[c.channel].dict, c);
             else if (c.type == kNORM) norm += c.stored_bytes;
             else if (c.type == kMETA) {
-                const uint64_t d = 8ull * (r.material().lights.size() + r.material().views.size());
-                directions += d;
-                meta_rest += c.stored_bytes > d ? c.stored_bytes - d : 0;
-            } else other += c.stored_bytes;
+                meta_rest += c.stored_bytes;
+                directions += 8ull * (r.material().lights.size() + r.material().views.size());
+            } else if (c.type == kEMET) meta_rest += c.stored_bytes;
+            else other += c.stored_bytes;
         }
         for (auto& c : ch) {
             const StorageTerms t = storage_formula_channel(patches, s, K, c.tau);
@@ -120,8 +120,8 @@ std::string text(const Reader& r) {
     }
     o += fmt("\nstorage formula %llu bytes (dictionaries %llu)%s; file %llu bytes\n", ull(s.formula), ull(s.dict_formula),
              r.has_external_ensemble() ? ", dictionaries in the external ensemble" : "", ull(s.file));
-    o += fmt("outside the formula: normalisation %llu, directions %llu, other metadata %llu, header + index %llu, padding %llu, other chunks %llu\n",
-             ull(s.norm), ull(s.directions), ull(s.meta_rest), ull(s.header_index), ull(s.padding), ull(s.other));
+    o += fmt("outside the formula: normalisation %llu, metadata %llu (direction tables %llu uncompressed), header + index %llu, padding %llu, other chunks %llu\n",
+             ull(s.norm), ull(s.meta_rest), ull(s.directions), ull(s.header_index), ull(s.padding), ull(s.other));
     o += "\n   #  type  ch  tile        offset        stored  uncompressed  comp  checksum\n";
     for (size_t i = 0; i < r.chunks().size(); ++i) {
         const ChunkInfo& c = r.chunks()[i];

@@ -1,0 +1,114 @@
+// Untrusted input: truncations, byte damage and reader limits end in FormatError, never a crash.
+#include <catch2/catch.hpp>
+
+#include "btfz/container.hpp"
+#include "btfz/reader.hpp"
+#include "btfz/validate.hpp"
+#include "support.hpp"
+
+using namespace btfz;
+
+namespace {
+std::vector<uint8_t> small_file(bool compress) {
+    test::Params p;
+    p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 4;
+    WriteOptions o;
+    o.tile_patches_x = 2;
+    o.tile_patches_y = 2;
+    o.compress = compress;
+    return write_material_memory(test::random_material(p, 42), o);
+}
+}  // namespace
+
+TEST_CASE("every truncation of a small valid file is rejected with an error") {
+    for (bool z : {false, true}) {
+        const std::vector<uint8_t> f = small_file(z);
+        REQUIRE_NOTHROW(read_material_memory(f.data(), f.size()));
+        for (size_t n = 0; n < f.size(); ++n) {
+            INFO("length " << n << " of " << f.size());
+            std::vector<uint8_t> t(f.begin(), f.begin() + n);  // own buffer: overreads would show under ASan
+            try {
+                read_material_memory(t.data(), t.size());
+                FAIL("truncated file accepted");
+            } catch (const FormatError& e) {
+                REQUIRE(e.kind == ErrorKind::Truncated);
+                REQUIRE(std::string(e.what()).find("at byte") != std::string::npos);
+            }
+            const ValidationResult r = validate_memory(t.data(), t.size());
+            REQUIRE(!r.valid());
+            REQUIRE((r.messages.back().id == issue::kFileTooShort || r.messages.back().id == issue::kTruncated));
+        }
+    }
+}
+
+TEST_CASE("a truncated file is reported as truncated, with the offset where it ends") {
+    const std::vector<uint8_t> f = small_file(true);
+    try {
+        read_material_memory(f.data(), f.size() - 10);
+        FAIL();
+    } catch (const FormatError& e) {
+        REQUIRE(e.kind == ErrorKind::Truncated);
+        REQUIRE(e.issue_id == issue::kTruncated);
+        REQUIRE(e.offset == f.size() - 10);
+    }
+}
+
+TEST_CASE("damaging any byte never crashes the reader or the validator") {
+    for (bool z : {false, true}) {
+        const std::vector<uint8_t> f = small_file(z);
+        size_t rejected = 0;
+        for (size_t i = 0; i < f.size(); ++i) {
+            for (uint8_t x : {uint8_t(0xFF), uint8_t(0x01)}) {
+                std::vector<uint8_t> d = f;
+                d[i] ^= x;
+                bool ok = true;
+                try {
+                    read_material_memory(d.data(), d.size());
+                } catch (const FormatError&) {
+                    ok = false;
+                }
+                const bool valid = validate_memory(d.data(), d.size()).valid();
+                REQUIRE(ok == valid);  // the validator accepts exactly what the reader accepts
+                rejected += !ok;
+            }
+        }
+        // Only padding between payloads is outside every checksum.
+        CHECK(rejected > f.size());
+    }
+}
+
+TEST_CASE("reader limits are enforced before allocation") {
+    const std::vector<uint8_t> f = small_file(false);
+    ReadLimits lim;
+    lim.max_chunk_bytes = 16;
+    try {
+        read_material_memory(f.data(), f.size(), lim);
+        FAIL();
+    } catch (const FormatError& e) {
+        REQUIRE(e.kind == ErrorKind::Limits);
+        REQUIRE(e.issue_id == issue::kReaderLimit);
+    }
+    lim = ReadLimits{};
+    lim.max_chunks = 3;
+    REQUIRE_THROWS_AS(read_material_memory(f.data(), f.size(), lim), FormatError);
+}
+
+TEST_CASE("a claimed huge size is refused without allocating it") {
+    // One MEMB chunk claiming 2^40 uncompressed bytes: the reader must compare with what META
+    // implies (or its limits) instead of allocating.
+    std::vector<uint8_t> f = small_file(false);
+    auto r = Reader::open_memory(f.data(), f.size());
+    size_t memb = 0;
+    while (r->chunks()[memb].type_name() != "MEMB") ++memb;
+    const uint64_t e = r->chunks()[memb].entry_offset;
+    for (int k = 0; k < 8; ++k) f[e + 32 + k] = uint8_t((uint64_t(1) << 40) >> (8 * k));
+    f[e + 5] = 1;  // zstd, so stored != uncompressed is allowed
+    // Re-seal so only the size is wrong.
+    reseal(f);
+    try {
+        read_material_memory(f.data(), f.size());
+        FAIL();
+    } catch (const FormatError& e) {
+        REQUIRE((e.issue_id == issue::kReaderLimit || e.issue_id == issue::kStreamPatchSize));
+    }
+}
