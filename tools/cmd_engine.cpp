@@ -152,11 +152,6 @@ int bench(const Argv& argv) {
     throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources)");
 }
 
-int compress(const Argv&) {
-    std::fprintf(stderr, "not implemented yet\n");
-    return 4;
-}
-
 int render(const Argv&) {
     std::fprintf(stderr, "not implemented yet\n");
     return 4;

@@ -1,0 +1,41 @@
+// Compression stage: patch batches in, sparse channels out (Algorithm 2 over a whole material).
+// Knows nothing of sources or files; the caller supplies patches through PatchReader.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include "btfz/engine/kernels.hpp"
+#include "btfz/model.hpp"
+
+namespace btfz::engine {
+
+// Fills the data points of patches [first, first + count) of every requested channel slot:
+// out[slot] points to count * N floats (nullptr for slots not requested).
+using PatchReader = std::function<void(uint32_t first, uint32_t count, float* const out[3])>;
+
+struct ChannelPlan {
+    char name = 'Y';
+    uint32_t slot = 0;        // 0, 1, 2 in the PatchReader's outputs
+    Ensemble ensemble;        // dictionaries to encode with (full precision where available)
+    EncodeParams params;
+    bool ensemble_is_fp16 = false;  // recorded in the file (SparseChannel::encoded_with_fp16)
+};
+
+struct CompressProgress {
+    uint32_t patches_done = 0, patch_count = 0;
+    double seconds = 0;
+    double mean_error = 0;  // over channels and patches so far, per element
+};
+
+// Encodes every patch of every planned channel. Batches of `batch` patches are read once and encoded
+// channel by channel, so memory is bounded by batch * N * (channels + K) floats.
+// make_kernels gives one kernel set per channel, so each keeps its dictionaries uploaded.
+std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
+                                            uint32_t patch_count, const Shape& shape,
+                                            const PatchReader& read, const std::vector<ChannelPlan>& plan,
+                                            uint32_t batch,
+                                            const std::function<void(const CompressProgress&)>& progress = {});
+
+}  // namespace btfz::engine
