@@ -275,7 +275,7 @@ void Decoder::parse_index() {
             rep.add(issue::kChunkBounds, Severity::Error, lab, eo + entry::offset,
                     "payload [" + num(c.offset) + ", +" + num(c.stored_bytes) + ") extends past the end of the file (" + num(extent) + " bytes)");
             usable[i] = false;
-        } else if (c.offset < io + n * kEntryBytes && c.stored_bytes > 0) {
+        } else if (c.stored_bytes > 0 && (c.offset < kHeaderBytes || (c.offset < io + n * kEntryBytes && c.offset + c.stored_bytes > io))) {
             rep.add(issue::kChunkOverlap, Severity::Error, lab, eo + entry::offset,
                     "payload at byte " + num(c.offset) + " overlaps the header or the index");
         }
