@@ -1,8 +1,297 @@
-// Stub: replaced by the owning area.
-#include "commands.hpp"
+// btfz export | import-sparsebtf | bench sources: BTF data in and out (io/).
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "btfz/colour.hpp"
+#include "btfz/format.hpp"
+#include "btfz/io/btfz_source.hpp"
+#include "btfz/io/exr.hpp"
+#include "btfz/io/preprocess.hpp"
+#include "btfz/io/source.hpp"
+#include "btfz/io/sparsebtf_import.hpp"
+#include "cli.hpp"
+#include "commands.hpp"
+
 namespace btfz::cmd {
-int export_image(const Argv&) { std::fprintf(stderr, "not implemented yet\n"); return 4; }
-int import_sparsebtf(const Argv&) { std::fprintf(stderr, "not implemented yet\n"); return 4; }
-int bench_sources(const Argv&) { std::fprintf(stderr, "not implemented yet\n"); return 4; }
+namespace {
+
+const char* kSourceHelp =
+    "SRC is a Bonn .btf file, an image folder (btfz-images.json + EXR per pair), a .btfz material, or\n"
+    "synth:PRESET[,size=64|64x48][,sampling=ubo2014|small|rings:N][,seed=S] with PRESET one of\n"
+    "leather, fabric, brushed_metal, stone ('small' = 25 directions, the default).\n";
+
+// Values of one (light, view) image in the requested channel and space, from linear RGB.
+// space: linear = reflectance; log = log(c + eps); normalized = the per-pair standardisation.
+void rgb_to_request(const Preprocess& pre, uint32_t j, bool want_rgb, int ch, const float rgb[3], float* out3) {
+    float c[3];
+    io::forward_sample(pre, j, rgb, c);
+    if (want_rgb) { out3[0] = c[0]; out3[1] = c[1]; out3[2] = c[2]; }
+    else out3[0] = c[ch];
 }
+
+int export_from_btfz(const io::BtfzSource& src, uint32_t l, uint32_t v, const std::string& channel,
+                     const std::string& space, io::ExrImage& img) {
+    const Material& m = src.material();
+    const uint32_t W = m.width, H = m.height, nL = uint32_t(m.lights.size());
+    const uint32_t j = l + nL * v;
+    const size_t plane = size_t(W) * H;
+    const bool want_rgb = channel == "rgb";
+    // A stored channel in the file's own spaces needs no other channel.
+    int stored = -1;
+    if (!want_rgb)
+        for (size_t c = 0; c < m.channels.size(); ++c)
+            if (m.channels[c].name == channel[0] && m.pre.yuv) stored = int(c);
+    const bool stored_space = stored >= 0 && (space == "normalized" || (space == "log" && m.pre.log) ||
+                                              (space == "linear" && !m.pre.log));
+    if (stored_space) {
+        if (space == "normalized" && !m.pre.normalize)
+            throw std::runtime_error(src.describe() + ": the file was not normalised; use --space " +
+                                     std::string(m.pre.log ? "log" : "linear"));
+        for (uint32_t y = 0; y < H; ++y)
+            for (uint32_t x = 0; x < W; ++x) {
+                const float val = src.evaluator().value(size_t(stored), x, y, l, v);
+                img.data[size_t(y) * W + x] = space == "normalized" ? val : denormalize(m.pre, j, val);
+            }
+        return 0;
+    }
+    if (!src.has_rgb()) {
+        std::string hint = stored >= 0 ? " (use --space " + std::string(m.pre.log ? "log" : "linear") + " or normalized)"
+                                       : " (use --channel with one of " + src.channel_list() + ")";
+        throw std::runtime_error(src.describe() + ": holds only channel(s) " + src.channel_list() + "; --channel " +
+                                 channel + " --space " + space + " needs all of Y, U and V" + hint);
+    }
+    if (space == "normalized" && (want_rgb || !m.pre.normalize))
+        throw std::runtime_error(src.describe() + ": --space normalized is the file's stored channel space: use it with "
+                                 "--channel " + src.channel_list());
+    Preprocess pre;
+    pre.log = space != "linear";
+    pre.log_epsilon = m.pre.log_epsilon;
+    pre.yuv = !want_rgb;
+    pre.normalize = false;
+    const int ch = want_rgb ? 0 : int(std::string("YUV").find(channel[0]));
+    for (uint32_t y = 0; y < H; ++y)
+        for (uint32_t x = 0; x < W; ++x) {
+            float rgb[3], o[3];
+            src.evaluator().rgb(x, y, l, v, rgb);
+            rgb_to_request(pre, j, want_rgb, ch, rgb, o);
+            for (size_t c = 0; c < img.channels.size(); ++c) img.data[c * plane + size_t(y) * W + x] = o[c];
+        }
+    return 0;
+}
+
+void export_from_source(const io::Source& src, uint32_t l, uint32_t v, const std::string& channel,
+                        const std::string& space, io::ExrImage& img) {
+    const uint32_t W = src.width(), H = src.height(), nL = uint32_t(src.lights().size());
+    const size_t plane = size_t(W) * H;
+    const bool want_rgb = channel == "rgb";
+    io::PreprocessOptions opt;
+    opt.log = space != "linear";
+    opt.yuv = !want_rgb;
+    opt.normalize = space == "normalized";
+    if (opt.normalize)
+        std::fprintf(stderr, "btfz export: computing per-pair statistics in one pass over %s\n", src.describe().c_str());
+    const Preprocess pre = io::compute_statistics(src, opt);
+    std::vector<float> rgb(3 * plane);
+    src.read_image(l, v, rgb.data());
+    const int ch = want_rgb ? 0 : int(std::string("YUV").find(channel[0]));
+    for (size_t t = 0; t < plane; ++t) {
+        const float in[3] = {rgb[t], rgb[plane + t], rgb[2 * plane + t]};
+        float o[3];
+        rgb_to_request(pre, l + nL * v, want_rgb, ch, in, o);
+        for (size_t c = 0; c < img.channels.size(); ++c) img.data[c * plane + t] = o[c];
+    }
+}
+}  // namespace
+
+int export_image(const Argv& argv) {
+    cli::Args a(argv, {"help"});
+    a.allow_only({"help", "light", "view", "channel", "space", "out"});
+    if (a.has("help")) {
+        std::printf("btfz export SRC --light L --view V [--channel rgb|Y|U|V] [--space linear|log|normalized]\n"
+                    "            --out FILE.exr\n"
+                    "Writes the image of sampled light L and view V (indices into the direction tables) as a float\n"
+                    "EXR, pixel (x, y) = texel (x, y). rgb gives channels R, G, B; Y, U or V one channel 'Y'.\n"
+                    "Spaces: linear reflectance, log (log(c + 1e-5)), normalized (per-pair (c - mean) / std;\n"
+                    "for a plain source the statistics take one pass over it). Default space: linear for rgb,\n"
+                    "log for Y, U, V. A .btfz is decoded; one holding only some of Y, U, V exports those\n"
+                    "channels in log or normalized space, and refuses rgb.\n%s",
+                    kSourceHelp);
+        return 0;
+    }
+    if (a.positional().size() != 1) throw cli::UsageError("expected one SRC");
+    const std::string spec = a.positional()[0], out = a.need("out");
+    const std::string channel = a.get("channel", "rgb");
+    if (channel != "rgb" && channel != "Y" && channel != "U" && channel != "V")
+        throw cli::UsageError("--channel '" + channel + "' is not rgb, Y, U or V");
+    const std::string space = a.get("space", channel == "rgb" ? "linear" : "log");
+    if (space != "linear" && space != "log" && space != "normalized")
+        throw cli::UsageError("--space '" + space + "' is not linear, log or normalized");
+    const long long L = cli::Args::parse_int("light", a.need("light")), V = cli::Args::parse_int("view", a.need("view"));
+
+    const auto src = io::open_source(spec);
+    const size_t nL = src->lights().size(), nV = src->views().size();
+    if (L < 0 || size_t(L) >= nL)
+        throw cli::UsageError("--light " + std::to_string(L) + " is outside 0.." + std::to_string(nL - 1) + " of " + spec);
+    if (V < 0 || size_t(V) >= nV)
+        throw cli::UsageError("--view " + std::to_string(V) + " is outside 0.." + std::to_string(nV - 1) + " of " + spec);
+
+    io::ExrImage img;
+    img.width = src->width();
+    img.height = src->height();
+    img.channels = channel == "rgb" ? std::vector<std::string>{"R", "G", "B"} : std::vector<std::string>{"Y"};
+    img.data.assign(img.channels.size() * img.width * img.height, 0.f);
+    if (const auto* b = dynamic_cast<const io::BtfzSource*>(src.get()))
+        export_from_btfz(*b, uint32_t(L), uint32_t(V), channel, space, img);
+    else
+        export_from_source(*src, uint32_t(L), uint32_t(V), channel, space, img);
+    img.attributes = {{"btfzSource", spec}, {"btfzChannel", channel}, {"btfzSpace", space},
+                      {"btfzLight", std::to_string(L)}, {"btfzView", std::to_string(V)}};
+    io::write_exr(out, img);
+    std::printf("wrote %s: %ux%u, light %lld, view %lld, channel %s, %s space\n", out.c_str(), img.width, img.height,
+                L, V, channel.c_str(), space.c_str());
+    return cli::kOk;
+}
+
+int import_sparsebtf(const Argv& argv) {
+    cli::Args a(argv, {"help"});
+    a.allow_only({"help", "dictionaries", "coefficients", "material", "angles", "out"});
+    if (a.has("help")) {
+        std::printf("btfz import-sparsebtf --dictionaries DIR --coefficients DIR --material NAME --angles FILE\n"
+                    "                      --out FILE.btfz\n"
+                    "Converts the SparseBTF reference release (DictEnsOrth4D{Y,U,V}.bin, Coeffs_BTF_NAME_EPS_{Y,U,V}.bin,\n"
+                    "NAME_mean_std.bin, bonn_angles.bin) into a .btfz material with exactly the published\n"
+                    "coefficients and memberships. Channels without a coefficient file are absent from the output.\n");
+        return 0;
+    }
+    const std::string out = a.need("out");
+    const io::SparseBtfImport r = io::import_sparsebtf_release(a.need("dictionaries"), a.need("coefficients"),
+                                                               a.need("material"), a.need("angles"));
+    for (const auto& n : r.notes) std::printf("%s\n", n.c_str());
+    write_material(out, r.material);
+    std::printf("wrote %s: %ux%u texels, %zu x %zu directions, channels ", out.c_str(), r.material.width,
+                r.material.height, r.material.lights.size(), r.material.views.size());
+    for (const auto& c : r.material.channels) std::printf("%c", c.name);
+    if (!r.absent.empty()) {
+        std::printf(" (absent: ");
+        for (char c : r.absent) std::printf("%c", c);
+        std::printf("; this material has no RGB)");
+    }
+    std::printf("\n");
+    return cli::kOk;
+}
+
+namespace {
+struct SourceRun {
+    double seconds = 0, stats_seconds = 0;
+    uint64_t patches = 0;
+    long peak_kib = 0;
+};
+
+// One streaming pass (statistics, then every patch in batches) in a child process, so each size's
+// peak resident memory is measured on its own.
+SourceRun run_child(const std::string& spec, uint32_t batch) {
+    int fd[2];
+    if (pipe(fd) != 0) throw std::runtime_error("pipe failed");
+    const pid_t pid = fork();
+    if (pid < 0) throw std::runtime_error("fork failed");
+    if (pid == 0) {
+        close(fd[0]);
+        SourceRun r;
+        try {
+            const auto src = io::open_source(spec);
+            const auto t0 = std::chrono::steady_clock::now();
+            const Preprocess pre = io::compute_statistics(*src, io::PreprocessOptions{});
+            const auto t1 = std::chrono::steady_clock::now();
+            io::PatchStream ps(*src, pre, 10, 10);
+            const uint64_t n = ps.shape().size();
+            std::vector<float> c0(n * batch), c1(n * batch), c2(n * batch);
+            for (uint32_t p = 0; p < ps.patch_count(); p += batch) {
+                const uint32_t k = std::min(batch, ps.patch_count() - p);
+                ps.read(p, k, c0.data(), c1.data(), c2.data());
+            }
+            r.patches = ps.patch_count();
+            r.stats_seconds = std::chrono::duration<double>(t1 - t0).count();
+            r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        } catch (const std::exception& e) {
+            std::fprintf(stderr, "btfz bench sources: %s\n", e.what());
+            _exit(3);
+        }
+        if (write(fd[1], &r, sizeof r) != ssize_t(sizeof r)) _exit(4);
+        _exit(0);
+    }
+    close(fd[1]);
+    SourceRun r;
+    const ssize_t got = read(fd[0], &r, sizeof r);
+    close(fd[0]);
+    int status = 0;
+    struct rusage ru {};
+    wait4(pid, &status, 0, &ru);
+    if (got != ssize_t(sizeof r) || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+        throw std::runtime_error("benchmark child for " + spec + " failed");
+    r.peak_kib = ru.ru_maxrss;
+    return r;
+}
+}  // namespace
+
+int bench_sources(const Argv& argv) {
+    cli::Args a(argv, {"json", "help"});
+    a.allow_only({"json", "help", "preset", "sampling", "sizes", "batch", "seed"});
+    if (a.has("help")) {
+        std::printf("btfz bench sources [--preset stone] [--sampling small] [--sizes 64,400] [--batch 16] [--json]\n"
+                    "Streams a synthetic material of each size (statistics pass, then every 10x10 patch in batches\n"
+                    "of --batch data points per channel) in a child process and prints its peak resident memory;\n"
+                    "memory is bounded by the batch, not the texel count, when the ratio stays near 1.\n");
+        return 0;
+    }
+    const std::string preset = a.get("preset", "stone"), sampling = a.get("sampling", "small");
+    const long long batch = a.get_int("batch", 16);
+    if (batch < 1 || batch > 4096) throw cli::UsageError("--batch must be 1..4096");
+    std::vector<uint32_t> sizes;
+    {
+        std::stringstream ss(a.get("sizes", "64,400"));
+        std::string s;
+        while (std::getline(ss, s, ',')) {
+            const long long v = cli::Args::parse_int("sizes", s);
+            if (v < 1 || v > 65536) throw cli::UsageError("--sizes: " + s + " is not 1..65536");
+            sizes.push_back(uint32_t(v));
+        }
+    }
+    if (sizes.empty()) throw cli::UsageError("--sizes is empty");
+    std::vector<SourceRun> runs;
+    for (uint32_t s : sizes) {
+        const std::string spec = "synth:" + preset + ",size=" + std::to_string(s) + ",sampling=" + sampling +
+                                 (a.has("seed") ? ",seed=" + a.get("seed") : "");
+        runs.push_back(run_child(spec, uint32_t(batch)));
+    }
+    const double ratio = double(runs.back().peak_kib) / double(runs.front().peak_kib);
+    if (a.has("json")) {
+        std::printf("{\"preset\": %s, \"sampling\": %s, \"batch\": %lld, \"runs\": [", cli::json_escape(preset).insert(0, "\"").append("\"").c_str(),
+                    cli::json_escape(sampling).insert(0, "\"").append("\"").c_str(), batch);
+        for (size_t i = 0; i < runs.size(); ++i)
+            std::printf("%s{\"size\": %u, \"patches\": %llu, \"seconds\": %.3f, \"statistics_seconds\": %.3f, "
+                        "\"peak_rss_kib\": %ld}",
+                        i ? ", " : "", sizes[i], (unsigned long long)runs[i].patches, runs[i].seconds,
+                        runs[i].stats_seconds, runs[i].peak_kib);
+        std::printf("], \"peak_ratio_last_first\": %.4f}\n", ratio);
+    } else {
+        std::printf("synthetic %s, sampling %s, batch %lld data points per channel\n", preset.c_str(), sampling.c_str(), batch);
+        std::printf("%10s %9s %10s %10s %14s\n", "texels", "patches", "total s", "stats s", "peak RSS MiB");
+        for (size_t i = 0; i < runs.size(); ++i)
+            std::printf("%4ux%-5u %9llu %10.2f %10.2f %14.1f\n", sizes[i], sizes[i], (unsigned long long)runs[i].patches,
+                        runs[i].seconds, runs[i].stats_seconds, runs[i].peak_kib / 1024.0);
+        std::printf("peak RSS ratio %ux%u / %ux%u: %.3f (texel ratio %.1f)\n", sizes.back(), sizes.back(), sizes.front(),
+                    sizes.front(), ratio, double(sizes.back()) * sizes.back() / (double(sizes.front()) * sizes.front()));
+    }
+    return cli::kOk;
+}
+
+}  // namespace btfz::cmd

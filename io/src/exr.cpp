@@ -8,6 +8,7 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfStringAttribute.h>
 
 #include "btfz/io/atomic_file.hpp"
 
@@ -21,6 +22,7 @@ void write_exr(const std::string& path, const ExrImage& img) {
     try {
         Imf::Header header(int(img.width), int(img.height));
         header.compression() = Imf::ZIP_COMPRESSION;
+        for (const auto& kv : img.attributes) header.insert(kv.first, Imf::StringAttribute(kv.second));
         Imf::FrameBuffer fb;
         const size_t plane = size_t(img.width) * img.height;
         for (size_t c = 0; c < img.channels.size(); ++c) {

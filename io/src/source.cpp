@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "btfz/io/bonn_btf.hpp"
+#include "btfz/io/btfz_source.hpp"
 #include "btfz/io/image_folder.hpp"
 #include "btfz/io/synth_spec.hpp"
 #include "btfz/io/synthetic.hpp"
@@ -37,6 +38,7 @@ std::unique_ptr<Source> open_source(const std::string& spec) {
     if (!fs::exists(spec, ec)) throw std::runtime_error(spec + ": no such file or folder (and not synth:PRESET)");
     const std::string ext = fs::path(spec).extension().string();
     if (ext == ".btf" || ext == ".BTF") return std::make_unique<BonnBtfSource>(spec);
+    if (ext == ".btfz") return std::make_unique<BtfzSource>(spec);
     if (fs::is_directory(spec, ec)) return std::make_unique<ImageFolderSource>(spec);
     throw std::runtime_error(spec + ": not a recognised source (expected .btf, .btfz, an image folder or synth:PRESET)");
 }

@@ -11,6 +11,7 @@ struct ExrImage {
     uint32_t width = 0, height = 0;
     std::vector<std::string> channels;  // e.g. R, G, B or Y
     std::vector<float> data;            // data[(c * height + y) * width + x]
+    std::vector<std::pair<std::string, std::string>> attributes;  // extra string attributes (written only)
 };
 
 // Writes 32-bit float channels through a temporary file renamed into place.
