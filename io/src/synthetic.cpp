@@ -204,41 +204,50 @@ float soft_shadow(const Tile& t, float x, float y, float z, const float l[3], fl
     return std::clamp(0.5f + 0.5f * worst, 0.f, 1.f);
 }
 
-// Anisotropic GGX with height-correlated Smith masking and Schlick Fresnel, plus Lambert. Returns
-// BRDF * cos(theta_l) in the local frame (n, t, b).
-void shade(const Attr& a, const float n[3], const float l[3], const float v[3], float out[3]) {
-    const float nl = n[0] * l[0] + n[1] * l[1] + n[2] * l[2];
-    if (nl <= 0) { out[0] = out[1] = out[2] = 0; return; }
-    float t[3] = {std::cos(a.tangent), std::sin(a.tangent), 0};
-    const float tn = t[0] * n[0] + t[1] * n[1] + t[2] * n[2];
-    for (int i = 0; i < 3; ++i) t[i] -= tn * n[i];
-    const float tl = 1.f / std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-    for (float& c : t) c *= tl;
-    const float b[3] = {n[1] * t[2] - n[2] * t[1], n[2] * t[0] - n[0] * t[2], n[0] * t[1] - n[1] * t[0]};
-    const float nv = n[0] * v[0] + n[1] * v[1] + n[2] * v[2];
-    float spec[3] = {0, 0, 0};
-    if (nv > 1e-3f) {
-        float hv[3] = {l[0] + v[0], l[1] + v[1], l[2] + v[2]};
-        const float hl = 1.f / std::sqrt(hv[0] * hv[0] + hv[1] * hv[1] + hv[2] * hv[2]);
-        for (float& c : hv) c *= hl;
-        const float hx = (hv[0] * t[0] + hv[1] * t[1] + hv[2] * t[2]) / a.ax;
-        const float hy = (hv[0] * b[0] + hv[1] * b[1] + hv[2] * b[2]) / a.ay;
-        const float hz = hv[0] * n[0] + hv[1] * n[1] + hv[2] * n[2];
-        const float q = hx * hx + hy * hy + hz * hz;
-        const float D = 1.f / (kPi * a.ax * a.ay * q * q);
-        auto lambda = [&](const float w[3], float wn) {
-            const float wx = (w[0] * t[0] + w[1] * t[1] + w[2] * t[2]) * a.ax;
-            const float wy = (w[0] * b[0] + w[1] * b[1] + w[2] * b[2]) * a.ay;
-            return 0.5f * (std::sqrt(1.f + (wx * wx + wy * wy) / (wn * wn)) - 1.f);
-        };
-        const float G = 1.f / (1.f + lambda(l, nl) + lambda(v, nv));
-        const float lh = std::max(0.f, l[0] * hv[0] + l[1] * hv[1] + l[2] * hv[2]);
-        const float s5 = std::pow(1.f - lh, 5.f);
-        const float k = D * G / (4.f * nl * nv);
-        for (int c = 0; c < 3; ++c) spec[c] = (a.f0[c] + (1.f - a.f0[c]) * s5) * k;
+// Anisotropic GGX with height-correlated Smith masking and Schlick Fresnel, plus Lambert, in the
+// local frame (n, t, b) of the surface point a view ray hit. Everything that depends only on the
+// point and the view is prepared once; eval() is the per-light part.
+struct LocalShading {
+    const Attr* a;
+    float n[3], t[3], b[3], v[3];
+    float nv, lambda_v;
+
+    LocalShading(const Attr& attr, const float normal[3], const float view[3]) : a(&attr) {
+        for (int i = 0; i < 3; ++i) { n[i] = normal[i]; v[i] = view[i]; }
+        t[0] = std::cos(a->tangent); t[1] = std::sin(a->tangent); t[2] = 0;
+        const float tn = dot(t, n);
+        for (int i = 0; i < 3; ++i) t[i] -= tn * n[i];
+        const float tl = 1.f / std::sqrt(dot(t, t));
+        for (float& c : t) c *= tl;
+        b[0] = n[1] * t[2] - n[2] * t[1]; b[1] = n[2] * t[0] - n[0] * t[2]; b[2] = n[0] * t[1] - n[1] * t[0];
+        nv = dot(n, v);
+        lambda_v = nv > 1e-3f ? lambda(v, nv) : 0.f;
     }
-    for (int c = 0; c < 3; ++c) out[c] = (a.albedo[c] / kPi + spec[c]) * nl;
-}
+    static float dot(const float* x, const float* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; }
+    float lambda(const float w[3], float wn) const {
+        const float wx = dot(w, t) * a->ax, wy = dot(w, b) * a->ay;
+        return 0.5f * (std::sqrt(1.f + (wx * wx + wy * wy) / (wn * wn)) - 1.f);
+    }
+    // BRDF * cos(theta_l) for light direction l.
+    void eval(const float l[3], float out[3]) const {
+        const float nl = dot(n, l);
+        if (nl <= 0) { out[0] = out[1] = out[2] = 0; return; }
+        float spec[3] = {0, 0, 0};
+        if (nv > 1e-3f) {
+            float hv[3] = {l[0] + v[0], l[1] + v[1], l[2] + v[2]};
+            const float hl = 1.f / std::sqrt(dot(hv, hv));
+            for (float& c : hv) c *= hl;
+            const float hx = dot(hv, t) / a->ax, hy = dot(hv, b) / a->ay, hz = dot(hv, n);
+            const float q = hx * hx + hy * hy + hz * hz;
+            const float D = 1.f / (kPi * a->ax * a->ay * q * q);
+            const float G = 1.f / (1.f + lambda(l, nl) + lambda_v);
+            const float m = 1.f - std::max(0.f, dot(l, hv)), m2 = m * m, s5 = m2 * m2 * m;
+            const float k = D * G / (4.f * nl * nv);
+            for (int c = 0; c < 3; ++c) spec[c] = (a->f0[c] + (1.f - a->f0[c]) * s5) * k;
+        }
+        for (int c = 0; c < 3; ++c) out[c] = (a->albedo[c] / kPi + spec[c]) * nl;
+    }
+};
 }  // namespace
 
 const std::vector<std::string>& synthetic_presets() {
@@ -385,9 +394,10 @@ void SyntheticSource::render(int64_t x0, int64_t y0, uint32_t w, uint32_t h, con
                 const float nn = 1.f / std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
                 for (float& c : n) c *= nn;
                 const Attr& a = t.at(fx < 0.5f ? i : i + 1, fy < 0.5f ? j : j + 1);  // material: nearest texel
+                const LocalShading local(a, n, V);
                 for (size_t li = 0; li < nLs; ++li) {
                     float rgb[3];
-                    shade(a, n, L[li].data(), V, rgb);
+                    local.eval(L[li].data(), rgb);
                     float s = 1.f;
                     if (p_.shadows && (rgb[0] > 0 || rgb[1] > 0 || rgb[2] > 0)) {
                         s = 0;
