@@ -87,6 +87,31 @@ void read_exr_rgb_rows(const std::string& path, uint32_t width, uint32_t height,
     }
 }
 
+ExrImage read_exr(const std::string& path) {
+    ExrImage img;
+    try {
+        Imf::InputFile file(path.c_str());
+        const Imath::Box2i dw = file.header().dataWindow();
+        img.width = uint32_t(dw.max.x - dw.min.x + 1);
+        img.height = uint32_t(dw.max.y - dw.min.y + 1);
+        for (auto it = file.header().channels().begin(); it != file.header().channels().end(); ++it)
+            img.channels.push_back(it.name());
+        const size_t plane = size_t(img.width) * img.height;
+        img.data.assign(img.channels.size() * plane, 0.f);
+        Imf::FrameBuffer fb;
+        for (size_t c = 0; c < img.channels.size(); ++c) {
+            char* base = (char*)(img.data.data() + c * plane) -
+                         (ptrdiff_t(dw.min.x) + ptrdiff_t(dw.min.y) * ptrdiff_t(img.width)) * ptrdiff_t(sizeof(float));
+            fb.insert(img.channels[c], Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * img.width));
+        }
+        file.setFrameBuffer(fb);
+        file.readPixels(dw.min.y, dw.max.y);
+    } catch (const std::exception& e) {
+        throw std::runtime_error(path + ": cannot read EXR (" + e.what() + ")");
+    }
+    return img;
+}
+
 ExrImage read_exr_rgb(const std::string& path) {
     ExrImage img;
     exr_rgb_size(path, img.width, img.height);

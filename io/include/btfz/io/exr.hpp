@@ -21,6 +21,9 @@ void write_exr(const std::string& path, const ExrImage& img);
 // Throws std::runtime_error naming the file when it cannot be read or lacks a channel.
 ExrImage read_exr_rgb(const std::string& path);
 
+// Reads every channel of an EXR (converted to float), channels in the file's (alphabetical) order.
+ExrImage read_exr(const std::string& path);
+
 // Size of an EXR's data window; checks that R, G and B exist. Throws naming the file.
 void exr_rgb_size(const std::string& path, uint32_t& width, uint32_t& height);
 
