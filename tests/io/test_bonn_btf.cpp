@@ -189,3 +189,26 @@ TEST_CASE("DFMF: malformed files are rejected naming the file and the field", "[
     btfz_test::write_bytes(p, f.bytes());
     CHECK_THROWS_WITH(BonnBtfSource(p), Catch::Contains("scalar size 5"));
 }
+
+TEST_CASE("DFMF: corrupted bytes never crash the reader", "[io][dfmf][bad]") {
+    const auto dir = btfz_test::scratch("dfmf_fuzz");
+    const std::string p = (dir / "f.btf").string();
+    const auto good = small_file(1, 2, 4, 8).bytes();
+    uint32_t rng = 12345;
+    auto next = [&] { rng = rng * 1664525u + 1013904223u; return rng >> 8; };
+    int rejected = 0;
+    for (int trial = 0; trial < 300; ++trial) {
+        auto b = good;
+        for (int k = 0; k < 3; ++k) b[next() % 700 % b.size()] = uint8_t(next());
+        btfz_test::write_bytes(p, b);
+        try {
+            const BonnBtfSource src(p);
+            std::vector<float> out(3 * 15 * 6);
+            src.read_rgb(0, 0, 5, 3, out.data());
+        } catch (const std::runtime_error& e) {
+            ++rejected;
+            CHECK_THAT(std::string(e.what()), Catch::Contains("f.btf"));
+        }
+    }
+    CHECK(rejected > 100);
+}
