@@ -13,6 +13,7 @@
 #include "btfz/layout.hpp"
 #include "bytes.hpp"
 #include "crc32c.hpp"
+#include "json.hpp"
 #include "sha256.hpp"
 
 namespace btfz {
@@ -505,7 +506,8 @@ void Decoder::parse_norm() {
         if (!reported && (!mean_ok || !(std::isfinite(mat.pre.stddev[j]) && mat.pre.stddev[j] > 0))) {
             const uint64_t pos = mean_ok ? 4 * (J + j) : 4 * j;
             rep.add(issue::kNormValues, Severity::Error, label(i), at(i, pos),
-                    (mean_ok ? "standard deviation " : "mean ") + num(j) + " must be finite" + (mean_ok ? " and > 0" : "") + where(i, pos));
+                    (mean_ok ? "stddev[" + num(j) + "] = " + json::num(mat.pre.stddev[j]) + ", must be finite and > 0"
+                             : "mean[" + num(j) + "] is not finite") + where(i, pos));
             reported = true;
         }
     }

@@ -28,8 +28,7 @@ ValidationResult run(std::unique_ptr<Source> s, const ReadLimits& limits, const 
             }
             if (!found)
                 d.rep.add(issue::kEnsembleNotFound, Severity::Warning, "ENSR", int64_t(d.chunks[d.ensr_chunk].offset),
-                          "referenced ensemble " + hash_hex(d.ens_hash) + " (" + d.ens_name + ") is not in " + (dir.empty() ? "memory" : dir) +
-                              ": its dictionaries were not checked");
+                          "referenced ensemble " + hash_hex(d.ens_hash) + " (" + d.ens_name + ") is not in the file's folder: its dictionaries were not checked");
         }
         d.check_all_tiles();
         d.check_orthonormality();

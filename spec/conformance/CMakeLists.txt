@@ -1,1 +1,17 @@
 # Conformance suite: generated valid/invalid .btfz files with golden outputs (see README.md here).
+add_executable(btfz_conformance main.cpp cases.cpp)
+target_link_libraries(btfz_conformance PRIVATE btfz_format ${BTFZ_ZSTD})
+
+set(_c ${CMAKE_CURRENT_SOURCE_DIR})
+add_test(NAME "conformance: goldens"
+         COMMAND btfz_conformance check ${_c}/cases.txt ${_c}/files ${_c}/golden ${PROJECT_SOURCE_DIR}/spec/btfz-v1.md)
+add_test(NAME "conformance: generate"
+         COMMAND btfz_conformance generate ${_c}/cases.txt ${CMAKE_CURRENT_BINARY_DIR}/files)
+add_test(NAME "conformance: files up to date"
+         COMMAND btfz_conformance same ${_c}/cases.txt ${_c}/files ${CMAKE_CURRENT_BINARY_DIR}/files)
+set_tests_properties("conformance: files up to date" PROPERTIES DEPENDS "conformance: generate")
+
+# Rewrites files/ and golden/ in the source tree from cases.txt; review the diff before committing.
+add_custom_target(conformance-regenerate
+                  COMMAND btfz_conformance generate ${_c}/cases.txt ${_c}/files ${_c}/golden
+                  DEPENDS btfz_conformance)
