@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages btfz needs, then configures and builds it into build/.
+# Installs the Debian 12 packages btfz needs, configures and builds it into build/, then runs the
+# main job (scripts/demo.sh) on a built-in synthetic material. --no-demo skips the main job.
 # Uses Debian's main suite only (see README: why not bookworm-backports).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,3 +17,4 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j"$(nproc)"
+if [ "${1:-}" != "--no-demo" ]; then scripts/demo.sh; fi

@@ -108,8 +108,11 @@ vec3 btfz_to_rgb(vec3 c) {
 vec3 btfz_rgb_sampled(uint x, uint y, uint l, uint v) {
     const uint j = l + BTFZ_WORD(BTFZ_H_NL) * v;
     const float mean = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j), sd = btfz_f(BTFZ_WORD(BTFZ_H_STD) + j);
-    vec3 c;
-    for (uint s = 0u; s < 3u; ++s) c[s] = btfz_has(s) ? mean + sd * btfz_value(s, x, y, l, v) : 0.0;
+    // Three call sites, not a loop: lavapipe (gallivm) caps the iterations of one loop site per
+    // invocation at 65535, and three channels of a large patch together can exceed that.
+    const vec3 c = vec3(btfz_has(0u) ? mean + sd * btfz_value(0u, x, y, l, v) : 0.0,
+                        btfz_has(1u) ? mean + sd * btfz_value(1u, x, y, l, v) : 0.0,
+                        btfz_has(2u) ? mean + sd * btfz_value(2u, x, y, l, v) : 0.0);
     return btfz_to_rgb(c);
 }
 
@@ -147,8 +150,9 @@ vec3 btfz_rgb(uint x, uint y, vec3 light, vec3 view) {
             mn[a][b] = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j);
         }
     const float mean = wl.x * (wv.x * mn[0][0] + wv.y * mn[0][1]) + wl.y * (wv.x * mn[1][0] + wv.y * mn[1][1]);
-    vec3 c;
-    for (uint s = 0u; s < 3u; ++s) c[s] = btfz_has(s) ? mean + btfz_eval(s, x, y, ls, wl, vs, wv, sc) : 0.0;
+    const vec3 c = vec3(btfz_has(0u) ? mean + btfz_eval(0u, x, y, ls, wl, vs, wv, sc) : 0.0,
+                        btfz_has(1u) ? mean + btfz_eval(1u, x, y, ls, wl, vs, wv, sc) : 0.0,
+                        btfz_has(2u) ? mean + btfz_eval(2u, x, y, ls, wl, vs, wv, sc) : 0.0);
     return btfz_to_rgb(c);
 }
 

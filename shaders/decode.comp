@@ -19,8 +19,10 @@ void main() {
     const DecodeQuery d = queries[q];
     vec3 r = vec3(0.0);
     if (p.mode == 0u) {
-        for (uint s = 0u; s < 3u; ++s)
-            if (btfz_has(s)) r[s] = btfz_value(s, d.x, d.y, d.l, d.v);
+        // Unrolled on purpose: see btfz_rgb_sampled in btfz_decode.glsl.
+        if (btfz_has(0u)) r.x = btfz_value(0u, d.x, d.y, d.l, d.v);
+        if (btfz_has(1u)) r.y = btfz_value(1u, d.x, d.y, d.l, d.v);
+        if (btfz_has(2u)) r.z = btfz_value(2u, d.x, d.y, d.l, d.v);
     } else if (p.mode == 1u) {
         r = btfz_rgb_sampled(d.x, d.y, d.l, d.v);
     } else {

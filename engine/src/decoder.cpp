@@ -1,6 +1,7 @@
 // GPU texel decoding: uploads the material's GPU layout once, answers query batches.
 #include "btfz/engine/decoder.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "btfz/gpu_layout.hpp"
@@ -10,6 +11,19 @@
 namespace btfz::engine {
 
 GpuDecoder::GpuDecoder(Context& ctx, const Material& m) : ctx_(ctx), m_(m) {
+    // Measured on lavapipe (Mesa 22.3): one invocation that walks more than about 65,000
+    // coefficients in total returns wrong values (zeros), so such materials are refused here
+    // rather than decoded wrongly; the CPU evaluator has no such limit. Real settings (tau 885,
+    // 64, 64) are far below it.
+    uint64_t per_texel = 0;
+    for (const auto& c : m.channels) {
+        uint32_t mx = 0;
+        for (uint16_t n : c.counts) mx = std::max<uint32_t>(mx, n);
+        per_texel += mx;
+    }
+    if (per_texel > 60000)
+        throw std::invalid_argument("GPU decode: a patch holds " + std::to_string(per_texel) +
+                                    " coefficients over its channels; the limit is 60000 (use the CPU evaluator)");
     const auto words = pack_gpu_material(m);
     if (words.size() * 4 > ctx.info().max_storage_buffer_range)
         throw std::invalid_argument("material needs " + std::to_string(words.size() * 4) +

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# The main job on a built-in synthetic material: train a small ensemble, compress a held-out
+# material with it, inspect and validate the file, and write renders and an error map as EXR.
+# Outputs go to demo/ (ignored by git). Takes a few minutes on 2 cores with lavapipe.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=build/tools/btfz
+mkdir -p demo
+SRC="synth:leather,size=40,sampling=small,seed=7"
+$B devices
+if $B train --help >/dev/null 2>&1; then
+  $B train --input synth:fabric,size=40,sampling=small --input synth:stone,size=40,sampling=small \
+     --dicts 4 --tau 64 --epsilon 1e-5 --channels Y,U,V --max-points 48 --out demo/ensemble.btfz
+  $B compress "$SRC" --ensemble demo/ensemble.btfz --tau 128,32,32 --out demo/leather.btfz
+else
+  $B compress "$SRC" --dicts 4 --tau 128,32,32 --out demo/leather.btfz
+fi
+$B info demo/leather.btfz
+$B validate demo/leather.btfz
+$B render demo/leather.btfz --compare "$SRC" --light 0 --view 0 --out demo/leather_l0_v0.exr
+$B render demo/leather.btfz --light-dir 45,30 --view-dir 20,200 --out demo/leather_interp.exr
+echo "demo: outputs in demo/"
