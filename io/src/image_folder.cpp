@@ -17,7 +17,9 @@ namespace btfz::io {
 namespace fs = std::filesystem;
 
 namespace {
-constexpr uint64_t kBandBudget = 256ull << 20;
+// One band of rows of every image (pairs x width x rows x 12 bytes): 1.1 GB for 151 x 151 pairs of a
+// 400-texel-wide material with 10-row patches. Beyond it each read opens every image again (slow, bounded).
+constexpr uint64_t kBandBudget = 1280ull << 20;
 
 [[noreturn]] void bad(const std::string& index, const std::string& what) {
     throw std::runtime_error(index + ": " + what);

@@ -117,7 +117,7 @@ TEST_CASE("cli: a truncated .btf fails cleanly", "[io][cli][bad]") {
     CHECK(exr_files(dir) == 1);
 }
 
-TEST_CASE("cli: import-sparsebtf then export U; rgb refused", "[io][cli][import]") {
+TEST_CASE("cli: import-sparsebtf then export U, rgb refused", "[io][cli][import]") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     if (!btfz_test::have_shared()) { WARN("skipped: " << BTFZ_SHARED_DIR << " not present"); return; }
     const auto dir = btfz_test::scratch("cli_import");

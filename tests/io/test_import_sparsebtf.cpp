@@ -41,7 +41,7 @@ double formula(const Ensemble& e, const ReleaseCoefficients& rc, uint32_t x, uin
 }
 }  // namespace
 
-TEST_CASE("import-sparsebtf: carpet07 keeps every coefficient; decoded U equals the formula", "[io][import]") {
+TEST_CASE("import-sparsebtf: carpet07 keeps every coefficient and decoded U equals the formula", "[io][import]") {
     if (!have_shared()) { WARN("skipped: " << BTFZ_SHARED_DIR << " not present"); return; }
     const SparseBtfImport r = import_sparsebtf_release(shared_data("dictionaries"), shared_data("carpet07"), "carpet07",
                                                        shared_data("bonn_angles.bin"));

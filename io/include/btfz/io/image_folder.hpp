@@ -36,7 +36,7 @@ private:
     std::vector<Direction> lights_, views_;
     std::vector<std::string> files_;  // full paths, index l + nL * v
     // Rows [band_y0_, band_y0_ + band_rows_) of every image, kept while successive patches read the same
-    // rows; only used when it fits kBandBudget bytes.
+    // rows; only used when it fits kBandBudget bytes (1.25 GiB).
     mutable uint32_t band_y0_ = 0, band_rows_ = 0;
     mutable std::vector<float> band_;
 };
