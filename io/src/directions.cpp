@@ -38,7 +38,8 @@ void validate_directions(const std::vector<Direction>& t, const std::string& wha
         const std::string id = what + ": direction " + std::to_string(i) + " (theta " + std::to_string(t[i].theta) +
                                ", phi " + std::to_string(t[i].phi) + ")";
         if (!std::isfinite(t[i].theta) || !std::isfinite(t[i].phi)) throw std::runtime_error(id + " is not finite");
-        if (t[i].theta < 0 || t[i].theta > float(M_PI / 2) + 1e-6f) throw std::runtime_error(id + " is below the horizon");
+        if (t[i].theta < 0) throw std::runtime_error(id + " has a negative polar angle");
+        if (t[i].theta > float(M_PI / 2) + 1e-6f) throw std::runtime_error(id + " is below the horizon");
         direction_to_vector(t[i], v[i].data());
         for (size_t j = 0; j < i; ++j) {
             // Chord length ~ angle for close directions, and robust to rounding unlike acos(dot).
