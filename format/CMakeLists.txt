@@ -4,3 +4,18 @@ add_library(btfz_format STATIC ${BTFZ_FORMAT_SOURCES})
 target_include_directories(btfz_format PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(btfz_format PRIVATE ${BTFZ_ZSTD})
 target_compile_definitions(btfz_format PUBLIC BTFZ_VERSION_STRING="${PROJECT_VERSION}")
+
+# libFuzzer target for the reader (scripts/fuzz.sh runs it). The library sources are compiled into
+# it again with coverage instrumentation, so the fuzzer sees inside the decoder.
+if(BTFZ_FUZZ)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    add_executable(btfz_fuzz_reader ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz_reader.cpp ${BTFZ_FORMAT_SOURCES})
+    target_include_directories(btfz_fuzz_reader PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+    target_compile_definitions(btfz_fuzz_reader PRIVATE BTFZ_VERSION_STRING="${PROJECT_VERSION}" BTFZ_FUZZING_IGNORE_CHECKSUMS=1)
+    target_compile_options(btfz_fuzz_reader PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined)
+    target_link_options(btfz_fuzz_reader PRIVATE -fsanitize=fuzzer,address,undefined)
+    target_link_libraries(btfz_fuzz_reader PRIVATE ${BTFZ_ZSTD})
+  else()
+    message(WARNING "BTFZ_FUZZ needs clang (CXX=clang++); the fuzz target is not built with ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+endif()

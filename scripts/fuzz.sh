@@ -14,5 +14,8 @@ mkdir -p build-fuzz/corpus
 cp -n spec/conformance/files/*.btfz build-fuzz/corpus/ 2>/dev/null || true
 cd build-fuzz
 # -rss_limit_mb bounds memory per input: the reader must never allocate what the file merely claims.
+PARALLEL=()
+if [ "${JOBS}" -gt 1 ]; then PARALLEL=(-fork="${JOBS}"); fi
+# The fuzz build ignores checksums (BTFZ_FUZZING_IGNORE_CHECKSUMS) so mutations get past them.
 ./format/btfz_fuzz_reader corpus -max_total_time="${SECONDS_TO_RUN}" -rss_limit_mb=1024 -timeout=10 \
-    -max_len=65536 -jobs="${JOBS}" -workers="${JOBS}" -print_final_stats=1
+    -max_len=65536 -print_final_stats=1 "${PARALLEL[@]}"

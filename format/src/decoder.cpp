@@ -74,6 +74,14 @@ bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT; }
 bool stream_type(uint32_t t) { return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS; }
 int stream_of(uint32_t t) { return t == kMEMB ? kStreamMemb : t == kCNTS ? kStreamCnts : t == kLOCS ? kStreamLocs : kStreamVals; }
 const uint32_t kStreamTypes[4] = {kMEMB, kCNTS, kLOCS, kVALS};
+
+// The fuzz build skips checksum comparisons (as PNG fuzzers skip CRCs), so mutated inputs reach
+// the checks behind them instead of stopping at the first CRC.
+#ifdef BTFZ_FUZZING_IGNORE_CHECKSUMS
+bool checksum_ok(uint32_t, uint32_t) { return true; }
+#else
+bool checksum_ok(uint32_t stored, uint32_t computed) { return stored == computed; }
+#endif
 }  // namespace
 
 void Report::add(int id, Severity s, const std::string& chunk, int64_t offset, const std::string& msg) {
@@ -178,7 +186,7 @@ void Decoder::parse_header() {
         rep.add(issue::kUnsupportedMajor, Severity::Fatal, "header", header::version_major,
                 "major version " + num(hdr.major) + ", this reader reads major version 1");
     const uint32_t crc = crc32c(h, header::header_checksum);
-    if (crc != hdr.header_checksum)
+    if (!checksum_ok(hdr.header_checksum, crc))
         rep.add(issue::kHeaderChecksum, Severity::Fatal, "header", header::header_checksum,
                 "header checksum is " + hash_hex_u32(hdr.header_checksum) + ", bytes 0..59 give " + hash_hex_u32(crc));
     newer_minor = hdr.minor > kVersionMinor;
@@ -223,7 +231,7 @@ void Decoder::parse_index() {
     std::vector<uint8_t> idx(size_t(n * kEntryBytes));
     if (!src->read(io, idx.data(), idx.size())) throw IoError("cannot read the chunk index");
     const uint32_t crc = crc32c(idx.data(), idx.size());
-    if (crc != hdr.index_checksum)
+    if (!checksum_ok(hdr.index_checksum, crc))
         rep.add(issue::kIndexChecksum, Severity::Fatal, "index", int64_t(io),
                 "index checksum is " + hash_hex_u32(hdr.index_checksum) + ", the index gives " + hash_hex_u32(crc));
     chunks.resize(size_t(n));
@@ -343,7 +351,7 @@ bool Decoder::load(size_t i, uint64_t expected, int size_issue, Severity sev, co
         p = buf.data();
     }
     const uint32_t crc = crc32c(p, size_t(c.stored_bytes));
-    if (crc != c.checksum) {
+    if (!checksum_ok(c.checksum, crc)) {
         rep.add(issue::kChunkChecksum, Severity::Error, label(i), int64_t(c.offset),
                 "payload checksum " + hash_hex_u32(crc) + ", the index says " + hash_hex_u32(c.checksum));
         return false;
