@@ -19,3 +19,8 @@ if(BTFZ_FUZZ)
     message(WARNING "BTFZ_FUZZ needs clang (CXX=clang++); the fuzz target is not built with ${CMAKE_CXX_COMPILER_ID}")
   endif()
 endif()
+
+# btfz.h must stay valid C.
+add_library(btfz_c_header_check OBJECT ${CMAKE_CURRENT_SOURCE_DIR}/c_check/btfz_h_is_c.c)
+target_include_directories(btfz_c_header_check PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(btfz_c_header_check PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
