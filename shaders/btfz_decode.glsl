@@ -10,6 +10,10 @@
 //   float btfz_value(uint slot, uint x, uint y, uint l, uint v)   normalised channel value, sampled
 //   vec3  btfz_rgb_sampled(uint x, uint y, uint l, uint v)        linear RGB at sampled directions
 //   vec3  btfz_rgb(uint x, uint y, vec3 light, vec3 view)         linear RGB at any directions (Eq. 1)
+//   float btfz_log_sampled(slot, x, y, l, v), btfz_log(slot, x, y, light, view)
+//                                      one channel, denormalised log space; vec3 btfz_to_rgb(vec3)
+// Software rasterisers may cap the loop iterations of one invocation (lavapipe: 65535 in all,
+// measured); there, evaluate one channel per invocation with btfz_log* and combine with btfz_to_rgb.
 // Directions are unit vectors in the material's tangent frame (z = normal). Texel (x, y) must be
 // inside the image; slot 0/1/2 = Y/U/V (or R/G/B). An absent channel counts as 0 in log space.
 #ifndef BTFZ_DECODE_GLSL
@@ -105,15 +109,16 @@ vec3 btfz_to_rgb(vec3 c) {
     return rgb;
 }
 
-vec3 btfz_rgb_sampled(uint x, uint y, uint l, uint v) {
+// Denormalised log-space value of one channel at sampled (l, v); 0 for an absent channel.
+float btfz_log_sampled(uint slot, uint x, uint y, uint l, uint v) {
+    if (!btfz_has(slot)) return 0.0;
     const uint j = l + BTFZ_WORD(BTFZ_H_NL) * v;
-    const float mean = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j), sd = btfz_f(BTFZ_WORD(BTFZ_H_STD) + j);
-    // Three call sites, not a loop: lavapipe (gallivm) caps the iterations of one loop site per
-    // invocation at 65535, and three channels of a large patch together can exceed that.
-    const vec3 c = vec3(btfz_has(0u) ? mean + sd * btfz_value(0u, x, y, l, v) : 0.0,
-                        btfz_has(1u) ? mean + sd * btfz_value(1u, x, y, l, v) : 0.0,
-                        btfz_has(2u) ? mean + sd * btfz_value(2u, x, y, l, v) : 0.0);
-    return btfz_to_rgb(c);
+    return btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j) + btfz_f(BTFZ_WORD(BTFZ_H_STD) + j) * btfz_value(slot, x, y, l, v);
+}
+
+vec3 btfz_rgb_sampled(uint x, uint y, uint l, uint v) {
+    return btfz_to_rgb(vec3(btfz_log_sampled(0u, x, y, l, v), btfz_log_sampled(1u, x, y, l, v),
+                            btfz_log_sampled(2u, x, y, l, v)));
 }
 
 // Two nearest sampled directions (largest dot product, ties to the lower index) and their
@@ -135,7 +140,9 @@ void btfz_nearest_two(uint table, uint n, vec3 d, out uvec2 idx, out vec2 w) {
     w = (a0 + a1 <= 0.0) ? vec2(1.0, 0.0) : vec2(a1, a0) / (a0 + a1);
 }
 
-vec3 btfz_rgb(uint x, uint y, vec3 light, vec3 view) {
+// Denormalised log-space value of one channel at any directions (Eq. 1); 0 for an absent channel.
+float btfz_log(uint slot, uint x, uint y, vec3 light, vec3 view) {
+    if (!btfz_has(slot)) return 0.0;
     const uint nL = BTFZ_WORD(BTFZ_H_NL), nV = BTFZ_WORD(BTFZ_H_NV);
     uvec2 ls, vs;
     vec2 wl, wv;
@@ -150,10 +157,12 @@ vec3 btfz_rgb(uint x, uint y, vec3 light, vec3 view) {
             mn[a][b] = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j);
         }
     const float mean = wl.x * (wv.x * mn[0][0] + wv.y * mn[0][1]) + wl.y * (wv.x * mn[1][0] + wv.y * mn[1][1]);
-    const vec3 c = vec3(btfz_has(0u) ? mean + btfz_eval(0u, x, y, ls, wl, vs, wv, sc) : 0.0,
-                        btfz_has(1u) ? mean + btfz_eval(1u, x, y, ls, wl, vs, wv, sc) : 0.0,
-                        btfz_has(2u) ? mean + btfz_eval(2u, x, y, ls, wl, vs, wv, sc) : 0.0);
-    return btfz_to_rgb(c);
+    return mean + btfz_eval(slot, x, y, ls, wl, vs, wv, sc);
+}
+
+vec3 btfz_rgb(uint x, uint y, vec3 light, vec3 view) {
+    return btfz_to_rgb(vec3(btfz_log(0u, x, y, light, view), btfz_log(1u, x, y, light, view),
+                            btfz_log(2u, x, y, light, view)));
 }
 
 #endif

@@ -12,18 +12,18 @@ layout(std430, binding = 1) readonly buffer Gram { float gram[]; };
 layout(std430, binding = 2) writeonly buffer Delta { float delta[]; };
 layout(push_constant) uniform P { DecideParams p; };
 
+// Written without a loop: lavapipe caps the loop iterations of one invocation at 65535 in all, and
+// this runs inside the O(z) loop below.
 float gram_entry(uint k, uint a, uint b) {
-    uint n[4] = uint[4](p.m1, p.m2, p.nL, p.nV);
-    uint off = 0u;
-    float g = 1.0;
-    for (uint j = 0u; j < 4u; ++j) {
-        const uint aj = a % n[j], bj = b % n[j];
-        a /= n[j];
-        b /= n[j];
-        g *= gram[off + (k * n[j] + bj) * n[j] + aj];
-        off += p.K * n[j] * n[j];
-    }
-    return g;
+    const uint o2 = p.K * p.m1 * p.m1, o3 = o2 + p.K * p.m2 * p.m2, o4 = o3 + p.K * p.nL * p.nL;
+    const uint a1 = a % p.m1, b1 = b % p.m1;
+    a /= p.m1; b /= p.m1;
+    const uint a2 = a % p.m2, b2 = b % p.m2;
+    a /= p.m2; b /= p.m2;
+    const uint a3 = a % p.nL, b3 = b % p.nL;
+    const uint a4 = a / p.nL, b4 = b / p.nL;
+    return gram[(k * p.m1 + b1) * p.m1 + a1] * gram[o2 + (k * p.m2 + b2) * p.m2 + a2] *
+           gram[o3 + (k * p.nL + b3) * p.nL + a3] * gram[o4 + (k * p.nV + b4) * p.nV + a4];
 }
 
 void main() {

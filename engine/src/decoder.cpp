@@ -11,19 +11,14 @@
 namespace btfz::engine {
 
 GpuDecoder::GpuDecoder(Context& ctx, const Material& m) : ctx_(ctx), m_(m) {
-    // Measured on lavapipe (Mesa 22.3): one invocation that walks more than about 65,000
-    // coefficients in total returns wrong values (zeros), so such materials are refused here
-    // rather than decoded wrongly; the CPU evaluator has no such limit. Real settings (tau 885,
-    // 64, 64) are far below it.
-    uint64_t per_texel = 0;
-    for (const auto& c : m.channels) {
-        uint32_t mx = 0;
-        for (uint16_t n : c.counts) mx = std::max<uint32_t>(mx, n);
-        per_texel += mx;
-    }
-    if (per_texel > 60000)
-        throw std::invalid_argument("GPU decode: a patch holds " + std::to_string(per_texel) +
-                                    " coefficients over its channels; the limit is 60000 (use the CPU evaluator)");
+    // Each invocation walks one channel of one patch; lavapipe caps one invocation at 65535 loop
+    // iterations in all (measured: wrong values beyond), so patches near that count are refused.
+    for (const auto& c : m.channels)
+        for (size_t p = 0; p < c.counts.size(); ++p)
+            if (c.counts[p] > 65000)
+                throw std::invalid_argument(std::string("GPU decode: channel ") + c.name + " patch " +
+                                            std::to_string(p) + " holds " + std::to_string(c.counts[p]) +
+                                            " coefficients; the limit is 65000 (use the CPU evaluator)");
     const auto words = pack_gpu_material(m);
     if (words.size() * 4 > ctx.info().max_storage_buffer_range)
         throw std::invalid_argument("material needs " + std::to_string(words.size() * 4) +
@@ -60,7 +55,12 @@ std::vector<float> GpuDecoder::run(const std::vector<TexelQuery>& q, uint32_t mo
     gpu::DecodeParams p{uint32_t(g.size()), mode, 0, 0};
     const Pipeline& pl = ctx_.pipeline("decode", 3, sizeof(p));
     Context::Recorder rec(ctx_);
-    rec.dispatch(pl, {{&material_}, {&qb}, {&ob}}, &p, uint32_t((g.size() + 63) / 64));
+    rec.dispatch(pl, {{&material_}, {&qb}, {&ob}}, &p, uint32_t((g.size() + 63) / 64), 3);
+    if (mode != 0) {
+        rec.barrier();
+        const Pipeline& rgb = ctx_.pipeline("decode_rgb", 2, sizeof(p));
+        rec.dispatch(rgb, {{&material_}, {&ob}}, &p, uint32_t((g.size() + 63) / 64));
+    }
     rec.submit_and_wait();
     std::vector<float> raw(g.size() * 4);
     ob.download(raw.data(), raw.size() * 4);

@@ -70,3 +70,27 @@ TEST_CASE("Eq. 1 at a sampled direction equals the sampled value") {
     const auto a = dec.rgb_sampled(q), b = dec.rgb(q);
     for (size_t i = 0; i < a.size(); ++i) CHECK(b[i] == Approx(a[i]).epsilon(1e-4));
 }
+
+TEST_CASE("GPU decode of patches with more coefficients than one lavapipe invocation may loop over") {
+    // Three channels of up to 30000 coefficients each: together beyond lavapipe's 65535 loop
+    // iterations per invocation, which the one-channel-per-invocation decoder must handle.
+    const Material m = test::random_material(10, 10, 10, 10, 20, 20, 1, 30000, 5);
+    const Evaluator ev(m);
+    engine::GpuDecoder dec(test::context(), m);
+    std::vector<engine::TexelQuery> q(4);
+    for (uint32_t i = 0; i < 4; ++i) {
+        q[i].x = 2 * i + 1;
+        q[i].y = 9 - 2 * i;
+        q[i].light = 3 * i;
+        q[i].view = 19 - i;
+    }
+    const auto v = dec.values(q);
+    const auto rgb = dec.rgb_sampled(q);
+    for (uint32_t i = 0; i < 4; ++i) {
+        for (size_t c = 0; c < 3; ++c)
+            CHECK(v[3 * i + c] == Approx(ev.value(c, q[i].x, q[i].y, q[i].light, q[i].view)).epsilon(1e-3).margin(1e-3));
+        float r[3];
+        ev.rgb(q[i].x, q[i].y, q[i].light, q[i].view, r);
+        for (int c = 0; c < 3; ++c) CHECK(rgb[3 * i + c] == Approx(r[c]).epsilon(1e-3).margin(1e-6));
+    }
+}
