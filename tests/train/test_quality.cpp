@@ -1,0 +1,85 @@
+// Quality of trained ensembles on synthetic presets: an ensemble trained on some presets codes
+// held-out data at equal tau with higher SNR than K = 1 and than untrained random dictionaries.
+#include <catch2/catch.hpp>
+#include <cmath>
+#include <cstdio>
+
+#include "btfz/io/preprocess.hpp"
+#include "btfz/io/source.hpp"
+#include "train/train_fixture.hpp"
+
+using namespace btfz;
+
+namespace {
+
+std::vector<float> patches(const std::string& spec, int channel, Shape* shape) {
+    auto src = io::open_source(spec);
+    const Preprocess pre = io::compute_statistics(*src, io::PreprocessOptions{});
+    io::PatchStream ps(*src, pre, 4, 4);  // small patches: a converged training in seconds
+    *shape = ps.shape();
+    std::vector<float> X(uint64_t(ps.patch_count()) * shape->size());
+    float* out[3] = {nullptr, nullptr, nullptr};
+    out[channel] = X.data();
+    ps.read(0, ps.patch_count(), out[0], out[1], out[2]);
+    return X;
+}
+
+// SNR in dB of coding X with tau coefficients on the best dictionary of e (no early stop).
+double snr_db(engine::Kernels& k, const Ensemble& e, const std::vector<float>& X, uint32_t tau) {
+    k.set_ensemble(e);
+    const uint64_t N = e.shape.size();
+    const uint32_t count = uint32_t(X.size() / N);
+    std::vector<engine::PointCode> codes(count);
+    engine::EncodeParams ep;
+    ep.tau = tau;
+    ep.epsilon = 0;
+    ep.early_stop = false;
+    k.encode(X.data(), count, ep, codes.data());
+    double sig = 0, err = 0;
+    for (float v : X) sig += double(v) * v;
+    for (auto& c : codes) err += c.error * N;
+    return 10 * std::log10(sig / err);
+}
+
+}  // namespace
+
+TEST_CASE("trained ensemble beats K = 1 and random dictionaries on held-out instances of the presets", "[train][quality]") {
+    const std::string opt = ",size=16,sampling=small";
+    Shape s;
+    std::vector<float> train;
+    for (const char* p : {"leather", "fabric", "brushed_metal", "stone"}) {
+        auto X = patches(std::string("synth:") + p + opt + ",seed=1", 0, &s);
+        train.insert(train.end(), X.begin(), X.end());
+    }
+    std::vector<float> held;
+    for (const char* p : {"leather,seed=7", "fabric,seed=7", "brushed_metal,seed=7", "stone,seed=7"}) {
+        auto X = patches(std::string("synth:") + p + opt, 0, &s);
+        held.insert(held.end(), X.begin(), X.end());
+    }
+    const uint32_t tau = 32;
+    engine::MemoryTrainingSet data(s, train);
+    auto be = engine::make_vulkan_train_backend(test::context());
+    auto trained = [&](uint32_t K) {
+        engine::TrainParams p;
+        p.K = K;
+        p.tau = tau;
+        p.seed = 1;
+        p.batch = 64;
+        p.max_iterations = 15;
+        p.max_rounds = 3;
+        auto st = engine::initial_train_state(s, p);
+        REQUIRE(engine::train(data, p, *be, st));
+        return st.ensemble;
+    };
+    auto vk = engine::make_vulkan_kernels(test::context());
+    const Ensemble e4 = trained(4), e1 = trained(1);
+    const double snr8 = snr_db(*vk, e4, held, tau);
+    const double snr1 = snr_db(*vk, e1, held, tau);
+    std::printf("training-set SNR: K=4 %.2f dB, K=1 %.2f dB\n", snr_db(*vk, e4, train, tau), snr_db(*vk, e1, train, tau));
+    const double snr_rand = snr_db(*vk, engine::random_orthonormal_ensemble(4, s, 1), held, tau);
+    std::printf("quality (Y, %ux%ux%ux%u, tau %u, %zu held-out patches): trained K=4 %.2f dB, trained K=1 %.2f dB, "
+                "random K=4 %.2f dB\n",
+                s.m1, s.m2, s.nL, s.nV, tau, held.size() / s.size(), snr8, snr1, snr_rand);
+    CHECK(snr8 > snr1);
+    CHECK(snr8 > snr_rand);
+}
