@@ -85,9 +85,10 @@ bool checksum_ok(uint32_t stored, uint32_t computed) { return stored == computed
 }  // namespace
 
 void Report::add(int id, Severity s, const std::string& chunk, int64_t offset, const std::string& msg) {
-    messages.push_back(Message{id, s, chunk, offset, msg});
+    // Stopping mode throws without recording, so concurrent read_tile calls share no state.
     if (!collect_ && s != Severity::Warning)
         throw FormatError(kind_of(id), id, chunk, offset < 0 ? 0 : uint64_t(offset), msg);
+    messages.push_back(Message{id, s, chunk, offset, msg});
     if (collect_ && s == Severity::Fatal) throw Stop{};
 }
 
@@ -695,11 +696,11 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
     const int64_t* slot = &stream_slot[size_t((c * tiling.count() + t) * 4)];
     for (int s = 0; s < 4; ++s)
         if (slot[s] < 0) return false;  // reported by build_stream_table
-    out.patches = tiling.patches(t);
-    const uint64_t n = out.patches.size();
+    const uint64_t n = tiling.patch_count(t);
     std::vector<uint8_t> b;
     const size_t mi = size_t(slot[kStreamMemb]), ci = size_t(slot[kStreamCnts]), li = size_t(slot[kStreamLocs]), vi = size_t(slot[kStreamVals]);
     if (!load(mi, n, issue::kStreamPatchSize, Severity::Error, "1 byte x " + num(n) + " patches", b)) return false;
+    out.patches = tiling.patches(t);  // n entries: no larger than the MEMB payload just read
     out.membership = b;
     for (uint64_t k = 0; k < n; ++k)
         if (out.membership[k] >= mat.K) {
@@ -816,11 +817,13 @@ Material Decoder::read_all() {
     for (size_t c = 0; c < m.channels.size(); ++c) {
         SparseChannel& ch = m.channels[c];
         std::vector<TileData> tiles(T);
+        for (uint32_t t = 0; t < T; ++t)
+            if (!tile(c, t, tiles[t])) throw FormatError(ErrorKind::Corrupt, issue::kStreamPresence, "tile " + num(t), 0, "tile could not be read");
+        // Allocated only now that every tile's MEMB chunk (P bytes in all) has been read.
         ch.membership.assign(P, 0);
         ch.counts.assign(P, 0);
         uint64_t total = 0;
         for (uint32_t t = 0; t < T; ++t) {
-            if (!tile(c, t, tiles[t])) throw FormatError(ErrorKind::Corrupt, issue::kStreamPresence, "tile " + num(t), 0, "tile could not be read");
             for (size_t k = 0; k < tiles[t].patches.size(); ++k) {
                 ch.membership[tiles[t].patches[k]] = tiles[t].membership[k];
                 ch.counts[tiles[t].patches[k]] = tiles[t].counts[k];

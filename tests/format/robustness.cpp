@@ -112,3 +112,30 @@ TEST_CASE("a claimed huge size is refused without allocating it") {
         REQUIRE((e.issue_id == issue::kReaderLimit || e.issue_id == issue::kStreamPatchSize));
     }
 }
+
+TEST_CASE("metadata claiming billions of patches is refused without allocating them") {
+    // 196605 x 196605 texels in 3 x 3 patches = 65535^2 patches, all in one tile: the MEMB chunk
+    // of that tile must be 4.3 GB, the file's is 4 bytes, and that comparison must come first.
+    test::Params p;
+    p.width = 6; p.height = 5; p.m1 = 3; p.m2 = 3; p.nL = 2; p.nV = 2; p.K = 2; p.tau = 2;
+    WriteOptions o;
+    o.compress = false;
+    std::vector<uint8_t> f = write_material_memory(test::random_material(p, 3), o);
+    auto r = Reader::open_memory(f.data(), f.size());
+    const uint64_t meta = r->chunks()[0].offset;
+    r.reset();
+    auto put = [&](uint64_t off, uint32_t v) { for (int k = 0; k < 4; ++k) f[size_t(off) + k] = uint8_t(v >> (8 * k)); };
+    put(meta + 0, 196605);
+    put(meta + 4, 196605);
+    put(meta + 32, 65535);
+    put(meta + 36, 65535);
+    reseal(f);
+    try {
+        read_material_memory(f.data(), f.size());
+        FAIL();
+    } catch (const FormatError& e) {
+        REQUIRE(e.issue_id == issue::kStreamPatchSize);
+    }
+    const ValidationResult v = validate_memory(f.data(), f.size());
+    REQUIRE(!v.valid());
+}

@@ -47,6 +47,8 @@ struct TileData {
 
 class Decoder;
 
+// read_tile, read_chunk and read_all may run on several threads at once when the source is a file
+// or memory (a callback must then be thread-safe itself); opening and attach_ensemble may not.
 class Reader {
 public:
     static std::unique_ptr<Reader> open_file(const std::string& path, const ReadLimits& limits = {});
