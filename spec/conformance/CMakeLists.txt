@@ -11,6 +11,12 @@ add_test(NAME "conformance: files up to date"
          COMMAND btfz_conformance same ${_c}/cases.txt ${_c}/files ${CMAKE_CURRENT_BINARY_DIR}/files)
 set_tests_properties("conformance: files up to date" PROPERTIES DEPENDS "conformance: generate")
 
+# The btfz program itself (built when BTFZ_VULKAN is on): same outputs, exit codes 0/1/2/3.
+if(TARGET btfz)
+  add_test(NAME "conformance: btfz tool"
+           COMMAND btfz_conformance tool $<TARGET_FILE:btfz> ${_c}/cases.txt ${_c}/files ${_c}/golden)
+endif()
+
 # Rewrites files/ and golden/ in the source tree from cases.txt; review the diff before committing.
 add_custom_target(conformance-regenerate
                   COMMAND btfz_conformance generate ${_c}/cases.txt ${_c}/files ${_c}/golden

@@ -4,6 +4,7 @@
 //                                          each case's expected ids and that every issue id of
 //                                          the spec's table has a case
 //   same CASES FILES_DIR OTHER_DIR         uncompressed cases are byte-identical in both folders
+//   tool BTFZ CASES FILES_DIR GOLDEN_DIR   the btfz program prints the goldens with the spec's exit codes
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -11,6 +12,10 @@
 #include <regex>
 #include <set>
 #include <sstream>
+#include <utility>
+#if !defined(_WIN32)
+#include <sys/wait.h>
+#endif
 
 #include "btfz/info.hpp"
 #include "btfz/validate.hpp"
@@ -133,6 +138,62 @@ int check(const std::string& cases, const fs::path& files, const fs::path& golde
     return failures ? 1 : 0;
 }
 
+#if defined(_WIN32)
+#define popen _popen
+#define pclose _pclose
+#endif
+
+// Runs a command, returns its stdout and exit status.
+std::pair<std::string, int> run(const std::string& cmd) {
+    FILE* p = popen(cmd.c_str(), "r");
+    if (!p) return {"", -1};
+    std::string out;
+    char buf[4096];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
+    const int st = pclose(p);
+#if defined(_WIN32)
+    return {out, st};
+#else
+    return {out, WIFEXITED(st) ? WEXITSTATUS(st) : -1};
+#endif
+}
+
+int tool(const std::string& btfz, const std::string& cases, const fs::path& files, const fs::path& golden) {
+    Suite s = parse_cases(cases);
+    int failures = 0;
+    const std::string cd = "cd \"" + files.string() + "\" && \"" + btfz + "\" ";
+    auto expect = [&](const std::string& what, const std::pair<std::string, int>& got, int code, const fs::path& g) {
+        if (got.second != code) {
+            std::printf("FAIL %s: exit %d, expected %d\n", what.c_str(), got.second, code);
+            ++failures;
+        } else if (!g.empty() && slurp(g) != got.first) {
+            std::printf("FAIL %s: output differs from %s\n", what.c_str(), g.string().c_str());
+            ++failures;
+        }
+    };
+    for (const Case& c : s.cases) {
+        const std::string f = c.name + ".btfz";
+        const int code = c.valid() ? 0 : 3;
+        expect("validate " + f, run(cd + "validate " + f), code, golden / (c.name + ".txt"));
+        expect("validate --json " + f, run(cd + "validate --json " + f), code, golden / (c.name + ".json"));
+        if (c.valid()) {
+            expect("info " + f, run(cd + "info " + f), 0, golden / (c.name + ".info.txt"));
+            expect("info --json " + f, run(cd + "info --json " + f), 0, golden / (c.name + ".info.json"));
+        }
+    }
+    expect("validate (no file)", run(cd + "validate 2>/dev/null"), 1, {});
+    expect("validate missing.btfz", run(cd + "validate missing.btfz 2>/dev/null"), 2, {});
+    // The storage formula example of spec section 11.3.
+    const auto plan = run(cd + "plan --size 400x400 --patch 10x10 --sampling ubo2014 --dicts 8 --tau 885,64,64 --json");
+    expect("plan", plan, 0, {});
+    if (plan.first.find("\"total_bytes\": 10316896,") == std::string::npos) {
+        std::printf("FAIL plan: total_bytes is not 10316896:\n%s", plan.first.c_str());
+        ++failures;
+    }
+    std::printf("%zu cases run through %s, %d failures\n", s.cases.size(), btfz.c_str(), failures);
+    return failures ? 1 : 0;
+}
+
 int same(const std::string& cases, const fs::path& a, const fs::path& b) {
     Suite s = parse_cases(cases);
     int failures = 0, compared = 0;
@@ -157,6 +218,7 @@ int main(int argc, char** argv) {
         if (cmd == "generate" && (argc == 4 || argc == 5)) return generate(argv[2], argv[3], argc == 5 ? argv[4] : "");
         if (cmd == "check" && argc == 6) return check(argv[2], argv[3], argv[4], argv[5]);
         if (cmd == "same" && argc == 5) return same(argv[2], argv[3], argv[4]);
+        if (cmd == "tool" && argc == 6) return tool(argv[2], argv[3], argv[4], argv[5]);
         std::fprintf(stderr, "usage: btfz_conformance generate CASES OUT [GOLDEN] | check CASES FILES GOLDEN SPEC | same CASES A B\n");
         return 1;
     } catch (const std::exception& e) {
