@@ -103,7 +103,7 @@ std::string text(const Reader& r) {
              (m.pre.yuv ? "YUV" : "RGB") + ", " + (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
         o += r.has_external_ensemble() ? "ensemble: external " + hash_hex(r.external_ensemble_hash()) + " (" + r.external_ensemble_name() + ")\n"
                                        : std::string("ensemble: embedded\n");
-        o += "writer: " + m.writer + "\nsettings: " + m.settings + "\n";
+        o += "writer: " + json::utf8_clean(m.writer) + "\nsettings: " + json::utf8_clean(m.settings) + "\n";
     } else {
         const Ensemble& e = r.ensemble().channels[0].ensemble;
         o += fmt("dictionaries %u x %u x %u x %u, K = %u, training metadata %zu bytes\n", e.shape.m1, e.shape.m2, e.shape.nL, e.shape.nV, e.K,

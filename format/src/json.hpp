@@ -1,12 +1,36 @@
 // Minimal JSON text output helpers for the info and validate reports.
 #pragma once
 
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 
 namespace btfz::json {
 
-inline std::string str(const std::string& s) {
+// Valid UTF-8: each byte that does not start a well-formed sequence becomes U+FFFD, so reports on
+// damaged files stay readable text.
+inline std::string utf8_clean(const std::string& s) {
+    std::string o;
+    size_t i = 0;
+    while (i < s.size()) {
+        const uint8_t c = uint8_t(s[i]);
+        const size_t len = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+        bool ok = len > 0 && i + len <= s.size();
+        for (size_t k = 1; ok && k < len; ++k) ok = (uint8_t(s[i + k]) & 0xC0) == 0x80;
+        if (ok) {
+            o.append(s, i, len);
+            i += len;
+        } else {
+            o += "\xEF\xBF\xBD";
+            ++i;
+        }
+    }
+    return o;
+}
+
+inline std::string str(const std::string& raw) {
+    const std::string s = utf8_clean(raw);
     std::string o = "\"";
     for (unsigned char c : s) {
         if (c == '"') o += "\\\"";

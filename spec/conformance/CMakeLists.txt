@@ -17,6 +17,15 @@ if(TARGET btfz)
            COMMAND btfz_conformance tool $<TARGET_FILE:btfz> ${_c}/cases.txt ${_c}/files ${_c}/golden)
 endif()
 
+# The golden JSON outputs follow spec/schemas (needs Python 3 with jsonschema; skipped otherwise).
+find_package(Python3 COMPONENTS Interpreter QUIET)
+if(Python3_FOUND)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import jsonschema" RESULT_VARIABLE _no_jsonschema OUTPUT_QUIET ERROR_QUIET)
+  if(_no_jsonschema EQUAL 0)
+    add_test(NAME "conformance: JSON schemas" COMMAND ${Python3_EXECUTABLE} ${_c}/check_schemas.py)
+  endif()
+endif()
+
 # Rewrites files/ and golden/ in the source tree from cases.txt; review the diff before committing.
 add_custom_target(conformance-regenerate
                   COMMAND btfz_conformance generate ${_c}/cases.txt ${_c}/files ${_c}/golden
