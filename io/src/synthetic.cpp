@@ -354,10 +354,20 @@ void SyntheticSource::render(int64_t x0, int64_t y0, uint32_t w, uint32_t h, con
     };
 
     const size_t nLs = ls.size(), nVs = vs.size(), plane = size_t(w) * h;
+    // Per view: the hit point of every output texel first, then light by light over the texels, so
+    // the output is written contiguously and the shadow cache is walked locally.
+    struct Hit {
+        LocalShading shading;
+        float wgt[4];
+        int32_t ci[4], cj[4];
+    };
+    std::vector<Hit> hits;
+    hits.reserve(plane);
     for (size_t vi = 0; vi < nVs; ++vi) {
         float V[3];
         direction_to_vector(p_.views[vs[vi]], V);
         const float sin_v = std::sqrt(V[0] * V[0] + V[1] * V[1]);
+        hits.clear();
         for (uint32_t ty = 0; ty < h; ++ty)
             for (uint32_t tx = 0; tx < w; ++tx) {
                 const int64_t cx = std::clamp<int64_t>(x0 + tx, 0, W - 1), cy = std::clamp<int64_t>(y0 + ty, 0, H - 1);
@@ -394,19 +404,24 @@ void SyntheticSource::render(int64_t x0, int64_t y0, uint32_t w, uint32_t h, con
                 const float nn = 1.f / std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
                 for (float& c : n) c *= nn;
                 const Attr& a = t.at(fx < 0.5f ? i : i + 1, fy < 0.5f ? j : j + 1);  // material: nearest texel
-                const LocalShading local(a, n, V);
-                for (size_t li = 0; li < nLs; ++li) {
-                    float rgb[3];
-                    local.eval(L[li].data(), rgb);
-                    float s = 1.f;
-                    if (p_.shadows && (rgb[0] > 0 || rgb[1] > 0 || rgb[2] > 0)) {
-                        s = 0;
-                        for (int k = 0; k < 4; ++k) s += wgt[k] * visibility(li, ci[k], cj[k]);
-                    }
-                    for (int c = 0; c < 3; ++c)
-                        out[((size_t(c) * nVs + vi) * nLs + li) * plane + size_t(ty) * w + tx] = rgb[c] * s;
-                }
+                hits.push_back(Hit{LocalShading(a, n, V), {wgt[0], wgt[1], wgt[2], wgt[3]},
+                                   {ci[0], ci[1], ci[2], ci[3]}, {cj[0], cj[1], cj[2], cj[3]}});
             }
+        for (size_t li = 0; li < nLs; ++li) {
+            float* o[3];
+            for (int c = 0; c < 3; ++c) o[c] = out + ((size_t(c) * nVs + vi) * nLs + li) * plane;
+            for (size_t q = 0; q < plane; ++q) {
+                const Hit& hq = hits[q];
+                float rgb[3];
+                hq.shading.eval(L[li].data(), rgb);
+                float s = 1.f;
+                if (p_.shadows && (rgb[0] > 0 || rgb[1] > 0 || rgb[2] > 0)) {
+                    s = 0;
+                    for (int k = 0; k < 4; ++k) s += hq.wgt[k] * visibility(li, hq.ci[k], hq.cj[k]);
+                }
+                for (int c = 0; c < 3; ++c) o[c][q] = rgb[c] * s;
+            }
+        }
     }
 }
 
