@@ -272,7 +272,7 @@ void Decoder::parse_index() {
                 rep.add(issue::kUnknownCritical, Severity::Fatal, lab, eo,
                         "unknown critical chunk type " + fourcc_name(c.type) + ": this reader cannot read the file");
             rep.add(issue::kUnknownSkippable, Severity::Warning, lab, eo, "unknown skippable chunk " + fourcc_name(c.type) + " ignored");
-            usable[i] = false;
+            extras.push_back(i);
         }
         if (c.compression > kCompressionZstd) {
             rep.add(issue::kUnknownCompression, Severity::Error, lab, eo + entry::compression,
@@ -305,6 +305,7 @@ void Decoder::parse_index() {
         if (total > lim.max_total_bytes)
             rep.add(issue::kReaderLimit, Severity::Fatal, lab, eo + entry::uncompressed_bytes,
                     "uncompressed sizes add up to more than this reader's limit of " + num(lim.max_total_bytes));
+        if (!known && c.type != ktrai) continue;  // unknown skippable: channel and tile mean nothing to us
         const bool whole_file = c.type == kMETA || c.type == kNORM || c.type == kENSR || c.type == kEMET || c.type == ktrai;
         const bool bad_target = whole_file ? (c.channel != kNoChannel || c.tile != kNoTile)
                                            : c.type == kDICT ? (c.tile != kNoTile || c.channel == kNoChannel)
@@ -812,6 +813,7 @@ Material Decoder::read_all() {
         rep.add(issue::kEnsembleNotFound, Severity::Error, "ENSR", int64_t(chunks.empty() ? 0 : chunks[ensr_chunk].offset),
                 "external ensemble " + hash_hex(ens_hash) + " (" + ens_name + ") was not found");
     Material m = mat;
+    load_extras(m.extra_chunks);
     const uint32_t P = m.patch_count();
     const uint32_t T = uint32_t(tiling.count());
     for (size_t c = 0; c < m.channels.size(); ++c) {
@@ -848,6 +850,22 @@ Material Decoder::read_all() {
         }
     }
     return m;
+}
+
+void Decoder::load_extras(std::vector<ExtraChunk>& out) {
+    out.clear();
+    if (hdr.kind != kKindMaterial) return;
+    std::vector<size_t> list = extras;
+    for (size_t i : of_type(ktrai)) list.push_back(i);
+    std::sort(list.begin(), list.end());
+    for (size_t i : list) {
+        ExtraChunk e;
+        if (!usable[i] || !load(i, chunks[i].uncompressed_bytes, issue::kDecompression, Severity::Error, "", e.payload)) continue;
+        for (int k = 0; k < 4; ++k) e.type[size_t(k)] = char((chunks[i].type >> (8 * k)) & 0xFF);
+        e.channel = chunks[i].channel;
+        e.tile = chunks[i].tile;
+        out.push_back(std::move(e));
+    }
 }
 
 std::vector<uint8_t> Decoder::chunk(size_t i) {

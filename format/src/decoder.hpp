@@ -42,6 +42,7 @@ public:
     void check_orthonormality(); // validator: warning 7004
     Material read_all();
     std::vector<uint8_t> chunk(size_t i);
+    void load_extras(std::vector<ExtraChunk>& out);  // unknown skippable chunks and trai, checked
     void attach(const EnsembleSet& e, const Hash256& hash);
     Hash256 ensemble_hash() const;
     std::string label(size_t i) const;
@@ -54,6 +55,7 @@ public:
     bool newer_minor = false;
     std::vector<ChunkInfo> chunks;
     std::vector<bool> usable;
+    std::vector<size_t> extras;  // unknown skippable chunks
 
     // Material files.
     Material mat;

@@ -31,6 +31,8 @@ ValidationResult run(std::unique_ptr<Source> s, const ReadLimits& limits, const 
                           "referenced ensemble " + hash_hex(d.ens_hash) + " (" + d.ens_name + ") is not in the file's folder: its dictionaries were not checked");
         }
         d.check_all_tiles();
+        std::vector<ExtraChunk> extras;
+        d.load_extras(extras);  // readers keep them, so their checksums count
         d.check_orthonormality();
     } catch (const Stop&) {
     }

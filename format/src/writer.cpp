@@ -174,6 +174,14 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
             out.push_back({kVALS, uint8_t(c), t, std::move(vals.b), true});
         }
     }
+    for (const ExtraChunk& x : m.extra_chunks) {
+        const uint32_t type = fourcc(x.type[0], x.type[1], x.type[2], x.type[3]);
+        bool letters = true;
+        for (char ch : x.type) letters &= (ch >= 'A' && ch <= 'Z') || (ch >= 'a' && ch <= 'z');
+        if (!letters || !(x.type[0] >= 'a' && x.type[0] <= 'z')) bad("extra chunks must have a skippable type (four letters, first lower case)");
+        if (type == ktrai && (x.channel != kNoChannel || x.tile != kNoTile)) bad("a trai chunk has no channel or tile");
+        out.push_back({type, x.channel, x.tile, x.payload, true});
+    }
     return out;
 }
 

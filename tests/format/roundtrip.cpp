@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "btfz/reader.hpp"
+#include "btfz/validate.hpp"
 #include "support.hpp"
 
 using namespace btfz;
@@ -141,4 +142,34 @@ TEST_CASE("atomic write: a failed write leaves nothing, a rewrite replaces the f
     bad.channels[0].membership[0] = uint8_t(m.K);
     REQUIRE_THROWS_AS(write_material(dir + "/bad.btfz", bad), std::invalid_argument);
     REQUIRE(!std::filesystem::exists(dir + "/bad.btfz"));
+}
+
+TEST_CASE("unknown skippable chunks survive a read and a rewrite unchanged") {
+    Material m = test::random_material({}, 61);
+    ExtraChunk note;
+    note.type = {'n', 'o', 't', 'e'};
+    note.channel = 1;
+    note.tile = 7;
+    note.payload = {1, 2, 3, 4, 5};
+    ExtraChunk trai;
+    trai.type = {'t', 'r', 'a', 'i'};
+    trai.payload.assign(100, 'x');
+    m.extra_chunks = {note, trai};
+    const auto f = write_material_memory(m);
+    const ValidationResult v = validate_memory(f.data(), f.size());
+    REQUIRE(v.valid());
+    REQUIRE(v.messages.size() == 1);
+    REQUIRE(v.messages[0].id == issue::kUnknownSkippable);
+    const Material r = read_material_memory(f.data(), f.size());
+    REQUIRE(r.extra_chunks.size() == 2);
+    REQUIRE(r.extra_chunks[0].type == note.type);
+    REQUIRE(r.extra_chunks[0].channel == 1);
+    REQUIRE(r.extra_chunks[0].tile == 7);
+    REQUIRE(r.extra_chunks[0].payload == note.payload);
+    REQUIRE(r.extra_chunks[1].payload == trai.payload);
+    REQUIRE(write_material_memory(r) == f);  // byte-identical rewrite
+
+    Material bad = m;
+    bad.extra_chunks[0].type = {'N', 'O', 'T', 'E'};  // critical types cannot be passed through
+    REQUIRE_THROWS_AS(write_material_memory(bad), std::invalid_argument);
 }

@@ -79,6 +79,15 @@ struct Preprocess {
     std::vector<float> stddev;    // nL * nV
 };
 
+// A skippable chunk the library does not interpret (spec section 4: tools that rewrite a file copy
+// unknown skippable chunks unchanged). The first letter of its type is lower case.
+struct ExtraChunk {
+    std::array<char, 4> type{};
+    uint8_t channel = 0xFF;
+    uint32_t tile = 0xFFFFFFFFu;
+    std::vector<uint8_t> payload;
+};
+
 // A compressed material.
 struct Material {
     uint32_t width = 0, height = 0;   // texels
@@ -89,6 +98,7 @@ struct Material {
     std::vector<SparseChannel> channels;  // 1..3 channels, any subset of Y, U, V
     std::string writer;                   // e.g. "btfz 0.1.0"
     std::string settings;                 // writer settings, JSON text
+    std::vector<ExtraChunk> extra_chunks; // skippable chunks read from a file, written back as they were
 
     // Patches cover the image; edge patches extend past it (those texels are clamped copies and
     // are never decoded). Patch index p = px + patches_x() * py.
