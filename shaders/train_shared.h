@@ -13,7 +13,7 @@ namespace btfz::gpu {
 //   P_j[r at mode j, l_m at the other modes],  P_j = X x_m U_m^T for every m != j,
 // times w, written to out[(t * tau + c) * sum_n + off_j + r]. The fibres come from
 //   B34 = X x3 U3^T x4 U4^T (modes 1, 2 missing one more product) and
-//   A12 = X x1 U1^T x2 U2^T (modes 3, 4), each tensor N floats per pair.
+//   A12 = X x1 U1^T x2 U2^T (modes 3, 4), N floats per tensor; pair t reads tensor pair[2t].
 BTFZ_STRUCT(TrainZParams) {
     BTFZ_UINT m1;
     BTFZ_UINT m2;

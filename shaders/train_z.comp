@@ -12,7 +12,7 @@ layout(std430, binding = 1) readonly buffer B34 { float b34[]; };
 layout(std430, binding = 2) readonly buffer Dict { float u[]; };   // U(j,k)[r,a] at off_j + k*n*n + a*n + r
 layout(std430, binding = 3) readonly buffer Loc { uint loc[]; };   // [t * tau + c]
 layout(std430, binding = 4) readonly buffer W { float w[]; };      // [t * tau + c] = M_ik * s
-layout(std430, binding = 5) readonly buffer Pair { uint dict[]; }; // [t] = k
+layout(std430, binding = 5) readonly buffer Pair { uint pair[]; }; // [2t] = tensor of A12/B34, [2t+1] = k
 layout(std430, binding = 6) writeonly buffer Out { float y[]; };
 layout(push_constant) uniform P { TrainZParams p; };
 
@@ -22,13 +22,13 @@ void main() {
     if (e >= p.tau * p.sum_n || t >= p.pairs) return;
     const uint c = e / p.sum_n;
     uint r = e - c * p.sum_n;
-    const uint k = dict[t];
+    const uint k = pair[2u * t + 1u];
     const uint L = loc[t * p.tau + c];
     const uint l1 = L % p.m1;
     const uint l2 = (L / p.m1) % p.m2;
     const uint l3 = (L / (p.m1 * p.m2)) % p.nL;
     const uint l4 = L / (p.m1 * p.m2 * p.nL);
-    const uint base = t * p.N;
+    const uint base = pair[2u * t] * p.N;
     const uint s12 = p.m1 * p.m2;
     float acc = 0.0;
     if (r < p.m1) {

@@ -103,7 +103,8 @@ TrainState initial_train_state(const Shape& s, const TrainParams& p) {
     st.ensemble = random_orthonormal_ensemble(p.K, s, p.seed);  // line 1
     st.round = 1;
     st.beta = p.beta_start;  // line 2 (0.01) then line 4 (x2) of the first round
-    st.rounds.push_back(TrainRound{st.beta});
+    st.rounds.emplace_back();
+    st.rounds.back().beta = st.beta;
     return st;
 }
 
@@ -149,7 +150,8 @@ bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState
                 st.round += 1;
                 st.iteration = 0;
                 st.beta *= 2;  // line 4
-                st.rounds.push_back(TrainRound{st.beta});
+                st.rounds.emplace_back();
+                st.rounds.back().beta = st.beta;
             }
         }
         st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
