@@ -33,7 +33,8 @@ struct ZPair {
 
 class VulkanTrainBackend final : public TrainBackend {
 public:
-    explicit VulkanTrainBackend(Context& ctx) : ctx_(ctx), kernels_(make_vulkan_kernels(ctx)), select_(ctx) {}
+    VulkanTrainBackend(Context& ctx, bool force_split)
+        : ctx_(ctx), kernels_(make_vulkan_kernels(ctx)), select_(ctx), force_split_(force_split) {}
     std::string name() const override { return "vulkan:" + ctx_.info().name; }
 
     void set_ensemble(const Ensemble& e) override {
@@ -60,7 +61,7 @@ public:
     void accumulate(const float* X, uint32_t count, const TrainParams& prm, double beta,
                     TrainAccum& acc) override {
         const uint32_t per = tensors_per_binding();
-        if (per >= e_.K) {
+        if (per >= e_.K && !force_split_) {
             const uint32_t P = std::max<uint32_t>(1, per / e_.K);
             for (uint32_t p0 = 0; p0 < count; p0 += P)
                 fused(X + uint64_t(p0) * e_.shape.size(), std::min(P, count - p0), prm, beta, acc);
@@ -284,6 +285,7 @@ private:
     Context& ctx_;
     std::unique_ptr<Kernels> kernels_;
     VulkanSelect select_;
+    bool force_split_;
     Ensemble e_;
     Buffer mats_[4], dict_;
     uint32_t u_off_[4] = {0, 0, 0, 0};
@@ -292,8 +294,8 @@ private:
 
 }  // namespace
 
-std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx) {
-    return std::make_unique<VulkanTrainBackend>(ctx);
+std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force_split) {
+    return std::make_unique<VulkanTrainBackend>(ctx, force_split);
 }
 
 }  // namespace btfz::engine
