@@ -1,5 +1,5 @@
 // A small JSON reader for the image-folder index (RFC 8259 subset: no \u escapes beyond ASCII
-// passthrough is needed by us, but they are decoded to UTF-8). Errors name the byte offset.
+// to UTF-8, surrogate pairs are not joined). Errors name the byte offset.
 #pragma once
 
 #include <map>

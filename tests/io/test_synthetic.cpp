@@ -201,3 +201,32 @@ TEST_CASE("directions: UBO2014 rings and table validation", "[io][directions]") 
     low[5].theta = 1.7f;
     CHECK_THROWS_WITH(validate_directions(low, "tbl"), Catch::Contains("direction 5") && Catch::Contains("below the horizon"));
 }
+
+TEST_CASE("synth: any direction set, validated", "[io][synth][bad]") {
+    SynthParams p;
+    p.preset = "fabric";
+    p.width = 7;
+    p.height = 5;
+    p.lights = {{0.1f, 0.3f}, {0.8f, -2.f}, {1.3f, 2.9f}};
+    p.views = {{0.f, 0.f}, {1.0f, 1.f}};
+    const SyntheticSource s(p);
+    std::vector<float> out(3 * 7 * 5 * 3 * 2);
+    s.read_rgb(0, 0, 7, 5, out.data());
+    // A texel does not depend on which other directions are in the table.
+    SynthParams q = p;
+    q.lights = {{0.1f, 0.3f}};
+    q.views = {{0.f, 0.f}};
+    const SyntheticSource one(q);
+    std::vector<float> o1(3 * 7 * 5);
+    one.read_rgb(0, 0, 7, 5, o1.data());
+    for (int c = 0; c < 3; ++c)
+        for (int t = 0; t < 35; ++t) CHECK(o1[c * 35 + t] == out[(c * 6 + 0) * 35 + t]);
+    p.lights.push_back(p.lights[1]);
+    CHECK_THROWS_WITH(SyntheticSource(p), Catch::Contains("synth: light directions") && Catch::Contains("duplicates direction 1"));
+    p.lights.pop_back();
+    p.views[1].theta = 2.f;
+    CHECK_THROWS_WITH(SyntheticSource(p), Catch::Contains("synth: view directions") && Catch::Contains("below the horizon"));
+    p.views[1].theta = 1.f;
+    p.width = 0;
+    CHECK_THROWS_WITH(SyntheticSource(p), Catch::Contains("size"));
+}
