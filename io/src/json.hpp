@@ -1,4 +1,4 @@
-// A small JSON reader for the image-folder index (RFC 8259 subset: no \u escapes beyond ASCII
+// A small JSON reader for the image-folder index (RFC 8259; \u escapes of the basic plane are decoded
 // to UTF-8, surrogate pairs are not joined). Errors name the byte offset.
 #pragma once
 
