@@ -361,13 +361,15 @@ int bench_train(const Argv& argv) {
     time_it(1e-30);  // warm-up: pipelines, buffers
     // beta ~ 0: M = 1/K, every pair contributes (first rounds); beta huge: one pair per point.
     const double soft = time_it(1e-30), hard = time_it(1e30);
-    // Flops per point: projection on K dictionaries 2 N sum_n each (lines 9-11), and per
-    // contributing pair the partial projections A12, B34 (2 N sum_n) plus the tau fibres
-    // 2 tau (2 m1 m2 + 2 nL nV) (line 16). Selection and the host's Z sums are not counted.
+    // Flops per point as the fused Vulkan path does them (train_vulkan.cpp): per dictionary
+    // B34 = X x3 x4 (2 N (nL + nV)), S = B34 x1 x2 and A12 = X x1 x2 (2 N (m1 + m2) each), and per
+    // contributing pair the tau fibres 2 tau (2 m1 m2 + 2 nL nV) (line 16). Selection and the
+    // host's Z sums are not counted. The unfused count (projection + 4 partial projections per
+    // pair) would be K 2 N sum_n + pairs (2 N sum_n + fibres).
     const double sum_n = s.m1 + s.m2 + s.nL + s.nV;
-    const double proj = 2.0 * N * sum_n;
+    const double per_dict = 2.0 * N * (sum_n + s.m1 + s.m2);
     const double fib = 2.0 * p.tau * (2.0 * s.m1 * s.m2 + 2.0 * s.nL * s.nV);
-    const double f_soft = p.K * proj + p.K * (proj + fib), f_hard = p.K * proj + (proj + fib);
+    const double f_soft = p.K * (per_dict + fib), f_hard = p.K * per_dict + fib;
     const double gemm = engine::gemm_gflops(ctx);
     const double g_soft = f_soft / soft / 1e9, g_hard = f_hard / hard / 1e9;
     const double pub_points = 2880, pub_hours = 54;

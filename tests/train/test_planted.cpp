@@ -28,7 +28,7 @@ TEST_CASE("planted ensemble is recovered (reference backend)", "[train][planted]
     for (size_t i = 0; i < a.size(); ++i) right += a[i] == perm[pl.dict[i]];
     uint32_t iters = 0;
     for (auto& r : st.rounds) iters += r.iterations;
-    std::printf("planted recovery: rounds %zu iterations %u final beta %g agreement mean %.6f min %.6f "
+    std::printf("planted recovery: rounds %zu iterations %u final beta %g agreement mean %.9f min %.9f "
                 "assignments %u/%zu\n",
                 st.rounds.size(), iters, st.beta, mean_ag, min_ag, right, a.size());
     CHECK(min_ag > 0.99);

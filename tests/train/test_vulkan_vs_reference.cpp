@@ -69,7 +69,7 @@ TEST_CASE("planted ensemble is recovered (Vulkan backend)", "[train][vulkan][pla
     auto a = test::assign(st.ensemble, pl.X, nnz);
     uint32_t right = 0;
     for (size_t i = 0; i < a.size(); ++i) right += a[i] == perm[pl.dict[i]];
-    std::printf("planted recovery (vulkan): rounds %zu final beta %g agreement mean %.6f min %.6f assignments %u/%zu\n",
+    std::printf("planted recovery (vulkan): rounds %zu final beta %g agreement mean %.9f min %.9f assignments %u/%zu\n",
                 st.rounds.size(), st.beta, mean_ag, min_ag, right, a.size());
     CHECK(min_ag > 0.99);
     CHECK(right >= 0.95 * a.size());
