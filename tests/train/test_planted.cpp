@@ -10,8 +10,12 @@ using namespace btfz;
 
 TEST_CASE("planted ensemble is recovered (reference backend)", "[train][planted]") {
     const Shape s{4, 4, 6, 6};
-    const uint32_t K = 3, nnz = 8;
-    auto pl = test::planted(K, s, 120, nnz, 0.01, 11);
+    // Noise per element 0.01 and 0.1 (signal: 8 coefficients of |s| in [1, 5] over 576 elements,
+    // so at 0.1 the noise holds ~2/3 of each point's energy).
+    const double noise = GENERATE(0.01, 0.1);
+    const uint32_t K = GENERATE(3u, 4u);
+    const uint32_t nnz = 8;
+    auto pl = test::planted(K, s, 40 * K, nnz, noise, 11);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
     p.K = K;
@@ -28,9 +32,9 @@ TEST_CASE("planted ensemble is recovered (reference backend)", "[train][planted]
     for (size_t i = 0; i < a.size(); ++i) right += a[i] == perm[pl.dict[i]];
     uint32_t iters = 0;
     for (auto& r : st.rounds) iters += r.iterations;
-    std::printf("planted recovery: rounds %zu iterations %u final beta %g agreement mean %.9f min %.9f "
+    std::printf("planted recovery K=%u noise %.2f: rounds %zu iterations %u final beta %g agreement mean %.9f min %.9f "
                 "assignments %u/%zu\n",
-                st.rounds.size(), iters, st.beta, mean_ag, min_ag, right, a.size());
+                K, noise, st.rounds.size(), iters, st.beta, mean_ag, min_ag, right, a.size());
     CHECK(min_ag > 0.99);
     CHECK(right >= 0.95 * a.size());
 }
