@@ -282,7 +282,8 @@ int train(const Argv& argv) {
         const auto t0 = std::chrono::steady_clock::now();
         hooks.progress = [&](const engine::TrainProgress& pr) {
             const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            if (tty && now - last_print < 0.25 && pr.points_done < pr.points_total) return;
+            // A terminal gets a live line 4 times a second; a log one line per iteration or per 10 s.
+            if (now - last_print < (tty ? 0.25 : 10.0) && pr.points_done < pr.points_total) return;
             last_print = now;
             std::fprintf(stderr, "%s[%c] round %u beta %.4g iter %u  %llu/%llu pts  err %.4g  M-binary %.3g  %.2f pts/s  left %s (iteration)%s",
                          tty ? "\r\033[K" : "", names[c], pr.round, pr.beta, pr.iteration,
