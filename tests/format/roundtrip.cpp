@@ -173,3 +173,31 @@ TEST_CASE("unknown skippable chunks survive a read and a rewrite unchanged") {
     bad.extra_chunks[0].type = {'N', 'O', 'T', 'E'};  // critical types cannot be passed through
     REQUIRE_THROWS_AS(write_material_memory(bad), std::invalid_argument);
 }
+
+TEST_CASE("streaming: a tile decodes as soon as its bytes have arrived") {
+    // The writer's chunk order (spec 5.6) puts metadata first and then tile after tile, so a reader
+    // fed through a callback can open the file and decode tile 0 with only a prefix received.
+    const Material m = test::random_material({}, 71);
+    WriteOptions o;
+    o.tile_patches_x = o.tile_patches_y = 3;  // 6 x 6 patches: 4 tiles
+    const std::vector<uint8_t> f = write_material_memory(m, o);
+    auto full = Reader::open_memory(f.data(), f.size());
+    uint64_t tile0_end = 0, tile1_start = f.size();
+    for (const ChunkInfo& c : full->chunks()) {
+        if (c.tile == 0) tile0_end = std::max(tile0_end, c.offset + c.stored_bytes);
+        if (c.tile == 1) tile1_start = std::min(tile1_start, c.offset);
+    }
+    REQUIRE(tile0_end <= tile1_start);
+    uint64_t received = tile0_end;  // bytes that have arrived so far
+    auto r = Reader::open_callback([&](uint64_t off, void* dst, size_t n) -> size_t {
+        if (off + n > received) return 0;  // not here yet
+        std::memcpy(dst, f.data() + off, n);
+        return n;
+    }, f.size());
+    const TileData t0 = r->read_tile(2, 0);
+    REQUIRE(t0.patches.size() == 9);
+    REQUIRE(t0.membership[4] == m.channels[2].membership[t0.patches[4]]);
+    REQUIRE_THROWS_AS(r->read_tile(0, 1), IoError);
+    received = f.size();
+    REQUIRE(r->read_tile(0, 1).counts == full->read_tile(0, 1).counts);
+}

@@ -13,7 +13,10 @@
 
 namespace btfz {
 
-// Reads exactly `size` bytes at `offset` into dst and returns the number read (less means failure).
+// Reads exactly `size` bytes at `offset` into dst and returns the number read (less means failure:
+// IoError). For streaming, pass the full file size and let the callback fail (or wait) for bytes
+// that have not arrived: open() needs only the header, index and metadata chunks at the start of
+// the file, read_tile(c, t) only the chunks of tile t.
 using ReadCallback = std::function<size_t(uint64_t offset, void* dst, size_t size)>;
 
 struct FileHeader {
