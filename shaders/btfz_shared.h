@@ -23,7 +23,6 @@ namespace btfz::gpu {
 #ifdef __cplusplus
 }  // namespace btfz::gpu
 #endif
-#endif
 
 #ifdef __cplusplus
 namespace btfz::gpu {
@@ -126,3 +125,5 @@ BTFZ_STRUCT(DecodeParams) {
 #ifdef __cplusplus
 }  // namespace btfz::gpu
 #endif
+
+#endif  // BTFZ_SHARED_H

@@ -152,9 +152,4 @@ int bench(const Argv& argv) {
     throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources)");
 }
 
-int render(const Argv&) {
-    std::fprintf(stderr, "not implemented yet\n");
-    return 4;
-}
-
 }  // namespace btfz::cmd
