@@ -28,22 +28,28 @@ double gemm_gflops(Context& ctx) {
         Buffer a(ctx, A.size() * 4), b(ctx, B.size() * 4), c(ctx, uint64_t(M) * N * 4);
         a.upload(A.data(), A.size() * 4);
         b.upload(B.data(), B.size() * 4);
-        const Pipeline& pl = ctx.pipeline("gemm", 3, sizeof(gpu::GemmParams));
         gpu::GemmParams p{M, N, K, N4};
         const int reps = n <= 256 ? 8 : (n <= 512 ? 3 : 1);
-        auto run = [&](int r) {
-            Context::Recorder rec(ctx);
-            for (int i = 0; i < r; ++i) {
-                rec.dispatch(pl, {{&a}, {&b}, {&c}}, &p, (M / 4 + 63) / 64, N / 4);
-                rec.barrier();
-            }
-            rec.submit_and_wait();
-        };
-        run(1);  // warm-up (pipeline compile, page faults)
-        const double t0 = now();
-        run(reps);
-        const double dt = (now() - t0) / reps;
-        best = std::max(best, 2.0 * M * N * K / dt * 1e-9);
+        // Two workgroup shapes of the same 4 x 4 register tile; the best of both is the ceiling.
+        for (int variant = 0; variant < 2; ++variant) {
+            const Pipeline& pl = variant == 0 ? ctx.pipeline("gemm", 3, sizeof(gpu::GemmParams))
+                                              : ctx.pipeline("gemm_tiled", 3, sizeof(gpu::GemmParams));
+            const uint32_t gx = variant == 0 ? (M / 4 + 63) / 64 : (M / 4 + 15) / 16;
+            const uint32_t gy = variant == 0 ? N / 4 : (N / 4 + 3) / 4;
+            auto run = [&](int r) {
+                Context::Recorder rec(ctx);
+                for (int i = 0; i < r; ++i) {
+                    rec.dispatch(pl, {{&a}, {&b}, {&c}}, &p, gx, gy);
+                    rec.barrier();
+                }
+                rec.submit_and_wait();
+            };
+            run(1);  // warm-up (pipeline compile, page faults)
+            const double t0 = now();
+            run(reps);
+            const double dt = (now() - t0) / reps;
+            best = std::max(best, 2.0 * M * N * K / dt * 1e-9);
+        }
         // Spot check a few entries of C so a broken shader cannot report a fast time.
         std::vector<float> C(uint64_t(M) * N);
         c.download(C.data(), C.size() * 4);

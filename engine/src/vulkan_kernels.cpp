@@ -101,7 +101,8 @@ private:
         map2_.upload(map2.data(), map2.size() * 4);
         ensure(ping_, T * N * 4);
         ensure(pong_, T * N * 4);
-        const Pipeline& pl = ctx_.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
+        const Pipeline& scalar = ctx_.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
+        const Pipeline& vec4 = ctx_.pipeline("mode_product_vec4", 4, sizeof(gpu::ModeProductParams));
         const Buffer* src = &input;
         Buffer* dst = &ping_;
         uint64_t A = 1;
@@ -117,7 +118,7 @@ private:
             p.count = T;
             p.vec4_path = (A % 4 == 0) ? 1u : 0u;
             const uint64_t cols = A * p.B;
-            rec.dispatch(pl,
+            rec.dispatch(p.vec4_path ? vec4 : scalar,
                          {{src, 0, uint64_t(j == 0 ? input_tensors(map) : T) * N * 4},
                           {dst, 0, uint64_t(T) * N * 4},
                           {&mats_[j][inverse ? 1 : 0]},

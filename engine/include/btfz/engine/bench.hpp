@@ -9,7 +9,7 @@
 
 namespace btfz::engine {
 
-// Best GFLOP/s of the engine's GEMM shader (gemm.comp) over a few square sizes (2 M N K flops).
+// Best GFLOP/s of the engine's GEMM shaders (gemm.comp, gemm_tiled.comp) over a few square sizes (2 M N K flops).
 // Also checks one product against a host computation and throws if it is wrong.
 double gemm_gflops(Context& ctx);
 
