@@ -468,6 +468,26 @@ Buffer& Buffer::operator=(Buffer&& o) noexcept {
     return *this;
 }
 
+// A host-visible buffer for copies to and from device-local memory.
+Buffer Buffer::staging(Context& ctx, uint64_t bytes, bool to_device) {
+    Buffer b;
+    VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+    bi.size = bytes;
+    bi.usage = to_device ? VK_BUFFER_USAGE_TRANSFER_SRC_BIT : VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+    b.ctx_ = &ctx;
+    b.size_ = bytes;
+    check(vkCreateBuffer(ctx.device(), &bi, nullptr, &b.buffer_), "vkCreateBuffer (staging)");
+    VkMemoryRequirements req;
+    vkGetBufferMemoryRequirements(ctx.device(), b.buffer_, &req);
+    VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
+    ai.allocationSize = req.size;
+    ai.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, true);
+    check(vkAllocateMemory(ctx.device(), &ai, nullptr, &b.memory_), "vkAllocateMemory (staging)");
+    check(vkBindBufferMemory(ctx.device(), b.buffer_, b.memory_, 0), "vkBindBufferMemory (staging)");
+    check(vkMapMemory(ctx.device(), b.memory_, 0, VK_WHOLE_SIZE, 0, &b.mapped_), "vkMapMemory (staging)");
+    return b;
+}
+
 void Buffer::upload(const void* data, uint64_t bytes, uint64_t offset) {
     if (offset + bytes > size_) throw VulkanError("Buffer::upload past the end of the buffer");
     if (bytes == 0) return;
@@ -475,27 +495,9 @@ void Buffer::upload(const void* data, uint64_t bytes, uint64_t offset) {
         std::memcpy(static_cast<char*>(mapped_) + offset, data, bytes);
         return;
     }
-    Context& ctx = *ctx_;
-    Buffer staging;
-    {
-        // A staging buffer in host memory.
-        VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-        bi.size = bytes;
-        bi.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
-        staging.ctx_ = &ctx;
-        staging.size_ = bytes;
-        check(vkCreateBuffer(ctx.device(), &bi, nullptr, &staging.buffer_), "vkCreateBuffer (staging)");
-        VkMemoryRequirements req;
-        vkGetBufferMemoryRequirements(ctx.device(), staging.buffer_, &req);
-        VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-        ai.allocationSize = req.size;
-        ai.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, true);
-        check(vkAllocateMemory(ctx.device(), &ai, nullptr, &staging.memory_), "vkAllocateMemory (staging)");
-        check(vkBindBufferMemory(ctx.device(), staging.buffer_, staging.memory_, 0), "vkBindBufferMemory");
-        check(vkMapMemory(ctx.device(), staging.memory_, 0, VK_WHOLE_SIZE, 0, &staging.mapped_), "vkMapMemory");
-    }
-    std::memcpy(staging.mapped_, data, bytes);
-    ctx.copy_buffer(staging.buffer_, buffer_, 0, offset, bytes);
+    Buffer st = staging(*ctx_, bytes, true);
+    std::memcpy(st.mapped_, data, bytes);
+    ctx_->copy_buffer(st.buffer_, buffer_, 0, offset, bytes);
 }
 
 void Buffer::download(void* data, uint64_t bytes, uint64_t offset) const {
@@ -505,24 +507,9 @@ void Buffer::download(void* data, uint64_t bytes, uint64_t offset) const {
         std::memcpy(data, static_cast<const char*>(mapped_) + offset, bytes);
         return;
     }
-    Context& ctx = *ctx_;
-    Buffer staging;
-    VkBufferCreateInfo bi{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
-    bi.size = bytes;
-    bi.usage = VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-    staging.ctx_ = &ctx;
-    staging.size_ = bytes;
-    check(vkCreateBuffer(ctx.device(), &bi, nullptr, &staging.buffer_), "vkCreateBuffer (staging)");
-    VkMemoryRequirements req;
-    vkGetBufferMemoryRequirements(ctx.device(), staging.buffer_, &req);
-    VkMemoryAllocateInfo ai{VK_STRUCTURE_TYPE_MEMORY_ALLOCATE_INFO};
-    ai.allocationSize = req.size;
-    ai.memoryTypeIndex = ctx.memory_type(req.memoryTypeBits, true);
-    check(vkAllocateMemory(ctx.device(), &ai, nullptr, &staging.memory_), "vkAllocateMemory (staging)");
-    check(vkBindBufferMemory(ctx.device(), staging.buffer_, staging.memory_, 0), "vkBindBufferMemory");
-    check(vkMapMemory(ctx.device(), staging.memory_, 0, VK_WHOLE_SIZE, 0, &staging.mapped_), "vkMapMemory");
-    ctx.copy_buffer(buffer_, staging.buffer_, offset, 0, bytes);
-    std::memcpy(data, staging.mapped_, bytes);
+    Buffer st = staging(*ctx_, bytes, false);
+    ctx_->copy_buffer(buffer_, st.buffer_, offset, 0, bytes);
+    std::memcpy(data, st.mapped_, bytes);
 }
 
 void Buffer::fill_zero() {

@@ -1,6 +1,7 @@
 // Seeded random orthonormal ensembles and orthonormality checks.
 #include "btfz/engine/ensemble.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -50,35 +51,42 @@ double Rng::normal() {
     return r * std::cos(6.283185307179586 * v);
 }
 
+namespace {
+// Removes from col its components along the first c columns of U (twice, for stability) and
+// returns the remaining norm.
+double project_out(const double* U, uint32_t n, uint32_t c, double* col) {
+    for (int pass = 0; pass < 2; ++pass)
+        for (uint32_t q = 0; q < c; ++q) {
+            const double* o = U + uint64_t(q) * n;
+            double d = 0;
+            for (uint32_t r = 0; r < n; ++r) d += o[r] * col[r];
+            for (uint32_t r = 0; r < n; ++r) col[r] -= d * o[r];
+        }
+    double norm = 0;
+    for (uint32_t r = 0; r < n; ++r) norm += col[r] * col[r];
+    return std::sqrt(norm);
+}
+}  // namespace
+
 void orthonormalize(double* U, uint32_t n) {
     for (uint32_t c = 0; c < n; ++c) {
         double* col = U + uint64_t(c) * n;
-        for (int pass = 0; pass < 2; ++pass)
-            for (uint32_t q = 0; q < c; ++q) {
-                const double* o = U + uint64_t(q) * n;
-                double d = 0;
-                for (uint32_t r = 0; r < n; ++r) d += o[r] * col[r];
-                for (uint32_t r = 0; r < n; ++r) col[r] -= d * o[r];
-            }
-        double norm = 0;
-        for (uint32_t r = 0; r < n; ++r) norm += col[r] * col[r];
-        norm = std::sqrt(norm);
+        double norm = project_out(U, n, c, col);
         if (norm < 1e-10) {
-            // Degenerate: try unit vectors until one is independent of the earlier columns.
+            // Degenerate: the unit vector with the largest part outside the earlier columns (one
+            // has at least 1/sqrt(n) of it, since they span fewer than n dimensions).
+            std::vector<double> best(n), trial(n);
+            double best_norm = -1;
             for (uint32_t e = 0; e < n; ++e) {
-                for (uint32_t r = 0; r < n; ++r) col[r] = (r == e) ? 1.0 : 0.0;
-                for (int pass = 0; pass < 2; ++pass)
-                    for (uint32_t q = 0; q < c; ++q) {
-                        const double* o = U + uint64_t(q) * n;
-                        double d = 0;
-                        for (uint32_t r = 0; r < n; ++r) d += o[r] * col[r];
-                        for (uint32_t r = 0; r < n; ++r) col[r] -= d * o[r];
-                    }
-                norm = 0;
-                for (uint32_t r = 0; r < n; ++r) norm += col[r] * col[r];
-                norm = std::sqrt(norm);
-                if (norm > 0.5) break;
+                for (uint32_t r = 0; r < n; ++r) trial[r] = (r == e) ? 1.0 : 0.0;
+                const double t = project_out(U, n, c, trial.data());
+                if (t > best_norm) {
+                    best_norm = t;
+                    best = trial;
+                }
             }
+            std::copy(best.begin(), best.end(), col);
+            norm = best_norm;
         }
         for (uint32_t r = 0; r < n; ++r) col[r] /= norm;
     }

@@ -87,3 +87,16 @@ TEST_CASE("projection runs in chunks when a batch exceeds one storage binding") 
         CHECK(max_rel(Sg, Sr) <= 1e-4);
     }
 }
+
+TEST_CASE("orthonormalize completes a rank-deficient matrix to an orthonormal one") {
+    const uint32_t n = 7;
+    std::vector<double> U(n * n, 0.0);
+    for (uint32_t c = 0; c < n; ++c) U[c * n + (c % 2)] = 1.0 + c;  // only two independent columns
+    engine::orthonormalize(U.data(), n);
+    for (uint32_t a = 0; a < n; ++a)
+        for (uint32_t b = 0; b < n; ++b) {
+            double d = 0;
+            for (uint32_t r = 0; r < n; ++r) d += U[a * n + r] * U[b * n + r];
+            CHECK(d == Approx(a == b ? 1.0 : 0.0).margin(1e-12));
+        }
+}

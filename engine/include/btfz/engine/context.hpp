@@ -58,6 +58,7 @@ public:
     void fill_zero();
 
 private:
+    static Buffer staging(Context& ctx, uint64_t bytes, bool to_device);
     void release();
     Context* ctx_ = nullptr;
     VkBuffer buffer_ = VK_NULL_HANDLE;
