@@ -79,7 +79,7 @@ BTFZ_STRUCT(DecideResult) {
 BTFZ_STRUCT(DecideParams) {
     BTFZ_UINT segments;
     BTFZ_UINT tau;
-    BTFZ_UINT K;
+    BTFZ_UINT K;               // dictionaries per data point in this dispatch
     BTFZ_UINT early_stop;
     BTFZ_FLOAT threshold_hi;   // epsilon * N as float-float
     BTFZ_FLOAT threshold_lo;
@@ -88,7 +88,9 @@ BTFZ_STRUCT(DecideParams) {
     BTFZ_UINT m2;
     BTFZ_UINT nL;
     BTFZ_UINT nV;
-    BTFZ_UINT pad;
+    BTFZ_UINT k_offset;        // first dictionary of this dispatch (groups when K does not fit)
+    BTFZ_UINT k_total;         // dictionaries in the ensemble (layout of the Gram buffer)
+    BTFZ_UINT pad0;
 };
 
 #define BTFZ_HIST_BINS 4096u

@@ -15,7 +15,7 @@ layout(push_constant) uniform P { DecideParams p; };
 // Written without a loop: lavapipe caps the loop iterations of one invocation at 65535 in all, and
 // this runs inside the O(z) loop below.
 float gram_entry(uint k, uint a, uint b) {
-    const uint o2 = p.K * p.m1 * p.m1, o3 = o2 + p.K * p.m2 * p.m2, o4 = o3 + p.K * p.nL * p.nL;
+    const uint o2 = p.k_total * p.m1 * p.m1, o3 = o2 + p.k_total * p.m2 * p.m2, o4 = o3 + p.k_total * p.nL * p.nL;
     const uint a1 = a % p.m1, b1 = b % p.m1;
     a /= p.m1; b /= p.m1;
     const uint a2 = a % p.m2, b2 = b % p.m2;
@@ -37,7 +37,7 @@ void main() {
     if (p.gram == 0u) {
         d = -s * s;
     } else {
-        const uint k = seg % p.K;
+        const uint k = p.k_offset + seg % p.K;
         float cross = 0.0;
         for (uint q = 0u; q < z; ++q) {
             const uvec2 o = sorted[base + q];

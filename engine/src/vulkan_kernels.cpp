@@ -59,9 +59,9 @@ public:
         check_finite(X, N, count);
         const uint32_t per = pairs_per_chunk();
         if (per < e_.K) {
-            // One data point's K projections exceed a binding: encode dictionary groups separately
-            // is not needed for any shape < 2^24 with K <= 255 at 128 MiB... except very large K;
-            // fall back to one point at a time with dictionary groups handled by the selector.
+            // One point's K projections exceed a binding: dictionary groups, membership on the host.
+            for (uint32_t p = 0; p < count; ++p) encode_grouped(X + uint64_t(p) * N, per, prm, out[p]);
+            return;
         }
         const uint32_t points_per_chunk = std::max<uint32_t>(1, per / e_.K);
         for (uint32_t p0 = 0; p0 < count; p0 += points_per_chunk) {
@@ -74,6 +74,7 @@ private:
     // Pairs (point, dictionary) whose N floats fit one binding, and a memory budget.
     uint32_t pairs_per_chunk() const {
         const uint64_t bytes = e_.shape.size() * 4;
+        if (max_pairs_) return max_pairs_;
         const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
         const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 8, bytes));
         return uint32_t(std::max<uint64_t>(1, budget / bytes));
@@ -190,15 +191,59 @@ private:
         select_.collect(P, prm, out);
     }
 
+    void encode_grouped(const float* X, uint32_t group, const EncodeParams& prm, PointCode& pc) {
+        const uint64_t N = e_.shape.size();
+        ensure(input_, N * 4);
+        input_.upload(X, N * 4);
+        double norm2 = 0;
+        for (uint64_t i = 0; i < N; ++i) norm2 += double(X[i]) * X[i];
+        pc = PointCode{};
+        std::vector<uint8_t> reached;
+        for (uint32_t k0 = 0; k0 < e_.K; k0 += group) {
+            const uint32_t kg = std::min(group, e_.K - k0);
+            std::vector<uint32_t> map(2 * kg);
+            for (uint32_t g = 0; g < kg; ++g) {
+                map[2 * g] = 0;
+                map[2 * g + 1] = k0 + g;
+            }
+            Context::Recorder rec(ctx_);
+            const Buffer& S = record_transform(rec, input_, kg, map, false);
+            select_.record(rec, S, 1, {norm2}, prm, k0, kg);
+            rec.submit_and_wait();
+            select_.collect_group(prm, k0, kg, pc, reached);
+        }
+        const uint32_t a = choose_membership(pc.dict_count, pc.dict_error, reached);
+        pc.membership = uint8_t(a);
+        pc.reached = reached[a] != 0;
+        pc.error = pc.dict_error[a];
+        pc.locations = pc.all_locations[a];
+        pc.values = pc.all_values[a];
+        if (!prm.keep_all) {
+            pc.all_locations.clear();
+            pc.all_values.clear();
+        }
+    }
+
     Context& ctx_;
     VulkanSelect select_;
     Ensemble e_;
     Buffer mats_[4][2];
     Buffer input_, ping_, pong_, map_, map2_;
+
+public:
+    // Tests: pretend only `n` tensors fit one binding, to exercise the grouped paths.
+    void limit_pairs(uint32_t n) { max_pairs_ = n; }
+
+private:
+    uint32_t max_pairs_ = 0;
 };
 
 }  // namespace
 
-std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx) { return std::make_unique<VulkanKernels>(ctx); }
+std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx, uint32_t max_tensors_per_binding) {
+    auto k = std::make_unique<VulkanKernels>(ctx);
+    k->limit_pairs(max_tensors_per_binding);
+    return k;
+}
 
 }  // namespace btfz::engine

@@ -24,9 +24,9 @@ void VulkanSelect::set_ensemble(const Ensemble& e) {
 }
 
 void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, const std::vector<double>& norm2,
-                          const EncodeParams& prm) {
+                          const EncodeParams& prm, uint32_t k0, uint32_t kg) {
     const uint64_t N = e_.shape.size();
-    const uint32_t K = e_.K, T = P * K, tau = prm.tau;
+    const uint32_t K = kg ? kg : e_.K, T = P * K, tau = prm.tau;
     ensure(state_, uint64_t(T) * sizeof(gpu::SelectState));
     ensure(hist_, uint64_t(T) * BTFZ_HIST_BINS * 4);
     ensure(cand_, uint64_t(T) * tau * 8);
@@ -79,6 +79,8 @@ void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, c
     dp.m2 = e_.shape.m2;
     dp.nL = e_.shape.nL;
     dp.nV = e_.shape.nV;
+    dp.k_offset = k0;
+    dp.k_total = e_.K;
     const Pipeline& delta = ctx_.pipeline("select_delta", 3, sizeof(dp));
     const Pipeline& decide = ctx_.pipeline("select_decide", 3, sizeof(dp));
     const Pipeline& member = ctx_.pipeline("membership", 2, sizeof(dp));
@@ -87,6 +89,36 @@ void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, c
     rec.dispatch(decide, {{&delta_}, {&norm_}, {&result_}}, &dp, div_up(T, 64));
     rec.barrier();
     rec.dispatch(member, {{&result_}, {&member_}}, &dp, div_up(P, 64));
+}
+
+void VulkanSelect::collect_group(const EncodeParams& prm, uint32_t k0, uint32_t kg, PointCode& pc,
+                                 std::vector<uint8_t>& reached) {
+    const uint64_t N = e_.shape.size();
+    const uint32_t tau = prm.tau;
+    std::vector<gpu::DecideResult> res(kg);
+    std::vector<uint32_t> sorted(uint64_t(kg) * tau * 2);
+    result_.download(res.data(), res.size() * sizeof(gpu::DecideResult));
+    sorted_.download(sorted.data(), sorted.size() * 4);
+    pc.dict_count.resize(e_.K);
+    pc.dict_error.resize(e_.K);
+    pc.all_locations.resize(e_.K);
+    pc.all_values.resize(e_.K);
+    reached.resize(e_.K);
+    for (uint32_t g = 0; g < kg; ++g) {
+        const uint32_t k = k0 + g;
+        pc.dict_count[k] = res[g].count;
+        pc.dict_error[k] = (double(res[g].err_hi) + double(res[g].err_lo)) / double(N);
+        reached[k] = res[g].reached != 0;
+        auto& loc = pc.all_locations[k];
+        auto& val = pc.all_values[k];
+        loc.resize(res[g].count);
+        val.resize(res[g].count);
+        const uint32_t* s = sorted.data() + uint64_t(g) * tau * 2;
+        for (uint32_t z = 0; z < res[g].count; ++z) {
+            loc[z] = s[2 * z];
+            std::memcpy(&val[z], &s[2 * z + 1], 4);
+        }
+    }
 }
 
 void VulkanSelect::collect(uint32_t P, const EncodeParams& prm, PointCode* out) {

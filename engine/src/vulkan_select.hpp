@@ -12,11 +12,16 @@ class VulkanSelect {
 public:
     explicit VulkanSelect(Context& ctx) : ctx_(ctx) {}
     void set_ensemble(const Ensemble& e);
-    // Records selection for P points x K dictionaries of projections in S (segment t = p*K + k).
+    // Records selection for P points x kg dictionaries k0..k0+kg-1 of projections in S
+    // (segment t = p*kg + (k - k0)). With kg < K only the per-dictionary results are meaningful.
     void record(Context::Recorder& rec, const Buffer& S, uint32_t P, const std::vector<double>& norm2,
-                const EncodeParams& prm);
-    // After the recorder was submitted: fills out[0..P).
+                const EncodeParams& prm, uint32_t k0 = 0, uint32_t kg = 0);
+    // After the recorder was submitted (kg = K): fills out[0..P), membership from the device.
     void collect(uint32_t P, const EncodeParams& prm, PointCode* out);
+    // After a group dispatch (P = 1): per-dictionary results of k0..k0+kg-1 into pc, all selections
+    // kept; the caller decides membership on the host once every group is in.
+    void collect_group(const EncodeParams& prm, uint32_t k0, uint32_t kg, PointCode& pc,
+                       std::vector<uint8_t>& reached);
 
 private:
     void ensure(Buffer& b, uint64_t bytes) {

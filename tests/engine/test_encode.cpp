@@ -151,3 +151,35 @@ TEST_CASE("bad parameters and data are rejected with the parameter named") {
     X[5] = 0;
     CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("epsilon"));
 }
+
+TEST_CASE("encode in dictionary groups (K projections beyond one binding) equals the one-pass result") {
+    const Shape s{3, 4, 6, 5};
+    const uint32_t K = 7, P = 5;
+    const Ensemble e = engine::random_orthonormal_ensemble(K, s, 1234);
+    const auto X = test::sparse_points(e, P, 9, 0.05, 4321);
+    auto whole = engine::make_vulkan_kernels(test::context());
+    auto grouped = engine::make_vulkan_kernels(test::context(), 3);  // groups of 3, 3, 1
+    whole->set_ensemble(e);
+    grouped->set_ensemble(e);
+    for (int model = 0; model < 2; ++model) {
+        engine::EncodeParams prm;
+        prm.tau = 30;
+        prm.epsilon = 3e-3f;
+        prm.error_model = model ? ErrorModel::Gram : ErrorModel::Energy;
+        std::vector<engine::PointCode> a(P), b(P);
+        whole->encode(X.data(), P, prm, a.data());
+        grouped->encode(X.data(), P, prm, b.data());
+        for (uint32_t p = 0; p < P; ++p) {
+            CHECK(a[p].membership == b[p].membership);
+            CHECK(a[p].dict_count == b[p].dict_count);
+            CHECK(a[p].locations == b[p].locations);
+            CHECK(a[p].values == b[p].values);
+            for (uint32_t k = 0; k < K; ++k) CHECK(a[p].dict_error[k] == Approx(b[p].dict_error[k]).epsilon(1e-6));
+        }
+    }
+    // Projection and reconstruction chunks of 3 tensors too.
+    std::vector<float> Sa(P * K * s.size()), Sb(Sa.size());
+    whole->project(X.data(), P, Sa.data());
+    grouped->project(X.data(), P, Sb.data());
+    CHECK(Sa == Sb);
+}

@@ -66,7 +66,9 @@ public:
 };
 
 std::unique_ptr<Kernels> make_reference_kernels();
-std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx);
+// max_tensors_per_binding: 0 derives the chunking from the device's limits; tests set a small
+// number to exercise the chunked and dictionary-group paths on small data.
+std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx, uint32_t max_tensors_per_binding = 0);
 
 // Gram matrices G(j,k) = U(j,k)^T U(j,k) in double, same layout as Ensemble::mode.
 std::array<std::vector<double>, 4> gram_matrices(const Ensemble& e);
