@@ -10,25 +10,26 @@ using namespace btfz;
 
 namespace {
 
-// True when the reference's decision is fragile: its error at the decisive counts lies within
-// `tol` (relative) of epsilon, where float vs double rounding may legitimately flip it.
-bool near_threshold(const engine::PointCode& r, double eps, double tol) {
+// The device projects in float, so its errors differ from the double reference by float rounding of
+// the coefficient energies: about 1e-6 of ||X||^2 / N per element, whatever the error itself is.
+// `scale` is that energy per element of the point; decisions within a few of these of epsilon are
+// fragile (either side is right) and are counted instead of compared.
+bool near_threshold(const engine::PointCode& r, double eps, double margin) {
     for (double e : r.dict_error)
-        if (std::fabs(e - eps) <= tol * eps) return true;
+        if (std::fabs(e - eps) <= margin) return true;
     return false;
 }
 
-// Compares two selections: identical apart from exact-magnitude ties (and the tie rule makes even
-// those identical, so only float rounding at the cut can differ; that is counted and bounded).
-void compare(const engine::PointCode& g, const engine::PointCode& r, double eps, uint32_t& fragile) {
-    if (near_threshold(r, eps, 1e-4)) {
+void compare(const engine::PointCode& g, const engine::PointCode& r, double eps, double scale, uint32_t& fragile) {
+    const double margin = 2e-5 * scale;
+    if (near_threshold(r, eps, margin)) {
         ++fragile;
         return;
     }
     REQUIRE(g.membership == r.membership);
     REQUIRE(g.dict_count == r.dict_count);
     for (size_t k = 0; k < r.dict_error.size(); ++k)
-        CHECK(g.dict_error[k] == Approx(r.dict_error[k]).epsilon(1e-4).margin(1e-7));
+        CHECK(g.dict_error[k] == Approx(r.dict_error[k]).epsilon(1e-4).margin(margin));
     REQUIRE(g.locations.size() == r.locations.size());
     uint32_t mismatched = 0;
     for (size_t z = 0; z < r.locations.size(); ++z) {
@@ -73,7 +74,9 @@ TEST_CASE("encode (Algorithm 2) matches the reference: energy and Gram errors, e
                 INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " tau " << prm.tau
                               << " model " << model << " stop " << stop);
                 for (uint32_t p = 0; p < P; ++p) {
-                    compare(g[p], r[p], prm.epsilon, fragile);
+                    double energy = 0;
+                    for (uint64_t i = 0; i < s.size(); ++i) energy += double(X[p * s.size() + i]) * X[p * s.size() + i];
+                    compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
                     ++total;
                 }
             }
