@@ -2,6 +2,7 @@
 // installed), random ensembles and sparse-plus-noise data points.
 #pragma once
 
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <vector>
@@ -12,10 +13,21 @@
 
 namespace btfz::test {
 
+// Any Khronos validation error during a test fails that test's process (ctest runs one test case
+// per process), whether or not the test checks the count itself.
 inline engine::Context& context() {
     static std::unique_ptr<engine::Context> ctx = [] {
         setenv("BTFZ_VALIDATION", "1", 0);
-        return std::make_unique<engine::Context>();
+        auto c = std::make_unique<engine::Context>();
+        std::atexit([] {
+            const uint32_t n = ctx->validation_errors();
+            if (n != 0) {
+                std::fprintf(stderr, "btfz tests: %u Vulkan validation error(s); failing\n", n);
+                std::fflush(stderr);
+                std::_Exit(1);
+            }
+        });
+        return c;
     }();
     return *ctx;
 }

@@ -2,6 +2,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <fstream>
 #include <random>
 
 #include "engine_fixture.hpp"
@@ -99,4 +100,13 @@ TEST_CASE("orthonormalize completes a rank-deficient matrix to an orthonormal on
             for (uint32_t r = 0; r < n; ++r) d += U[a * n + r] * U[b * n + r];
             CHECK(d == Approx(a == b ? 1.0 : 0.0).margin(1e-12));
         }
+}
+
+TEST_CASE("tests run under the Khronos validation layer where it is installed") {
+    const bool installed = std::ifstream("/usr/share/vulkan/explicit_layer.d/VkLayer_khronos_validation.json").good();
+    if (!installed) {
+        WARN("skipped: the validation layer is not installed (Debian: vulkan-validationlayers)");
+        return;
+    }
+    CHECK(test::context().validation_enabled());
 }
