@@ -1,5 +1,6 @@
 // The C API of btfz.h over the C++ reader and evaluator; no exception crosses it.
 #include "btfz/btfz.h"
+#include "btfz/gpu_layout.hpp"
 
 #include <array>
 #include <memory>
@@ -19,6 +20,7 @@ struct btfz_file {
     // Per channel: membership, counts, locations, values, first (btfz.h stream order).
     std::vector<std::array<std::vector<uint8_t>, 5>> streams;
     std::vector<std::vector<uint16_t>> dicts;
+    std::vector<uint32_t> gpu_words;  // pack_gpu_material, built on first request
 };
 
 namespace {
@@ -246,6 +248,20 @@ int btfz_get_normalization(const btfz_file* f, const float** mean, const float**
     *mean = n ? f->m.pre.mean.data() : nullptr;
     *stddev = n ? f->m.pre.stddev.data() : nullptr;
     *count = n ? f->m.pre.mean.size() : 0;
+    return BTFZ_OK;
+}
+
+int btfz_get_gpu_words(btfz_file* f, const uint32_t** words, uint64_t* count) {
+    if (!f || !words || !count) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    try {
+        if (f->gpu_words.empty()) f->gpu_words = btfz::pack_gpu_material(f->m);
+    } catch (const std::bad_alloc&) {
+        return fail(BTFZ_ERROR_MEMORY, "out of memory packing the GPU layout");
+    } catch (const std::exception& e) {
+        return fail(BTFZ_ERROR_ARGUMENT, e.what());
+    }
+    *words = f->gpu_words.data();
+    *count = f->gpu_words.size();
     return BTFZ_OK;
 }
 

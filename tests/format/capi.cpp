@@ -6,6 +6,8 @@
 
 #include "btfz/btfz.h"
 #include "btfz/evaluate.hpp"
+#include "btfz/format.hpp"
+#include "btfz/gpu_layout.hpp"
 #include "btfz/half.hpp"
 #include "support.hpp"
 
@@ -92,4 +94,20 @@ TEST_CASE("C API streams, dictionaries and evaluation match the C++ model") {
     CHECK(value == ev.value(2, 3, 3, 1, 1));
     CHECK(btfz_eval_sampled(f, 23, 0, 0, 0, a) == BTFZ_ERROR_ARGUMENT);
     btfz_close(f);
+}
+
+TEST_CASE("C API GPU words equal pack_gpu_material of the C++ model") {
+    for (const char* name : {"valid_tiled_zstd", "valid_sparse_edge_tiles", "valid_rgb_unnormalised"}) {
+        btfz_file* f = nullptr;
+        REQUIRE(btfz_open_file(conformance(name).c_str(), nullptr, &f) == BTFZ_OK);
+        const uint32_t* words = nullptr;
+        uint64_t count = 0;
+        REQUIRE(btfz_get_gpu_words(f, &words, &count) == BTFZ_OK);
+        const auto want = btfz::pack_gpu_material(btfz::read_material(conformance(name)));
+        REQUIRE(count == want.size());
+        CHECK(std::vector<uint32_t>(words, words + count) == want);
+        CHECK(words[btfz::kGpuMagic] == btfz::kGpuMagicValue);
+        btfz_close(f);
+    }
+    CHECK(btfz_get_gpu_words(nullptr, nullptr, nullptr) == BTFZ_ERROR_ARGUMENT);
 }

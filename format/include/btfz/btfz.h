@@ -136,6 +136,10 @@ BTFZ_API int btfz_get_dictionary(const btfz_file* file, uint32_t channel, const 
 /* Per-angle mean and standard deviation, j = l + nL v, *count = nL nV; both NULL and *count = 0 when
  * the material is not normalised. */
 BTFZ_API int btfz_get_normalization(const btfz_file* file, const float** mean, const float** stddev, uint64_t* count);
+/* The whole material as the 32-bit words that shaders/btfz_decode.glsl reads (layout:
+ * btfz/gpu_layout.hpp): upload them into one storage buffer. *words stays valid until btfz_close;
+ * *count receives the number of words. Built on first call. */
+BTFZ_API int btfz_get_gpu_words(btfz_file* file, const uint32_t** words, uint64_t* count);
 
 #ifdef __cplusplus
 }
