@@ -14,7 +14,8 @@ option(BTFZ_TESTS "Build the tests" ON)
 option(BTFZ_FUZZ "Build the libFuzzer target for the reader (needs clang)" OFF)
 
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+  # Vulkan structs are zero-initialised from their sType alone, the idiom -Wextra flags.
+  add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 endif()
 
 find_package(zstd CONFIG QUIET)
@@ -30,6 +31,7 @@ else()
 endif()
 
 add_subdirectory(format)
+add_subdirectory(examples)
 
 if(BTFZ_VULKAN)
   find_package(Vulkan REQUIRED)
