@@ -1,4 +1,5 @@
 // btfz compress: source -> pre-processing -> patch batches -> engine (Algorithm 2) -> .btfz writer.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -171,7 +172,8 @@ int compress(const Argv& argv) {
     m.views = src->views();
     m.pre = pre;
     m.K = ensemble_K;
-    m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, progress);
+    std::vector<engine::ChannelQuality> quality;
+    m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, progress, &quality);
     if (!quiet) std::fprintf(stderr, "\n");
     m.writer = std::string("btfz ") + BTFZ_VERSION_STRING;
     std::ostringstream settings;
@@ -189,10 +191,14 @@ int compress(const Argv& argv) {
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::printf("%s: %u x %u texels, %u patches of %ux%u, %zu lights x %zu views, K = %u\n", out_path.c_str(),
                 m.width, m.height, P, m1, m2, m.lights.size(), m.views.size(), m.K);
-    for (const auto& c : m.channels) {
-        double coeffs = double(c.locations.size()) / P;
-        std::printf("  %c: tau %u, %.1f coefficients per patch on average, %s errors\n", c.name, c.tau, coeffs,
-                    c.error_model == ErrorModel::Gram ? "Gram" : "energy");
+    for (size_t i = 0; i < m.channels.size(); ++i) {
+        const auto& c = m.channels[i];
+        const auto& q = quality[i];
+        const double coeffs = double(c.locations.size()) / P;
+        std::printf("  %c: tau %u, %.1f coefficients per patch, error %.3g per element (SNR %.2f dB, normalised "
+                    "space), %u/%u patches reached epsilon, %s errors\n",
+                    c.name, c.tau, coeffs, q.mean_error, 10 * std::log10(q.mean_energy / std::max(q.mean_error, 1e-300)),
+                    q.reached, P, c.error_model == ErrorModel::Gram ? "Gram" : "energy");
     }
     std::printf("  %.1f s on %s\n", secs, ctx ? ctx->info().name.c_str() : "the CPU reference");
     return 0;

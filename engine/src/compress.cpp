@@ -12,7 +12,8 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                                             uint32_t patch_count, const Shape& shape,
                                             const PatchReader& read, const std::vector<ChannelPlan>& plan,
                                             uint32_t batch,
-                                            const std::function<void(const CompressProgress&)>& progress) {
+                                            const std::function<void(const CompressProgress&)>& progress,
+                                            std::vector<ChannelQuality>* quality) {
     if (batch == 0) throw std::invalid_argument("batch = 0 patches");
     const uint64_t N = shape.size();
     std::vector<SparseChannel> out(plan.size());
@@ -45,6 +46,7 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
     std::vector<float> buf[3];
     for (const auto& p : plan) buf[p.slot].resize(uint64_t(batch) * N);
     std::vector<PointCode> codes(batch);
+    std::vector<ChannelQuality> q(plan.size());
     const auto t0 = std::chrono::steady_clock::now();
     double err_sum = 0;
     uint64_t err_n = 0;
@@ -63,6 +65,12 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                 for (float v : codes[i].values) s.values.push_back(float_to_half(v));
                 err_sum += codes[i].error;
                 ++err_n;
+                q[c].mean_error += codes[i].error / patch_count;
+                q[c].reached += codes[i].reached ? 1 : 0;
+                const float* x = ptrs[plan[c].slot] + uint64_t(i) * N;
+                double e = 0;
+                for (uint64_t j = 0; j < N; ++j) e += double(x[j]) * x[j];
+                q[c].mean_energy += e / double(N) / patch_count;
             }
         }
         if (progress) {
@@ -74,6 +82,7 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
             progress(pr);
         }
     }
+    if (quality) *quality = q;
     return out;
 }
 

@@ -29,6 +29,13 @@ struct CompressProgress {
     double mean_error = 0;  // over channels and patches so far, per element
 };
 
+// Per channel: mean error and mean energy per element over all patches (normalised space), so
+// SNR = 10 log10(energy / error); and how many patches reached epsilon.
+struct ChannelQuality {
+    double mean_error = 0, mean_energy = 0;
+    uint32_t reached = 0;
+};
+
 // Encodes every patch of every planned channel. Batches of `batch` patches are read once and encoded
 // channel by channel, so memory is bounded by batch * N * (channels + K) floats.
 // make_kernels gives one kernel set per channel, so each keeps its dictionaries uploaded.
@@ -36,6 +43,7 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                                             uint32_t patch_count, const Shape& shape,
                                             const PatchReader& read, const std::vector<ChannelPlan>& plan,
                                             uint32_t batch,
-                                            const std::function<void(const CompressProgress&)>& progress = {});
+                                            const std::function<void(const CompressProgress&)>& progress = {},
+                                            std::vector<ChannelQuality>* quality = nullptr);
 
 }  // namespace btfz::engine
