@@ -11,15 +11,20 @@
 #include <string>
 #include <vector>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "btfz/engine/bench.hpp"
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/ensemble.hpp"
+#include "btfz/engine/kernels.hpp"
 #include "btfz/engine/train.hpp"
 #include "btfz/format.hpp"
+#include "btfz/half.hpp"
+#include "btfz/io/btfz_source.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
+#include "btfz/io/sparsebtf_release.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -34,19 +39,36 @@ extern "C" void on_sigint(int) {
     std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
 }
 
-// The training set of one channel: patches of several sources (each normalised with its own
-// statistics, as compress does), optionally an evenly spaced subset, held in memory when small
-// enough and otherwise re-read from the sources batch by batch.
+const char kChannelNames[3] = {'Y', 'U', 'V'};
+
+// The stored channel `name` of a coefficient-only source, or nullptr.
+const SparseChannel* find_channel(const io::BtfzSource& b, char name) {
+    for (const auto& c : b.material().channels)
+        if (c.name == name) return &c;
+    return nullptr;
+}
+
+// The training set of one channel: patches of several sources, optionally an evenly spaced subset,
+// held in memory when small enough and otherwise re-read from the sources batch by batch. The
+// patch reader is chosen per source: RGB sources are cut into patches and normalised with their
+// own statistics, as compress does; a .btfz without RGB (e.g. an imported SparseBTF release with
+// only U and V) has each patch rebuilt from its stored coefficients and dictionaries, in the
+// file's own normalised space (engine::SparseChannelTrainingSet).
 class SourcesTrainingSet final : public engine::TrainingSet {
 public:
     struct Input {
         std::unique_ptr<io::Source> src;
         Preprocess pre;
-        std::unique_ptr<io::PatchStream> stream;
+        std::unique_ptr<io::PatchStream> stream;  // RGB sources
+        const io::BtfzSource* coded = nullptr;    // sources with coefficients only (no RGB)
     };
     SourcesTrainingSet(std::vector<Input>& in, std::vector<std::pair<uint32_t, uint32_t>> points, Shape s,
-                       int channel, uint64_t cache_bytes)
-        : in_(in), points_(std::move(points)), shape_(s), channel_(channel) {
+                       int channel, uint64_t cache_bytes, engine::Context& ctx)
+        : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
+        for (size_t i = 0; i < in_.size(); ++i)
+            if (in_[i].coded)
+                rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
+                    *find_channel(*in_[i].coded, kChannelNames[channel]), s, engine::make_vulkan_kernels(ctx));
         if (points_.size() * s.size() * 4 <= cache_bytes) {
             cache_.resize(points_.size() * s.size());
             fetch(0, uint32_t(points_.size()), cache_.data());
@@ -68,6 +90,10 @@ private:
         const uint64_t N = shape_.size();
         for (uint32_t i = 0; i < n; ++i) {
             const auto [s, p] = points_[first + i];
+            if (rebuilt_[s]) {
+                rebuilt_[s]->read(p, 1, out + i * N);
+                continue;
+            }
             float* o[3] = {nullptr, nullptr, nullptr};
             o[channel_] = out + i * N;
             in_[s].stream->read(p, 1, o[0], o[1], o[2]);
@@ -77,6 +103,7 @@ private:
     std::vector<std::pair<uint32_t, uint32_t>> points_;
     Shape shape_;
     int channel_;
+    std::vector<std::unique_ptr<engine::SparseChannelTrainingSet>> rebuilt_;  // per input, coded ones
     std::vector<float> cache_;
 };
 
@@ -113,7 +140,10 @@ const char* kTrainHelp =
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
     "--tau takes one value or one per channel (e.g. 885,64,64). --max-points takes an evenly spaced\n"
     "subset of all patches. A checkpoint (default OUT.ckpt) is written after every iteration; Ctrl-C\n"
-    "stops at the last completed iteration, and --resume FILE continues to the same result.\n";
+    "stops at the last completed iteration, and --resume FILE continues to the same result.\n"
+    "A .btfz input without RGB (e.g. from `btfz import-sparsebtf`, U and V only) trains on its stored\n"
+    "channels: each patch is rebuilt from its coefficients and dictionary, in the file's normalised\n"
+    "space; --channels then defaults to the channels every such input holds.\n";
 
 }  // namespace
 
@@ -150,25 +180,6 @@ int train(const Argv& argv) {
         throw cli::UsageError("--patch '" + a.get("patch") + "': expected M1xM2, e.g. 10x10");
     if (m1 < 1 || m2 < 1 || m1 > 64 || m2 > 64) throw cli::UsageError("--patch: sizes must be 1..64");
 
-    // Channels and tau per channel.
-    std::vector<char> names;
-    for (const auto& c : split(a.get("channels", "Y,U,V"), ',')) {
-        if (c.size() != 1 || (c[0] != 'Y' && c[0] != 'U' && c[0] != 'V'))
-            throw cli::UsageError("--channels: '" + c + "' is not Y, U or V");
-        for (char n : names)
-            if (n == c[0]) throw cli::UsageError("--channels: " + c + " given twice");
-        names.push_back(c[0]);
-    }
-    std::vector<uint32_t> taus;
-    for (const auto& t : split(a.need("tau"), ',')) {
-        const long long v = cli::Args::parse_int("tau", t);
-        if (v < 1) throw cli::UsageError("--tau " + t + ": must be >= 1");
-        taus.push_back(uint32_t(v));
-    }
-    if (taus.size() == 1) taus.assign(names.size(), taus[0]);
-    if (taus.size() != names.size())
-        throw cli::UsageError("--tau: give one value or one per channel (" + std::to_string(names.size()) + ")");
-
     // Sources: all must share the light and view samples (one data point shape).
     std::vector<SourcesTrainingSet::Input> in;
     Shape shape;
@@ -182,8 +193,18 @@ int train(const Argv& argv) {
             return cli::kIo;
         }
         if (!x.src->has_rgb()) {
-            std::fprintf(stderr, "btfz train: --input %s: has no RGB values to train on\n", inputs[i].c_str());
-            return cli::kInvalid;
+            x.coded = dynamic_cast<const io::BtfzSource*>(x.src.get());
+            if (!x.coded) {
+                std::fprintf(stderr, "btfz train: --input %s: has no RGB values to train on\n", inputs[i].c_str());
+                return cli::kInvalid;
+            }
+            if (x.coded->material().m1 != m1 || x.coded->material().m2 != m2) {
+                std::fprintf(stderr, "btfz train: --input %s: holds coefficients of %ux%u patches (no RGB to cut "
+                                     "%ux%u patches from); use --patch %ux%u\n", inputs[i].c_str(),
+                             x.coded->material().m1, x.coded->material().m2, m1, m2, x.coded->material().m1,
+                             x.coded->material().m2);
+                return cli::kInvalid;
+            }
         }
         const Shape s{m1, m2, uint32_t(x.src->lights().size()), uint32_t(x.src->views().size())};
         if (i == 0) shape = s;
@@ -194,6 +215,40 @@ int train(const Argv& argv) {
         }
         in.push_back(std::move(x));
     }
+    // Channels and tau per channel.
+    std::vector<char> names;
+    // Default: Y, U, V; with coefficient-only inputs, the channels all of those hold.
+    std::string default_channels;
+    for (char n : kChannelNames) {
+        bool all = true;
+        for (const auto& x : in)
+            if (x.coded && !find_channel(*x.coded, n)) all = false;
+        if (all) default_channels += default_channels.empty() ? std::string(1, n) : std::string(",") + n;
+    }
+    for (const auto& c : split(a.get("channels", default_channels), ',')) {
+        if (c.size() != 1 || (c[0] != 'Y' && c[0] != 'U' && c[0] != 'V'))
+            throw cli::UsageError("--channels: '" + c + "' is not Y, U or V");
+        for (char n : names)
+            if (n == c[0]) throw cli::UsageError("--channels: " + c + " given twice");
+        names.push_back(c[0]);
+        for (size_t i = 0; i < in.size(); ++i)
+            if (in[i].coded && !find_channel(*in[i].coded, c[0])) {
+                std::fprintf(stderr, "btfz train: --input %s: has no RGB and stores channel(s) %s only; channel %c "
+                                     "cannot be trained from it\n", inputs[i].c_str(),
+                             in[i].coded->channel_list().c_str(), c[0]);
+                return cli::kInvalid;
+            }
+    }
+    std::vector<uint32_t> taus;
+    for (const auto& t : split(a.need("tau"), ',')) {
+        const long long v = cli::Args::parse_int("tau", t);
+        if (v < 1) throw cli::UsageError("--tau " + t + ": must be >= 1");
+        taus.push_back(uint32_t(v));
+    }
+    if (taus.size() == 1) taus.assign(names.size(), taus[0]);
+    if (taus.size() != names.size())
+        throw cli::UsageError("--tau: give one value or one per channel (" + std::to_string(names.size()) + ")");
+
     for (size_t k = 0; k < names.size(); ++k)
         if (taus[k] > shape.size()) {
             std::fprintf(stderr, "btfz train: --tau %u for channel %c exceeds the data point size %llu (%ux%ux%ux%u)\n",
@@ -239,10 +294,18 @@ int train(const Argv& argv) {
 
     // Statistics and the patch list (evenly spaced subset with --max-points).
     for (uint32_t i = 0; i < in.size(); ++i) {
-        std::fprintf(stderr, "statistics of %s ...\n", in[i].src->describe().c_str());
-        in[i].pre = io::compute_statistics(*in[i].src, io::PreprocessOptions{});
-        in[i].stream = std::make_unique<io::PatchStream>(*in[i].src, in[i].pre, m1, m2);
-        for (uint32_t p = 0; p < in[i].stream->patch_count(); ++p) all_points.push_back({i, p});
+        uint32_t patches = 0;
+        if (in[i].coded) {
+            std::fprintf(stderr, "%s: no RGB; patches rebuilt from its coefficients (%s)\n",
+                         in[i].src->describe().c_str(), in[i].coded->channel_list().c_str());
+            patches = in[i].coded->material().patch_count();
+        } else {
+            std::fprintf(stderr, "statistics of %s ...\n", in[i].src->describe().c_str());
+            in[i].pre = io::compute_statistics(*in[i].src, io::PreprocessOptions{});
+            in[i].stream = std::make_unique<io::PatchStream>(*in[i].src, in[i].pre, m1, m2);
+            patches = in[i].stream->patch_count();
+        }
+        for (uint32_t p = 0; p < patches; ++p) all_points.push_back({i, p});
     }
     std::vector<std::pair<uint32_t, uint32_t>> points = all_points;
     if (max_points > 0 && uint64_t(max_points) < all_points.size()) {
@@ -266,7 +329,7 @@ int train(const Argv& argv) {
         engine::TrainParams p = base;
         p.tau = taus[c];
         const int channel = names[c] == 'Y' ? 0 : names[c] == 'U' ? 1 : 2;
-        SourcesTrainingSet data(in, points, shape, channel, uint64_t(a.get_int("cache-mb", 1024)) << 20);
+        SourcesTrainingSet data(in, points, shape, channel, uint64_t(a.get_int("cache-mb", 1024)) << 20, ctx);
         engine::TrainState st;
         if (c < ck.states.size()) {
             st = ck.states[c];
@@ -321,15 +384,305 @@ int train(const Argv& argv) {
     return 0;
 }
 
+namespace {
+
+const char kPublishedHelp[] =
+    "btfz bench train --published DIR [--channel U] [--points 16] [--held-out 8] [--max-iterations 8]\n"
+    "                 [--max-rounds 3] [--total-iterations 8] [--seed 1] [--device SEL] [--json]\n"
+    "Quality of Algorithm 1 on the published data: DIR is the SparseBTF release folder (dictionaries/\n"
+    "DictEnsOrth4D<C>.bin, carpet07/Coeffs_BTF_carpet07_1e-05_<C>.bin; C = U or V, tau = 64). Patches of\n"
+    "carpet07 are rebuilt from the published coefficients (S x1 U1 .. x4 U4, published dictionary of\n"
+    "their membership). 2 max(points, held-out) evenly spaced patches are taken; the even positions\n"
+    "give --points training patches, the odd ones --held-out evaluation patches. btfz trains K = 8 and\n"
+    "K = 1 (tau 64, seed S; caps per round, rounds, and in total), then each ensemble encodes the\n"
+    "held-out patches by Algorithm 2 (tau 64, no early stop, Gram errors; trained and random\n"
+    "dictionaries rounded to fp16 first, as a file stores them): the published K = 8, trained K = 8,\n"
+    "trained K = 1 and a random orthonormal K = 8. SNR = 10 log10(||X||^2 / ||X - X~||^2) over all\n"
+    "held-out patches, X~ decoded from the kept coefficients with fp16 values; mean error per element.\n"
+    "Bias: the rebuilt patches are exactly 64-sparse in the published ensemble (which was trained on\n"
+    "2880 patches, possibly these), so it is exact on them up to fp16 rounding; btfz sees only --points.\n"
+    "Cost on a CPU Vulkan device (lavapipe): ~6.5 s per point per K = 8 training iteration, ~3.5 s per\n"
+    "point per K = 8 encode; the defaults take about 20 minutes there.\n";
+
+Ensemble fp16_rounded(Ensemble e) {
+    for (auto& m : e.mode)
+        for (auto& v : m) v = half_to_float(float_to_half(v));
+    return e;
+}
+
+struct PublishedEval {
+    double signal = 0, error = 0, encoder_error = 0;  // sums of squares over the points
+    std::vector<uint64_t> histogram;                  // memberships chosen
+    double seconds = 0;
+};
+
+// Algorithm 2 (tau, no early stop) on `count` points of X, then the exact error of the decoded
+// points (kept coefficients with fp16 values, dictionary of the chosen membership).
+PublishedEval evaluate_published(engine::Kernels& k, const Ensemble& e, ErrorModel em, uint32_t tau,
+                                 const std::vector<float>& X, uint32_t count) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const uint64_t N = e.shape.size();
+    PublishedEval r;
+    r.histogram.assign(e.K, 0);
+    k.set_ensemble(e);
+    engine::EncodeParams ep;
+    ep.tau = tau;
+    ep.epsilon = 1e-5f;
+    ep.early_stop = false;
+    ep.error_model = em;
+    std::vector<float> S(N), Y(N);
+    for (uint32_t p = 0; p < count; ++p) {
+        const float* x = X.data() + uint64_t(p) * N;
+        engine::PointCode code;
+        k.encode(x, 1, ep, &code);
+        std::fill(S.begin(), S.end(), 0.f);
+        for (size_t c = 0; c < code.locations.size(); ++c)
+            S[code.locations[c]] = half_to_float(float_to_half(code.values[c]));
+        k.reconstruct(S.data(), &code.membership, 1, Y.data());
+        for (uint64_t i = 0; i < N; ++i) {
+            r.signal += double(x[i]) * x[i];
+            r.error += (double(x[i]) - Y[i]) * (double(x[i]) - Y[i]);
+        }
+        r.encoder_error += code.error * double(N);
+        r.histogram[code.membership] += 1;
+    }
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return r;
+}
+
+double snr_db(double signal, double error) { return error > 0 ? 10 * std::log10(signal / error) : INFINITY; }
+
+std::string json_num(double v) {
+    if (!std::isfinite(v)) return "null";
+    char b[40];
+    std::snprintf(b, sizeof b, "%.6g", v);
+    return b;
+}
+template <class T>
+std::string json_arr(const std::vector<T>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + json_num(double(v[i]));
+    return s + "]";
+}
+
+int bench_train_published(const cli::Args& a) {
+    const auto t_start = std::chrono::steady_clock::now();
+    const std::string dir = a.get("published");
+    const std::string ch = a.get("channel", "U");
+    if (ch != "U" && ch != "V") throw cli::UsageError("--channel '" + ch + "': the release has U and V (tau 64)");
+    const long long P = a.get_int("points", 16), H = a.get_int("held-out", 8);
+    if (P < 1 || H < 1 || P > 800 || H > 800) throw cli::UsageError("--points and --held-out must be 1..800");
+    engine::TrainParams base;
+    base.tau = 64;
+    base.seed = uint64_t(a.get_int("seed", 1));
+    base.max_iterations = uint32_t(a.get_int("max-iterations", 8));
+    base.max_rounds = uint32_t(a.get_int("max-rounds", 3));
+    const long long total_cap = a.get_int("total-iterations", 8);
+    base.batch = 4;
+    if (base.max_iterations < 1 || base.max_rounds < 1 || total_cap < 1)
+        throw cli::UsageError("--max-iterations, --max-rounds and --total-iterations must be >= 1");
+    const std::string dict_file = dir + "/dictionaries/DictEnsOrth4D" + ch + ".bin";
+    const std::string coef_file = dir + "/carpet07/Coeffs_BTF_carpet07_1e-05_" + ch + ".bin";
+    struct stat st_;
+    for (const std::string& f : {dir, dict_file, coef_file})
+        if (::stat(f.c_str(), &st_) != 0) {
+            std::fprintf(stderr, "btfz bench train: --published %s: %s not found (the SparseBTF release folder is needed: "
+                                 "dictionaries/DictEnsOrth4D%s.bin and carpet07/Coeffs_BTF_carpet07_1e-05_%s.bin)\n",
+                         dir.c_str(), f.c_str(), ch.c_str(), ch.c_str());
+            return cli::kIo;
+        }
+    SparseChannel pub;
+    try {
+        pub.name = ch[0];
+        pub.tau = 64;
+        pub.epsilon = 1e-5f;
+        pub.error_model = ErrorModel::Gram;
+        pub.encoded_with_fp16 = true;
+        pub.ensemble = io::read_release_dictionaries(dict_file, 8);
+        io::ReleaseCoefficients rc = io::read_release_coefficients(coef_file, 8, 1600);
+        if (rc.shape != pub.ensemble.shape) throw std::runtime_error(coef_file + ": dims differ from the dictionaries' shape");
+        pub.membership = std::move(rc.membership);
+        pub.counts = std::move(rc.counts);
+        pub.locations = std::move(rc.locations);
+        pub.values = std::move(rc.values);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "btfz bench train: %s\n", e.what());
+        return cli::kIo;
+    }
+    const Shape s = pub.ensemble.shape;
+    const uint64_t N = s.size();
+    const uint32_t patches = uint32_t(pub.counts.size());
+
+    // Patches: C = 2 max(P, H) evenly spaced; even positions train, odd positions held out.
+    const uint32_t half_c = uint32_t(std::max(P, H)), C = 2 * half_c;
+    std::vector<uint32_t> cand(C), train_idx, held_idx;
+    for (uint32_t i = 0; i < C; ++i) cand[i] = uint32_t(uint64_t(i) * patches / C);
+    for (uint32_t i = 0; i < uint32_t(P); ++i) train_idx.push_back(cand[2 * (uint64_t(i) * half_c / P)]);
+    for (uint32_t i = 0; i < uint32_t(H); ++i) held_idx.push_back(cand[2 * (uint64_t(i) * half_c / H) + 1]);
+    std::vector<uint64_t> pub_train_hist(8, 0), pub_held_hist(8, 0);
+    for (uint32_t p : train_idx) pub_train_hist[pub.membership[p]] += 1;
+    for (uint32_t p : held_idx) pub_held_hist[pub.membership[p]] += 1;
+
+    engine::Context ctx(a.get("device"));
+    const bool json = a.has("json");
+    std::fprintf(stderr, "published %s of carpet07 on %s: rebuilding %lld training + %lld held-out patches ...\n",
+                 ch.c_str(), ctx.info().name.c_str(), P, H);
+    std::vector<float> Xtrain(uint64_t(P) * N), Xheld(uint64_t(H) * N);
+    {
+        engine::SparseChannelTrainingSet tr(pub, s, engine::make_vulkan_kernels(ctx), train_idx);
+        tr.read(0, uint32_t(P), Xtrain.data());
+        engine::SparseChannelTrainingSet he(pub, s, engine::make_vulkan_kernels(ctx), held_idx);
+        he.read(0, uint32_t(H), Xheld.data());
+    }
+    const double t_rebuild = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+    engine::MemoryTrainingSet data(s, Xtrain);
+    auto backend = engine::make_vulkan_train_backend(ctx);
+    struct Trained {
+        engine::TrainState st;
+        bool finished = false;   // Algorithm 1 ended (tolerances or its caps), not the total cap
+        bool converged = false;  // ... by its tolerances: dictionaries settled and M binary
+        uint32_t iterations = 0;
+        double mean_error = NAN;  // training-set mean error per element at the last iteration
+    };
+    auto train_k = [&](uint32_t K) {
+        engine::TrainParams p = base;
+        p.K = K;
+        Trained t;
+        t.st = engine::initial_train_state(s, p);
+        std::atomic<bool> stop{false};
+        engine::TrainHooks hooks;
+        hooks.stop = &stop;
+        hooks.checkpoint = [&](const engine::TrainState& st) {
+            t.iterations += 1;
+            // The round holding this iteration (a new, empty one is open when that round ended).
+            const auto& r = st.iteration == 0 && st.rounds.size() > 1 && !st.done ? st.rounds[st.rounds.size() - 2]
+                                                                                  : st.rounds.back();
+            std::fprintf(stderr, "  [K=%u] iteration %u (round %u, beta %.4g): mean error %.4g, M-binary %.3g, "
+                                 "dict change %.3g, %.0f s\n", K, t.iterations, st.round, r.beta,
+                         r.mean_error.empty() ? 0.0 : r.mean_error.back(), r.binary,
+                         r.dict_change.empty() ? 0.0 : r.dict_change.back(), st.seconds);
+            if (t.iterations >= uint64_t(total_cap)) stop = true;
+        };
+        std::fprintf(stderr, "training K = %u on %lld patches ...\n", K, P);
+        t.finished = engine::train(data, p, *backend, t.st, hooks);
+        for (const auto& r : t.st.rounds)
+            if (!r.dict_change.empty()) {
+                t.converged = r.dict_change.back() < p.dict_tol && r.binary < p.binary_tol;
+                t.mean_error = r.mean_error.back();
+            }
+        return t;
+    };
+    const Trained t8 = train_k(8), t1 = train_k(1);
+
+    auto kernels = engine::make_vulkan_kernels(ctx);
+    std::fprintf(stderr, "encoding %lld held-out patches with 4 ensembles ...\n", H);
+    const PublishedEval e_pub = evaluate_published(*kernels, pub.ensemble, ErrorModel::Gram, 64, Xheld, uint32_t(H));
+    const Ensemble tr8 = fp16_rounded(t8.st.ensemble), tr1 = fp16_rounded(t1.st.ensemble);
+    const PublishedEval e_tr8 = evaluate_published(*kernels, tr8, ErrorModel::Gram, 64, Xheld, uint32_t(H));
+    const PublishedEval e_tr1 = evaluate_published(*kernels, tr1, ErrorModel::Gram, 64, Xheld, uint32_t(H));
+    const Ensemble rnd = fp16_rounded(engine::random_orthonormal_ensemble(8, s, base.seed + 1000));
+    const PublishedEval e_rnd = evaluate_published(*kernels, rnd, ErrorModel::Gram, 64, Xheld, uint32_t(H));
+    std::fprintf(stderr, "encoding the %lld training patches with the trained K = 8 ...\n", P);
+    const PublishedEval e_tr8_train = evaluate_published(*kernels, tr8, ErrorModel::Gram, 64, Xtrain, uint32_t(P));
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+
+    const double denom = double(H) * N;
+    struct Row {
+        const char* key;
+        const char* label;
+        uint32_t K;
+        const PublishedEval* e;
+    };
+    const Row rows[] = {{"published", "published (fp16)", 8, &e_pub},
+                        {"trained", "btfz trained (fp16)", 8, &e_tr8},
+                        {"trained_k1", "btfz trained (fp16)", 1, &e_tr1},
+                        {"random", "random orthonormal", 8, &e_rnd}};
+    if (json) {
+        std::printf("{\"device\": \"%s\", \"material\": \"carpet07\", \"channel\": \"%s\", \"shape\": [%u, %u, %u, %u], "
+                    "\"tau\": 64, \"train_points\": %lld, \"held_out_points\": %lld, \"train_patches\": %s, "
+                    "\"held_out_patches\": %s, \"seed\": %llu, \"max_iterations\": %u, \"max_rounds\": %u, "
+                    "\"total_iterations_cap\": %lld, \"error_model\": \"gram, dictionaries fp16\", "
+                    "\"held_out_mean_square\": %s",
+                    cli::json_escape(ctx.info().name).c_str(), ch.c_str(), s.m1, s.m2, s.nL, s.nV, P, H,
+                    json_arr(train_idx).c_str(), json_arr(held_idx).c_str(), (unsigned long long)base.seed,
+                    base.max_iterations, base.max_rounds, total_cap, json_num(e_pub.signal / denom).c_str());
+        for (const Row& r : rows)
+            std::printf(", \"%s_snr_db\": %s, \"%s_encoder_snr_db\": %s, \"%s_mean_error\": %s, "
+                        "\"%s_held_out_membership\": %s, \"%s_encode_seconds\": %s",
+                        r.key, json_num(snr_db(r.e->signal, r.e->error)).c_str(), r.key,
+                        json_num(snr_db(r.e->signal, r.e->encoder_error)).c_str(), r.key,
+                        json_num(r.e->error / denom).c_str(), r.key, json_arr(r.e->histogram).c_str(), r.key,
+                        json_num(r.e->seconds).c_str());
+        std::printf(", \"trained_train_snr_db\": %s, \"published_train_membership\": %s, "
+                    "\"published_held_out_published_membership\": %s",
+                    json_num(snr_db(e_tr8_train.signal, e_tr8_train.error)).c_str(), json_arr(pub_train_hist).c_str(),
+                    json_arr(pub_held_hist).c_str());
+        for (const Trained* t : {&t8, &t1})
+            std::printf(", \"%s\": {\"finished\": %s, \"iterations\": %u, \"rounds\": %zu, \"final_beta\": %s, "
+                        "\"converged\": %s, \"seconds\": %s, \"membership_histogram\": %s, \"final_mean_error\": %s}",
+                        t == &t8 ? "training_k8" : "training_k1", t->finished ? "true" : "false", t->iterations,
+                        t->st.rounds.size(), json_num(t->st.beta).c_str(), t->converged ? "true" : "false",
+                        json_num(t->st.seconds).c_str(),
+                        json_arr(t->st.hard).c_str(),
+                        json_num(t->mean_error).c_str());
+        std::printf(", \"rebuild_seconds\": %s, \"seconds\": %s}\n", json_num(t_rebuild).c_str(), json_num(seconds).c_str());
+    }
+    {
+        // The table: on stdout, or on stderr beside --json's one line.
+        FILE* tf = json ? stderr : stdout;
+        std::fprintf(tf, "published-data comparison: carpet07 %s, %ux%ux%ux%u, tau 64, device %s\n", ch.c_str(), s.m1, s.m2,
+                    s.nL, s.nV, ctx.info().name.c_str());
+        std::fprintf(tf, "%lld training patches, %lld held-out patches (rebuilt from the published coefficients), "
+                    "held-out mean square %.4g\n", P, H, e_pub.signal / denom);
+        std::fprintf(tf, "%-22s %3s %10s %13s %16s  %s\n", "ensemble", "K", "SNR dB", "encoder dB", "mean err/elem",
+                    "held-out membership");
+        for (const Row& r : rows) {
+            std::string hist;
+            for (size_t k = 0; k < r.e->histogram.size(); ++k) hist += (k ? " " : "") + std::to_string(r.e->histogram[k]);
+            std::fprintf(tf, "%-22s %3u %10.3f %13.3f %16.4g  %s\n", r.label, r.K, snr_db(r.e->signal, r.e->error),
+                        snr_db(r.e->signal, r.e->encoder_error), r.e->error / denom, hist.c_str());
+        }
+        std::fprintf(tf, "btfz trained K = 8 on its own training patches: %.3f dB\n",
+                    snr_db(e_tr8_train.signal, e_tr8_train.error));
+        for (const Trained* t : {&t8, &t1})
+            std::fprintf(tf, "training K = %u: %u iterations in %zu round(s), final beta %g, %s, %.0f s\n",
+                        t == &t8 ? 8u : 1u, t->iterations, t->st.rounds.size(), t->st.beta,
+                        t->converged ? "converged" : "stopped at a cap", t->st.seconds);
+        std::fprintf(tf, "caps: %u iterations per round, %u rounds, %lld in total; seed %llu\n", base.max_iterations,
+                    base.max_rounds, total_cap, (unsigned long long)base.seed);
+        std::fprintf(tf, "bias: the patches are exactly 64-sparse in the published ensemble, which is therefore exact on\n"
+                    "them up to fp16 rounding; btfz saw only the %lld training patches.\n", P);
+        std::fprintf(tf, "total %.0f s (rebuilding %.0f s)\n", seconds, t_rebuild);
+    }
+    return 0;
+}
+
+}  // namespace
+
 int bench_train(const Argv& argv) {
     cli::Args a(argv, {"json", "help"});
-    a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points"});
+    a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points", "published", "channel", "held-out",
+                  "max-iterations", "max-rounds", "total-iterations", "seed"});
+    if (a.has("published")) {
+        if (a.has("help")) {
+            std::printf("%s", kPublishedHelp);
+            return 0;
+        }
+        for (const char* o : {"shape", "dicts", "tau"})
+            if (a.has(o)) throw cli::UsageError(std::string("--") + o + " does not apply with --published (10x10x151x151, K 8, tau 64)");
+        return bench_train_published(a);
+    }
+    for (const char* o : {"channel", "held-out", "max-iterations", "max-rounds", "total-iterations", "seed"})
+        if (a.has(o)) throw cli::UsageError(std::string("--") + o + " needs --published DIR");
     if (a.has("help")) {
         std::printf("btfz bench train [--shape 10x10x151x151] [--dicts 8] [--tau 64] [--points 2] [--device SEL] [--json]\n"
                     "Seconds per training point per iteration of Algorithm 1 on the device (soft memberships:\n"
                     "every dictionary updates from every point, the first rounds' cost; and binary memberships,\n"
                     "the last rounds'), the FLOPs that implies, its ratio to the engine's GEMM GFLOP/s, and the\n"
-                    "projected time per iteration for the published setting (2880 points, K = 8).\n");
+                    "projected time per iteration for the published setting (2880 points, K = 8).\n"
+                    "btfz bench train --published DIR ...: our training against the published ensemble on\n"
+                    "the released carpet07 U/V data (see btfz bench train --published DIR --help).\n");
         return 0;
     }
     Shape s;

@@ -64,6 +64,33 @@ private:
     uint64_t count_;
 };
 
+class Kernels;
+
+// Data points rebuilt from a sparse representation, for sources that hold coefficients but no RGB
+// (e.g. the U and V of an imported SparseBTF release): point i is patch points[i] of `channel`,
+// X = S x1 U1 x2 U2 x3 U3 x4 U4 with the dictionary of the patch's membership and S dense from its
+// stored coefficients (fp16 values as stored), through kernels->reconstruct. The data lie in the
+// file's normalised space, as the coefficients do. Empty `points`: every patch, in order.
+// Throws std::invalid_argument when the channel does not match `shape` or is inconsistent.
+class SparseChannelTrainingSet final : public TrainingSet {
+public:
+    SparseChannelTrainingSet(SparseChannel channel, Shape shape, std::unique_ptr<Kernels> kernels,
+                             std::vector<uint32_t> points = {});
+    ~SparseChannelTrainingSet() override;
+    Shape shape() const override { return shape_; }
+    uint64_t count() const override { return points_.size(); }
+    void read(uint64_t first, uint32_t n, float* out) override;
+    uint32_t patch(uint64_t i) const { return points_[i]; }
+    const SparseChannel& channel() const { return c_; }
+
+private:
+    SparseChannel c_;
+    Shape shape_;
+    std::unique_ptr<Kernels> k_;
+    std::vector<uint32_t> points_;
+    std::vector<uint64_t> offset_;  // per patch: index of its first coefficient
+};
+
 // What one pass of lines 6-18 over (part of) the training set accumulates.
 struct TrainAccum {
     std::array<std::vector<double>, 4> Z;  // Z(j,k)[r, l] = Z[j][k*n*n + l*n + r] (like Ensemble)
