@@ -99,6 +99,21 @@ int compress(const Argv& argv) {
     po.log = !a.has("no-log");
     po.yuv = !a.has("no-yuv");
     po.normalize = !a.has("no-normalize");
+    // The writer takes the whole material, so its coefficient streams live in memory until the file
+    // is written: refuse sizes whose worst case (every patch at tau) would not fit comfortably, before
+    // any pass over the source.
+    {
+        const uint64_t patches = uint64_t((src->width() + m1 - 1) / m1) * ((src->height() + m2 - 1) / m2);
+        const uint64_t n = uint64_t(m1) * m2 * src->lights().size() * src->views().size();
+        uint64_t worst = 0;
+        for (char nm : names)
+            worst += patches * (uint64_t(std::min<long long>(taus[std::string("YUV").find(nm)], (long long)n)) * 6 + 3);
+        if (worst > (uint64_t(8) << 30) || patches > 0xffffffffull)
+            throw std::invalid_argument(src->describe() + ": " + std::to_string(patches) + " patches need up to " +
+                                        std::to_string(worst >> 20) +
+                                        " MiB of coefficients, beyond the writer's 8 GiB in-memory limit; "
+                                        "compress regions separately or lower --tau");
+    }
     const bool quiet = a.has("quiet");
     if (!quiet) std::fprintf(stderr, "btfz compress: %s, statistics pass...\n", src->describe().c_str());
     const Preprocess pre = io::compute_statistics(*src, po);
@@ -146,6 +161,7 @@ int compress(const Argv& argv) {
     }
 
     const uint32_t P = stream.patch_count();
+
     uint32_t batch = a.has("batch") ? uint32_t(a.get_int("batch", 1))
                                     : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
     if (batch < 1) throw cli::UsageError("--batch must be >= 1");

@@ -86,6 +86,7 @@ TEST_CASE("cli: compress refuses bad input without leaving a file") {
         {"compress synth:leather,size=8,sampling=small --frobnicate 1" + out, "--frobnicate"},
         {"compress synth:leather,size=8,sampling=small --ensemble /no/ens.btfz" + out, "/no/ens.btfz"},
         {"compress synth:leather,size=8,sampling=small --device nosuchgpu" + out, "nosuchgpu"},
+        {"compress synth:leather,size=60000,sampling=small" + out, "8 GiB"},
     };
     for (const auto& b : cases) {
         const Run r = run(b.args);
