@@ -401,8 +401,8 @@ const char kPublishedHelp[] =
     "held-out patches, X~ decoded from the kept coefficients with fp16 values; mean error per element.\n"
     "Bias: the rebuilt patches are exactly 64-sparse in the published ensemble (which was trained on\n"
     "2880 patches, possibly these), so it is exact on them up to fp16 rounding; btfz sees only --points.\n"
-    "Cost on a CPU Vulkan device (lavapipe): ~6.5 s per point per K = 8 training iteration, ~3.5 s per\n"
-    "point per K = 8 encode; the defaults take about 20 minutes there.\n";
+    "Cost on a 2-core CPU Vulkan device (lavapipe): ~5-6 s per point per K = 8 training iteration,\n"
+    "~3 s per point per K = 8 encode; the defaults took 14-15 minutes there (bench/train_published.md).\n";
 
 Ensemble fp16_rounded(Ensemble e) {
     for (auto& m : e.mode)
