@@ -239,6 +239,15 @@ Context::Context(const std::string& selector_in) : impl_(new Impl) {
                           std::to_string(VK_API_VERSION_MAJOR(info_.api_version)) + "." +
                           std::to_string(VK_API_VERSION_MINOR(info_.api_version)) + "; btfz needs 1.2");
 
+    // What the kernels need beyond Vulkan 1.2 core minimums is nothing; check the two limits they
+    // sit right at, so a non-conformant driver gets a clear message instead of wrong results.
+    if (info_.max_shared_memory < 16384)
+        throw VulkanError("device '" + info_.name + "': maxComputeSharedMemorySize " +
+                          std::to_string(info_.max_shared_memory) + " < 16384 (the selection histogram needs 16 KiB)");
+    if (info_.max_workgroup_invocations < 64)
+        throw VulkanError("device '" + info_.name + "': maxComputeWorkGroupInvocations " +
+                          std::to_string(info_.max_workgroup_invocations) + " < 64");
+
     uint32_t qn = 0;
     vkGetPhysicalDeviceQueueFamilyProperties(physical_, &qn, nullptr);
     std::vector<VkQueueFamilyProperties> qf(qn);
