@@ -8,6 +8,7 @@
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/kernels.hpp"
 #include "btfz_shared.h"
+#include "mode_product.hpp"
 #include "vulkan_select.hpp"
 
 namespace btfz::engine {
@@ -102,33 +103,14 @@ private:
         map2_.upload(map2.data(), map2.size() * 4);
         ensure(ping_, T * N * 4);
         ensure(pong_, T * N * 4);
-        const Pipeline& scalar = ctx_.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
-        const Pipeline& vec4 = ctx_.pipeline("mode_product_vec4", 4, sizeof(gpu::ModeProductParams));
         const Buffer* src = &input;
         Buffer* dst = &ping_;
-        uint64_t A = 1;
         for (int j = 0; j < 4; ++j) {
-            const uint32_t n = s.dim(j);
-            gpu::ModeProductParams p{};
-            p.A = uint32_t(A);
-            p.n = n;
-            p.B = uint32_t(N / (A * n));
-            p.n4 = (n + 3) / 4 * 4;
-            p.in_stride = uint32_t(N);
-            p.out_stride = uint32_t(N);
-            p.count = T;
-            p.vec4_path = (A % 4 == 0) ? 1u : 0u;
-            const uint64_t cols = A * p.B;
-            rec.dispatch(p.vec4_path ? vec4 : scalar,
-                         {{src, 0, uint64_t(j == 0 ? input_tensors(map) : T) * N * 4},
-                          {dst, 0, uint64_t(T) * N * 4},
-                          {&mats_[j][inverse ? 1 : 0]},
-                          {j == 0 ? &map_ : &map2_, 0, uint64_t(T) * 8}},
-                         &p, div_up(div_up(cols, 4), 64), div_up(n, 4), T);
+            record_mode_product(ctx_, rec, s, j, *src, j == 0 ? input_tensors(map) : T, *dst,
+                                mats_[j][inverse ? 1 : 0], j == 0 ? map_ : map2_, T);
             rec.barrier();
             src = dst;
             dst = (dst == &ping_) ? &pong_ : &ping_;
-            A *= n;
         }
         return *src;
     }
@@ -239,6 +221,32 @@ private:
 };
 
 }  // namespace
+
+void record_mode_product(Context& ctx, Context::Recorder& rec, const Shape& s, int j, const Buffer& src,
+                         uint32_t src_tensors, const Buffer& dst, const Buffer& mats, const Buffer& map, uint32_t T) {
+    const uint64_t N = s.size();
+    uint64_t A = 1;
+    for (int m = 0; m < j; ++m) A *= s.dim(m);
+    const uint32_t n = s.dim(j);
+    gpu::ModeProductParams p{};
+    p.A = uint32_t(A);
+    p.n = n;
+    p.B = uint32_t(N / (A * n));
+    p.n4 = (n + 3) / 4 * 4;
+    p.in_stride = uint32_t(N);
+    p.out_stride = uint32_t(N);
+    p.count = T;
+    p.vec4_path = (A % 4 == 0) ? 1u : 0u;
+    const Pipeline& pl = p.vec4_path ? ctx.pipeline("mode_product_vec4", 4, sizeof(gpu::ModeProductParams))
+                                     : ctx.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
+    const uint64_t cols = A * p.B;
+    rec.dispatch(pl,
+                 {{&src, 0, uint64_t(src_tensors) * N * 4},
+                  {&dst, 0, uint64_t(T) * N * 4},
+                  {&mats},
+                  {&map, 0, uint64_t(T) * 8}},
+                 &p, div_up(div_up(cols, 4), 64), div_up(n, 4), T);
+}
 
 std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx, uint32_t max_tensors_per_binding) {
     auto k = std::make_unique<VulkanKernels>(ctx);
