@@ -107,6 +107,17 @@ private:
     std::vector<float> cache_;
 };
 
+// --error-scale total|per-element (TrainParams::error_scale).
+engine::ErrorScale parse_error_scale(const cli::Args& a, engine::ErrorScale dflt) {
+    if (!a.has("error-scale")) return dflt;
+    const std::string v = a.get("error-scale");
+    if (v == "total") return engine::ErrorScale::total;
+    if (v == "per-element" || v == "per_element") return engine::ErrorScale::per_element;
+    throw cli::UsageError("--error-scale '" + v + "': expected total or per-element");
+}
+
+const char* error_scale_flag(engine::ErrorScale s) { return s == engine::ErrorScale::per_element ? "per-element" : "total"; }
+
 std::string hms(double s) {
     if (!(s >= 0) || s > 1e8) return "--:--:--";
     char b[32];
@@ -135,6 +146,7 @@ const char* kTrainHelp =
     "           [--channels Y,U,V] [--seed S] [--max-points N] [--patch 10x10] [--batch 16]\n"
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
+    "           [--error-scale total|per-element]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing from\n"
     "beta = 0.02, doubling; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -143,7 +155,14 @@ const char* kTrainHelp =
     "stops at the last completed iteration, and --resume FILE continues to the same result.\n"
     "A .btfz input without RGB (e.g. from `btfz import-sparsebtf`, U and V only) trains on its stored\n"
     "channels: each patch is rebuilt from its coefficients and dictionary, in the file's normalised\n"
-    "space; --channels then defaults to the channels every such input holds.\n";
+    "space; --channels then defaults to the channels every such input holds.\n"
+    "--error-scale: the error e_ik in the memberships M = softmax_k(-beta e_ik) and the objective:\n"
+    "total = ||X - X~||^2 of the point (Algorithm 1 line 11 as written), per-element = that / N\n"
+    "(N = m1 m2 nL nV), i.e. the same schedule at beta / N. Default: per-element, which departs\n"
+    "from line 11 as written: at 10x10x151x151 total errors are 1e5-1e6 and beta 0.02 makes M binary\n"
+    "at once (K - 1 dictionaries never train). carpet07 held-out SNR, K=8 / K=1, 8 iterations\n"
+    "(bench/train_published.md): total U 28.6 / 32.4 dB, V 28.9 / 32.6; per-element U 32.7 / 32.4,\n"
+    "V 34.8 / 32.6 (there M was still uniform: reaching the split takes ~15-20 doublings).\n";
 
 }  // namespace
 
@@ -151,7 +170,7 @@ int train(const Argv& argv) {
     cli::Args a(argv, {"help"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
-                  "cache-mb", "device"});
+                  "cache-mb", "device", "error-scale"});
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
         return 0;
@@ -166,6 +185,7 @@ int train(const Argv& argv) {
     base.epsilon = float(a.get_double("epsilon", 1e-5));
     if (!(base.epsilon >= 0) || !std::isfinite(base.epsilon)) throw cli::UsageError("--epsilon must be a finite number >= 0");
     base.seed = uint64_t(a.get_int("seed", 1));
+    base.error_scale = parse_error_scale(a, base.error_scale);
     base.batch = uint32_t(a.get_int("batch", 16));
     base.max_iterations = uint32_t(a.get_int("max-iterations", base.max_iterations));
     base.max_rounds = uint32_t(a.get_int("max-rounds", base.max_rounds));
@@ -271,7 +291,8 @@ int train(const Argv& argv) {
        << "\",\"seed\":" << base.seed << ",\"max_points\":" << max_points << ",\"patch\":[" << m1 << "," << m2
        << "],\"batch\":" << base.batch << ",\"max_iterations\":" << base.max_iterations
        << ",\"max_rounds\":" << base.max_rounds << ",\"dict_tol\":" << base.dict_tol
-       << ",\"binary_tol\":" << base.binary_tol << "}";
+       << ",\"binary_tol\":" << base.binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(base.error_scale)
+       << "\"}";
     const std::string params_json = pj.str();
 
     engine::TrainCheckpoint ck;
@@ -388,7 +409,8 @@ namespace {
 
 const char kPublishedHelp[] =
     "btfz bench train --published DIR [--channel U] [--points 16] [--held-out 8] [--max-iterations 8]\n"
-    "                 [--max-rounds 3] [--total-iterations 8] [--seed 1] [--device SEL] [--json]\n"
+    "                 [--max-rounds 3] [--total-iterations 8] [--seed 1] [--error-scale total|per-element]\n"
+    "                 [--device SEL] [--json]\n"
     "Quality of Algorithm 1 on the published data: DIR is the SparseBTF release folder (dictionaries/\n"
     "DictEnsOrth4D<C>.bin, carpet07/Coeffs_BTF_carpet07_1e-05_<C>.bin; C = U or V, tau = 64). Patches of\n"
     "carpet07 are rebuilt from the published coefficients (S x1 U1 .. x4 U4, published dictionary of\n"
@@ -402,7 +424,8 @@ const char kPublishedHelp[] =
     "Bias: the rebuilt patches are exactly 64-sparse in the published ensemble (which was trained on\n"
     "2880 patches, possibly these), so it is exact on them up to fp16 rounding; btfz sees only --points.\n"
     "Cost on a 2-core CPU Vulkan device (lavapipe): ~5-6 s per point per K = 8 training iteration,\n"
-    "~3 s per point per K = 8 encode; the defaults took 14-15 minutes there (bench/train_published.md).\n";
+    "~3 s per point per K = 8 encode; the defaults took 10-15 minutes there (bench/train_published.md).\n"
+    "--error-scale as for btfz train (default per-element).\n";
 
 Ensemble fp16_rounded(Ensemble e) {
     for (auto& m : e.mode)
@@ -475,6 +498,7 @@ int bench_train_published(const cli::Args& a) {
     engine::TrainParams base;
     base.tau = 64;
     base.seed = uint64_t(a.get_int("seed", 1));
+    base.error_scale = parse_error_scale(a, base.error_scale);
     base.max_iterations = uint32_t(a.get_int("max-iterations", 8));
     base.max_rounds = uint32_t(a.get_int("max-rounds", 3));
     const long long total_cap = a.get_int("total-iterations", 8);
@@ -602,11 +626,12 @@ int bench_train_published(const cli::Args& a) {
         std::printf("{\"device\": \"%s\", \"material\": \"carpet07\", \"channel\": \"%s\", \"shape\": [%u, %u, %u, %u], "
                     "\"tau\": 64, \"train_points\": %lld, \"held_out_points\": %lld, \"train_patches\": %s, "
                     "\"held_out_patches\": %s, \"seed\": %llu, \"max_iterations\": %u, \"max_rounds\": %u, "
-                    "\"total_iterations_cap\": %lld, \"error_model\": \"gram, dictionaries fp16\", "
+                    "\"total_iterations_cap\": %lld, \"error_scale\": \"%s\", \"error_model\": \"gram, dictionaries fp16\", "
                     "\"held_out_mean_square\": %s",
                     cli::json_escape(ctx.info().name).c_str(), ch.c_str(), s.m1, s.m2, s.nL, s.nV, P, H,
                     json_arr(train_idx).c_str(), json_arr(held_idx).c_str(), (unsigned long long)base.seed,
-                    base.max_iterations, base.max_rounds, total_cap, json_num(e_pub.signal / denom).c_str());
+                    base.max_iterations, base.max_rounds, total_cap, engine::error_scale_name(base.error_scale),
+                    json_num(e_pub.signal / denom).c_str());
         for (const Row& r : rows)
             std::printf(", \"%s_snr_db\": %s, \"%s_encoder_snr_db\": %s, \"%s_mean_error\": %s, "
                         "\"%s_held_out_membership\": %s, \"%s_encode_seconds\": %s",
@@ -649,8 +674,9 @@ int bench_train_published(const cli::Args& a) {
             std::fprintf(tf, "training K = %u: %u iterations in %zu round(s), final beta %g, %s, %.0f s\n",
                         t == &t8 ? 8u : 1u, t->iterations, t->st.rounds.size(), t->st.beta,
                         t->converged ? "converged" : "stopped at a cap", t->st.seconds);
-        std::fprintf(tf, "caps: %u iterations per round, %u rounds, %lld in total; seed %llu\n", base.max_iterations,
-                    base.max_rounds, total_cap, (unsigned long long)base.seed);
+        std::fprintf(tf, "caps: %u iterations per round, %u rounds, %lld in total; seed %llu; error scale %s\n",
+                    base.max_iterations, base.max_rounds, total_cap, (unsigned long long)base.seed,
+                    error_scale_flag(base.error_scale));
         std::fprintf(tf, "bias: the patches are exactly 64-sparse in the published ensemble, which is therefore exact on\n"
                     "them up to fp16 rounding; btfz saw only the %lld training patches.\n", P);
         std::fprintf(tf, "total %.0f s (rebuilding %.0f s)\n", seconds, t_rebuild);
@@ -663,7 +689,7 @@ int bench_train_published(const cli::Args& a) {
 int bench_train(const Argv& argv) {
     cli::Args a(argv, {"json", "help"});
     a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points", "published", "channel", "held-out",
-                  "max-iterations", "max-rounds", "total-iterations", "seed"});
+                  "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale"});
     if (a.has("published")) {
         if (a.has("help")) {
             std::printf("%s", kPublishedHelp);
@@ -673,7 +699,7 @@ int bench_train(const Argv& argv) {
             if (a.has(o)) throw cli::UsageError(std::string("--") + o + " does not apply with --published (10x10x151x151, K 8, tau 64)");
         return bench_train_published(a);
     }
-    for (const char* o : {"channel", "held-out", "max-iterations", "max-rounds", "total-iterations", "seed"})
+    for (const char* o : {"channel", "held-out", "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale"})
         if (a.has(o)) throw cli::UsageError(std::string("--") + o + " needs --published DIR");
     if (a.has("help")) {
         std::printf("btfz bench train [--shape 10x10x151x151] [--dicts 8] [--tau 64] [--points 2] [--device SEL] [--json]\n"

@@ -179,7 +179,10 @@ std::string train_state_json(const TrainParams& p, const TrainState& s) {
     std::ostringstream o;
     o << "{\"algorithm\":\"SparseBTF Algorithm 1 (deterministic annealing, Procrustes update)\""
       << ",\"K\":" << p.K << ",\"tau\":" << p.tau << ",\"epsilon\":" << num(p.epsilon) << ",\"seed\":" << p.seed
-      << ",\"beta_start\":" << num(p.beta_start) << ",\"dict_tol\":" << num(p.dict_tol)
+      << ",\"beta_start\":" << num(p.beta_start) << ",\"error_scale\":\"" << error_scale_name(p.error_scale)
+      << "\",\"objective_units\":\""
+      << (p.error_scale == ErrorScale::per_element ? "squared error per element" : "squared error per point")
+      << "\",\"dict_tol\":" << num(p.dict_tol)
       << ",\"max_iterations\":" << p.max_iterations << ",\"binary_tol\":" << num(p.binary_tol)
       << ",\"max_rounds\":" << p.max_rounds << ",\"weight_floor\":" << num(p.weight_floor)
       << ",\"batch\":" << p.batch << ",\"seconds\":" << num(s.seconds) << ",\"finished\":" << (s.done ? "true" : "false")

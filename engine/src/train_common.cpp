@@ -28,8 +28,17 @@ void TrainAccum::add(const TrainAccum& o) {
     pairs += o.pairs;
 }
 
-void soft_memberships(const std::vector<double>& e, double beta, double* M, TrainAccum& acc) {
-    const size_t K = e.size();
+const char* error_scale_name(ErrorScale s) { return s == ErrorScale::per_element ? "per_element" : "total"; }
+
+double membership_error_factor(const TrainParams& p, const Shape& s) {
+    return p.error_scale == ErrorScale::per_element ? 1.0 / double(s.size()) : 1.0;
+}
+
+void soft_memberships(const std::vector<double>& e_raw, double beta, double factor, double* M, TrainAccum& acc) {
+    const size_t K = e_raw.size();
+    const double raw_min = *std::min_element(e_raw.begin(), e_raw.end());
+    std::vector<double> e(K);
+    for (size_t k = 0; k < K; ++k) e[k] = e_raw[k] * factor;
     const double emin = *std::min_element(e.begin(), e.end());
     // exp(-beta (e_k - emin)) is in (0, 1] and equals 1 for the best dictionary: no overflow, and the
     // sum is >= 1 so the division is safe. Line 15's form, rearranged.
@@ -50,7 +59,7 @@ void soft_memberships(const std::vector<double>& e, double beta, double* M, Trai
     // Free energy at the optimal M: F_i = -(1/beta) log sum_k exp(-beta e_ik)
     //                                    = emin - (1/beta) log sum_k exp(-beta (e_ik - emin)).
     acc.free_energy += emin - std::log(sum) / beta;
-    acc.min_error += emin;
+    acc.min_error += raw_min;
     acc.points += 1;
 }
 

@@ -10,9 +10,10 @@
 namespace btfz::engine {
 
 // Algorithm 1 line 15 for one data point: M_k = 1 / sum_b exp(beta (e_k - e_b)) = softmax_k(-beta e_k),
-// computed stably by subtracting min_k e_k first. Adds the point's free energy, min error,
-// binary-ness, membership mass and hard assignment to acc.
-void soft_memberships(const std::vector<double>& e, double beta, double* M, TrainAccum& acc);
+// computed stably by subtracting min_k e_k first, on the errors scaled by `factor`
+// (membership_error_factor: 1 or 1/N). Adds the point's free energy (scaled errors), min error
+// (unscaled squared error), binary-ness, membership mass and hard assignment to acc.
+void soft_memberships(const std::vector<double>& e, double beta, double factor, double* M, TrainAccum& acc);
 
 // Encode parameters of Algorithm 1's selection (line 10): always tau coefficients, every dictionary.
 EncodeParams training_encode_params(const TrainParams& p);

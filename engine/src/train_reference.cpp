@@ -29,9 +29,10 @@ public:
         std::vector<PointCode> codes(count);
         kernels_->encode(X, count, training_encode_params(prm), codes.data());
         std::vector<double> e, M(K), x(N), P(N), tmp(N);
+        const double factor = membership_error_factor(prm, s);
         for (uint32_t p = 0; p < count; ++p) {
             point_errors(codes[p], N, e);
-            soft_memberships(e, beta, M.data(), acc);  // line 15
+            soft_memberships(e, beta, factor, M.data(), acc);  // line 15
             for (uint64_t i = 0; i < N; ++i) x[i] = X[p * N + i];
             for (uint32_t k = 0; k < K; ++k) {
                 if (M[k] < prm.weight_floor) continue;

@@ -131,7 +131,7 @@ private:
         std::vector<ZPair> pairs;
         for (uint32_t p = 0; p < P; ++p) {
             point_errors(codes[p], N, e);
-            soft_memberships(e, beta, M.data() + uint64_t(p) * K, acc);  // line 15
+            soft_memberships(e, beta, membership_error_factor(prm, e_.shape), M.data() + uint64_t(p) * K, acc);  // line 15
             for (uint32_t k = 0; k < K; ++k)
                 if (M[uint64_t(p) * K + k] >= prm.weight_floor) pairs.push_back({p * K + k, k, p});
         }
@@ -148,7 +148,7 @@ private:
         std::vector<std::pair<uint32_t, uint32_t>> all;
         for (uint32_t p = 0; p < count; ++p) {
             point_errors(codes[p], N, e);
-            soft_memberships(e, beta, M.data() + uint64_t(p) * K, acc);
+            soft_memberships(e, beta, membership_error_factor(prm, e_.shape), M.data() + uint64_t(p) * K, acc);
             for (uint32_t k = 0; k < K; ++k)
                 if (M[uint64_t(p) * K + k] >= prm.weight_floor) all.push_back({p, k});
         }

@@ -40,16 +40,18 @@ TEST_CASE("btfz train rejects bad input without writing output", "[train][cli]")
     CHECK(run("train --tau 4 --out " + out) != 0);
     CHECK(run("train --input " + dir + "/missing.btf --tau 4 --out " + out) != 0);
     CHECK(run("train " + src + " --tau 4 --channels Y,Q --out " + out) != 0);
+    CHECK(run("train " + src + " --tau 4 --error-scale mean --out " + out) != 0);
     CHECK_FALSE(exists(out));
     CHECK_FALSE(exists(out + ".ckpt"));
 
     // A tiny successful run writes a readable ensemble with the requested channels and metadata.
-    REQUIRE(run("train " + src + " --patch 2x2 --tau 4 --dicts 2 --channels U,V --max-iterations 2 --max-rounds 2 --out " + out) == 0);
+    REQUIRE(run("train " + src + " --patch 2x2 --tau 4 --dicts 2 --channels U,V --max-iterations 2 --max-rounds 2 --error-scale per-element --out " + out) == 0);
     auto set = btfz::read_ensemble(out);
     REQUIRE(set.channels.size() == 2);
     CHECK(set.channels[0].name == 'U');
     CHECK(set.channels[1].ensemble.K == 2);
     CHECK(set.training_json.find("\"per_round\"") != std::string::npos);
+    CHECK(set.training_json.find("\"error_scale\":\"per_element\"") != std::string::npos);
     CHECK_FALSE(exists(out + ".ckpt"));
     std::system(("rm -rf " + dir).c_str());
 }

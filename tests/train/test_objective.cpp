@@ -13,6 +13,7 @@ TEST_CASE("objective is non-increasing within a beta round", "[train][objective]
     auto pl = test::planted(K, s, 80, 20, 0.2, 31);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = K;
     p.tau = tau;
     p.seed = 9;

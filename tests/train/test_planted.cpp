@@ -18,6 +18,7 @@ TEST_CASE("planted ensemble is recovered (reference backend)", "[train][planted]
     auto pl = test::planted(K, s, 40 * K, nnz, noise, 11);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = K;
     p.tau = nnz;
     p.seed = 5;

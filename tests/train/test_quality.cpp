@@ -59,7 +59,7 @@ TEST_CASE("trained ensemble beats K = 1 and random dictionaries on held-out inst
     const uint32_t tau = 32;
     engine::MemoryTrainingSet data(s, train);
     auto be = engine::make_vulkan_train_backend(test::context());
-    auto trained = [&](uint32_t K) {
+    auto trained = [&](uint32_t K, engine::ErrorScale scale, engine::TrainState* out = nullptr) {
         engine::TrainParams p;
         p.K = K;
         p.tau = tau;
@@ -67,19 +67,35 @@ TEST_CASE("trained ensemble beats K = 1 and random dictionaries on held-out inst
         p.batch = 64;
         p.max_iterations = 15;
         p.max_rounds = 3;
+        p.error_scale = scale;
         auto st = engine::initial_train_state(s, p);
         REQUIRE(engine::train(data, p, *be, st));
+        if (out) *out = st;
         return st.ensemble;
     };
     auto vk = engine::make_vulkan_kernels(test::context());
-    const Ensemble e4 = trained(4), e1 = trained(1);
+    // K = 1 does not depend on the error scale (M = 1 always).
+    engine::TrainState st_tot, st_pe;
+    const Ensemble e4 = trained(4, engine::ErrorScale::total, &st_tot);
+    const Ensemble e4pe = trained(4, engine::ErrorScale::per_element, &st_pe);
+    const Ensemble e1 = trained(1, engine::ErrorScale::total);
     const double snr8 = snr_db(*vk, e4, held, tau);
+    const double snr8pe = snr_db(*vk, e4pe, held, tau);
     const double snr1 = snr_db(*vk, e1, held, tau);
-    std::printf("training-set SNR: K=4 %.2f dB, K=1 %.2f dB\n", snr_db(*vk, e4, train, tau), snr_db(*vk, e1, train, tau));
+    auto hist = [](const engine::TrainState& st) {
+        std::string h;
+        for (size_t k = 0; k < st.hard.size(); ++k) h += (k ? " " : "") + std::to_string(st.hard[k]);
+        return h + " (binary " + std::to_string(st.rounds.back().binary) + ")";
+    };
+    std::printf("training-set SNR: K=4 total %.2f dB, K=4 per-element %.2f dB, K=1 %.2f dB\n",
+                snr_db(*vk, e4, train, tau), snr_db(*vk, e4pe, train, tau), snr_db(*vk, e1, train, tau));
+    std::printf("training memberships: total %s; per-element %s\n", hist(st_tot).c_str(), hist(st_pe).c_str());
     const double snr_rand = snr_db(*vk, engine::random_orthonormal_ensemble(4, s, 1), held, tau);
-    std::printf("quality (Y, %ux%ux%ux%u, tau %u, %zu held-out patches): trained K=4 %.2f dB, trained K=1 %.2f dB, "
-                "random K=4 %.2f dB\n",
-                s.m1, s.m2, s.nL, s.nV, tau, held.size() / s.size(), snr8, snr1, snr_rand);
+    std::printf("quality (Y, %ux%ux%ux%u, tau %u, %zu held-out patches): trained K=4 total %.2f dB, "
+                "K=4 per-element %.2f dB, trained K=1 %.2f dB, random K=4 %.2f dB\n",
+                s.m1, s.m2, s.nL, s.nV, tau, held.size() / s.size(), snr8, snr8pe, snr1, snr_rand);
     CHECK(snr8 > snr1);
     CHECK(snr8 > snr_rand);
+    CHECK(snr8pe > snr1);
+    CHECK(snr8pe > snr_rand);
 }

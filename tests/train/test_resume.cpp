@@ -13,6 +13,7 @@ TEST_CASE("resume from a checkpoint equals an uninterrupted run", "[train][resum
     auto pl = test::planted(K, s, 60, 10, 0.1, 41);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = K;
     p.tau = tau;
     p.seed = 2;
@@ -61,6 +62,7 @@ TEST_CASE("resume from a checkpoint equals an uninterrupted run", "[train][resum
 TEST_CASE("bad training parameters are rejected with the parameter named", "[train][errors]") {
     const Shape s{2, 2, 3, 3};
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = 256;
     p.tau = 4;
     CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("--dicts"));

@@ -21,6 +21,7 @@ TEST_CASE("Vulkan and reference iterations agree", "[train][vulkan]") {
     auto pl = test::planted(K, s, 50, tau, 0.05, 21);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = K;
     p.tau = tau;
     p.batch = 16;
@@ -57,6 +58,7 @@ TEST_CASE("planted ensemble is recovered (Vulkan backend)", "[train][vulkan][pla
     auto pl = test::planted(K, s, 120, nnz, 0.01, 11);
     engine::MemoryTrainingSet data(s, pl.X);
     engine::TrainParams p;
+    p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = K;
     p.tau = nnz;
     p.seed = 5;

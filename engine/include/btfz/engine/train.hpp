@@ -20,12 +20,29 @@ namespace btfz::engine {
 
 class Context;
 
+// Scale of the errors e_ik in the membership softmax M[i,k] = softmax_k(-beta e_ik) (line 15) and
+// in the free energy. total: e_ik = ||X - X~||_F^2, Algorithm 1 line 11 as written. per_element:
+// e_ik / N with N = m1 m2 nL nV (the mean square error), i.e. the same annealing at beta / N.
+// Only the memberships and the objective change; min errors stay squared errors.
+// Default per_element, a departure from line 11 as written: at the UBO2014 shape (N = 2.28 M)
+// total errors are 1e5-1e6, so beta = 0.02 makes M binary at the first iteration; every point
+// lands on one dictionary and the other K - 1 keep their random start. Measured on the published
+// carpet07 data (btfz bench train --published, 16 train / 8 held-out patches, 8 iterations,
+// bench/train_published.md), held-out SNR K = 8 / K = 1: total U 28.56 / 32.38 dB, V 28.93 /
+// 32.63 dB; per_element U 32.69 / 32.38 dB, V 34.76 / 32.63 dB. Caveat: in those 8 iterations
+// (beta <= 0.04) M stayed uniform (1/K), so that K = 8 is K independent trainings picked per
+// point; the split of the data needs beta ~ 1 / (spread of e_ik / N), i.e. more doublings (the
+// planted 4x4x6x6 test recovers K = 3, 4 with per_element in 14 rounds, final beta 164).
+enum class ErrorScale { total, per_element };
+const char* error_scale_name(ErrorScale s);  // "total", "per_element"
+
 struct TrainParams {
     uint32_t K = 8;             // dictionaries
     uint32_t tau = 64;          // coefficients kept per data point and dictionary (line 10)
     float epsilon = 1e-5f;      // recorded with the channel; Algorithm 1 keeps tau always
     uint64_t seed = 1;          // random orthonormal initialisation (line 1)
     double beta_start = 0.02;   // first inverse temperature (line 2 sets 0.01, line 4 doubles it)
+    ErrorScale error_scale = ErrorScale::per_element;  // see ErrorScale: not line 11 as written
     // Inner loop (lines 5-22): stop when the largest dictionary change
     // max_{k,j} ||U_new - U_old||_F / sqrt(n_j) is below dict_tol, or after max_iterations.
     double dict_tol = 1e-4;
@@ -91,10 +108,14 @@ private:
     std::vector<uint64_t> offset_;  // per patch: index of its first coefficient
 };
 
+// The factor applied to e_ik before the softmax: 1 (total) or 1 / N (per_element).
+double membership_error_factor(const TrainParams& p, const Shape& s);
+
 // What one pass of lines 6-18 over (part of) the training set accumulates.
 struct TrainAccum {
     std::array<std::vector<double>, 4> Z;  // Z(j,k)[r, l] = Z[j][k*n*n + l*n + r] (like Ensemble)
-    double free_energy = 0;   // sum_i -(1/beta) log sum_k exp(-beta e_ik): the annealing objective
+    double free_energy = 0;   // sum_i -(1/beta) log sum_k exp(-beta e_ik): the annealing objective,
+                              // e_ik in the units of TrainParams::error_scale
     double min_error = 0;     // sum_i min_k e_ik (squared error, tau coefficients)
     double binary = 0;        // sum_i sum_k (M_ik - round M_ik)^2
     std::vector<double> mass;        // per k: sum_i M_ik
