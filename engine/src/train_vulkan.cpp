@@ -18,7 +18,8 @@
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/train.hpp"
 #include "train_common.hpp"
-#include "train_shared.h"  // includes btfz_shared.h (ModeProductParams), which has no guard
+#include "train_shared.h"
+#include "mode_product.hpp"
 #include "vulkan_select.hpp"
 
 namespace btfz::engine {
@@ -259,27 +260,7 @@ private:
     // dst[t] = src[map[2t]] x_j U(j, map[2t+1])^T for t < T (mode_product.comp).
     void mode_product(Context::Recorder& rec, const Buffer& src, uint32_t src_tensors, const Buffer& map,
                       const Buffer& dst, int j, uint32_t T) {
-        const Shape& s = e_.shape;
-        const uint64_t N = s.size();
-        uint64_t A = 1;
-        for (int m = 0; m < j; ++m) A *= s.dim(m);
-        const uint32_t n = s.dim(j);
-        gpu::ModeProductParams p{};
-        p.A = uint32_t(A);
-        p.n = n;
-        p.B = uint32_t(N / (A * n));
-        p.n4 = (n + 3) / 4 * 4;
-        p.in_stride = uint32_t(N);
-        p.out_stride = uint32_t(N);
-        p.count = T;
-        p.vec4_path = (A % 4 == 0) ? 1u : 0u;
-        const Pipeline& pl = ctx_.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
-        rec.dispatch(pl,
-                     {{&src, 0, uint64_t(src_tensors) * N * 4},
-                      {&dst, 0, uint64_t(T) * N * 4},
-                      {&mats_[j]},
-                      {&map, 0, uint64_t(T) * 8}},
-                     &p, div_up(div_up(A * p.B, 4), 64), div_up(n, 4), T);
+        record_mode_product(ctx_, rec, e_.shape, j, src, src_tensors, dst, mats_[j], map, T);
     }
 
     Context& ctx_;
