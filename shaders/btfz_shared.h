@@ -9,19 +9,10 @@
 #define BTFZ_UINT uint32_t
 #define BTFZ_FLOAT float
 #define BTFZ_STRUCT(name) struct name
-namespace btfz::gpu {
 #else
 #define BTFZ_UINT uint
 #define BTFZ_FLOAT float
 #define BTFZ_STRUCT(name) struct name
-#endif
-
-// Workgroup sizes (the C++ side dispatches ceil(n / size) groups).
-#define BTFZ_WG_1D 64u
-#define BTFZ_MODE_TILE 4u   // outputs per invocation along each tiled axis in mode products/GEMM
-
-#ifdef __cplusplus
-}  // namespace btfz::gpu
 #endif
 
 #ifdef __cplusplus
