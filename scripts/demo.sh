@@ -10,7 +10,8 @@ SRC="synth:leather,size=40,sampling=small,seed=7"
 $B devices
 if $B train --help >/dev/null 2>&1; then
   $B train --input synth:fabric,size=40,sampling=small --input synth:stone,size=40,sampling=small \
-     --dicts 4 --tau 64 --epsilon 1e-5 --channels Y,U,V --max-points 48 --out demo/ensemble.btfz
+     --dicts 4 --tau 64 --epsilon 1e-5 --channels Y,U,V --max-points 48 --max-iterations 3 --max-rounds 20 \
+     --out demo/ensemble.btfz
   $B compress "$SRC" --ensemble demo/ensemble.btfz --tau 128,32,32 --out demo/leather.btfz
 else
   $B compress "$SRC" --dicts 4 --tau 128,32,32 --out demo/leather.btfz
