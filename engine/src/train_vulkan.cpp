@@ -94,12 +94,7 @@ private:
         const uint32_t K = e_.K, T = P * K;
         ensure(input_, uint64_t(P) * N * 4);
         input_.upload(X, uint64_t(P) * N * 4);
-        std::vector<double> norm2(P, 0.0);
-        for (uint32_t p = 0; p < P; ++p) {
-            double s = 0;
-            for (uint64_t i = 0; i < N; ++i) s += double(X[p * N + i]) * X[p * N + i];
-            norm2[p] = s;
-        }
+        const std::vector<double> norm2 = squared_norms(X, N, P);
         std::vector<uint32_t> map(2 * T), map2(2 * T);
         for (uint32_t t = 0; t < T; ++t) {
             map[2 * t] = t / K;

@@ -152,15 +152,7 @@ private:
         const uint32_t K = e_.K, T = P * K;
         ensure(input_, uint64_t(P) * N * 4);
         input_.upload(X, uint64_t(P) * N * 4);
-        std::vector<double> norm2(P, 0.0);
-        // The host writes every value into the upload buffer anyway; summing squares there in double
-        // is exact enough for an error threshold of 1e-5 relative and costs nothing extra.
-        for (uint32_t p = 0; p < P; ++p) {
-            double s = 0;
-            const float* x = X + uint64_t(p) * N;
-            for (uint64_t i = 0; i < N; ++i) s += double(x[i]) * x[i];
-            norm2[p] = s;
-        }
+        const std::vector<double> norm2 = squared_norms(X, N, P);
         std::vector<uint32_t> map(2 * T);
         for (uint32_t t = 0; t < T; ++t) {
             map[2 * t] = t / K;
@@ -177,8 +169,7 @@ private:
         const uint64_t N = e_.shape.size();
         ensure(input_, N * 4);
         input_.upload(X, N * 4);
-        double norm2 = 0;
-        for (uint64_t i = 0; i < N; ++i) norm2 += double(X[i]) * X[i];
+        const std::vector<double> norm2 = squared_norms(X, N, 1);
         pc = PointCode{};
         std::vector<uint8_t> reached;
         for (uint32_t k0 = 0; k0 < e_.K; k0 += group) {
@@ -190,7 +181,7 @@ private:
             }
             Context::Recorder rec(ctx_);
             const Buffer& S = record_transform(rec, input_, kg, map, false);
-            select_.record(rec, S, 1, {norm2}, prm, k0, kg);
+            select_.record(rec, S, 1, norm2, prm, k0, kg);
             rec.submit_and_wait();
             select_.collect_group(prm, k0, kg, pc, reached);
         }

@@ -13,6 +13,17 @@ namespace {
 uint32_t div_up(uint64_t a, uint64_t b) { return uint32_t((a + b - 1) / b); }
 }  // namespace
 
+std::vector<double> squared_norms(const float* X, uint64_t N, uint32_t P) {
+    std::vector<double> out(P, 0.0);
+    for (uint32_t p = 0; p < P; ++p) {
+        const float* x = X + uint64_t(p) * N;
+        double s = 0;
+        for (uint64_t i = 0; i < N; ++i) s += double(x[i]) * x[i];
+        out[p] = s;
+    }
+    return out;
+}
+
 void VulkanSelect::set_ensemble(const Ensemble& e) {
     e_ = e;
     const auto g = gram_matrices(e);

@@ -8,6 +8,11 @@
 
 namespace btfz::engine {
 
+// ||X_p||^2 in double for P points of N floats: the start of every error sum. The host writes each
+// value into the upload buffer anyway, so summing there costs nothing extra and is exact enough for
+// an error threshold of 1e-5 relative.
+std::vector<double> squared_norms(const float* X, uint64_t N, uint32_t P);
+
 class VulkanSelect {
 public:
     explicit VulkanSelect(Context& ctx) : ctx_(ctx) {}

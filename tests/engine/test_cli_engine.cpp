@@ -3,6 +3,7 @@
 #include <catch2/catch.hpp>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -22,7 +23,9 @@ struct Run {
     std::string out;
 };
 Run run(const std::string& args) {
-    const std::string log = (fs::temp_directory_path() / "btfz_cli_engine.log").string();
+    // One log per process: ctest runs the test cases of this file in parallel.
+    const std::string log =
+        (fs::temp_directory_path() / ("btfz_cli_engine." + std::to_string(::getpid()) + ".log")).string();
     const int st = std::system((kBtfz + " " + args + " > '" + log + "' 2>&1").c_str());
     std::ifstream f(log);
     std::stringstream ss;
