@@ -33,7 +33,7 @@ Run run(const std::string& args) {
     return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
 }
 fs::path scratch(const char* name) {
-    const fs::path d = fs::temp_directory_path() / ("btfz_cli_" + std::string(name));
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_" + std::string(name) + "_" + std::to_string(::getpid()));
     fs::remove_all(d);
     fs::create_directories(d);
     return d;
