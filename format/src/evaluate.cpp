@@ -1,5 +1,5 @@
-// Texel reconstruction X[i1,i2,l,v] = sum_z s_z U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (REFERENCE.md
-// section 1) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1.
+// Texel reconstruction X[i1,i2,l,v] = sum_z s_z U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (spec
+// section 8.1) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
 #include "btfz/evaluate.hpp"
 
 #include <stdexcept>

@@ -1,4 +1,4 @@
-// The storage formula of the SparseBTF supplement, section 3 (REFERENCE.md section 1).
+// The storage formula of the SparseBTF supplement, section 3 (spec section 6.7).
 #include "btfz/format.hpp"
 
 namespace btfz {

@@ -1,4 +1,4 @@
-// Colour transform and pre-processing of one sample (REFERENCE.md section 2), shared by the
+// Colour transform and pre-processing of one sample (spec section 8.2), shared by the
 // encoder's pre-processing (io/) and every decoder (format/ evaluator, shaders/btfz_decode.glsl).
 #pragma once
 

@@ -80,7 +80,7 @@ using Hash256 = std::array<uint8_t, 32>;
 Hash256 ensemble_file_hash(const std::string& path);
 std::string hash_hex(const Hash256& h);
 
-// REFERENCE.md section 1 / spec section "Storage formula": coefficient streams (membership, counts,
+// Spec section 6.7 "Storage formula": coefficient streams (membership, counts,
 // locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries.
 uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel);
 

@@ -69,7 +69,7 @@ struct SparseChannel {
     std::vector<uint16_t> values;     // sum(counts) entries, IEEE binary16 bits
 };
 
-// Pre-processing applied before encoding (REFERENCE.md section 2); undone in reverse at decode.
+// Pre-processing applied before encoding (spec sections 6.1, 8.2); undone in reverse at decode.
 struct Preprocess {
     bool log = true;              // c' = log(c + log_epsilon)
     float log_epsilon = 1e-5f;
