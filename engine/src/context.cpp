@@ -1,5 +1,6 @@
 // Vulkan compute context: instance, device choice, buffers, pipelines and command recording.
 #include "btfz/engine/context.hpp"
+#include "btfz/engine/backend.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -201,8 +202,9 @@ Context::Context(const std::string& selector_in) : impl_(new Impl) {
 
     std::string selector = selector_in;
     if (selector.empty()) {
+        // BTFZ_DEVICE=native names the native CPU backend (backend.hpp), not a Vulkan device.
         const char* env = std::getenv("BTFZ_DEVICE");
-        if (env) selector = env;
+        if (env && !is_native_selector(env)) selector = env;
     }
     int chosen = -1;
     if (selector.empty()) {

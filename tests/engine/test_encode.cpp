@@ -4,47 +4,11 @@
 #include <cmath>
 #include <random>
 
+#include "encode_compare.hpp"
 #include "engine_fixture.hpp"
 
 using namespace btfz;
 
-namespace {
-
-// The device projects in float, so its errors differ from the double reference by float rounding of
-// the coefficient energies: about 1e-6 of ||X||^2 / N per element, whatever the error itself is.
-// `scale` is that energy per element of the point; decisions within a few of these of epsilon are
-// fragile (either side is right) and are counted instead of compared.
-bool near_threshold(const engine::PointCode& r, double eps, double margin) {
-    for (double e : r.dict_error)
-        if (std::fabs(e - eps) <= margin) return true;
-    return false;
-}
-
-void compare(const engine::PointCode& g, const engine::PointCode& r, double eps, double scale, uint32_t& fragile) {
-    const double margin = 2e-5 * scale;
-    if (near_threshold(r, eps, margin)) {
-        ++fragile;
-        return;
-    }
-    REQUIRE(g.membership == r.membership);
-    REQUIRE(g.dict_count == r.dict_count);
-    for (size_t k = 0; k < r.dict_error.size(); ++k)
-        CHECK(g.dict_error[k] == Approx(r.dict_error[k]).epsilon(1e-4).margin(margin));
-    REQUIRE(g.locations.size() == r.locations.size());
-    uint32_t mismatched = 0;
-    for (size_t z = 0; z < r.locations.size(); ++z) {
-        if (g.locations[z] != r.locations[z]) {
-            // Only allowed where |s| values are equal to float rounding (near-ties).
-            ++mismatched;
-            CHECK(std::fabs(std::fabs(g.values[z]) - std::fabs(r.values[z])) <= 1e-5 * std::fabs(r.values[0]));
-            continue;
-        }
-        CHECK(g.values[z] == Approx(r.values[z]).epsilon(1e-4).margin(1e-5 * std::fabs(r.values[0])));
-    }
-    CHECK(mismatched <= r.locations.size() / 10);
-}
-
-}  // namespace
 
 TEST_CASE("encode (Algorithm 2) matches the reference: energy and Gram errors, early stop on and off") {
     std::random_device rd;
@@ -76,7 +40,7 @@ TEST_CASE("encode (Algorithm 2) matches the reference: energy and Gram errors, e
                 for (uint32_t p = 0; p < P; ++p) {
                     double energy = 0;
                     for (uint64_t i = 0; i < s.size(); ++i) energy += double(X[p * s.size() + i]) * X[p * s.size() + i];
-                    compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
+                    test::compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
                     ++total;
                 }
             }
