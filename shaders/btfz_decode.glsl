@@ -1,10 +1,20 @@
 // btfz_decode.glsl: evaluate a .btfz material in any GLSL shader (compute, fragment, ...).
 //
-// Upload the words of btfz::pack_gpu_material() (format/include/btfz/gpu_layout.hpp) into one
-// storage buffer, then either
-//   #define BTFZ_WORD(i) myBuffer.words[i]        (read from your own buffer), or
-//   #define BTFZ_SET 0 / #define BTFZ_BINDING 3    (this file declares the buffer; defaults 0, 0)
-// before `#include "btfz_decode.glsl"`. Needs only 32-bit storage (fp16 read via unpackHalf2x16).
+// Requirements (the include checks what it can):
+//   - GLSL 4.50 (Vulkan or OpenGL) or GLSL ES 3.10; 32-bit storage buffers only, no extension for
+//     fp16 or 8-bit types (fp16 is read through unpackHalf2x16);
+//   - the including shader enables `#extension GL_GOOGLE_include_directive : require` (glslang,
+//     shaderc) and puts this folder on the include path: this file includes "btfz_gpu_layout.h",
+//     the word layout shared with C (spec section 8.4);
+//   - GLSL ES: default precision `highp` for float and int (compute shaders have it; a fragment
+//     shader must declare `precision highp float; precision highp int;` before the include);
+//   - the material: the words of btfz_get_gpu_words() (btfz.h) or btfz::pack_gpu_material()
+//     (gpu_layout.hpp) in one storage buffer. Either
+//       #define BTFZ_WORD(i) myBuffer.words[i]     (read from a buffer you declare), or
+//       #define BTFZ_BINDING 3                     (this file declares `readonly buffer BtfzMaterial`
+//       #define BTFZ_SET 0                          at that binding, std430; BTFZ_SET only for
+//                                                   Vulkan; defaults 0 and 0)
+//     before the include.
 //
 // Functions:
 //   float btfz_value(uint slot, uint x, uint y, uint l, uint v)   normalised channel value, sampled
@@ -19,6 +29,15 @@
 #ifndef BTFZ_DECODE_GLSL
 #define BTFZ_DECODE_GLSL
 
+#if !defined(GL_ES) && __VERSION__ < 450
+#error "btfz_decode.glsl needs GLSL 4.50 (or GLSL ES 3.10)"
+#endif
+#if defined(GL_ES) && __VERSION__ < 310
+#error "btfz_decode.glsl needs GLSL ES 3.10 (storage buffers)"
+#endif
+
+#include "btfz_gpu_layout.h"
+
 #ifndef BTFZ_WORD
 #ifndef BTFZ_SET
 #define BTFZ_SET 0
@@ -26,69 +45,64 @@
 #ifndef BTFZ_BINDING
 #define BTFZ_BINDING 0
 #endif
-layout(std430, set = BTFZ_SET, binding = BTFZ_BINDING) readonly buffer BtfzMaterial { uint btfz_words[]; };
+// ES fragment shaders default int to mediump: the words need all 32 bits.
+#ifdef GL_ES
+#define BTFZ_HIGHP highp
+#else
+#define BTFZ_HIGHP
+#endif
+#ifdef VULKAN
+layout(std430, set = BTFZ_SET, binding = BTFZ_BINDING) readonly buffer BtfzMaterial { BTFZ_HIGHP uint btfz_words[]; };
+#else
+layout(std430, binding = BTFZ_BINDING) readonly buffer BtfzMaterial { BTFZ_HIGHP uint btfz_words[]; };
+#endif
 #define BTFZ_WORD(i) btfz_words[i]
 #endif
 
-// Header word indices: must equal btfz::GpuHeader / GpuChannel.
-#define BTFZ_H_WIDTH 2u
-#define BTFZ_H_M1 4u
-#define BTFZ_H_M2 5u
-#define BTFZ_H_NL 6u
-#define BTFZ_H_NV 7u
-#define BTFZ_H_K 8u
-#define BTFZ_H_PX 9u
-#define BTFZ_H_FLAGS 10u
-#define BTFZ_H_LOGEPS 11u
-#define BTFZ_H_LIGHTS 12u
-#define BTFZ_H_VIEWS 13u
-#define BTFZ_H_MEAN 14u
-#define BTFZ_H_STD 15u
-#define BTFZ_H_CH 16u
-
+// Locals are not `const`: GLSL ES allows const only with constant initialisers.
 float btfz_half(uint word_base, uint i) {
-    const vec2 h = unpackHalf2x16(BTFZ_WORD(word_base + (i >> 1)));
+    vec2 h = unpackHalf2x16(BTFZ_WORD(word_base + (i >> 1)));
     return (i & 1u) == 0u ? h.x : h.y;
 }
 uint btfz_byte(uint word_base, uint i) { return (BTFZ_WORD(word_base + (i >> 2)) >> (8u * (i & 3u))) & 255u; }
 uint btfz_location(uint word_base, uint i) {
-    const uint b = 3u * i;
+    uint b = 3u * i;
     return btfz_byte(word_base, b) | (btfz_byte(word_base, b + 1u) << 8) | (btfz_byte(word_base, b + 2u) << 16);
 }
 float btfz_f(uint i) { return uintBitsToFloat(BTFZ_WORD(i)); }
-bool btfz_has(uint slot) { return BTFZ_WORD(BTFZ_H_CH + 8u * slot) != 0u; }
+bool btfz_has(uint slot) { return BTFZ_WORD(BTFZ_GPU_CHANNEL_BASE + BTFZ_GPU_CHANNEL_STRIDE * slot + BTFZ_GPU_CH_PRESENT) != 0u; }
 
 // Coefficient-space evaluation of one channel: sum over the pt's coefficients of
 // s * U1[i1,l1] * U2[i2,l2] * sum_{a,b} wl[a] wv[b] sc[a][b] U3[l_a,l3] U4[v_b,l4]; with one light and
-// one view of weight 1 and sc = 1 this is the plain texel value (REFERENCE.md section 1), with two
+// one view of weight 1 and sc = 1 this is the plain texel value (spec section 8.1), with two
 // of each it is Eq. 1 of the SparseBTF supplement.
 float btfz_eval(uint slot, uint x, uint y, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv, mat2 sc) {
-    const uint ch = BTFZ_H_CH + 8u * slot;
-    const uint m1 = BTFZ_WORD(BTFZ_H_M1), m2 = BTFZ_WORD(BTFZ_H_M2);
-    const uint nL = BTFZ_WORD(BTFZ_H_NL), nV = BTFZ_WORD(BTFZ_H_NV), K = BTFZ_WORD(BTFZ_H_K);
-    const uint pt = x / m1 + BTFZ_WORD(BTFZ_H_PX) * (y / m2);
-    const uint i1 = x % m1, i2 = y % m2;
-    const uint k = btfz_byte(BTFZ_WORD(ch + 3u), pt);
-    const uint dict = BTFZ_WORD(ch + 1u);
+    uint ch = BTFZ_GPU_CHANNEL_BASE + BTFZ_GPU_CHANNEL_STRIDE * slot;
+    uint m1 = BTFZ_WORD(BTFZ_GPU_M1), m2 = BTFZ_WORD(BTFZ_GPU_M2);
+    uint nL = BTFZ_WORD(BTFZ_GPU_NL), nV = BTFZ_WORD(BTFZ_GPU_NV), K = BTFZ_WORD(BTFZ_GPU_K);
+    uint pt = x / m1 + BTFZ_WORD(BTFZ_GPU_PATCHES_X) * (y / m2);
+    uint i1 = x % m1, i2 = y % m2;
+    uint k = btfz_byte(BTFZ_WORD(ch + BTFZ_GPU_CH_MEMBERSHIP), pt);
+    uint dict = BTFZ_WORD(ch + BTFZ_GPU_CH_DICT);
     // Half-element offsets of the four modes' matrices of dictionary k.
-    const uint o1 = k * m1 * m1;
-    const uint o2 = K * m1 * m1 + k * m2 * m2;
-    const uint o3 = K * (m1 * m1 + m2 * m2) + k * nL * nL;
-    const uint o4 = K * (m1 * m1 + m2 * m2 + nL * nL) + k * nV * nV;
-    const uint first = BTFZ_WORD(BTFZ_WORD(ch + 2u) + pt);
-    const uint last = BTFZ_WORD(BTFZ_WORD(ch + 2u) + pt + 1u);
-    const uint locs = BTFZ_WORD(ch + 4u), vals = BTFZ_WORD(ch + 5u);
+    uint o1 = k * m1 * m1;
+    uint o2 = K * m1 * m1 + k * m2 * m2;
+    uint o3 = K * (m1 * m1 + m2 * m2) + k * nL * nL;
+    uint o4 = K * (m1 * m1 + m2 * m2 + nL * nL) + k * nV * nV;
+    uint first = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt);
+    uint last = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt + 1u);
+    uint locs = BTFZ_WORD(ch + BTFZ_GPU_CH_LOCATIONS), vals = BTFZ_WORD(ch + BTFZ_GPU_CH_VALUES);
     float sum = 0.0;
     for (uint q = first; q < last; ++q) {
         uint loc = btfz_location(locs, q);
-        const uint l1 = loc % m1; loc /= m1;
-        const uint l2 = loc % m2; loc /= m2;
-        const uint l3 = loc % nL;
-        const uint l4 = loc / nL;
-        const float u12 = btfz_half(dict, o1 + l1 * m1 + i1) * btfz_half(dict, o2 + l2 * m2 + i2);
-        const float a0 = btfz_half(dict, o3 + l3 * nL + ls.x), a1 = btfz_half(dict, o3 + l3 * nL + ls.y);
-        const float b0 = btfz_half(dict, o4 + l4 * nV + vs.x), b1 = btfz_half(dict, o4 + l4 * nV + vs.y);
-        const float ang = wl.x * (wv.x * sc[0][0] * a0 * b0 + wv.y * sc[0][1] * a0 * b1) +
+        uint l1 = loc % m1; loc /= m1;
+        uint l2 = loc % m2; loc /= m2;
+        uint l3 = loc % nL;
+        uint l4 = loc / nL;
+        float u12 = btfz_half(dict, o1 + l1 * m1 + i1) * btfz_half(dict, o2 + l2 * m2 + i2);
+        float a0 = btfz_half(dict, o3 + l3 * nL + ls.x), a1 = btfz_half(dict, o3 + l3 * nL + ls.y);
+        float b0 = btfz_half(dict, o4 + l4 * nV + vs.x), b1 = btfz_half(dict, o4 + l4 * nV + vs.y);
+        float ang = wl.x * (wv.x * sc[0][0] * a0 * b0 + wv.y * sc[0][1] * a0 * b1) +
                           wl.y * (wv.x * sc[1][0] * a1 * b0 + wv.y * sc[1][1] * a1 * b1);
         sum += btfz_half(vals, q) * u12 * ang;
     }
@@ -99,21 +113,21 @@ float btfz_value(uint slot, uint x, uint y, uint l, uint v) {
     return btfz_eval(slot, x, y, uvec2(l, l), vec2(1.0, 0.0), uvec2(v, v), vec2(1.0, 0.0), mat2(1.0, 0.0, 0.0, 0.0));
 }
 
-// Log-space channels -> linear RGB (undo YUV, then the log), REFERENCE.md section 2.
+// Log-space channels -> linear RGB (undo YUV, then the log), spec section 8.2.
 vec3 btfz_to_rgb(vec3 c) {
-    const uint flags = BTFZ_WORD(BTFZ_H_FLAGS);
+    uint flags = BTFZ_WORD(BTFZ_GPU_FLAGS);
     vec3 rgb = c;
-    if ((flags & 2u) != 0u)
+    if ((flags & BTFZ_GPU_FLAG_YUV) != 0u)
         rgb = vec3(c.x + 1.13983 * c.z, c.x - 0.39465 * c.y - 0.58060 * c.z, c.x + 2.03211 * c.y);
-    if ((flags & 1u) != 0u) rgb = exp(rgb) - vec3(btfz_f(BTFZ_H_LOGEPS));
+    if ((flags & BTFZ_GPU_FLAG_LOG) != 0u) rgb = exp(rgb) - vec3(btfz_f(BTFZ_GPU_LOG_EPSILON));
     return rgb;
 }
 
 // Denormalised log-space value of one channel at sampled (l, v); 0 for an absent channel.
 float btfz_log_sampled(uint slot, uint x, uint y, uint l, uint v) {
     if (!btfz_has(slot)) return 0.0;
-    const uint j = l + BTFZ_WORD(BTFZ_H_NL) * v;
-    return btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j) + btfz_f(BTFZ_WORD(BTFZ_H_STD) + j) * btfz_value(slot, x, y, l, v);
+    uint j = l + BTFZ_WORD(BTFZ_GPU_NL) * v;
+    return btfz_f(BTFZ_WORD(BTFZ_GPU_MEAN) + j) + btfz_f(BTFZ_WORD(BTFZ_GPU_STD) + j) * btfz_value(slot, x, y, l, v);
 }
 
 vec3 btfz_rgb_sampled(uint x, uint y, uint l, uint v) {
@@ -129,34 +143,34 @@ void btfz_nearest_two(uint table, uint n, vec3 d, out uvec2 idx, out vec2 w) {
     vec3 t0 = vec3(0, 0, 1), t1 = vec3(0, 0, 1);
     idx = uvec2(0u);
     for (uint i = 0u; i < n; ++i) {
-        const vec3 t = vec3(btfz_f(table + 3u * i), btfz_f(table + 3u * i + 1u), btfz_f(table + 3u * i + 2u));
-        const float dt = dot(d, t);
+        vec3 t = vec3(btfz_f(table + 3u * i), btfz_f(table + 3u * i + 1u), btfz_f(table + 3u * i + 2u));
+        float dt = dot(d, t);
         if (dt > b0) { b1 = b0; idx.y = idx.x; t1 = t0; b0 = dt; idx.x = i; t0 = t; }
         else if (dt > b1) { b1 = dt; idx.y = i; t1 = t; }
     }
     if (n < 2u) { idx.y = idx.x; w = vec2(1.0, 0.0); return; }
     // atan2(|d x t|, d . t): accurate near 0, where acos(dot) is not.
-    const float a0 = atan(length(cross(d, t0)), b0), a1 = atan(length(cross(d, t1)), b1);
+    float a0 = atan(length(cross(d, t0)), b0), a1 = atan(length(cross(d, t1)), b1);
     w = (a0 + a1 <= 0.0) ? vec2(1.0, 0.0) : vec2(a1, a0) / (a0 + a1);
 }
 
 // Denormalised log-space value of one channel at any directions (Eq. 1); 0 for an absent channel.
 float btfz_log(uint slot, uint x, uint y, vec3 light, vec3 view) {
     if (!btfz_has(slot)) return 0.0;
-    const uint nL = BTFZ_WORD(BTFZ_H_NL), nV = BTFZ_WORD(BTFZ_H_NV);
+    uint nL = BTFZ_WORD(BTFZ_GPU_NL), nV = BTFZ_WORD(BTFZ_GPU_NV);
     uvec2 ls, vs;
     vec2 wl, wv;
-    btfz_nearest_two(BTFZ_WORD(BTFZ_H_LIGHTS), nL, light, ls, wl);
-    btfz_nearest_two(BTFZ_WORD(BTFZ_H_VIEWS), nV, view, vs, wv);
+    btfz_nearest_two(BTFZ_WORD(BTFZ_GPU_LIGHTS), nL, light, ls, wl);
+    btfz_nearest_two(BTFZ_WORD(BTFZ_GPU_VIEWS), nV, view, vs, wv);
     // Interpolation acts on denormalised log values: mean_j + std_j * value_j per sample pair.
     mat2 sc, mn;
     for (uint a = 0u; a < 2u; ++a)
         for (uint b = 0u; b < 2u; ++b) {
-            const uint j = ls[a] + nL * vs[b];
-            sc[a][b] = btfz_f(BTFZ_WORD(BTFZ_H_STD) + j);
-            mn[a][b] = btfz_f(BTFZ_WORD(BTFZ_H_MEAN) + j);
+            uint j = ls[a] + nL * vs[b];
+            sc[a][b] = btfz_f(BTFZ_WORD(BTFZ_GPU_STD) + j);
+            mn[a][b] = btfz_f(BTFZ_WORD(BTFZ_GPU_MEAN) + j);
         }
-    const float mean = wl.x * (wv.x * mn[0][0] + wv.y * mn[0][1]) + wl.y * (wv.x * mn[1][0] + wv.y * mn[1][1]);
+    float mean = wl.x * (wv.x * mn[0][0] + wv.y * mn[0][1]) + wl.y * (wv.x * mn[1][0] + wv.y * mn[1][1]);
     return mean + btfz_eval(slot, x, y, ls, wl, vs, wv, sc);
 }
 

@@ -162,6 +162,10 @@ void btfz_close(btfz_file* file) { delete file; }
 
 const char* btfz_error_message(void) { return g_error.c_str(); }
 
+const char* btfz_version(void) { return BTFZ_VERSION; }
+
+int btfz_c_api_version(void) { return BTFZ_C_API_VERSION; }
+
 const char* btfz_result_name(int code) {
     switch (code) {
         case BTFZ_OK: return "BTFZ_OK";

@@ -41,8 +41,9 @@ std::vector<uint32_t> pack_gpu_material(const Material& m) {
     w[kGpuPatchesX] = m.patches_x();
     bool present[3] = {false, false, false};
     for (const auto& c : m.channels) present[slot_of(c.name)] = true;
-    w[kGpuFlags] = (m.pre.log ? 1u : 0u) | (m.pre.yuv ? 2u : 0u) | (m.pre.normalize ? 4u : 0u) |
-                   (present[0] && present[1] && present[2] ? 8u : 0u);
+    w[kGpuFlags] = (m.pre.log ? BTFZ_GPU_FLAG_LOG : 0u) | (m.pre.yuv ? BTFZ_GPU_FLAG_YUV : 0u) |
+                   (m.pre.normalize ? BTFZ_GPU_FLAG_NORMALIZE : 0u) |
+                   (present[0] && present[1] && present[2] ? BTFZ_GPU_FLAG_RGB : 0u);
     w[kGpuLogEpsilon] = float_bits(m.pre.log_epsilon);
     auto push_dirs = [&w](const std::vector<Direction>& d) {
         const uint32_t off = uint32_t(w.size());
@@ -77,7 +78,7 @@ std::vector<uint32_t> pack_gpu_material(const Material& m) {
         return off;
     };
     for (const auto& c : m.channels) {
-        const uint32_t base = kGpuChannelBase + 8 * slot_of(c.name);
+        const uint32_t base = kGpuChannelBase + BTFZ_GPU_CHANNEL_STRIDE * slot_of(c.name);
         if (c.membership.size() != P || c.counts.size() != P)
             throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " has wrong patch count");
         std::vector<uint16_t> dict;

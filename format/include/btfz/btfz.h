@@ -26,7 +26,13 @@
 #define BTFZ_FORMAT_VERSION_MAJOR 1
 #define BTFZ_FORMAT_VERSION_MINOR 0
 /* Version of this C API; grows when functions are added. */
-#define BTFZ_C_API_VERSION 1
+#define BTFZ_C_API_VERSION 2
+/* Version of the btfz release this header belongs to; the build reads the project version from
+ * here (CMakeLists.txt). btfz_version() reports the library actually linked, at run time. */
+#define BTFZ_VERSION_MAJOR 0
+#define BTFZ_VERSION_MINOR 1
+#define BTFZ_VERSION_PATCH 0
+#define BTFZ_VERSION "0.1.0"
 
 #ifdef __cplusplus
 extern "C" {
@@ -79,6 +85,11 @@ BTFZ_API void btfz_close(btfz_file* file);
 BTFZ_API const char* btfz_error_message(void);
 /* The name of a return code ("BTFZ_ERROR_TRUNCATED"); "unknown" for other values. */
 BTFZ_API const char* btfz_result_name(int code);
+/* The version of the linked library, "MAJOR.MINOR.PATCH" (BTFZ_VERSION of its build), and its C API
+ * version (BTFZ_C_API_VERSION of its build): a program built against a newer header can check that
+ * the functions it calls exist. */
+BTFZ_API const char* btfz_version(void);
+BTFZ_API int btfz_c_api_version(void);
 
 /* Material layout. Flags: bit 0 log, bit 1 YUV, bit 2 per-angle normalisation (META preprocess). */
 typedef struct btfz_info {

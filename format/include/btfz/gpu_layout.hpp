@@ -1,5 +1,5 @@
-// The GPU upload layout of a material: one array of 32-bit words that shaders/btfz_decode.glsl
-// reads directly. Streams are the file's raw streams (fp16 dictionaries and values, 3-byte
+// The GPU upload layout of a material (spec section 8.4): one array of 32-bit words that
+// btfz_decode.glsl reads directly. Streams are the file's raw streams (fp16 dictionaries and values, 3-byte
 // locations, 1-byte memberships) plus a per-patch offset table, so an engine copies them from the
 // decompressed tiles without conversion. Pure CPU code: engines upload with their own Vulkan/GL.
 #pragma once
@@ -7,43 +7,44 @@
 #include <cstdint>
 #include <vector>
 
+#include "btfz/btfz_gpu_layout.h"
 #include "btfz/model.hpp"
 
 namespace btfz {
 
-// Header word indices (see shaders/btfz_decode.glsl, which mirrors these numbers).
+// Word indices: the C++ names of btfz_gpu_layout.h, the one definition shared with C and GLSL
+// (documented in spec section 8.4).
 enum GpuHeader : uint32_t {
-    kGpuMagic = 0,        // 0x7a667462 "btfz"
-    kGpuChannels = 1,     // channels present (1..3)
-    kGpuWidth = 2,
-    kGpuHeight = 3,
-    kGpuM1 = 4,
-    kGpuM2 = 5,
-    kGpuNL = 6,
-    kGpuNV = 7,
-    kGpuK = 8,
-    kGpuPatchesX = 9,
-    kGpuFlags = 10,       // bit 0 log, bit 1 yuv, bit 2 normalize, bit 3 has rgb (Y,U,V or R,G,B all present)
-    kGpuLogEpsilon = 11,  // float bits
-    kGpuLights = 12,      // word offset of nL unit vectors (x, y, z floats)
-    kGpuViews = 13,       // word offset of nV unit vectors
-    kGpuMean = 14,        // word offset of nL*nV floats (j = l + nL*v)
-    kGpuStd = 15,
-    kGpuChannelBase = 16, // 8 words per channel slot c = 0..2 (slot = colour index: Y/R 0, U/G 1, V/B 2)
-    kGpuHeaderWords = 40,
+    kGpuMagic = BTFZ_GPU_MAGIC,
+    kGpuChannels = BTFZ_GPU_CHANNELS,
+    kGpuWidth = BTFZ_GPU_WIDTH,
+    kGpuHeight = BTFZ_GPU_HEIGHT,
+    kGpuM1 = BTFZ_GPU_M1,
+    kGpuM2 = BTFZ_GPU_M2,
+    kGpuNL = BTFZ_GPU_NL,
+    kGpuNV = BTFZ_GPU_NV,
+    kGpuK = BTFZ_GPU_K,
+    kGpuPatchesX = BTFZ_GPU_PATCHES_X,
+    kGpuFlags = BTFZ_GPU_FLAGS,
+    kGpuLogEpsilon = BTFZ_GPU_LOG_EPSILON,
+    kGpuLights = BTFZ_GPU_LIGHTS,
+    kGpuViews = BTFZ_GPU_VIEWS,
+    kGpuMean = BTFZ_GPU_MEAN,
+    kGpuStd = BTFZ_GPU_STD,
+    kGpuChannelBase = BTFZ_GPU_CHANNEL_BASE,  // BTFZ_GPU_CHANNEL_STRIDE words per slot
+    kGpuHeaderWords = BTFZ_GPU_HEADER_WORDS,
 };
-// Per channel slot, at kGpuChannelBase + 8 * slot:
 enum GpuChannel : uint32_t {
-    kChPresent = 0,   // 1 when the channel exists
-    kChDict = 1,      // word offset of fp16 dictionaries: modes 1..4, each K*n*n halves, column-major per k
-    kChOffsets = 2,   // word offset of patch_count + 1 uints: first coefficient of each patch
-    kChMembership = 3,// word offset of patch_count bytes
-    kChLocations = 4, // word offset of 3 bytes per coefficient (little-endian linear index)
-    kChValues = 5,    // word offset of fp16 values
-    kChTau = 6,
+    kChPresent = BTFZ_GPU_CH_PRESENT,
+    kChDict = BTFZ_GPU_CH_DICT,
+    kChOffsets = BTFZ_GPU_CH_OFFSETS,
+    kChMembership = BTFZ_GPU_CH_MEMBERSHIP,
+    kChLocations = BTFZ_GPU_CH_LOCATIONS,
+    kChValues = BTFZ_GPU_CH_VALUES,
+    kChTau = BTFZ_GPU_CH_TAU,
 };
 
-constexpr uint32_t kGpuMagicValue = 0x7a667462u;
+constexpr uint32_t kGpuMagicValue = BTFZ_GPU_MAGIC_VALUE;
 
 // Builds the upload array. Channels are placed by colour index (Y,U,V or R,G,B).
 std::vector<uint32_t> pack_gpu_material(const Material& m);
