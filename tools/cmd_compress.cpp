@@ -6,6 +6,7 @@
 #include <memory>
 #include <sstream>
 
+#include "btfz/engine/backend.hpp"
 #include "btfz/engine/compress.hpp"
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/ensemble.hpp"
@@ -167,9 +168,9 @@ int compress(const Argv& argv) {
     if (batch < 1) throw cli::UsageError("--batch must be >= 1");
     batch = std::min(batch, P);
 
-    std::unique_ptr<engine::Context> ctx;
-    if (!a.has("reference")) ctx = std::make_unique<engine::Context>(a.get("device"));
-    auto make = [&]() { return ctx ? engine::make_vulkan_kernels(*ctx) : engine::make_reference_kernels(); };
+    std::unique_ptr<engine::Backend> dev;
+    if (!a.has("reference")) dev = std::make_unique<engine::Backend>(a.get("device"));
+    auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
     auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
         stream.read(first, count, out[0], out[1], out[2]);
     };
@@ -194,7 +195,7 @@ int compress(const Argv& argv) {
     m.writer = std::string("btfz ") + BTFZ_VERSION_STRING;
     std::ostringstream settings;
     settings << "{\"source\": \"" << cli::json_escape(src->describe()) << "\", \"device\": \""
-             << cli::json_escape(ctx ? ctx->info().name : std::string("cpu-reference")) << "\", \"ensemble\": \""
+             << cli::json_escape(dev ? dev->name() : std::string("cpu-reference")) << "\", \"ensemble\": \""
              << cli::json_escape(from_file ? a.get("ensemble") : "random orthonormal, seed " + std::to_string(seed))
              << "\", \"epsilon\": " << eps << ", \"early_stop\": " << (a.has("no-early-stop") ? "false" : "true")
              << ", \"batch\": " << batch << "}";
@@ -216,7 +217,7 @@ int compress(const Argv& argv) {
                     c.name, c.tau, coeffs, q.mean_error, 10 * std::log10(q.mean_energy / std::max(q.mean_error, 1e-300)),
                     q.reached, P, c.error_model == ErrorModel::Gram ? "Gram" : "energy");
     }
-    std::printf("  %.1f s on %s\n", secs, ctx ? ctx->info().name.c_str() : "the CPU reference");
+    std::printf("  %.1f s on %s\n", secs, dev ? dev->name().c_str() : "the CPU reference");
     return 0;
 }
 

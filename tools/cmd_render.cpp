@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "btfz/engine/context.hpp"
+#include "btfz/engine/backend.hpp"
 #include "btfz/engine/decoder.hpp"
 #include "btfz/evaluate.hpp"
 #include "btfz/format.hpp"
@@ -78,7 +79,10 @@ int render(const Argv& argv) {
 
     const uint64_t texels = uint64_t(m.width) * m.height;
     std::vector<float> rgb(texels * 3);
-    if (a.has("cpu")) {
+    // The CPU evaluator with --cpu or where the backend is the native one (no Vulkan GPU).
+    std::unique_ptr<engine::Backend> dev;
+    if (!a.has("cpu")) dev = std::make_unique<engine::Backend>(a.get("device"));
+    if (!dev || dev->is_native()) {
         for (uint32_t y = 0; y < m.height; ++y)
             for (uint32_t x = 0; x < m.width; ++x) {
                 float c[3];
@@ -87,8 +91,7 @@ int render(const Argv& argv) {
                 for (int i = 0; i < 3; ++i) rgb[3 * (uint64_t(y) * m.width + x) + i] = c[i];
             }
     } else {
-        engine::Context ctx(a.get("device"));
-        engine::GpuDecoder dec(ctx, m);
+        engine::GpuDecoder dec(*dev->vulkan(), m);
         std::vector<engine::TexelQuery> q;
         const uint32_t rows = std::max<uint32_t>(1, 65536 / std::max<uint32_t>(1, m.width));
         for (uint32_t y0 = 0; y0 < m.height; y0 += rows) {

@@ -14,10 +14,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "btfz/engine/backend.hpp"
 #include "btfz/engine/bench.hpp"
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/engine/kernels.hpp"
+#include "btfz/engine/native.hpp"
 #include "btfz/engine/train.hpp"
 #include "btfz/format.hpp"
 #include "btfz/half.hpp"
@@ -63,12 +65,12 @@ public:
         const io::BtfzSource* coded = nullptr;    // sources with coefficients only (no RGB)
     };
     SourcesTrainingSet(std::vector<Input>& in, std::vector<std::pair<uint32_t, uint32_t>> points, Shape s,
-                       int channel, uint64_t cache_bytes, engine::Context& ctx)
+                       int channel, uint64_t cache_bytes, const engine::Backend& dev)
         : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
         for (size_t i = 0; i < in_.size(); ++i)
             if (in_[i].coded)
                 rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
-                    *find_channel(*in_[i].coded, kChannelNames[channel]), s, engine::make_vulkan_kernels(ctx));
+                    *find_channel(*in_[i].coded, kChannelNames[channel]), s, dev.make_kernels());
         if (points_.size() * s.size() * 4 <= cache_bytes) {
             cache_.resize(points_.size() * s.size());
             fetch(0, uint32_t(points_.size()), cache_.data());
@@ -334,10 +336,10 @@ int train(const Argv& argv) {
         for (uint64_t i = 0; i < uint64_t(max_points); ++i) points.push_back(all_points[i * all_points.size() / max_points]);
     }
 
-    engine::Context ctx(a.get("device"));
-    auto backend = engine::make_vulkan_train_backend(ctx);
+    engine::Backend dev(a.get("device"));
+    auto backend = dev.make_train_backend();
     std::fprintf(stderr, "training on %zu patches (%ux%ux%ux%u) from %zu input(s), K = %u, device %s\n",
-                 points.size(), shape.m1, shape.m2, shape.nL, shape.nV, in.size(), base.K, ctx.info().name.c_str());
+                 points.size(), shape.m1, shape.m2, shape.nL, shape.nV, in.size(), base.K, dev.name().c_str());
 
     g_stop = false;
     std::signal(SIGINT, on_sigint);
@@ -345,12 +347,12 @@ int train(const Argv& argv) {
     EnsembleSet set;
     std::ostringstream tj;
     tj << "{\"writer\":\"btfz train\",\"parameters\":" << params_json << ",\"points\":" << points.size()
-       << ",\"device\":\"" << cli::json_escape(ctx.info().name) << "\",\"channels\":[";
+       << ",\"device\":\"" << cli::json_escape(dev.name()) << "\",\"channels\":[";
     for (size_t c = 0; c < names.size(); ++c) {
         engine::TrainParams p = base;
         p.tau = taus[c];
         const int channel = names[c] == 'Y' ? 0 : names[c] == 'U' ? 1 : 2;
-        SourcesTrainingSet data(in, points, shape, channel, uint64_t(a.get_int("cache-mb", 1024)) << 20, ctx);
+        SourcesTrainingSet data(in, points, shape, channel, uint64_t(a.get_int("cache-mb", 1024)) << 20, dev);
         engine::TrainState st;
         if (c < ck.states.size()) {
             st = ck.states[c];
@@ -547,21 +549,21 @@ int bench_train_published(const cli::Args& a) {
     for (uint32_t p : train_idx) pub_train_hist[pub.membership[p]] += 1;
     for (uint32_t p : held_idx) pub_held_hist[pub.membership[p]] += 1;
 
-    engine::Context ctx(a.get("device"));
+    engine::Backend dev(a.get("device"));
     const bool json = a.has("json");
     std::fprintf(stderr, "published %s of carpet07 on %s: rebuilding %lld training + %lld held-out patches ...\n",
-                 ch.c_str(), ctx.info().name.c_str(), P, H);
+                 ch.c_str(), dev.name().c_str(), P, H);
     std::vector<float> Xtrain(uint64_t(P) * N), Xheld(uint64_t(H) * N);
     {
-        engine::SparseChannelTrainingSet tr(pub, s, engine::make_vulkan_kernels(ctx), train_idx);
+        engine::SparseChannelTrainingSet tr(pub, s, dev.make_kernels(), train_idx);
         tr.read(0, uint32_t(P), Xtrain.data());
-        engine::SparseChannelTrainingSet he(pub, s, engine::make_vulkan_kernels(ctx), held_idx);
+        engine::SparseChannelTrainingSet he(pub, s, dev.make_kernels(), held_idx);
         he.read(0, uint32_t(H), Xheld.data());
     }
     const double t_rebuild = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
 
     engine::MemoryTrainingSet data(s, Xtrain);
-    auto backend = engine::make_vulkan_train_backend(ctx);
+    auto backend = dev.make_train_backend();
     struct Trained {
         engine::TrainState st;
         bool finished = false;   // Algorithm 1 ended (tolerances or its caps), not the total cap
@@ -599,7 +601,7 @@ int bench_train_published(const cli::Args& a) {
     };
     const Trained t8 = train_k(8), t1 = train_k(1);
 
-    auto kernels = engine::make_vulkan_kernels(ctx);
+    auto kernels = dev.make_kernels();
     std::fprintf(stderr, "encoding %lld held-out patches with 4 ensembles ...\n", H);
     const PublishedEval e_pub = evaluate_published(*kernels, pub.ensemble, ErrorModel::Gram, 64, Xheld, uint32_t(H));
     const Ensemble tr8 = fp16_rounded(t8.st.ensemble), tr1 = fp16_rounded(t1.st.ensemble);
@@ -628,7 +630,7 @@ int bench_train_published(const cli::Args& a) {
                     "\"held_out_patches\": %s, \"seed\": %llu, \"max_iterations\": %u, \"max_rounds\": %u, "
                     "\"total_iterations_cap\": %lld, \"error_scale\": \"%s\", \"error_model\": \"gram, dictionaries fp16\", "
                     "\"held_out_mean_square\": %s",
-                    cli::json_escape(ctx.info().name).c_str(), ch.c_str(), s.m1, s.m2, s.nL, s.nV, P, H,
+                    cli::json_escape(dev.name()).c_str(), ch.c_str(), s.m1, s.m2, s.nL, s.nV, P, H,
                     json_arr(train_idx).c_str(), json_arr(held_idx).c_str(), (unsigned long long)base.seed,
                     base.max_iterations, base.max_rounds, total_cap, engine::error_scale_name(base.error_scale),
                     json_num(e_pub.signal / denom).c_str());
@@ -657,7 +659,7 @@ int bench_train_published(const cli::Args& a) {
         // The table: on stdout, or on stderr beside --json's one line.
         FILE* tf = json ? stderr : stdout;
         std::fprintf(tf, "published-data comparison: carpet07 %s, %ux%ux%ux%u, tau 64, device %s\n", ch.c_str(), s.m1, s.m2,
-                    s.nL, s.nV, ctx.info().name.c_str());
+                    s.nL, s.nV, dev.name().c_str());
         std::fprintf(tf, "%lld training patches, %lld held-out patches (rebuilt from the published coefficients), "
                     "held-out mean square %.4g\n", P, H, e_pub.signal / denom);
         std::fprintf(tf, "%-22s %3s %10s %13s %16s  %s\n", "ensemble", "K", "SNR dB", "encoder dB", "mean err/elem",
@@ -689,7 +691,7 @@ int bench_train_published(const cli::Args& a) {
 int bench_train(const Argv& argv) {
     cli::Args a(argv, {"json", "help"});
     a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points", "published", "channel", "held-out",
-                  "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale"});
+                  "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale", "no-vulkan"});
     if (a.has("published")) {
         if (a.has("help")) {
             std::printf("%s", kPublishedHelp);
@@ -702,10 +704,12 @@ int bench_train(const Argv& argv) {
     for (const char* o : {"channel", "held-out", "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale"})
         if (a.has(o)) throw cli::UsageError(std::string("--") + o + " needs --published DIR");
     if (a.has("help")) {
-        std::printf("btfz bench train [--shape 10x10x151x151] [--dicts 8] [--tau 64] [--points 2] [--device SEL] [--json]\n"
-                    "Seconds per training point per iteration of Algorithm 1 on the device (soft memberships:\n"
+        std::printf("btfz bench train [--shape 10x10x151x151] [--dicts 8] [--tau 64] [--points 2] [--device SEL]\n"
+                    "                 [--no-vulkan] [--json]\n"
+                    "Seconds per training point per iteration of Algorithm 1 on the native CPU backend and on a\n"
+                    "Vulkan device (--device SEL, default 0; --no-vulkan skips it), in one run (soft memberships:\n"
                     "every dictionary updates from every point, the first rounds' cost; and binary memberships,\n"
-                    "the last rounds'), the FLOPs that implies, its ratio to the engine's GEMM GFLOP/s, and the\n"
+                    "the last rounds'), the FLOPs that implies, its ratio to that backend's GEMM ceiling, and the\n"
                     "projected time per iteration for the published setting (2880 points, K = 8).\n"
                     "btfz bench train --published DIR ...: our training against the published ensemble on\n"
                     "the released carpet07 U/V data (see btfz bench train --published DIR --help).\n");
@@ -722,59 +726,58 @@ int bench_train(const Argv& argv) {
     if (p.K < 1 || p.K > 255) throw cli::UsageError("--dicts must be 1..255");
     if (p.tau < 1 || p.tau > s.size()) throw cli::UsageError("--tau must be 1..N");
     if (P < 1) throw cli::UsageError("--points must be >= 1");
-    p.batch = P;
-    engine::Context ctx(a.get("device"));
-    auto be = engine::make_vulkan_train_backend(ctx);
-    const Ensemble e = engine::random_orthonormal_ensemble(p.K, s, 1);
-    be->set_ensemble(e);
-    const uint64_t N = s.size();
-    std::vector<float> X(uint64_t(P) * N);
-    engine::Rng rng(3);
-    for (auto& v : X) v = float(rng.normal());
-    auto time_it = [&](double beta) {
-        engine::TrainAccum acc;
-        acc.reset(e);
-        const auto t0 = std::chrono::steady_clock::now();
-        be->accumulate(X.data(), P, p, beta, acc);
-        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / P;
+    BenchTargets t = bench_targets(a);
+    struct Row {
+        std::string name;
+        engine::TrainBench b;
+        double gemm = 0;
     };
-    time_it(1e-30);  // warm-up: pipelines, buffers
-    // beta ~ 0: M = 1/K, every pair contributes (first rounds); beta huge: one pair per point.
-    const double soft = time_it(1e-30), hard = time_it(1e30);
-    // Flops per point as the fused Vulkan path does them (train_vulkan.cpp): per dictionary
-    // B34 = X x3 x4 (2 N (nL + nV)), S = B34 x1 x2 and A12 = X x1 x2 (2 N (m1 + m2) each), and per
-    // contributing pair the tau fibres 2 tau (2 m1 m2 + 2 nL nV) (line 16). Selection and the
-    // host's Z sums are not counted. The unfused count (projection + 4 partial projections per
-    // pair) would be K 2 N sum_n + pairs (2 N sum_n + fibres).
-    const double sum_n = s.m1 + s.m2 + s.nL + s.nV;
-    const double per_dict = 2.0 * N * (sum_n + s.m1 + s.m2);
-    const double fib = 2.0 * p.tau * (2.0 * s.m1 * s.m2 + 2.0 * s.nL * s.nV);
-    const double f_soft = p.K * (per_dict + fib), f_hard = p.K * per_dict + fib;
-    const double gemm = engine::gemm_gflops(ctx);
-    const double g_soft = f_soft / soft / 1e9, g_hard = f_hard / hard / 1e9;
-    const double pub_points = 2880, pub_hours = 54;
-    const double proj_soft_h = soft * pub_points / 3600, proj_hard_h = hard * pub_points / 3600;
-    if (a.has("json")) {
-        std::printf("{\"device\": \"%s\", \"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"tau\": %u, \"points\": %u, "
-                    "\"seconds_per_point_iteration_soft\": %.6g, \"seconds_per_point_iteration_binary\": %.6g, "
-                    "\"flops_per_point_iteration_soft\": %.6g, \"flops_per_point_iteration_binary\": %.6g, "
-                    "\"gflops_soft\": %.4f, \"gflops_binary\": %.4f, \"gemm_gflops\": %.4f, "
-                    "\"ratio_soft\": %.4f, \"ratio_binary\": %.4f, "
-                    "\"projected_hours_per_iteration_2880_soft\": %.4f, "
-                    "\"projected_hours_per_iteration_2880_binary\": %.4f, \"published_hours\": %.1f}\n",
-                    cli::json_escape(ctx.info().name).c_str(), s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P, soft, hard,
-                    f_soft, f_hard, g_soft, g_hard, gemm, g_soft / gemm, g_hard / gemm, proj_soft_h, proj_hard_h,
-                    pub_hours);
-    } else {
-        std::printf("device            %s (%s)\nshape             %ux%ux%ux%u, K = %u, tau = %u, %u point(s)\n",
-                    ctx.info().name.c_str(), ctx.info().type.c_str(), s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P);
-        std::printf("soft M            %.4g s per point per iteration, %.4g GFLOP -> %.3f GFLOP/s\n", soft, f_soft / 1e9, g_soft);
-        std::printf("binary M          %.4g s per point per iteration, %.4g GFLOP -> %.3f GFLOP/s\n", hard, f_hard / 1e9, g_hard);
-        std::printf("gemm ceiling      %.3f GFLOP/s; ratio soft %.2f, binary %.2f\n", gemm, g_soft / gemm, g_hard / gemm);
-        std::printf("2880 points, K=8  %.2f h per iteration (soft), %.2f h (binary); published: %.0f h per channel\n"
-                    "                  (iterations of the published run are not recorded; %.0f soft iterations fit in %.0f h)\n",
-                    proj_soft_h, proj_hard_h, pub_hours, pub_hours / proj_soft_h, pub_hours);
+    std::vector<Row> rows;
+    {
+        auto be = engine::make_native_train_backend();
+        rows.push_back({engine::native_description(), engine::bench_train(*be, s, p, P), engine::native_gemm_gflops()});
     }
+    if (t.vulkan) {
+        auto be = engine::make_vulkan_train_backend(*t.vulkan);
+        rows.push_back({t.vulkan->info().name + " (" + t.vulkan->info().type + ", Vulkan)",
+                        engine::bench_train(*be, s, p, P), engine::gemm_gflops(*t.vulkan)});
+    }
+    const double pub_points = 2880, pub_hours = 54;
+    const bool json = a.has("json");
+    if (json) std::printf("{\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"tau\": %u, \"points\": %u", s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P);
+    else std::printf("shape             %ux%ux%ux%u, K = %u, tau = %u, %u point(s)\n", s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P);
+    for (size_t i = 0; i < rows.size(); ++i) {
+        const Row& r = rows[i];
+        const double soft = r.b.soft_seconds, hard = r.b.binary_seconds;
+        const double g_soft = r.b.soft_flops / soft / 1e9, g_hard = r.b.binary_flops / hard / 1e9;
+        const double proj_soft_h = soft * pub_points / 3600, proj_hard_h = hard * pub_points / 3600;
+        if (json) {
+            std::printf(", \"%s\": {\"device\": \"%s\", "
+                        "\"seconds_per_point_iteration_soft\": %.6g, \"seconds_per_point_iteration_binary\": %.6g, "
+                        "\"flops_per_point_iteration_soft\": %.6g, \"flops_per_point_iteration_binary\": %.6g, "
+                        "\"gflops_soft\": %.4f, \"gflops_binary\": %.4f, \"gemm_gflops\": %.4f, "
+                        "\"ratio_soft\": %.4f, \"ratio_binary\": %.4f, "
+                        "\"projected_hours_per_iteration_2880_soft\": %.4f, "
+                        "\"projected_hours_per_iteration_2880_binary\": %.4f, \"published_hours\": %.1f}",
+                        i ? "vulkan" : "native", cli::json_escape(r.name).c_str(), soft, hard, r.b.soft_flops,
+                        r.b.binary_flops, g_soft, g_hard, r.gemm, g_soft / r.gemm, g_hard / r.gemm, proj_soft_h,
+                        proj_hard_h, pub_hours);
+        } else {
+            std::printf("%s\n", r.name.c_str());
+            std::printf("  soft M          %.4g s per point per iteration, %.4g GFLOP -> %.3f GFLOP/s\n", soft, r.b.soft_flops / 1e9, g_soft);
+            std::printf("  binary M        %.4g s per point per iteration, %.4g GFLOP -> %.3f GFLOP/s\n", hard, r.b.binary_flops / 1e9, g_hard);
+            std::printf("  ceiling         %.3f GFLOP/s; ratio soft %.2f, binary %.2f\n", r.gemm, g_soft / r.gemm, g_hard / r.gemm);
+            std::printf("  2880 points     %.3f h per iteration (soft), %.3f h (binary); published: %.0f h per channel\n"
+                        "                  (%.0f soft iterations fit in %.0f h)\n",
+                        proj_soft_h, proj_hard_h, pub_hours, pub_hours / proj_soft_h, pub_hours);
+        }
+    }
+    if (rows.size() > 1) {
+        const double sp = rows[1].b.soft_seconds / rows[0].b.soft_seconds, bp = rows[1].b.binary_seconds / rows[0].b.binary_seconds;
+        if (json) std::printf(", \"native_speedup_soft\": %.3f, \"native_speedup_binary\": %.3f", sp, bp);
+        else std::printf("native vs vulkan  %.1fx faster (soft), %.1fx (binary)\n", sp, bp);
+    }
+    if (json) std::printf("}\n");
     return 0;
 }
 

@@ -2,11 +2,27 @@
 // cli::UsageError (exit 1) or std::exception (exit 4, message printed).
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
+namespace btfz::cli {
+class Args;
+}
+namespace btfz::engine {
+class Context;
+}
+
 namespace btfz::cmd {
 using Argv = std::vector<std::string>;
+
+// What a benchmark compares: the native backend always, plus a Vulkan device unless --no-vulkan or
+// --device native (default device 0). tools/cmd_engine.cpp.
+struct BenchTargets {
+    std::unique_ptr<engine::Context> vulkan;
+    std::string why_no_vulkan;
+};
+BenchTargets bench_targets(const cli::Args& a);
 
 // tools/cmd_engine.cpp
 int devices(const Argv&);
@@ -23,6 +39,9 @@ int plan(const Argv&);
 int export_image(const Argv&);
 int import_sparsebtf(const Argv&);
 int bench_sources(const Argv&);
+
+// tools/cmd_compare.cpp
+int compare(const Argv&);
 
 // tools/cmd_train.cpp
 int train(const Argv&);

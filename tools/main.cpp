@@ -21,6 +21,7 @@ const Command kCommands[] = {
     {"plan", btfz::cmd::plan, "storage breakdown and tau for a budget, before compressing"},
     {"export", btfz::cmd::export_image, "write one light/view image of a source or .btfz as EXR"},
     {"render", btfz::cmd::render, "render a .btfz (or compare with its source) to EXR"},
+    {"compare", btfz::cmd::compare, "quality of a .btfz against its source, beside PCA at the same bytes"},
     {"import-sparsebtf", btfz::cmd::import_sparsebtf, "convert the SparseBTF release files into .btfz"},
     {"devices", btfz::cmd::devices, "list Vulkan devices and their limits"},
     {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources"},

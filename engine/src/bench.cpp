@@ -102,4 +102,32 @@ double bench_encode(Kernels& k, const Shape& s, uint32_t K, uint32_t points, con
     return points / best;
 }
 
+TrainBench bench_train(TrainBackend& be, const Shape& s, const TrainParams& prm, uint32_t P) {
+    TrainParams p = prm;
+    p.batch = P;
+    const Ensemble e = random_orthonormal_ensemble(p.K, s, 1);
+    be.set_ensemble(e);
+    const uint64_t N = s.size();
+    std::vector<float> X(uint64_t(P) * N);
+    Rng rng(3);
+    for (auto& v : X) v = float(rng.normal());
+    auto time_it = [&](double beta) {
+        TrainAccum acc;
+        acc.reset(e);
+        const double t0 = now();
+        be.accumulate(X.data(), P, p, beta, acc);
+        return (now() - t0) / P;
+    };
+    time_it(1e-30);  // warm-up: pipelines, buffers
+    TrainBench b;
+    b.soft_seconds = time_it(1e-30);
+    b.binary_seconds = time_it(1e30);
+    const double sum_n = double(s.m1) + s.m2 + s.nL + s.nV;
+    const double per_dict = 2.0 * N * (sum_n + s.m1 + s.m2);
+    const double fib = 2.0 * p.tau * (2.0 * s.m1 * s.m2 + 2.0 * double(s.nL) * s.nV);
+    b.soft_flops = p.K * (per_dict + fib);
+    b.binary_flops = p.K * per_dict + fib;
+    return b;
+}
+
 }  // namespace btfz::engine

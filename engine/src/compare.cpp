@@ -1,0 +1,352 @@
+// btfz compare (issue 8's measuring stick, issue 14's seam score and colour error): figures of a
+// decoded material against its source, and of the PCA baseline at the same bytes. Definitions in
+// compare.hpp.
+#include "btfz/engine/compare.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <cstring>
+#include <set>
+#include <stdexcept>
+
+#include "btfz/evaluate.hpp"
+#include "btfz/format.hpp"
+
+namespace btfz::engine {
+
+namespace {
+
+double now() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// Monotonic key of a float: ascending keys are ascending values (negatives below positives).
+uint32_t order_key(float f) {
+    uint32_t b;
+    std::memcpy(&b, &f, 4);
+    return (b & 0x80000000u) ? ~b : (b | 0x80000000u);
+}
+float from_key(uint32_t k) {
+    const uint32_t b = (k & 0x80000000u) ? (k & 0x7fffffffu) : ~k;
+    float f;
+    std::memcpy(&f, &b, 4);
+    return f;
+}
+
+double db(double num, double den) {
+    if (den <= 0) return std::numeric_limits<double>::infinity();
+    return 10 * std::log10(num / den);
+}
+
+std::string dir_text(const Direction& d) {
+    return "(theta " + std::to_string(d.theta) + ", phi " + std::to_string(d.phi) + ")";
+}
+
+void check_directions(const char* what, const std::vector<Direction>& a, const std::vector<Direction>& b,
+                      const std::string& src_name) {
+    if (a.size() != b.size())
+        throw std::invalid_argument(src_name + " has " + std::to_string(a.size()) + " " + what +
+                                    " directions, the .btfz " + std::to_string(b.size()) + " (different sampling)");
+    // Directions go through float radians in every source and in the file; 1e-4 rad is far below
+    // any real sampling step and far above rounding.
+    for (size_t i = 0; i < a.size(); ++i) {
+        const double dt = std::fabs(a[i].theta - b[i].theta);
+        double dp = std::fabs(a[i].phi - b[i].phi);
+        dp = std::min(dp, std::fabs(dp - 2 * M_PI));
+        if (dt > 1e-4 || (dp > 1e-4 && a[i].theta > 1e-4))
+            throw std::invalid_argument(src_name + ": " + what + " direction " + std::to_string(i) + " is " +
+                                        dir_text(a[i]) + ", the .btfz has " + dir_text(b[i]) + " (different sampling)");
+    }
+}
+
+}  // namespace
+
+bool chromaticity_uv(const float rgb[3], double& u, double& v) {
+    // sRGB / Rec. 709 primaries, D65 white (IEC 61966-2-1).
+    const double r = rgb[0], g = rgb[1], b = rgb[2];
+    const double X = 0.4124 * r + 0.3576 * g + 0.1805 * b;
+    const double Y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    const double Z = 0.0193 * r + 0.1192 * g + 0.9505 * b;
+    const double d = X + 15 * Y + 3 * Z;
+    if (!(d > 0)) return false;
+    u = 4 * X / d;
+    v = 9 * Y / d;
+    return true;
+}
+
+std::vector<uint32_t> choose_pairs(uint32_t total, uint64_t n, uint64_t seed) {
+    std::vector<uint32_t> all(total);
+    for (uint32_t j = 0; j < total; ++j) all[j] = j;
+    if (n == 0 || n >= total) return all;
+    std::mt19937_64 rng(seed);
+    for (uint64_t i = 0; i < n; ++i) {
+        const uint64_t k = i + rng() % (total - i);  // bias below 2^-32 for any direction count
+        std::swap(all[i], all[k]);
+    }
+    all.resize(n);
+    std::sort(all.begin(), all.end());
+    return all;
+}
+
+double source_percentile(const PairImages& img, const std::vector<uint32_t>& pairs, double q) {
+    if (!(q > 0 && q <= 100)) throw std::invalid_argument("source_percentile: q outside (0, 100]");
+    const uint64_t T = img.texels(), n = 3 * T * pairs.size();
+    if (n == 0) throw std::invalid_argument("source_percentile: no pairs");
+    // Nearest rank: the value at 1-based rank ceil(q n / 100). Two passes of a 16-bit radix histogram
+    // of the order keys find it exactly with 2 x 65536 counters, whatever the source's size.
+    const uint64_t rank = std::max<uint64_t>(1, uint64_t(std::ceil(q / 100.0 * double(n) - 1e-9)));
+    std::vector<float> buf(3 * T);
+    std::vector<uint64_t> hist(65536, 0);
+    for (uint32_t j : pairs) {
+        img.image(j, buf.data());
+        for (float f : buf) ++hist[order_key(f) >> 16];
+    }
+    uint64_t below = 0;
+    uint32_t hi = 0;
+    while (below + hist[hi] < rank) below += hist[hi++];
+    std::fill(hist.begin(), hist.end(), 0);
+    for (uint32_t j : pairs) {
+        img.image(j, buf.data());
+        for (float f : buf) {
+            const uint32_t k = order_key(f);
+            if ((k >> 16) == hi) ++hist[k & 0xffffu];
+        }
+    }
+    uint32_t lo = 0;
+    while (below + hist[lo] < rank) below += hist[lo++];
+    return from_key((hi << 16) | lo);
+}
+
+QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs, double peak, uint32_t m1,
+                       uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap) {
+    const double t0 = now();
+    const uint32_t W = img.width(), H = img.height();
+    const uint64_t T = img.texels();
+    const double delta = 1e-3 * peak, log_range = std::log((peak + delta) / delta);
+    QualityFigures f;
+    std::vector<float> S(3 * T), D(3 * T), cs(3 * T), cd(3 * T);
+    double sse = 0, sse_log = 0, mre = 0, sig[3] = {0, 0, 0}, err[3] = {0, 0, 0};
+    double border[2] = {0, 0}, inside[2] = {0, 0};  // [0] decoded, [1] source
+    uint64_t border_n = 0, inside_n = 0;
+    double colour_sum = 0;
+    std::vector<double> heat;
+    if (heatmap) heat.assign(T, 0.0);
+    f.colour_error_worst = -1;
+    for (uint32_t j : pairs) {
+        img.image(j, S.data());
+        decode(j, S.data(), D.data());
+        for (uint64_t i = 0; i < 3 * T; ++i) {
+            double d = D[i];
+            if (!std::isfinite(d)) {
+                ++f.nonfinite;
+                d = 0;
+            }
+            const double s = S[i], c = i / T;
+            sig[size_t(c)] += s * s;
+            err[size_t(c)] += (d - s) * (d - s);
+            const double a = std::min(std::max(s, 0.0), peak), b = std::min(std::max(d, 0.0), peak);
+            cs[i] = float(a);
+            cd[i] = float(b);
+            sse += (b - a) * (b - a);
+            const double la = std::log(a + delta), lb = std::log(b + delta);
+            sse_log += (lb - la) * (lb - la);
+            mre += std::fabs(b - a) / (a + delta);
+            if (heatmap) heat[i % T] += std::fabs(b - a);
+        }
+        // Seams: 4-neighbours in x and y, classified by whether a patch border lies between them.
+        for (int which = 0; which < 2; ++which) {
+            const std::vector<float>& I = which == 0 ? cd : cs;
+            double bsum = 0, isum = 0;
+            uint64_t bn = 0, in = 0;
+            for (uint32_t c = 0; c < 3; ++c) {
+                const float* p = &I[c * T];
+                for (uint32_t y = 0; y < H; ++y)
+                    for (uint32_t x = 0; x < W; ++x) {
+                        const float v = p[uint64_t(y) * W + x];
+                        if (x + 1 < W) {
+                            const double dd = std::fabs(p[uint64_t(y) * W + x + 1] - v);
+                            if ((x + 1) % m1 == 0) bsum += dd, ++bn;
+                            else isum += dd, ++in;
+                        }
+                        if (y + 1 < H) {
+                            const double dd = std::fabs(p[uint64_t(y + 1) * W + x] - v);
+                            if ((y + 1) % m2 == 0) bsum += dd, ++bn;
+                            else isum += dd, ++in;
+                        }
+                    }
+            }
+            border[which] += bsum;
+            inside[which] += isum;
+            if (which == 0) border_n += bn, inside_n += in;
+        }
+        // Chromaticity where both colours are bright enough to have one.
+        double pair_sum = 0;
+        uint64_t pair_n = 0;
+        for (uint64_t t = 0; t < T; ++t) {
+            const float a[3] = {cs[t], cs[T + t], cs[2 * T + t]}, b[3] = {cd[t], cd[T + t], cd[2 * T + t]};
+            const double ya = 0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2];
+            const double yb = 0.2126 * b[0] + 0.7152 * b[1] + 0.0722 * b[2];
+            double ua, va, ub, vb;
+            if (ya < 1e-3 * peak || yb < 1e-3 * peak || !chromaticity_uv(a, ua, va) || !chromaticity_uv(b, ub, vb))
+                continue;
+            pair_sum += std::hypot(ub - ua, vb - va);
+            ++pair_n;
+        }
+        colour_sum += pair_sum;
+        f.colour_samples += pair_n;
+        if (pair_n > 0 && pair_sum / double(pair_n) > f.colour_error_worst) {
+            f.colour_error_worst = pair_sum / double(pair_n);
+            f.worst_light = j % img.nL();
+            f.worst_view = j / img.nL();
+        }
+    }
+    const double n = 3.0 * double(T) * double(pairs.size());
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    f.mse = sse / n;
+    f.psnr_rgb = db(peak * peak, f.mse);
+    f.psnr_log = db(log_range * log_range, sse_log / n);
+    f.mre = mre / n;
+    for (int c = 0; c < 3; ++c) f.snr[c] = db(sig[c], err[c]);
+    f.bytes = bytes;
+    f.bytes_per_texel = double(bytes) / double(T);
+    f.latents_per_texel = f.bytes_per_texel / 2;
+    if (border_n > 0 && inside_n > 0 && inside[0] > 0 && inside[1] > 0) {
+        f.seam_decoded = (border[0] / double(border_n)) / (inside[0] / double(inside_n));
+        f.seam_source = (border[1] / double(border_n)) / (inside[1] / double(inside_n));
+        f.seam_score = f.seam_decoded - f.seam_source;
+    } else {
+        f.seam_decoded = f.seam_source = f.seam_score = nan;
+    }
+    if (f.colour_samples > 0) {
+        f.colour_error = colour_sum / double(f.colour_samples);
+    } else {
+        f.colour_error = f.colour_error_worst = nan;
+    }
+    if (heatmap) {
+        heatmap->resize(T);
+        for (uint64_t t = 0; t < T; ++t) (*heatmap)[t] = float(heat[t] / (3.0 * double(pairs.size())));
+    }
+    f.seconds = now() - t0;
+    return f;
+}
+
+CompareResult compare(const io::Source& src, const Material& m, const CompareParams& p) {
+    const std::string name = src.describe();
+    if (src.width() != m.width || src.height() != m.height)
+        throw std::invalid_argument(name + " is " + std::to_string(src.width()) + " x " + std::to_string(src.height()) +
+                                    " texels, the .btfz " + std::to_string(m.width) + " x " +
+                                    std::to_string(m.height));
+    check_directions("light", src.lights(), m.lights, name);
+    check_directions("view", src.views(), m.views, name);
+    if (m.m1 == 0 || m.m2 == 0) throw std::invalid_argument("the .btfz has a zero patch size");
+    const Evaluator ev(m);
+    if (!ev.has_rgb()) {
+        std::string chans;
+        for (const auto& c : m.channels) chans += std::string(chans.empty() ? "" : ", ") + c.name;
+        throw std::runtime_error("the .btfz has channels " + chans + " only; comparing in RGB needs all three");
+    }
+    auto log = [&](const std::string& s) {
+        if (p.log) p.log(s);
+    };
+
+    CompareResult r;
+    r.width = m.width;
+    r.height = m.height;
+    r.nL = uint32_t(m.lights.size());
+    r.nV = uint32_t(m.views.size());
+    r.m1 = m.m1;
+    r.m2 = m.m2;
+    const uint64_t bytes = p.bytes ? p.bytes : write_material_memory(m).size();
+    PairImages img(src, p.cache_limit_bytes);
+    r.pairs = choose_pairs(img.pairs(), p.pairs, p.seed);
+    r.peak = source_percentile(img, r.pairs, 99.9);
+    if (!(r.peak > 0))
+        throw std::runtime_error(name + ": the 99.9th percentile of the source is " + std::to_string(r.peak) +
+                                 " (a black source has no PSNR)");
+    log("peak (99.9th percentile of the source) " + std::to_string(r.peak) + " over " +
+        std::to_string(r.pairs.size()) + " pairs");
+
+    const uint32_t W = m.width, H = m.height;
+    const uint64_t T = img.texels();
+    r.btfz = measure(
+        img, r.pairs, r.peak, m.m1, m.m2, bytes,
+        [&](uint32_t j, const float*, float* out) {
+            const uint32_t l = j % r.nL, v = j / r.nL;
+            for (uint32_t y = 0; y < H; ++y)
+                for (uint32_t x = 0; x < W; ++x) {
+                    float c[3];
+                    ev.rgb(x, y, l, v, c);
+                    const uint64_t t = uint64_t(y) * W + x;
+                    for (int i = 0; i < 3; ++i) out[i * T + t] = c[i];
+                }
+        },
+        p.heatmap ? &r.heatmap : nullptr);
+    log("btfz: PSNR " + std::to_string(r.btfz.psnr_rgb) + " dB (" + std::to_string(r.btfz.seconds) + " s)");
+
+    if (p.baseline) {
+        const double t0 = now();
+        const uint64_t comp = 2 * (T + img.pairs());
+        const uint64_t kmax = bytes / comp;
+        if (kmax == 0)
+            throw std::runtime_error("PCA baseline: " + std::to_string(bytes) +
+                                     " bytes do not hold one component (" + std::to_string(comp) +
+                                     " bytes: fp16 texel weights and angular basis)");
+        const auto analyses = pca_analyse(img, p.pca.transforms, uint32_t(std::min<uint64_t>(kmax, 1u << 30)), r.peak,
+                                          p.pca.limits, &r.pca_timing);
+        log("PCA analysis: Gram " + std::to_string(r.pca_timing.gram_seconds) + " s, eigen " +
+            std::to_string(r.pca_timing.eigen_seconds) + " s, factors " + std::to_string(r.pca_timing.factor_seconds) +
+            " s");
+        std::vector<float> heat;
+        for (const PcaAnalysis& a : analyses) {
+            std::set<std::array<uint32_t, 3>> tried;
+            for (PcaAllocation rule : p.pca.allocations) {
+                const auto ranks = pca_allocate(a, bytes, rule);
+                if (!tried.insert(ranks).second) continue;  // same ranks as another rule: same model
+                const PcaModel model = pca_model(a, ranks, p.pca.fp16);
+                PcaCandidate c;
+                c.transform = a.transform;
+                c.allocation = rule;
+                c.ranks = ranks;
+                c.bytes = model.bytes();
+                for (int ch = 0; ch < 3; ++ch) c.discarded += a.ch[ch].discarded(ranks[ch]);
+                std::vector<float> chans(3 * T);
+                double own = 0;
+                const QualityFigures f = measure(
+                    img, r.pairs, r.peak, m.m1, m.m2, model.bytes(),
+                    [&](uint32_t j, const float* s, float* out) {
+                        model.rgb_image(j, out, chans.data());
+                        for (uint64_t t = 0; t < T; ++t) {
+                            const float rgb[3] = {s[t], s[T + t], s[2 * T + t]};
+                            float v[3];
+                            pca_forward(a.transform, rgb, v);
+                            for (int ch = 0; ch < 3; ++ch) {
+                                const double d = double(chans[ch * T + t]) - v[ch];
+                                own += d * d;
+                            }
+                        }
+                    },
+                    p.heatmap ? &heat : nullptr);
+                c.own_error = own;
+                c.psnr_rgb = f.psnr_rgb;
+                log(std::string("PCA ") + pca_transform_name(a.transform) + " " + pca_allocation_name(rule) +
+                    " ranks " + std::to_string(ranks[0]) + "," + std::to_string(ranks[1]) + "," +
+                    std::to_string(ranks[2]) + ": PSNR " + std::to_string(f.psnr_rgb) + " dB");
+                if (!r.has_baseline || f.psnr_rgb > r.baseline.psnr_rgb) {
+                    r.has_baseline = true;
+                    r.baseline = f;
+                    r.baseline_model = c;
+                    if (p.heatmap) r.heatmap_baseline = heat;
+                }
+                r.candidates.push_back(c);
+            }
+        }
+        r.pca_seconds = now() - t0;
+    }
+    r.source_reads = img.source_reads();
+    return r;
+}
+
+}  // namespace btfz::engine

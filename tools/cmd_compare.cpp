@@ -1,0 +1,214 @@
+// btfz compare: quality per byte of a .btfz against its source, beside the PCA baseline at the same
+// bytes (issue 8), with the seam score and colour error of issue 14. Definitions: engine/compare.hpp.
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "btfz/engine/compare.hpp"
+#include "btfz/format.hpp"
+#include "btfz/io/exr.hpp"
+#include "btfz/io/source.hpp"
+#include "btfz/reader.hpp"
+#include "cli.hpp"
+#include "commands.hpp"
+
+namespace btfz::cmd {
+
+namespace {
+
+const char* kHelp =
+    "btfz compare SRC FILE.btfz [--json] [--pairs all|N] [--seed S] [--baseline pca]\n"
+    "             [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB] [--quiet]\n"
+    "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
+    "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
+    "  --pairs        all (default) sampled light/view pairs, or N distinct random pairs (--seed, default 1)\n"
+    "  --baseline pca also a per-channel PCA / truncated SVD of SRC (texels x pairs) with fp16 factors\n"
+    "                 at the same bytes: three colour transforms (rgb, logY-U/Y-V/Y, yuv-of-logRGB) x\n"
+    "                 three rank allocations (weighted, eigenvalue, equal); the best PSNR is reported\n"
+    "  --heatmap      EXR with channel 'btfz' (and 'pca' with the baseline): per texel mean\n"
+    "                 |clip(decoded) - clip(source)| over the evaluated pairs and R, G, B\n"
+    "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
+    "  --cache-mb     keep the source's images in memory when they fit (default 1024)\n"
+    "Figures, over every texel of the evaluated pairs (n = 3 x texels x pairs values of R, G, B):\n"
+    "  peak      99.9th percentile of the source values, nearest rank (value at rank ceil(0.999 n))\n"
+    "  psnr_rgb  10 log10(peak^2 / MSE), both images clipped to [0, peak]\n"
+    "  psnr_log  the same on ln(clip(x) + delta), delta = peak / 1000, with range ln(1001)\n"
+    "  mre       mean |clip(D) - clip(S)| / (clip(S) + delta)\n"
+    "  snr       per channel R, G, B: 10 log10(sum S^2 / sum (D - S)^2), unclipped\n"
+    "  seam_score  (border / interior mean |neighbour difference|) of the decoded image minus the\n"
+    "              source's, patch grid of FILE.btfz; 0 = no seams beyond the material's own\n"
+    "  colour_error  mean CIE u'v' distance (linear Rec. 709 RGB) where both have luminance\n"
+    "              >= peak / 1000, and the worst pair's mean\n"
+    "  bytes     size of FILE.btfz (+ its fp16 dictionaries when it names an external ensemble)\n"
+    "Exit: 0 done, 1 usage, 2 cannot read a file, 3 invalid .btfz, 4 mismatch or other error.\n";
+
+std::string num(double v) {
+    if (!std::isfinite(v)) return "null";  // JSON has no infinity or NaN
+    char b[32];
+    std::snprintf(b, sizeof b, "%.6g", v);
+    return b;
+}
+
+std::string figures_json(const engine::QualityFigures& f, const std::string& indent) {
+    std::ostringstream o;
+    o << indent << "\"psnr_rgb\": " << num(f.psnr_rgb) << ",\n"
+      << indent << "\"psnr_log\": " << num(f.psnr_log) << ",\n"
+      << indent << "\"mre\": " << num(f.mre) << ",\n"
+      << indent << "\"mse\": " << num(f.mse) << ",\n"
+      << indent << "\"snr\": {\"R\": " << num(f.snr[0]) << ", \"G\": " << num(f.snr[1]) << ", \"B\": " << num(f.snr[2])
+      << "},\n"
+      << indent << "\"bytes\": " << f.bytes << ",\n"
+      << indent << "\"bytes_per_texel\": " << num(f.bytes_per_texel) << ",\n"
+      << indent << "\"latents_per_texel\": " << num(f.latents_per_texel) << ",\n"
+      << indent << "\"seam_score\": " << num(f.seam_score) << ",\n"
+      << indent << "\"seam_decoded\": " << num(f.seam_decoded) << ",\n"
+      << indent << "\"seam_source\": " << num(f.seam_source) << ",\n"
+      << indent << "\"colour_error\": " << num(f.colour_error) << ",\n"
+      << indent << "\"colour_error_worst\": {\"value\": " << num(f.colour_error_worst)
+      << ", \"light\": " << f.worst_light << ", \"view\": " << f.worst_view << "},\n"
+      << indent << "\"nonfinite\": " << f.nonfinite << ",\n"
+      << indent << "\"seconds\": " << num(f.seconds);
+    return o.str();
+}
+
+void figures_text(const char* name, const engine::QualityFigures& f) {
+    std::printf("%-8s PSNR %.2f dB (log %.2f dB), MRE %.4f, SNR R/G/B %.2f/%.2f/%.2f dB\n", name, f.psnr_rgb,
+                f.psnr_log, f.mre, f.snr[0], f.snr[1], f.snr[2]);
+    std::printf("         %llu bytes, %.3f bytes/texel (%.2f fp16 latents), seam score %+.4f (decoded %.4f, source %.4f)\n",
+                (unsigned long long)f.bytes, f.bytes_per_texel, f.latents_per_texel, f.seam_score, f.seam_decoded,
+                f.seam_source);
+    std::printf("         colour error (u'v') mean %.5f, worst pair %.5f (light %u, view %u)%s, %.1f s\n",
+                f.colour_error, f.colour_error_worst, f.worst_light, f.worst_view,
+                f.nonfinite ? (", " + std::to_string(f.nonfinite) + " non-finite decoded values").c_str() : "",
+                f.seconds);
+}
+
+}  // namespace
+
+int compare(const Argv& argv) {
+    cli::Args a(argv, {"help", "json", "quiet"});
+    if (a.has("help")) {
+        std::printf("%s", kHelp);
+        return cli::kOk;
+    }
+    a.allow_only({"help", "json", "quiet", "pairs", "seed", "baseline", "heatmap", "memory-limit", "cache-mb"});
+    if (a.positional().size() != 2) throw cli::UsageError("expected SRC and FILE.btfz");
+    const std::string src_spec = a.positional()[0], path = a.positional()[1];
+
+    engine::CompareParams p;
+    const std::string pairs = a.get("pairs", "all");
+    if (pairs != "all") {
+        const long long n = cli::Args::parse_int("pairs", pairs);
+        if (n <= 0) throw cli::UsageError("--pairs " + pairs + ": expected 'all' or a positive count");
+        p.pairs = uint64_t(n);
+    }
+    const long long seed = a.get_int("seed", 1);
+    if (seed < 0) throw cli::UsageError("--seed must be >= 0");
+    p.seed = uint64_t(seed);
+    if (a.has("baseline")) {
+        if (a.get("baseline") != "pca") throw cli::UsageError("--baseline " + a.get("baseline") + ": only 'pca'");
+        p.baseline = true;
+    }
+    const long long mem = a.get_int("memory-limit", 3072), cache = a.get_int("cache-mb", 1024);
+    if (mem <= 0 || mem > (1ll << 24)) throw cli::UsageError("--memory-limit: expected 1 to 16777216 MiB");
+    if (cache < 0 || cache > (1ll << 24)) throw cli::UsageError("--cache-mb: expected 0 to 16777216 MiB");
+    p.pca.limits.memory_limit_bytes = uint64_t(mem) << 20;
+    p.cache_limit_bytes = uint64_t(cache) << 20;
+    const std::string heatmap = a.get("heatmap");
+    if (a.has("heatmap")) {
+        const std::filesystem::path hp(heatmap);
+        if (hp.extension() != ".exr") throw cli::UsageError("--heatmap " + heatmap + ": only .exr is written");
+        p.heatmap = true;
+    }
+    const bool json = a.has("json"), quiet = a.has("quiet") || json;
+    if (!quiet) p.log = [](const std::string& s) { std::fprintf(stderr, "compare: %s\n", s.c_str()); };
+
+    // The file first: its size (and dictionaries when external) is the byte count of the comparison.
+    Material m;
+    uint64_t file_bytes = 0, dict_bytes = 0;
+    try {
+        std::error_code ec;
+        file_bytes = std::filesystem::file_size(path, ec);
+        if (ec) throw IoError(path + ": " + ec.message());
+        m = read_material(path);
+        if (Reader::open_file(path)->has_external_ensemble())
+            for (const auto& c : m.channels) dict_bytes += 2 * c.ensemble.element_count();
+    } catch (const IoError& e) {
+        std::fprintf(stderr, "btfz compare: %s\n", e.what());
+        return cli::kIo;
+    } catch (const FormatError& e) {
+        std::fprintf(stderr, "btfz compare: %s: %s (btfz validate lists every problem)\n", path.c_str(), e.what());
+        return cli::kInvalid;
+    }
+    if (src_spec.rfind("synth:", 0) != 0 && !std::filesystem::exists(src_spec)) {
+        std::fprintf(stderr, "btfz compare: %s: no such file or folder\n", src_spec.c_str());
+        return cli::kIo;
+    }
+    std::unique_ptr<io::Source> src;
+    try {
+        src = io::open_source(src_spec);
+    } catch (const IoError& e) {
+        std::fprintf(stderr, "btfz compare: %s\n", e.what());
+        return cli::kIo;
+    }
+    p.bytes = file_bytes + dict_bytes;
+
+    const engine::CompareResult r = engine::compare(*src, m, p);
+
+    if (p.heatmap) {
+        io::ExrImage img;
+        img.width = r.width;
+        img.height = r.height;
+        img.channels = {"btfz"};
+        img.data = r.heatmap;
+        if (r.has_baseline) {
+            img.channels.push_back("pca");
+            img.data.insert(img.data.end(), r.heatmap_baseline.begin(), r.heatmap_baseline.end());
+        }
+        img.attributes.push_back({"btfzPeak", num(r.peak)});
+        io::write_exr(heatmap, img);
+    }
+
+    if (json) {
+        std::ostringstream o;
+        o << "{\n  \"source\": \"" << cli::json_escape(src->describe()) << "\",\n  \"file\": \"" << cli::json_escape(path)
+          << "\",\n  \"width\": " << r.width << ",\n  \"height\": " << r.height << ",\n  \"lights\": " << r.nL
+          << ",\n  \"views\": " << r.nV << ",\n  \"pairs\": " << r.pairs.size() << ",\n  \"seed\": " << p.seed
+          << ",\n  \"peak\": " << num(r.peak) << ",\n  \"file_bytes\": " << file_bytes
+          << ",\n  \"external_dictionary_bytes\": " << dict_bytes << ",\n"
+          << figures_json(r.btfz, "  ");
+        if (r.has_baseline) {
+            const auto& b = r.baseline_model;
+            o << ",\n  \"baseline\": {\n    \"method\": \"pca\",\n    \"transform\": \"" << engine::pca_transform_name(b.transform)
+              << "\",\n    \"allocation\": \"" << engine::pca_allocation_name(b.allocation) << "\",\n    \"ranks\": ["
+              << b.ranks[0] << ", " << b.ranks[1] << ", " << b.ranks[2] << "],\n"
+              << figures_json(r.baseline, "    ") << ",\n    \"candidates\": [";
+            for (size_t i = 0; i < r.candidates.size(); ++i) {
+                const auto& c = r.candidates[i];
+                o << (i ? ",\n      " : "\n      ") << "{\"transform\": \"" << engine::pca_transform_name(c.transform)
+                  << "\", \"allocation\": \"" << engine::pca_allocation_name(c.allocation) << "\", \"ranks\": ["
+                  << c.ranks[0] << ", " << c.ranks[1] << ", " << c.ranks[2] << "], \"bytes\": " << c.bytes
+                  << ", \"psnr_rgb\": " << num(c.psnr_rgb) << "}";
+            }
+            o << "\n    ],\n    \"seconds\": " << num(r.pca_seconds) << "\n  }";
+        }
+        o << "\n}\n";
+        std::fputs(o.str().c_str(), stdout);
+        return cli::kOk;
+    }
+    std::printf("%s against %s: %u x %u texels, %zu of %u x %u pairs, peak %.5g\n", path.c_str(),
+                src->describe().c_str(), r.width, r.height, r.pairs.size(), r.nL, r.nV, r.peak);
+    figures_text("btfz", r.btfz);
+    if (r.has_baseline) {
+        const auto& b = r.baseline_model;
+        std::printf("PCA at the same bytes: %s, %s allocation, ranks %u/%u/%u (%.1f s in all)\n",
+                    engine::pca_transform_name(b.transform), engine::pca_allocation_name(b.allocation), b.ranks[0],
+                    b.ranks[1], b.ranks[2], r.pca_seconds);
+        figures_text("pca", r.baseline);
+    }
+    if (p.heatmap) std::printf("heatmap: %s\n", heatmap.c_str());
+    return cli::kOk;
+}
+
+}  // namespace btfz::cmd
