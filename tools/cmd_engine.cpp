@@ -23,10 +23,6 @@ Shape parse_shape(const std::string& s) {
     return sh;
 }
 
-std::string device_json(const engine::DeviceInfo& d) {
-    return "\"" + cli::json_escape(d.name) + " (" + d.type + ")\"";
-}
-
 }  // namespace
 
 BenchTargets bench_targets(const cli::Args& a) {

@@ -689,7 +689,7 @@ int bench_train_published(const cli::Args& a) {
 }  // namespace
 
 int bench_train(const Argv& argv) {
-    cli::Args a(argv, {"json", "help"});
+    cli::Args a(argv, {"json", "help", "no-vulkan"});
     a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points", "published", "channel", "held-out",
                   "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale", "no-vulkan"});
     if (a.has("published")) {

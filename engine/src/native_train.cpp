@@ -133,20 +133,37 @@ private:
                 for (uint32_t j = 0; j < m1; ++j) v += double(U[0][j + uint64_t(m1) * l1]) * src[j];
                 Z[1][uint64_t(l2) * m2 + r] += w * v;
             }
-            const uint64_t o12 = l1 + uint64_t(m1) * l2;  // offset of (l1, l2, ., .)
+        }
+        // Modes 3 and 4 read the slice A12[l1, l2, ., .] (nL x nV, stride m1 m2): gathered once per
+        // (l1, l2) into a contiguous buffer, coefficients taken grouped by (l1, l2).
+        std::vector<uint32_t> by12(loc.size());
+        for (size_t c = 0; c < loc.size(); ++c) by12[c] = uint32_t(c);
+        std::stable_sort(by12.begin(), by12.end(), [&](uint32_t a, uint32_t b) { return loc[a] % M12 < loc[b] % M12; });
+        std::vector<float> slice(uint64_t(nL) * nV);
+        uint64_t have = ~uint64_t(0);
+        for (uint32_t c : by12) {
+            const uint32_t L = loc[c];
+            const uint64_t o12 = L % M12;
+            const uint32_t l3 = uint32_t((L / M12) % nL), l4 = uint32_t(L / (M12 * nL));
+            const double w = m * double(val[c]);
+            if (o12 != have) {
+                for (uint64_t q = 0; q < uint64_t(nL) * nV; ++q) slice[q] = a12[o12 + M12 * q];
+                have = o12;
+            }
             // P_3[l1, l2, r, l4] = sum_j A12[l1, l2, r, j] U4[j, l4]
             std::fill(f.begin(), f.begin() + nL, 0.0);
             for (uint32_t j = 0; j < nV; ++j) {
                 const double u = U[3][j + uint64_t(nV) * l4];
-                const float* src = a12 + o12 + M12 * nL * j;
-                for (uint32_t r = 0; r < nL; ++r) f[r] += u * src[M12 * r];
+                const float* src = slice.data() + uint64_t(nL) * j;
+                for (uint32_t r = 0; r < nL; ++r) f[r] += u * src[r];
             }
             for (uint32_t r = 0; r < nL; ++r) Z[2][uint64_t(l3) * nL + r] += w * f[r];
             // P_4[l1, l2, l3, r] = sum_j A12[l1, l2, j, r] U3[j, l3]
+            const float* u3 = U[2] + uint64_t(nL) * l3;
             for (uint32_t r = 0; r < nV; ++r) {
-                const float* src = a12 + o12 + M12 * nL * r;
+                const float* src = slice.data() + uint64_t(nL) * r;
                 double v = 0;
-                for (uint32_t j = 0; j < nL; ++j) v += double(U[2][j + uint64_t(nL) * l3]) * src[M12 * j];
+                for (uint32_t j = 0; j < nL; ++j) v += double(u3[j]) * src[j];
                 Z[3][uint64_t(l4) * nV + r] += w * v;
             }
         }
