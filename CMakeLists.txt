@@ -45,6 +45,7 @@ if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   add_compile_options(-Wall -Wextra -Wno-unused-parameter -Wno-missing-field-initializers)
 endif()
 
+find_package(Threads REQUIRED)
 find_package(zstd CONFIG QUIET)
 if(NOT TARGET zstd::libzstd_shared AND NOT TARGET zstd::libzstd_static)
   find_library(BTFZ_ZSTD_LIBRARY zstd REQUIRED)

@@ -15,6 +15,8 @@ function(btfz_format_library name type)
                              $<INSTALL_INTERFACE:${_btfz_includedir}>)
   # zstd: the target found here inside the build, btfz::zstd (made by btfzConfig.cmake) once installed.
   target_link_libraries(${name} PRIVATE $<BUILD_INTERFACE:${BTFZ_ZSTD}>)
+  # The C API's batch evaluation runs on std::thread.
+  target_link_libraries(${name} PRIVATE Threads::Threads)
   # BTFZ_VERSION_STRING is for btfz's own programs (tools, io); users call btfz_version().
   target_compile_definitions(${name} PUBLIC $<BUILD_INTERFACE:BTFZ_VERSION_STRING="${PROJECT_VERSION}">)
   target_compile_features(${name} PUBLIC cxx_std_17)

@@ -2,8 +2,11 @@
 #include "btfz/btfz.h"
 #include "btfz/gpu_layout.hpp"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <memory>
+#include <thread>
 #include <new>
 #include <string>
 
@@ -13,7 +16,26 @@
 #include "bytes.hpp"
 #include "decoder.hpp"
 
+namespace {
+// One channel of a resident tile (streaming handles): the tile's patches in tile order, each with
+// at most the prefix of coefficients the load asked for.
+struct TileChannel {
+    std::vector<uint8_t> membership;
+    std::vector<uint32_t> first;  // tile-local patch i: coefficients [first[i], first[i + 1])
+    std::vector<uint32_t> locations;
+    std::vector<uint16_t> values;
+};
+struct TileSlot {
+    bool resident = false;
+    uint32_t prefix = 0;  // the max_coefficients of the load
+    uint64_t bytes = 0;   // stored-format bytes held (spec 6.7 terms: 1 + 2 per patch, 3 + 2 per coefficient)
+    std::vector<TileChannel> ch;
+};
+}  // namespace
+
 struct btfz_file {
+    // Whole handles: the complete material. Streaming handles: metadata, normalisation and
+    // dictionaries only (coefficient streams empty); the coefficients live in `tiles`.
     btfz::Material m;
     std::unique_ptr<btfz::Evaluator> ev;
     btfz_info info{};
@@ -21,6 +43,14 @@ struct btfz_file {
     std::vector<std::array<std::vector<uint8_t>, 5>> streams;
     std::vector<std::vector<uint16_t>> dicts;
     std::vector<uint32_t> gpu_words;  // pack_gpu_material, built on first request
+    // Tile of each patch and the patch's index inside its tile (both kinds of handle).
+    std::vector<uint32_t> patch_tile, patch_local;
+    // Streaming only.
+    std::unique_ptr<btfz::Reader> reader;
+    std::vector<TileSlot> tiles;
+    btfz::Material assembled;  // every tile at its loaded prefix, patch order (streams, GPU words)
+    bool assembled_valid = false;
+    bool streaming() const { return reader != nullptr; }
 };
 
 namespace {
@@ -65,6 +95,8 @@ int guarded(F&& f) {
         return fail(BTFZ_ERROR_IO, e.what());
     } catch (const std::bad_alloc&) {
         return fail(BTFZ_ERROR_MEMORY, "out of memory");
+    } catch (const btfz::NotResident& e) {
+        return fail(BTFZ_ERROR_NOT_RESIDENT, e.what());
     } catch (const std::out_of_range& e) {
         return fail(BTFZ_ERROR_ARGUMENT, e.what());
     } catch (const std::exception& e) {
@@ -72,15 +104,9 @@ int guarded(F&& f) {
     }
 }
 
-int finish_open(std::unique_ptr<btfz::Reader> r, btfz_file** out) {
-    if (!r->is_material()) return fail(BTFZ_ERROR_CORRUPT, "an ensemble file, expected a material");
-    auto f = std::make_unique<btfz_file>();
-    f->m = r->read_all();
-    const btfz::Material& m = f->m;
-    f->info = btfz_info{m.width, m.height, m.m1, m.m2, m.patches_x(), m.patches_y(), r->tile_patches_x(), r->tile_patches_y(),
-                        r->tiles_x(), r->tiles_y(), uint32_t(m.lights.size()), uint32_t(m.views.size()), m.K,
-                        uint32_t(m.channels.size()),
-                        (m.pre.log ? 1u : 0u) | (m.pre.yuv ? 2u : 0u) | (m.pre.normalize ? 4u : 0u), m.pre.log_epsilon};
+// Membership, counts, locations, values and first-coefficient streams of a material in patch order.
+void build_streams(btfz_file& f, const btfz::Material& m) {
+    f.streams.clear();
     for (const auto& ch : m.channels) {
         std::array<std::vector<uint8_t>, 5> s;
         s[0] = ch.membership;
@@ -98,18 +124,170 @@ int finish_open(std::unique_ptr<btfz::Reader> r, btfz_file** out) {
                 if (i < ch.counts.size()) first += ch.counts[i];
             }
         }
-        f->streams.push_back(std::move(s));
+        f.streams.push_back(std::move(s));
+    }
+}
+
+// Everything but the coefficients: info, dictionaries, the patch -> tile map.
+void describe(btfz_file& f, const btfz::Reader& r) {
+    const btfz::Material& m = f.m;
+    f.info = btfz_info{m.width, m.height, m.m1, m.m2, m.patches_x(), m.patches_y(), r.tile_patches_x(), r.tile_patches_y(),
+                       r.tiles_x(), r.tiles_y(), uint32_t(m.lights.size()), uint32_t(m.views.size()), m.K,
+                       uint32_t(m.channels.size()),
+                       (m.pre.log ? 1u : 0u) | (m.pre.yuv ? 2u : 0u) | (m.pre.normalize ? 4u : 0u), m.pre.log_epsilon};
+    for (const auto& ch : m.channels) {
         std::vector<uint16_t> d;
         for (int j = 0; j < 4; ++j)
             for (float x : ch.ensemble.mode[j]) d.push_back(btfz::float_to_half(x));  // exact: the values came from fp16
-        f->dicts.push_back(std::move(d));
+        f.dicts.push_back(std::move(d));
     }
+    f.patch_tile.assign(m.patch_count(), 0);
+    f.patch_local.assign(m.patch_count(), 0);
+    for (uint32_t t = 0; t < r.tile_count(); ++t) {
+        const std::vector<uint32_t> ps = r.tile_patches(t);
+        for (uint32_t i = 0; i < ps.size(); ++i) {
+            f.patch_tile[ps[i]] = t;
+            f.patch_local[ps[i]] = i;
+        }
+    }
+}
+
+int finish_open(std::unique_ptr<btfz::Reader> r, btfz_file** out) {
+    if (!r->is_material()) return fail(BTFZ_ERROR_CORRUPT, "an ensemble file, expected a material");
+    auto f = std::make_unique<btfz_file>();
+    f->m = r->read_all();
+    describe(*f, *r);
+    build_streams(*f, f->m);
     f->ev = std::make_unique<btfz::Evaluator>(f->m);
     *out = f.release();
     return BTFZ_OK;
 }
 
+// Streaming: keeps the reader (and through it the source) for later tile loads.
+int finish_open_streaming(std::unique_ptr<btfz::Reader> r, bool ensemble_ok, btfz_file** out) {
+    if (!r->is_material()) return fail(BTFZ_ERROR_CORRUPT, "an ensemble file, expected a material");
+    if (r->has_external_ensemble() && !ensemble_ok)
+        return fail(BTFZ_ERROR_ENSEMBLE, "the material names an external ensemble (" + r->external_ensemble_name() +
+                                             ") that was not found");
+    auto f = std::make_unique<btfz_file>();
+    f->m = r->material();
+    describe(*f, *r);
+    f->tiles.resize(r->tile_count());
+    btfz_file* raw = f.get();
+    f->ev = std::make_unique<btfz::Evaluator>(f->m, [raw](size_t c, uint32_t p, btfz::PatchView& pv) {
+        const TileSlot& t = raw->tiles[raw->patch_tile[p]];
+        if (!t.resident) return false;
+        const TileChannel& tc = t.ch[c];
+        const uint32_t i = raw->patch_local[p];
+        pv.k = tc.membership[i];
+        pv.count = tc.first[i + 1] - tc.first[i];
+        pv.locations = tc.locations.data() + tc.first[i];
+        pv.values = tc.values.data() + tc.first[i];
+        return true;
+    });
+    f->reader = std::move(r);
+    *out = f.release();
+    return BTFZ_OK;
+}
+
+// Resolves a file's external ensemble from its folder (same rule as btfz::read_material: the ENSR
+// name first, then the folder); true when found or not needed.
+bool attach_from_folder(btfz::Reader& r, const char* path, const btfz_limits* limits) {
+    if (!r.has_external_ensemble()) return true;
+    for (const auto& c : btfz::ensemble_candidates(btfz::folder_of(path), r.external_ensemble_name())) {
+        try {
+            auto e = btfz::Reader::open_file(c, limits_of(limits));
+            if (e->is_ensemble() && e->ensemble_hash() == r.external_ensemble_hash()) {
+                r.attach_ensemble(e->ensemble(), e->ensemble_hash());
+                return true;
+            }
+        } catch (const btfz::FormatError&) {
+        } catch (const btfz::IoError&) {
+        }
+    }
+    return false;
+}
+
 bool bad_texel(const btfz_file* f, uint32_t x, uint32_t y) { return x >= f->info.width || y >= f->info.height; }
+
+bool finite4(float a, float b, float c, float d) { return std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(d); }
+
+// A streaming handle's texel whose tile is not loaded (x, y already checked).
+bool absent(const btfz_file* f, uint32_t x, uint32_t y) {
+    return f->streaming() && !f->tiles[f->patch_tile[f->ev->patch_of(x, y)]].resident;
+}
+int fail_absent(const btfz_file* f, uint32_t x, uint32_t y) {
+    return fail(BTFZ_ERROR_NOT_RESIDENT, "texel (" + std::to_string(x) + ", " + std::to_string(y) + ") lies in tile " +
+                                             std::to_string(f->patch_tile[f->ev->patch_of(x, y)]) + ", which is not loaded");
+}
+
+// Streams and GPU words of a streaming handle: every tile must be resident (at any prefix); the
+// material is assembled in patch order once per change of residency.
+int ensure_assembled(btfz_file* f) {
+    if (!f->streaming() || f->assembled_valid) return BTFZ_OK;
+    for (uint32_t t = 0; t < f->tiles.size(); ++t)
+        if (!f->tiles[t].resident)
+            return fail(BTFZ_ERROR_NOT_RESIDENT, "tile " + std::to_string(t) + " is not loaded: whole-material streams need every tile");
+    btfz::Material a = f->m;
+    const uint32_t P = a.patch_count();
+    for (size_t c = 0; c < a.channels.size(); ++c) {
+        btfz::SparseChannel& ch = a.channels[c];
+        ch.membership.assign(P, 0);
+        ch.counts.assign(P, 0);
+        ch.locations.clear();
+        ch.values.clear();
+        for (uint32_t p = 0; p < P; ++p) {
+            const TileChannel& tc = f->tiles[f->patch_tile[p]].ch[c];
+            const uint32_t i = f->patch_local[p];
+            ch.membership[p] = tc.membership[i];
+            ch.counts[p] = uint16_t(tc.first[i + 1] - tc.first[i]);
+            ch.locations.insert(ch.locations.end(), tc.locations.begin() + tc.first[i], tc.locations.begin() + tc.first[i + 1]);
+            ch.values.insert(ch.values.end(), tc.values.begin() + tc.first[i], tc.values.begin() + tc.first[i + 1]);
+        }
+    }
+    f->assembled = std::move(a);
+    build_streams(*f, f->assembled);
+    f->gpu_words.clear();
+    f->assembled_valid = true;
+    return BTFZ_OK;
+}
+
+void invalidate(btfz_file* f) {
+    f->assembled_valid = false;
+    f->assembled = btfz::Material{};
+    f->streams.clear();
+    f->gpu_words.clear();
+}
+
+unsigned thread_count(uint32_t asked, size_t n) {
+    unsigned t = asked ? asked : std::max(1u, std::thread::hardware_concurrency());
+    // At least 64 queries per thread: below that a thread costs more than it saves.
+    const size_t most = std::max<size_t>(1, n / 64);
+    return unsigned(std::min<size_t>(t, most));
+}
+
+// Runs body(i) for i in [0, n) on `threads` threads, contiguous ranges each. body cannot fail.
+template <class F>
+int parallel_for(size_t n, unsigned threads, F body) {
+    if (threads <= 1) {
+        for (size_t i = 0; i < n; ++i) body(i);
+        return BTFZ_OK;
+    }
+    std::vector<std::thread> pool;
+    try {
+        pool.reserve(threads - 1);
+        for (unsigned t = 1; t < threads; ++t)
+            pool.emplace_back([=] {
+                for (size_t i = n * t / threads; i < n * (t + 1) / threads; ++i) body(i);
+            });
+    } catch (const std::exception&) {
+        for (auto& th : pool) th.join();
+        return fail(BTFZ_ERROR_MEMORY, "cannot start evaluation threads");
+    }
+    for (size_t i = 0; i < n / threads; ++i) body(i);
+    for (auto& th : pool) th.join();
+    return BTFZ_OK;
+}
 }  // namespace
 
 extern "C" {
@@ -120,20 +298,7 @@ int btfz_open_file(const char* path, const btfz_limits* limits, btfz_file** out)
     if (!path) return fail(BTFZ_ERROR_ARGUMENT, "path is NULL");
     return guarded([&] {
         auto r = btfz::Reader::open_file(path, limits_of(limits));
-        if (r->has_external_ensemble()) {
-            // Same rule as btfz::read_material: the ENSR name first, then the folder.
-            for (const auto& c : btfz::ensemble_candidates(btfz::folder_of(path), r->external_ensemble_name())) {
-                try {
-                    auto e = btfz::Reader::open_file(c, limits_of(limits));
-                    if (e->is_ensemble() && e->ensemble_hash() == r->external_ensemble_hash()) {
-                        r->attach_ensemble(e->ensemble(), e->ensemble_hash());
-                        break;
-                    }
-                } catch (const btfz::FormatError&) {
-                } catch (const btfz::IoError&) {
-                }
-            }
-        }
+        attach_from_folder(*r, path, limits);
         return finish_open(std::move(r), out);
     });
 }
@@ -179,6 +344,7 @@ const char* btfz_result_name(int code) {
         case BTFZ_ERROR_IO: return "BTFZ_ERROR_IO";
         case BTFZ_ERROR_ARGUMENT: return "BTFZ_ERROR_ARGUMENT";
         case BTFZ_ERROR_MEMORY: return "BTFZ_ERROR_MEMORY";
+        case BTFZ_ERROR_NOT_RESIDENT: return "BTFZ_ERROR_NOT_RESIDENT";
         default: return "unknown";
     }
 }
@@ -209,6 +375,7 @@ int btfz_get_channel(const btfz_file* f, uint32_t channel, btfz_channel_info* in
 int btfz_eval_sampled(const btfz_file* f, uint32_t x, uint32_t y, uint32_t l, uint32_t v, float rgb[3]) {
     if (!f || !rgb) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
     if (bad_texel(f, x, y) || l >= f->info.light_count || v >= f->info.view_count) return fail(BTFZ_ERROR_ARGUMENT, "index out of range");
+    if (absent(f, x, y)) return fail_absent(f, x, y);
     f->ev->rgb(x, y, l, v, rgb);
     return BTFZ_OK;
 }
@@ -216,6 +383,8 @@ int btfz_eval_sampled(const btfz_file* f, uint32_t x, uint32_t y, uint32_t l, ui
 int btfz_eval_direction(const btfz_file* f, uint32_t x, uint32_t y, float lt, float lp, float vt, float vp, float rgb[3]) {
     if (!f || !rgb) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
     if (bad_texel(f, x, y)) return fail(BTFZ_ERROR_ARGUMENT, "texel out of range");
+    if (!finite4(lt, lp, vt, vp)) return fail(BTFZ_ERROR_ARGUMENT, "direction angles must be finite");
+    if (absent(f, x, y)) return fail_absent(f, x, y);
     f->ev->rgb_at(x, y, btfz::Direction{lt, lp}, btfz::Direction{vt, vp}, rgb);
     return BTFZ_OK;
 }
@@ -224,13 +393,19 @@ int btfz_eval_channel(const btfz_file* f, uint32_t channel, uint32_t x, uint32_t
     if (!f || !value) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
     if (channel >= f->m.channels.size() || bad_texel(f, x, y) || l >= f->info.light_count || v >= f->info.view_count)
         return fail(BTFZ_ERROR_ARGUMENT, "index out of range");
+    if (absent(f, x, y)) return fail_absent(f, x, y);
     *value = f->ev->value(channel, x, y, l, v);
     return BTFZ_OK;
 }
 
 int btfz_get_stream(const btfz_file* f, uint32_t channel, int stream, const void** data, uint64_t* bytes) {
     if (!f || !data || !bytes) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
-    if (channel >= f->streams.size() || stream < 0 || stream > BTFZ_STREAM_FIRST) return fail(BTFZ_ERROR_ARGUMENT, "channel or stream out of range");
+    if (channel >= f->m.channels.size() || stream < 0 || stream > BTFZ_STREAM_FIRST) return fail(BTFZ_ERROR_ARGUMENT, "channel or stream out of range");
+    if (f->streaming()) {
+        // Built from the tiles on first request after a load or drop (btfz.h: not concurrent with them).
+        const int r = guarded([&] { return ensure_assembled(const_cast<btfz_file*>(f)); });
+        if (r != BTFZ_OK) return r;
+    }
     const auto& s = f->streams[channel][size_t(stream)];
     if (stream == BTFZ_STREAM_FIRST && s.empty()) return fail(BTFZ_ERROR_LIMITS, "more than 2^32 coefficients: no u32 first-coefficient stream");
     *data = s.data();
@@ -257,8 +432,12 @@ int btfz_get_normalization(const btfz_file* f, const float** mean, const float**
 
 int btfz_get_gpu_words(btfz_file* f, const uint32_t** words, uint64_t* count) {
     if (!f || !words || !count) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    if (f->streaming()) {
+        const int r = guarded([&] { return ensure_assembled(f); });
+        if (r != BTFZ_OK) return r;
+    }
     try {
-        if (f->gpu_words.empty()) f->gpu_words = btfz::pack_gpu_material(f->m);
+        if (f->gpu_words.empty()) f->gpu_words = btfz::pack_gpu_material(f->streaming() ? f->assembled : f->m);
     } catch (const std::bad_alloc&) {
         return fail(BTFZ_ERROR_MEMORY, "out of memory packing the GPU layout");
     } catch (const std::exception& e) {
@@ -267,6 +446,143 @@ int btfz_get_gpu_words(btfz_file* f, const uint32_t** words, uint64_t* count) {
     *words = f->gpu_words.data();
     *count = f->gpu_words.size();
     return BTFZ_OK;
+}
+
+int btfz_open_file_streaming(const char* path, const btfz_limits* limits, btfz_file** out) {
+    if (!out) return fail(BTFZ_ERROR_ARGUMENT, "out is NULL");
+    *out = nullptr;
+    if (!path) return fail(BTFZ_ERROR_ARGUMENT, "path is NULL");
+    return guarded([&] {
+        auto r = btfz::Reader::open_file(path, limits_of(limits));
+        const bool ok = attach_from_folder(*r, path, limits);
+        return finish_open_streaming(std::move(r), ok, out);
+    });
+}
+
+int btfz_open_memory_streaming(const void* data, size_t size, const btfz_limits* limits, btfz_file** out) {
+    if (!out) return fail(BTFZ_ERROR_ARGUMENT, "out is NULL");
+    *out = nullptr;
+    if (!data) return fail(BTFZ_ERROR_ARGUMENT, "data is NULL");
+    return guarded([&] {
+        return finish_open_streaming(btfz::Reader::open_memory(static_cast<const uint8_t*>(data), size, limits_of(limits)), false, out);
+    });
+}
+
+int btfz_open_callback_streaming(btfz_read_fn read, void* user, uint64_t size, const btfz_limits* limits, btfz_file** out) {
+    if (!out) return fail(BTFZ_ERROR_ARGUMENT, "out is NULL");
+    *out = nullptr;
+    if (!read) return fail(BTFZ_ERROR_ARGUMENT, "read is NULL");
+    return guarded([&] {
+        auto cb = [read, user](uint64_t off, void* dst, size_t n) { return size_t(read(user, off, dst, n)); };
+        return finish_open_streaming(btfz::Reader::open_callback(cb, size, limits_of(limits)), false, out);
+    });
+}
+
+int btfz_tile_count(const btfz_file* f, uint32_t* count) {
+    if (!f || !count) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    *count = f->info.tiles_x * f->info.tiles_y;
+    return BTFZ_OK;
+}
+
+int btfz_tile_of_texel(const btfz_file* f, uint32_t x, uint32_t y, uint32_t* tile) {
+    if (!f || !tile) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    if (bad_texel(f, x, y)) return fail(BTFZ_ERROR_ARGUMENT, "texel out of range");
+    *tile = f->patch_tile[f->ev->patch_of(x, y)];
+    return BTFZ_OK;
+}
+
+int btfz_load_tile(btfz_file* f, uint32_t tile, uint32_t max_coefficients) {
+    if (!f) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    if (!f->streaming()) return fail(BTFZ_ERROR_ARGUMENT, "the handle holds the whole material: open it with btfz_open_*_streaming to load tiles");
+    if (tile >= f->tiles.size()) return fail(BTFZ_ERROR_ARGUMENT, "tile " + std::to_string(tile) + " out of range (" + std::to_string(f->tiles.size()) + " tiles)");
+    return guarded([&] {
+        TileSlot slot;
+        slot.resident = true;
+        slot.prefix = max_coefficients;
+        for (size_t c = 0; c < f->m.channels.size(); ++c) {
+            btfz::TileData d = f->reader->read_tile(c, tile);  // checksums and every check of the spec
+            TileChannel tc;
+            tc.membership = std::move(d.membership);
+            tc.first.assign(d.counts.size() + 1, 0);
+            uint64_t q = 0;
+            for (size_t i = 0; i < d.counts.size(); ++i) {
+                // Coefficients are stored by decreasing |value| (spec 6.6): a prefix is the best n-term subset.
+                const uint32_t keep = std::min<uint32_t>(d.counts[i], max_coefficients);
+                tc.locations.insert(tc.locations.end(), d.locations.begin() + q, d.locations.begin() + q + keep);
+                tc.values.insert(tc.values.end(), d.values.begin() + q, d.values.begin() + q + keep);
+                q += d.counts[i];
+                tc.first[i + 1] = uint32_t(tc.locations.size());
+            }
+            slot.bytes += 3 * uint64_t(tc.membership.size()) + 5 * uint64_t(tc.locations.size());
+            slot.ch.push_back(std::move(tc));
+        }
+        f->tiles[tile] = std::move(slot);
+        invalidate(f);
+        return BTFZ_OK;
+    });
+}
+
+int btfz_drop_tile(btfz_file* f, uint32_t tile) {
+    if (!f) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    if (!f->streaming()) return fail(BTFZ_ERROR_ARGUMENT, "the handle holds the whole material: open it with btfz_open_*_streaming to drop tiles");
+    if (tile >= f->tiles.size()) return fail(BTFZ_ERROR_ARGUMENT, "tile " + std::to_string(tile) + " out of range (" + std::to_string(f->tiles.size()) + " tiles)");
+    f->tiles[tile] = TileSlot{};
+    invalidate(f);
+    return BTFZ_OK;
+}
+
+int btfz_get_residency(const btfz_file* f, uint32_t tile, int* resident, uint32_t* max_coefficients) {
+    if (!f || !resident) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    if (tile >= f->info.tiles_x * f->info.tiles_y) return fail(BTFZ_ERROR_ARGUMENT, "tile out of range");
+    const bool in = !f->streaming() || f->tiles[tile].resident;
+    *resident = in ? 1 : 0;
+    if (max_coefficients) *max_coefficients = !f->streaming() ? BTFZ_ALL_COEFFICIENTS : in ? f->tiles[tile].prefix : 0;
+    return BTFZ_OK;
+}
+
+int btfz_resident_bytes(const btfz_file* f, uint64_t* bytes) {
+    if (!f || !bytes) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    uint64_t b = 0;
+    if (f->streaming()) {
+        for (const TileSlot& t : f->tiles) b += t.bytes;
+    } else {
+        for (const auto& ch : f->m.channels) b += 3 * uint64_t(ch.membership.size()) + 5 * uint64_t(ch.locations.size());
+    }
+    *bytes = b;
+    return BTFZ_OK;
+}
+
+int btfz_eval_sampled_batch(const btfz_file* f, const btfz_sample_query* q, size_t count, float* rgb, uint32_t threads) {
+    if (!f || (count && (!q || !rgb))) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    // Every query is checked before any is evaluated, so the evaluation itself cannot fail.
+    for (size_t i = 0; i < count; ++i) {
+        if (bad_texel(f, q[i].x, q[i].y) || q[i].light >= f->info.light_count || q[i].view >= f->info.view_count)
+            return fail(BTFZ_ERROR_ARGUMENT, "query " + std::to_string(i) + ": index out of range");
+        if (absent(f, q[i].x, q[i].y)) {
+            fail_absent(f, q[i].x, q[i].y);
+            return fail(BTFZ_ERROR_NOT_RESIDENT, "query " + std::to_string(i) + ": " + g_error);
+        }
+    }
+    const btfz::Evaluator* ev = f->ev.get();
+    return parallel_for(count, thread_count(threads, count), [=](size_t i) { ev->rgb(q[i].x, q[i].y, q[i].light, q[i].view, rgb + 3 * i); });
+}
+
+int btfz_eval_direction_batch(const btfz_file* f, const btfz_direction_query* q, size_t count, float* rgb, uint32_t threads) {
+    if (!f || (count && (!q || !rgb))) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    for (size_t i = 0; i < count; ++i) {
+        if (bad_texel(f, q[i].x, q[i].y)) return fail(BTFZ_ERROR_ARGUMENT, "query " + std::to_string(i) + ": texel out of range");
+        if (!finite4(q[i].light_theta, q[i].light_phi, q[i].view_theta, q[i].view_phi))
+            return fail(BTFZ_ERROR_ARGUMENT, "query " + std::to_string(i) + ": direction angles must be finite");
+        if (absent(f, q[i].x, q[i].y)) {
+            fail_absent(f, q[i].x, q[i].y);
+            return fail(BTFZ_ERROR_NOT_RESIDENT, "query " + std::to_string(i) + ": " + g_error);
+        }
+    }
+    const btfz::Evaluator* ev = f->ev.get();
+    return parallel_for(count, thread_count(threads, count), [=](size_t i) {
+        ev->rgb_at(q[i].x, q[i].y, btfz::Direction{q[i].light_theta, q[i].light_phi}, btfz::Direction{q[i].view_theta, q[i].view_phi},
+                   rgb + 3 * i);
+    });
 }
 
 }  // extern "C"

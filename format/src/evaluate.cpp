@@ -3,6 +3,7 @@
 #include "btfz/evaluate.hpp"
 
 #include <stdexcept>
+#include <string>
 
 #include "btfz/colour.hpp"
 #include "btfz/half.hpp"
@@ -15,10 +16,43 @@ Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
         const auto& counts = m.channels[c].counts;
         first_[c].assign(counts.size() + 1, 0);
         for (size_t p = 0; p < counts.size(); ++p) first_[c][p + 1] = first_[c][p] + counts[p];
-        const char* names = m.pre.yuv ? "YUV" : "RGB";
+    }
+    const char* names = m.pre.yuv ? "YUV" : "RGB";
+    for (size_t c = 0; c < m.channels.size(); ++c)
         for (int k = 0; k < 3; ++k)
             if (m.channels[c].name == names[k]) slot_[k] = int(c);
+}
+
+Evaluator::Evaluator(const Material& m, PatchLookup lookup) : m_(m), lookup_(std::move(lookup)) {
+    const char* names = m.pre.yuv ? "YUV" : "RGB";
+    for (size_t c = 0; c < m.channels.size(); ++c)
+        for (int k = 0; k < 3; ++k)
+            if (m.channels[c].name == names[k]) slot_[k] = int(c);
+}
+
+PatchView Evaluator::view(size_t c, uint32_t p) const {
+    PatchView pv;
+    if (lookup_) {
+        if (!lookup_(c, p, pv))
+            throw NotResident(p, "btfz: patch " + std::to_string(p) + " (channel " + m_.channels[c].name +
+                                     ") is not resident: load its tile first");
+        return pv;
     }
+    const SparseChannel& ch = m_.channels[c];
+    const uint64_t q0 = first_[c][p];
+    pv.k = ch.membership[p];
+    pv.count = uint32_t(first_[c][p + 1] - q0);
+    pv.locations = ch.locations.data() + q0;
+    pv.values = ch.values.data() + q0;
+    return pv;
+}
+
+bool Evaluator::resident(uint32_t patch) const {
+    if (!lookup_) return patch < m_.patch_count();
+    PatchView pv;
+    for (size_t c = 0; c < m_.channels.size(); ++c)
+        if (!lookup_(c, patch, pv)) return false;
+    return true;
 }
 
 float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
@@ -26,22 +60,22 @@ float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v)
     const Ensemble& e = ch.ensemble;
     const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
     if (x >= m_.width || y >= m_.height || l >= nL || v >= nV) throw std::out_of_range("btfz: texel or direction index");
-    const uint32_t p = x / m1 + m_.patches_x() * (y / m2);
-    const uint32_t k = ch.membership[p];
+    const PatchView pv = view(c, patch_of(x, y));
+    const uint32_t k = pv.k;
     const uint32_t i1 = x % m1, i2 = y % m2;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
     const float* U3 = &e.mode[2][size_t(k) * nL * nL];
     const float* U4 = &e.mode[3][size_t(k) * nV * nV];
     float sum = 0;
-    for (uint64_t q = first_[c][p]; q < first_[c][p + 1]; ++q) {
-        uint32_t idx = ch.locations[size_t(q)];
+    for (uint32_t q = 0; q < pv.count; ++q) {
+        uint32_t idx = pv.locations[q];
         const uint32_t l1 = idx % m1; idx /= m1;
         const uint32_t l2 = idx % m2; idx /= m2;
         const uint32_t l3 = idx % nL;
         const uint32_t l4 = idx / nL;
         // Column-major U(j,k)[row, atom] = mode[j][k n^2 + atom n + row] (model.hpp).
-        sum += half_to_float(ch.values[size_t(q)]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3[size_t(l3) * nL + l] * U4[size_t(l4) * nV + v];
+        sum += half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3[size_t(l3) * nL + l] * U4[size_t(l4) * nV + v];
     }
     return sum;
 }

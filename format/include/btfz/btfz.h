@@ -2,9 +2,14 @@
  * function validates the file as the spec requires and returns a distinct negative code for each
  * kind of failure. No function aborts, throws or prints.
  *
- * Memory: btfz_open_* decode the whole material (every tile) into memory owned by the handle;
- * every pointer a btfz_get_* function hands out stays valid until btfz_close and must not be freed.
- * Threads: a handle may be used from several threads at once for the const (get/eval) functions.
+ * Memory: btfz_open_file/_memory/_callback decode the whole material (every tile) into memory
+ * owned by the handle; every pointer a btfz_get_* function hands out stays valid until btfz_close
+ * and must not be freed. btfz_open_*_streaming read the header, index and metadata only; tiles are
+ * then loaded and dropped on demand (spec 6.5), and evaluating a texel of a tile that is not
+ * loaded returns BTFZ_ERROR_NOT_RESIDENT.
+ * Threads: a handle may be used from several threads at once for the const (get/eval) functions;
+ * btfz_load_tile, btfz_drop_tile, btfz_get_gpu_words and (on streaming handles) btfz_get_stream
+ * must not run at the same time as any other call on the same handle.
  */
 #ifndef BTFZ_H
 #define BTFZ_H
@@ -50,7 +55,8 @@ enum {
     BTFZ_ERROR_ENSEMBLE = -7,    /* the external ensemble the material names was not found */
     BTFZ_ERROR_IO = -8,          /* the file cannot be opened or read, or the callback failed */
     BTFZ_ERROR_ARGUMENT = -9,    /* a null pointer or an index out of range was passed */
-    BTFZ_ERROR_MEMORY = -10      /* out of memory */
+    BTFZ_ERROR_MEMORY = -10,     /* out of memory */
+    BTFZ_ERROR_NOT_RESIDENT = -11 /* streaming: the texel's tile is not loaded (btfz_load_tile) */
 };
 
 typedef struct btfz_file btfz_file;
@@ -122,7 +128,7 @@ BTFZ_API int btfz_get_channel(const btfz_file* file, uint32_t channel, btfz_chan
 /* Linear RGB of texel (x < width, y < height) at sampled light l < light_count and view
  * v < view_count (spec 8.1, 8.2) into rgb[0..2]. Absent channels count as 0 in log space. */
 BTFZ_API int btfz_eval_sampled(const btfz_file* file, uint32_t x, uint32_t y, uint32_t l, uint32_t v, float rgb[3]);
-/* Linear RGB at arbitrary directions (radians) by nearest-two interpolation (spec 8.3). */
+/* Linear RGB at arbitrary directions (radians, finite) by nearest-two interpolation (spec 8.3). */
 BTFZ_API int btfz_eval_direction(const btfz_file* file, uint32_t x, uint32_t y, float light_theta, float light_phi,
                                  float view_theta, float view_phi, float rgb[3]);
 /* One channel's normalised-space value (spec 8.1) at sampled directions into *value. */
@@ -151,6 +157,54 @@ BTFZ_API int btfz_get_normalization(const btfz_file* file, const float** mean, c
  * btfz/gpu_layout.hpp): upload them into one storage buffer. *words stays valid until btfz_close;
  * *count receives the number of words. Built on first call. */
 BTFZ_API int btfz_get_gpu_words(btfz_file* file, const uint32_t** words, uint64_t* count);
+
+/* ---- Batches (CPU renderers) ----
+ * Many queries in one call, on `threads` threads (0: one per hardware thread; small batches use
+ * fewer). Each result is computed exactly as by the single call, so results do not depend on the
+ * thread count. rgb receives 3 floats per query. Every query is checked before any is evaluated:
+ * on failure the code names the first bad query (btfz_error_message) and rgb is unspecified. */
+typedef struct btfz_sample_query {
+    uint32_t x, y;        /* texel */
+    uint32_t light, view; /* sampled direction indices */
+} btfz_sample_query;
+typedef struct btfz_direction_query {
+    uint32_t x, y;
+    float light_theta, light_phi, view_theta, view_phi; /* radians, as btfz_eval_direction */
+} btfz_direction_query;
+BTFZ_API int btfz_eval_sampled_batch(const btfz_file* file, const btfz_sample_query* queries, size_t count, float* rgb,
+                                     uint32_t threads);
+BTFZ_API int btfz_eval_direction_batch(const btfz_file* file, const btfz_direction_query* queries, size_t count,
+                                       float* rgb, uint32_t threads);
+
+/* ---- Streaming and progressive loading (spec 6.5 tiles, 6.6 coefficient order) ----
+ * The btfz_open_*_streaming calls read the header, chunk index and metadata (with the dictionaries)
+ * and no tile. The source must stay available until btfz_close: the file stays open (mapped), the
+ * memory must outlive the handle, the callback is called from btfz_load_tile. External ensembles:
+ * as the whole-material calls. btfz_get_info, _direction, _channel, _dictionary and
+ * _normalization work at once; btfz_get_stream and btfz_get_gpu_words need every tile loaded (at
+ * any prefix) and then describe the loaded coefficients; their pointers stay valid until the next
+ * load, drop or close. */
+BTFZ_API int btfz_open_file_streaming(const char* path, const btfz_limits* limits, btfz_file** out);
+BTFZ_API int btfz_open_memory_streaming(const void* data, size_t size, const btfz_limits* limits, btfz_file** out);
+BTFZ_API int btfz_open_callback_streaming(btfz_read_fn read, void* user, uint64_t size, const btfz_limits* limits,
+                                          btfz_file** out);
+/* Tiles: tile t = tx + tiles_x ty covers tile_patches_x x tile_patches_y patches (btfz_info). */
+BTFZ_API int btfz_tile_count(const btfz_file* file, uint32_t* count);
+BTFZ_API int btfz_tile_of_texel(const btfz_file* file, uint32_t x, uint32_t y, uint32_t* tile);
+/* Reads, checks and decompresses tile `tile` of every channel, keeping at most max_coefficients
+ * coefficients of each patch (BTFZ_ALL_COEFFICIENTS: all). Coefficients are stored by decreasing
+ * magnitude, so a prefix is the best approximation with that many terms: the error falls as the
+ * prefix grows. Loading a resident tile again replaces it (another prefix). Streaming handles only. */
+#define BTFZ_ALL_COEFFICIENTS 0xFFFFFFFFu
+BTFZ_API int btfz_load_tile(btfz_file* file, uint32_t tile, uint32_t max_coefficients);
+/* Frees a tile's coefficients; its texels then return BTFZ_ERROR_NOT_RESIDENT. Streaming handles only. */
+BTFZ_API int btfz_drop_tile(btfz_file* file, uint32_t tile);
+/* *resident = 1 when the tile is loaded (always, for a whole-material handle); *max_coefficients
+ * (may be NULL) receives the prefix it was loaded with (BTFZ_ALL_COEFFICIENTS for whole handles). */
+BTFZ_API int btfz_get_residency(const btfz_file* file, uint32_t tile, int* resident, uint32_t* max_coefficients);
+/* Coefficient data held, counted as the file stores it (spec 6.7): per patch and channel 1 byte of
+ * membership and 2 of count, per kept coefficient 3 bytes of location and 2 of value. */
+BTFZ_API int btfz_resident_bytes(const btfz_file* file, uint64_t* bytes);
 
 #ifdef __cplusplus
 }

@@ -1,17 +1,38 @@
-// CPU evaluation of a material (spec sections "Reconstruction" and "Angular interpolation"). This is
-// the reference the engine's GPU decode is tested against.
+// CPU evaluation of a material (spec sections 8.1 "Reconstruction" to 8.3 "Angular
+// interpolation"). This is the reference the engine's GPU decode is tested against.
 #pragma once
 
 #include <cstdint>
+#include <functional>
+#include <stdexcept>
 #include <vector>
 
 #include "btfz/model.hpp"
 
 namespace btfz {
 
+// The coefficients of one patch of one channel: membership k and `count` (location, fp16 value)
+// pairs, by decreasing |value| (spec 6.6).
+struct PatchView {
+    uint32_t k = 0;
+    uint32_t count = 0;
+    const uint32_t* locations = nullptr;
+    const uint16_t* values = nullptr;
+};
+
+// A texel whose patch is not in memory (streaming: its tile was not loaded).
+struct NotResident : std::runtime_error {
+    uint32_t patch;
+    NotResident(uint32_t p, const std::string& what) : std::runtime_error(what), patch(p) {}
+};
+
 class Evaluator {
 public:
     explicit Evaluator(const Material& m);  // keeps a reference; precomputes patch offsets
+    // Coefficients supplied per patch by `lookup` (false: not resident, evaluation throws
+    // NotResident); the material supplies everything else (its coefficient streams are not read).
+    using PatchLookup = std::function<bool(size_t channel, uint32_t patch, PatchView& out)>;
+    Evaluator(const Material& m, PatchLookup lookup);
     // Normalised-space value of channel c (index into m.channels) at texel (x, y), sampled light l, view v.
     float value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const;
     bool has_rgb() const;  // all three of Y, U, V (or R, G, B without the colour transform) present
@@ -21,10 +42,16 @@ public:
     void rgb_at(uint32_t x, uint32_t y, Direction light, Direction view, float out[3]) const;
     // Denormalised (log-YUV) value of channel c interpolated between the nearest two lights and views.
     float log_value_at(size_t c, uint32_t x, uint32_t y, Direction light, Direction view) const;
+    // The patch of texel (x, y) (p = px + patches_x py), and whether its coefficients are present
+    // in every channel.
+    uint32_t patch_of(uint32_t x, uint32_t y) const { return x / m_.m1 + m_.patches_x() * (y / m_.m2); }
+    bool resident(uint32_t patch) const;
 
 private:
+    PatchView view(size_t c, uint32_t p) const;
     float log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const;
     const Material& m_;
+    PatchLookup lookup_;                        // empty: the material's own streams
     std::vector<std::vector<uint64_t>> first_;  // per channel: first coefficient of each patch
     int slot_[3] = {-1, -1, -1};                // channel index of Y, U, V (or R, G, B)
 };

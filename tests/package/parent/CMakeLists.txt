@@ -18,8 +18,9 @@ foreach(_v IN LISTS _before)
   endif()
 endforeach()
 foreach(_v IN LISTS _after)
-  # btfz's own options and the results of its find_package/find_library calls only.
-  if(NOT _v IN_LIST _before AND NOT _v MATCHES "^(BTFZ_|btfz_|zstd_DIR$)")
+  # Only btfz's own options and the cached results of its find_package(zstd) / (Threads) checks,
+  # which a parent's own find_package would create the same way.
+  if(NOT _v IN_LIST _before AND NOT _v MATCHES "^(BTFZ_|btfz_|zstd_DIR$|CMAKE_HAVE_LIBC_PTHREAD$|CMAKE_HAVE_PTHREADS?_CREATE$|CMAKE_HAVE_PTHREAD_H$|FIND_PACKAGE_MESSAGE_DETAILS_Threads$)")
     message(FATAL_ERROR "btfz added the cache variable ${_v} to the parent")
   endif()
 endforeach()
