@@ -119,14 +119,27 @@ TEST_CASE("cli: devices and bench projection report the device and ratios as JSO
     INFO(r.out);
     REQUIRE(r.rc == 0);
     CHECK(r.out.find("\"max_storage_buffer_range\"") != std::string::npos);
+    CHECK(r.out.find("\"selector\": \"native\"") != std::string::npos);
+    CHECK(r.out.find("\"gemm_gflops\"") != std::string::npos);
     r = run("bench projection --shape 4x4x12x12 --dicts 2 --json");
     INFO(r.out);
     REQUIRE(r.rc == 0);
-    for (const char* key : {"\"device\"", "\"projection_gflops\"", "\"gemm_gflops\"", "\"ratio\""})
+    for (const char* key : {"\"native\": {", "\"vulkan\": {", "\"device\"", "\"projection_gflops\"",
+                            "\"gemm_gflops\"", "\"ratio\"", "\"native_over_vulkan\""})
         CHECK(r.out.find(key) != std::string::npos);
+    r = run("bench projection --shape 4x4x12x12 --dicts 2 --no-vulkan --json");
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("\"vulkan\"") == std::string::npos);
+    r = run("bench train --shape 4x4x6x6 --dicts 2 --tau 4 --points 2 --json");
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    for (const char* key : {"\"native\": {", "\"vulkan\": {", "\"seconds_per_point_iteration_soft\"",
+                            "\"native_speedup_soft\""})
+        CHECK(r.out.find(key) != std::string::npos);
+    CHECK(run("bench projection --shape 4x4x12x12 --device no-such-gpu").rc == 4);
     r = run("bench encode --shape 4x4x12x12 --dicts 2 --tau 8 --points 2 --json");
     INFO(r.out);
     REQUIRE(r.rc == 0);
-    for (const char* key : {"\"device\"", "\"points_per_s\"", "\"reference_points_per_s\""})
+    for (const char* key : {"\"device\"", "\"points_per_s\"", "\"vulkan_points_per_s\"", "\"reference_points_per_s\""})
         CHECK(r.out.find(key) != std::string::npos);
 }
