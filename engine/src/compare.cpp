@@ -260,6 +260,15 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
     r.m1 = m.m1;
     r.m2 = m.m2;
     const uint64_t bytes = p.bytes ? p.bytes : write_material_memory(m).size();
+    // The baseline's refusals come before any work.
+    const uint64_t comp = 2 * (uint64_t(m.width) * m.height + r.nL * r.nV);
+    if (p.baseline) {
+        pca_check_limits(uint64_t(m.width) * m.height, r.nL * r.nV, p.pca.limits);
+        if (bytes < comp)
+            throw std::runtime_error("PCA baseline: " + std::to_string(bytes) +
+                                     " bytes do not hold one component (" + std::to_string(comp) +
+                                     " bytes: fp16 texel weights and angular basis)");
+    }
     PairImages img(src, p.cache_limit_bytes);
     r.pairs = choose_pairs(img.pairs(), p.pairs, p.seed);
     r.peak = source_percentile(img, r.pairs, 99.9);
@@ -288,12 +297,7 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
 
     if (p.baseline) {
         const double t0 = now();
-        const uint64_t comp = 2 * (T + img.pairs());
         const uint64_t kmax = bytes / comp;
-        if (kmax == 0)
-            throw std::runtime_error("PCA baseline: " + std::to_string(bytes) +
-                                     " bytes do not hold one component (" + std::to_string(comp) +
-                                     " bytes: fp16 texel weights and angular basis)");
         const auto analyses = pca_analyse(img, p.pca.transforms, uint32_t(std::min<uint64_t>(kmax, 1u << 30)), r.peak,
                                           p.pca.limits, &r.pca_timing);
         log("PCA analysis: Gram " + std::to_string(r.pca_timing.gram_seconds) + " s, eigen " +

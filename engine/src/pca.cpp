@@ -197,12 +197,7 @@ double PcaChannelBasis::discarded(uint32_t k) const {
     return s;
 }
 
-std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<PcaTransform>& transforms,
-                                     uint32_t max_components, double peak, const PcaLimits& limits,
-                                     PcaTiming* timing) {
-    if (transforms.empty()) throw std::invalid_argument("pca_analyse: no transform");
-    const uint64_t T = img.texels();
-    const uint32_t P = img.pairs(), W = img.width(), H = img.height();
+void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits) {
     const bool over_pairs = uint64_t(P) <= T;
     const uint64_t n = over_pairs ? P : T;
     const double gram_bytes = 8.0 * double(n) * double(n);
@@ -212,6 +207,18 @@ std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<Pc
                                  std::to_string(n) + " doubles, " + mib(uint64_t(gram_bytes)) +
                                  ", twice that with the eigen-solver) exceeds the memory limit of " +
                                  mib(limits.memory_limit_bytes) + " (--memory-limit)");
+}
+
+std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<PcaTransform>& transforms,
+                                     uint32_t max_components, double peak, const PcaLimits& limits,
+                                     PcaTiming* timing) {
+    if (transforms.empty()) throw std::invalid_argument("pca_analyse: no transform");
+    const uint64_t T = img.texels();
+    const uint32_t P = img.pairs(), W = img.width(), H = img.height();
+    pca_check_limits(T, P, limits);
+    const bool over_pairs = uint64_t(P) <= T;
+    const uint64_t n = over_pairs ? P : T;
+    const double gram_bytes = 8.0 * double(n) * double(n);
     const uint32_t kmax = uint32_t(std::min<uint64_t>(max_components, n));
 
     std::vector<PcaAnalysis> out(transforms.size());

@@ -81,6 +81,9 @@ struct PcaLimits {
     uint64_t memory_limit_bytes = uint64_t(3) << 30;  // 3 GiB
 };
 
+// Throws the refusal pca_analyse would give for a source of this size, before any work.
+void pca_check_limits(uint64_t texels, uint32_t pairs, const PcaLimits& limits);
+
 // One channel of one transform after analysis: every eigenvalue, and the factors of the leading
 // `rank` components in full precision (A ~ texel * angular^T, both column-major).
 struct PcaChannelBasis {

@@ -1,0 +1,121 @@
+// btfz compare through the binary: JSON keys, and bad input (missing files, other size or
+// sampling, bad options, a Gram matrix above the limit) with a message, a non-zero exit and no
+// heatmap file.
+#include <catch2/catch.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "btfz/format.hpp"
+#include "btfz/io/source.hpp"
+#include "quality/quality_fixture.hpp"
+
+using namespace btfz;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+
+struct Run {
+    int rc;
+    std::string out;
+};
+Run run(const std::string& args) {
+    const std::string log =
+        (fs::temp_directory_path() / ("btfz_cli_compare." + std::to_string(::getpid()) + ".log")).string();
+    const int st = std::system((kBtfz + " " + args + " > '" + log + "' 2>&1").c_str());
+    std::ifstream f(log);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
+}
+fs::path scratch(const char* name) {
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_" + std::string(name) + "_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+// The source itself as an identity material (patch 2 x 2), every value rounded to fp16.
+void write_copy(const std::string& spec, const std::string& path) {
+    auto src = io::open_source(spec);
+    const uint32_t P = uint32_t(src->lights().size() * src->views().size());
+    std::vector<std::vector<float>> rgb(P, std::vector<float>(3 * src->width() * src->height()));
+    for (uint32_t j = 0; j < P; ++j) src->read_image(j % src->lights().size(), j / src->lights().size(), rgb[j].data());
+    write_material(path, btfz_quality::identity_material(src->width(), src->height(), 2, 2, src->lights(),
+                                                         src->views(), rgb));
+}
+}  // namespace
+
+TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("compare_json");
+    const std::string spec = "synth:fabric,size=12x10,sampling=small", file = (d / "m.btfz").string();
+    write_copy(spec, file);
+    const Run r = run("compare " + spec + " " + file + " --json --pairs 30 --baseline pca --heatmap " +
+                      (d / "err.exr").string());
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    for (const char* key : {"\"psnr_rgb\"", "\"psnr_log\"", "\"mre\"", "\"bytes\"", "\"bytes_per_texel\"",
+                            "\"seam_score\"", "\"colour_error\"", "\"baseline\": {", "\"transform\"", "\"candidates\""})
+        CHECK(r.out.find(key) != std::string::npos);
+    CHECK(r.out.find("\"bytes\": " + std::to_string(fs::file_size(file))) != std::string::npos);
+    CHECK(r.out.find("\"pairs\": 30") != std::string::npos);
+    CHECK(fs::exists(d / "err.exr"));
+    // Text form names both.
+    const Run t = run("compare " + spec + " " + file + " --pairs 5 --quiet");
+    INFO(t.out);
+    CHECK(t.rc == 0);
+    CHECK(t.out.find("btfz     PSNR") != std::string::npos);
+}
+
+TEST_CASE("cli compare: bad input gives a message, a non-zero exit and no output file") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("compare_bad");
+    const std::string spec = "synth:stone,size=12x10,sampling=small", file = (d / "m.btfz").string();
+    write_copy(spec, file);
+    const std::string heat = (d / "h.exr").string();
+    struct Case {
+        std::string args;
+        int rc;
+        std::string says;
+    };
+    const std::vector<Case> cases = {
+        {"compare " + spec + " " + (d / "none.btfz").string(), 2, "none.btfz"},
+        {"compare " + (d / "none.btf").string() + " " + file, 2, "none.btf: no such file"},
+        {"compare synth:stone,size=12x11,sampling=small " + file, 4, "12 x 11 texels, the .btfz 12 x 10"},
+        {"compare synth:stone,size=12x10,sampling=rings:3 " + file, 4, "19 light directions, the .btfz 25"},
+        {"compare synth:nothing " + file, 4, "nothing"},
+        {"compare " + spec + " " + file + " --pairs 0", 1, "--pairs 0"},
+        {"compare " + spec + " " + file + " --pairs some", 1, "not an integer"},
+        {"compare " + spec + " " + file + " --baseline svd", 1, "only 'pca'"},
+        {"compare " + spec + " " + file + " --heatmap x.png", 1, "only .exr"},
+        {"compare " + spec, 1, "expected SRC and FILE.btfz"},
+        {"compare " + spec + " " + file + " --bogus 1", 1, "unknown option --bogus"},
+        // 300 texels < 625 pairs: a 300 x 300 Gram, 0.7 MiB, twice that above 1 MiB.
+        {"compare synth:stone,size=20x15,sampling=small " + (d / "big.btfz").string() +
+             " --baseline pca --memory-limit 1", 4, "exceeds the memory limit of 1 MiB"},
+    };
+    write_copy("synth:stone,size=20x15,sampling=small", (d / "big.btfz").string());
+    for (const auto& c : cases) {
+        // The case's own options come last, so they win over this --heatmap.
+        const Run r = run("compare --heatmap " + heat + c.args.substr(7));
+        INFO(c.args << "\n" << r.out);
+        CHECK(r.rc == c.rc);
+        CHECK(r.out.find(c.says) != std::string::npos);
+        CHECK_FALSE(fs::exists(heat));
+    }
+    // A corrupt .btfz: exit 3 (invalid file).
+    {
+        std::ofstream f(d / "bad.btfz", std::ios::binary);
+        f << "not a btfz file at all, just text";
+    }
+    const Run r = run("compare " + spec + " " + (d / "bad.btfz").string() + " --heatmap " + heat);
+    INFO(r.out);
+    CHECK(r.rc == 3);
+    CHECK_FALSE(fs::exists(heat));
+}

@@ -1,0 +1,200 @@
+// compare's figures against hand computations (compare.hpp states the definitions).
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "btfz/engine/compare.hpp"
+#include "btfz/evaluate.hpp"
+#include "btfz/format.hpp"
+#include "btfz/io/source.hpp"
+#include "quality/quality_fixture.hpp"
+
+using namespace btfz;
+using btfz_quality::ArraySource;
+using btfz_quality::identity_material;
+
+namespace {
+const std::vector<Direction> kOne{Direction{0.f, 0.f}};
+
+// u'v' worked out by hand from the sRGB matrix (IEC 61966-2-1), independent of chromaticity_uv.
+void uv_by_hand(double r, double g, double b, double& u, double& v) {
+    const double X = 0.4124 * r + 0.3576 * g + 0.1805 * b, Y = 0.2126 * r + 0.7152 * g + 0.0722 * b,
+                 Z = 0.0193 * r + 0.1192 * g + 0.9505 * b;
+    u = 4 * X / (X + 15 * Y + 3 * Z);
+    v = 9 * Y / (X + 15 * Y + 3 * Z);
+}
+}  // namespace
+
+TEST_CASE("compare: PSNR, log PSNR, MRE, SNR and colour error of a 2x2 material by hand") {
+    // Source texels (R, G, B): t0 grey 0.5, t1 grey 1, t2 grey 0.25, t3 (2, 1, 0.5).
+    // Decoded: t1 R = 1.5, t2 G = 0, t3 R = 3 (clipped to the peak 2); the rest exact.
+    const std::vector<float> S = {0.5f, 1.f, 0.25f, 2.f, 0.5f, 1.f, 0.25f, 1.f, 0.5f, 1.f, 0.25f, 0.5f};
+    const std::vector<float> D = {0.5f, 1.5f, 0.25f, 3.f, 0.5f, 1.f, 0.f, 1.f, 0.5f, 1.f, 0.25f, 0.5f};
+    ArraySource src(2, 2, kOne, kOne, {S});
+    const Material m = identity_material(2, 2, 2, 2, kOne, kOne, {D});
+    engine::CompareParams p;
+    p.bytes = 1000;
+    const engine::CompareResult r = engine::compare(src, m, p);
+
+    // 12 values; nearest rank ceil(0.999 * 12) = 12: the largest, 2.
+    CHECK(r.peak == 2.0);
+    REQUIRE(r.pairs.size() == 1);
+    // Clipped squared errors 0.5^2 + 0.25^2 + 0 over 12 values: 10 log10(4 / (0.3125 / 12)) = 21.8639 dB.
+    CHECK(r.btfz.psnr_rgb == Approx(21.8639).epsilon(1e-5));
+    CHECK(r.btfz.mse == Approx(0.3125 / 12));
+    const double delta = 0.002;
+    const double l1 = std::log(1.5 + delta) - std::log(1.0 + delta), l2 = std::log(delta) - std::log(0.25 + delta);
+    CHECK(r.btfz.psnr_log == Approx(10 * std::log10(std::pow(std::log(1001.0), 2) / ((l1 * l1 + l2 * l2) / 12))));
+    CHECK(r.btfz.mre == Approx((0.5 / 1.002 + 0.25 / 0.252) / 12));
+    // Unclipped per channel: R sum S^2 = 5.3125, errors 0.25 + 1; G 2.3125 over 0.0625; B exact.
+    CHECK(r.btfz.snr[0] == Approx(10 * std::log10(5.3125 / 1.25)));
+    CHECK(r.btfz.snr[1] == Approx(10 * std::log10(37.0)));
+    CHECK(std::isinf(r.btfz.snr[2]));
+    CHECK(r.btfz.bytes == 1000);
+    CHECK(r.btfz.bytes_per_texel == 250.0);
+    // One patch: no border between neighbours, so no seam score.
+    CHECK(std::isnan(r.btfz.seam_score));
+    // Colour: t0 and t3 (clipped) agree; t1 (1.5, 1, 1) against grey, t2 (0.25, 0, 0.25) against grey.
+    double u0, v0, u1, v1, u2, v2;
+    uv_by_hand(1, 1, 1, u0, v0);
+    uv_by_hand(1.5, 1, 1, u1, v1);
+    uv_by_hand(0.25, 0, 0.25, u2, v2);
+    CHECK(u0 == Approx(0.1978).margin(1e-4));  // D65 white
+    CHECK(v0 == Approx(0.4683).margin(1e-4));
+    CHECK(r.btfz.colour_samples == 4);
+    CHECK(r.btfz.colour_error == Approx((std::hypot(u1 - u0, v1 - v0) + std::hypot(u2 - u0, v2 - v0)) / 4));
+    CHECK(r.btfz.colour_error_worst == Approx(r.btfz.colour_error));
+    CHECK(r.btfz.nonfinite == 0);
+}
+
+TEST_CASE("compare: chromaticity of the sRGB primaries") {
+    double u, v;
+    const float red[3] = {1, 0, 0}, blue[3] = {0, 0, 1}, black[3] = {0, 0, 0};
+    REQUIRE(engine::chromaticity_uv(red, u, v));
+    CHECK(u == Approx(0.4507).margin(2e-4));  // sRGB red x = 0.64, y = 0.33
+    CHECK(v == Approx(0.5229).margin(2e-4));
+    REQUIRE(engine::chromaticity_uv(blue, u, v));
+    CHECK(u == Approx(0.1754).margin(2e-4));  // x = 0.15, y = 0.06
+    CHECK(v == Approx(0.1579).margin(2e-4));
+    CHECK_FALSE(engine::chromaticity_uv(black, u, v));
+}
+
+TEST_CASE("compare: a perturbed synthetic material against an independent PSNR computation") {
+    // Decoded here with the Evaluator; peak by sorting every source value (nearest rank).
+    auto src = io::open_source("synth:fabric,size=12x10,sampling=small");
+    const uint32_t W = 12, H = 10, n = 25;
+    // The source itself through an identity material (2 x 2 patches), perturbed per value.
+    std::vector<std::vector<float>> S(n * n), D(n * n);
+    std::mt19937 rng(3);
+    std::normal_distribution<float> noise(0.f, 0.02f);
+    for (uint32_t j = 0; j < n * n; ++j) {
+        S[j].resize(3 * W * H);
+        src->read_image(j % n, j / n, S[j].data());
+        D[j] = S[j];
+        for (float& x : D[j]) x = half_to_float(float_to_half(x * (1 + noise(rng))));
+    }
+    const Material m = identity_material(W, H, 2, 2, src->lights(), src->views(), D);
+    engine::CompareParams p;
+    p.pairs = 40;
+    p.seed = 9;
+    const engine::CompareResult r = engine::compare(*src, m, p);
+    REQUIRE(r.pairs.size() == 40);
+    CHECK(std::is_sorted(r.pairs.begin(), r.pairs.end()));
+    CHECK(r.pairs == engine::choose_pairs(n * n, 40, 9));
+    CHECK(r.pairs != engine::choose_pairs(n * n, 40, 10));
+    CHECK(r.btfz.bytes == write_material_memory(m).size());
+
+    const Evaluator ev(m);
+    std::vector<float> all;
+    for (uint32_t j : r.pairs) all.insert(all.end(), S[j].begin(), S[j].end());
+    std::sort(all.begin(), all.end());
+    const double peak = all[size_t(std::ceil(0.999 * double(all.size()))) - 1];
+    CHECK(r.peak == Approx(peak).epsilon(0));
+    double sse = 0;
+    for (uint32_t j : r.pairs)
+        for (uint32_t y = 0; y < H; ++y)
+            for (uint32_t x = 0; x < W; ++x) {
+                float c[3];
+                ev.rgb(x, y, j % n, j / n, c);
+                for (int k = 0; k < 3; ++k) {
+                    const double s = std::clamp<double>(S[j][(k * H + y) * W + x], 0, peak);
+                    const double d = std::clamp<double>(c[k], 0, peak);
+                    sse += (d - s) * (d - s);
+                }
+            }
+    const double psnr = 10 * std::log10(peak * peak / (sse / (3.0 * W * H * 40)));
+    CHECK(r.btfz.psnr_rgb == Approx(psnr).epsilon(1e-6));
+    CHECK(r.btfz.psnr_rgb > 20);
+}
+
+TEST_CASE("compare: seam score 0 for a source against itself, large for planted per-patch offsets") {
+    auto src = io::open_source("synth:leather,size=30x20,sampling=small");
+    engine::PairImages img(*src, uint64_t(1) << 28);
+    const auto pairs = engine::choose_pairs(img.pairs(), 30, 1);
+    const double peak = engine::source_percentile(img, pairs, 99.9);
+    const uint64_t T = img.texels();
+    const auto self = engine::measure(img, pairs, peak, 10, 10, 1,
+                                      [&](uint32_t, const float* s, float* out) { std::copy(s, s + 3 * T, out); });
+    CHECK(self.seam_score == 0.0);
+    CHECK(self.seam_source > 0.5);  // a real texture: borders look like the interior
+    CHECK(self.seam_source < 2.0);
+    CHECK(std::isinf(self.psnr_rgb));
+    CHECK(self.colour_error == 0.0);
+
+    // Each 10 x 10 patch gets its own brightness step of +-10% of the peak.
+    std::vector<float> offset(6);
+    for (int q = 0; q < 6; ++q) offset[q] = float((q % 2 ? 0.1 : -0.1) * peak * (1 + 0.3 * q));
+    const auto planted = engine::measure(img, pairs, peak, 10, 10, 1, [&](uint32_t, const float* s, float* out) {
+        for (uint64_t i = 0; i < 3 * T; ++i) {
+            const uint64_t t = i % T, x = t % 30, y = t / 30;
+            out[i] = s[i] + offset[x / 10 + 3 * (y / 10)];
+        }
+    });
+    INFO("source " << planted.seam_source << ", decoded " << planted.seam_decoded);
+    CHECK(planted.seam_score > 1.0);
+}
+
+TEST_CASE("compare: the exact percentile of two radix passes equals sorting") {
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-0.2f, 3.f);
+    std::vector<std::vector<float>> rgb(6, std::vector<float>(3 * 7 * 5));
+    std::vector<float> all;
+    for (auto& im : rgb)
+        for (float& x : im) all.push_back(x = u(rng));
+    std::sort(all.begin(), all.end());
+    std::vector<Direction> three{{0.f, 0.f}, {0.5f, 1.f}, {0.9f, 2.f}}, two{{0.f, 0.f}, {0.7f, -1.f}};
+    ArraySource src(7, 5, three, two, rgb);
+    engine::PairImages img(src, 0);
+    CHECK_FALSE(img.caching());
+    const auto pairs = engine::choose_pairs(6, 0, 1);
+    for (double q : {1.0, 50.0, 99.9, 100.0})
+        CHECK(engine::source_percentile(img, pairs, q) ==
+              all[size_t(std::ceil(q / 100 * double(all.size()) - 1e-9)) - 1]);
+}
+
+TEST_CASE("compare: mismatched size, sampling and channels are refused with what differs") {
+    auto src = io::open_source("synth:stone,size=20,sampling=small");
+    std::vector<std::vector<float>> z(25 * 25, std::vector<float>(3 * 20 * 10, 0.5f));
+    const Material wrong_size = identity_material(20, 10, 10, 10, src->lights(), src->views(), z);
+    CHECK_THROWS_WITH(engine::compare(*src, wrong_size, {}), Catch::Contains("20 x 20 texels, the .btfz 20 x 10"));
+    std::vector<Direction> lights = src->lights();
+    lights[3].theta += 0.1f;
+    std::vector<std::vector<float>> z2(25 * 25, std::vector<float>(3 * 20 * 20, 0.5f));
+    const Material wrong_dir = identity_material(20, 20, 10, 10, lights, src->views(), z2);
+    CHECK_THROWS_WITH(engine::compare(*src, wrong_dir, {}), Catch::Contains("light direction 3"));
+    const Material fewer = identity_material(20, 20, 10, 10, kOne, src->views(), {z2.begin(), z2.begin() + 25});
+    CHECK_THROWS_WITH(engine::compare(*src, fewer, {}), Catch::Contains("25 light directions, the .btfz 1"));
+    Material two = identity_material(20, 20, 10, 10, src->lights(), src->views(), z2);
+    two.channels.pop_back();
+    CHECK_THROWS_WITH(engine::compare(*src, two, {}), Catch::Contains("channels R, G only"));
+}
+
+TEST_CASE("compare: non-finite source values are reported with their place") {
+    std::vector<float> S(12, 0.5f);
+    S[3 + 4] = std::nanf("");  // channel G (c = 1), texel 3 = (1, 1)
+    ArraySource src(2, 2, kOne, kOne, {S});
+    const Material m = identity_material(2, 2, 2, 2, kOne, kOne, {std::vector<float>(12, 0.5f)});
+    CHECK_THROWS_WITH(engine::compare(src, m, {}), Catch::Contains("texel (1, 1), light 0, view 0, channel G"));
+}
