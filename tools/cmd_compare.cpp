@@ -19,7 +19,7 @@ namespace {
 
 const char* kHelp =
     "btfz compare SRC FILE.btfz [--json] [--pairs all|N] [--seed S] [--baseline pca]\n"
-    "             [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB] [--quiet]\n"
+    "             [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB] [--threads N] [--quiet]\n"
     "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
     "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
     "  --pairs        all (default) sampled light/view pairs, or N distinct random pairs (--seed, default 1)\n"
@@ -30,6 +30,7 @@ const char* kHelp =
     "                 |clip(decoded) - clip(source)| over the evaluated pairs and R, G, B\n"
     "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
     "  --cache-mb     keep the source's images in memory when they fit (default 1024)\n"
+    "  --threads      threads decoding FILE.btfz with the CPU evaluator (default: all cores)\n"
     "Figures, over every texel of the evaluated pairs (n = 3 x texels x pairs values of R, G, B):\n"
     "  peak      99.9th percentile of the source values, nearest rank (value at rank ceil(0.999 n))\n"
     "  psnr_rgb  10 log10(peak^2 / MSE), both images clipped to [0, peak]\n"
@@ -92,7 +93,8 @@ int compare(const Argv& argv) {
         std::printf("%s", kHelp);
         return cli::kOk;
     }
-    a.allow_only({"help", "json", "quiet", "pairs", "seed", "baseline", "heatmap", "memory-limit", "cache-mb"});
+    a.allow_only({"help", "json", "quiet", "pairs", "seed", "baseline", "heatmap", "memory-limit", "cache-mb",
+                  "threads"});
     if (a.positional().size() != 2) throw cli::UsageError("expected SRC and FILE.btfz");
     const std::string src_spec = a.positional()[0], path = a.positional()[1];
 
@@ -115,6 +117,9 @@ int compare(const Argv& argv) {
     if (cache < 0 || cache > (1ll << 24)) throw cli::UsageError("--cache-mb: expected 0 to 16777216 MiB");
     p.pca.limits.memory_limit_bytes = uint64_t(mem) << 20;
     p.cache_limit_bytes = uint64_t(cache) << 20;
+    const long long threads = a.get_int("threads", 0);
+    if (threads < 0 || threads > 256) throw cli::UsageError("--threads: expected 1 to 256 (0: all cores)");
+    p.threads = uint32_t(threads);
     const std::string heatmap = a.get("heatmap");
     if (a.has("heatmap")) {
         const std::filesystem::path hp(heatmap);

@@ -11,6 +11,7 @@
 #include <cstring>
 #include <set>
 #include <stdexcept>
+#include <thread>
 
 #include "btfz/evaluate.hpp"
 #include "btfz/format.hpp"
@@ -280,17 +281,27 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
 
     const uint32_t W = m.width, H = m.height;
     const uint64_t T = img.texels();
+    const uint32_t threads = std::min(H, p.threads ? p.threads : std::max(1u, std::thread::hardware_concurrency()));
     r.btfz = measure(
         img, r.pairs, r.peak, m.m1, m.m2, bytes,
         [&](uint32_t j, const float*, float* out) {
+            // The Evaluator only reads, so rows can be decoded on several threads; each value is
+            // the same whatever the split.
             const uint32_t l = j % r.nL, v = j / r.nL;
-            for (uint32_t y = 0; y < H; ++y)
-                for (uint32_t x = 0; x < W; ++x) {
-                    float c[3];
-                    ev.rgb(x, y, l, v, c);
-                    const uint64_t t = uint64_t(y) * W + x;
-                    for (int i = 0; i < 3; ++i) out[i * T + t] = c[i];
-                }
+            auto rows = [&](uint32_t y0, uint32_t y1) {
+                for (uint32_t y = y0; y < y1; ++y)
+                    for (uint32_t x = 0; x < W; ++x) {
+                        float c[3];
+                        ev.rgb(x, y, l, v, c);
+                        const uint64_t t = uint64_t(y) * W + x;
+                        for (int i = 0; i < 3; ++i) out[i * T + t] = c[i];
+                    }
+            };
+            if (threads <= 1) return rows(0, H);
+            std::vector<std::thread> pool;
+            for (uint32_t i = 0; i < threads; ++i)
+                pool.emplace_back(rows, uint32_t(uint64_t(H) * i / threads), uint32_t(uint64_t(H) * (i + 1) / threads));
+            for (auto& th : pool) th.join();
         },
         p.heatmap ? &r.heatmap : nullptr);
     log("btfz: PSNR " + std::to_string(r.btfz.psnr_rgb) + " dB (" + std::to_string(r.btfz.seconds) + " s)");

@@ -127,6 +127,14 @@ TEST_CASE("compare: a perturbed synthetic material against an independent PSNR c
     const double psnr = 10 * std::log10(peak * peak / (sse / (3.0 * W * H * 40)));
     CHECK(r.btfz.psnr_rgb == Approx(psnr).epsilon(1e-6));
     CHECK(r.btfz.psnr_rgb > 20);
+    // Decoding threads split rows; every figure is the same whatever the split.
+    for (uint32_t threads : {1u, 3u}) {
+        p.threads = threads;
+        const engine::CompareResult q = engine::compare(*src, m, p);
+        CHECK(q.btfz.psnr_rgb == r.btfz.psnr_rgb);
+        CHECK(q.btfz.seam_score == r.btfz.seam_score);
+        CHECK(q.btfz.colour_error == r.btfz.colour_error);
+    }
 }
 
 TEST_CASE("compare: seam score 0 for a source against itself, large for planted per-patch offsets") {

@@ -81,6 +81,7 @@ struct CompareParams {
     PcaParams pca;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;  // keep source images in memory up to this
     bool heatmap = false;               // per-texel mean |clip(D) - clip(S)| over pairs and channels
+    uint32_t threads = 0;               // decoding the .btfz, rows split among threads; 0: all cores
     std::function<void(const std::string&)> log;  // progress lines (optional)
 };
 
