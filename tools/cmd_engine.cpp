@@ -209,6 +209,7 @@ int bench(const Argv& argv) {
     if (argv[0] == "encode") return bench_encode_cmd(rest);
     if (argv[0] == "train") return bench_train(rest);
     if (argv[0] == "sources") return bench_sources(rest);
+    if (argv[0] == "decode") return bench_decode(rest);
     throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources)");
 }
 

@@ -40,6 +40,9 @@ int export_image(const Argv&);
 int import_sparsebtf(const Argv&);
 int bench_sources(const Argv&);
 
+// tools/cmd_bench_decode.cpp
+int bench_decode(const Argv&);
+
 // tools/cmd_compare.cpp
 int compare(const Argv&);
 

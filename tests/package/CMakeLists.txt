@@ -39,3 +39,10 @@ if(GLSLANG_VALIDATOR)
   add_test(NAME "package: the README GLSL snippet compiles as written"
            COMMAND ${CMAKE_COMMAND} ${_common} -DMODE=readme -P ${CMAKE_CURRENT_SOURCE_DIR}/run.cmake)
 endif()
+
+# `btfz bench decode --json`: keys and work per evaluation, on a small shape (seconds).
+if(TARGET btfz)
+  add_test(NAME "bench: btfz bench decode --json reports rates, work per evaluation and ratios"
+           COMMAND ${CMAKE_COMMAND} -DBTFZ=$<TARGET_FILE:btfz> -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_json.cmake)
+  set_tests_properties("bench: btfz bench decode --json reports rates, work per evaluation and ratios" PROPERTIES TIMEOUT 120)
+endif()

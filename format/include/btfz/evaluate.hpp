@@ -2,11 +2,13 @@
 // interpolation"). This is the reference the engine's GPU decode is tested against.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <stdexcept>
 #include <vector>
 
+#include "btfz/interp.hpp"
 #include "btfz/model.hpp"
 
 namespace btfz {
@@ -48,12 +50,28 @@ public:
     bool resident(uint32_t patch) const;
 
 private:
+    // Divisions by m1, m2, nL in the location decode (spec 6.6) as a multiplication by 1/d in
+    // double: (n + 0.5) / d lies at least 0.5 / d from an integer and the product's error is below
+    // 2^-28 for n, d < 2^24, so the truncation is exact. An integer division per term costs more than
+    // the term's four multiplies.
+    struct Divider {
+        double inv = 1.0;
+        explicit Divider(uint32_t d = 1) : inv(1.0 / double(d ? d : 1)) {}
+        uint32_t quot(uint32_t n) const { return uint32_t((double(n) + 0.5) * inv); }
+    };
+    void init();
     PatchView view(size_t c, uint32_t p) const;
+    // X at (l[a], v[b]) for a, b in {0, 1}, one pass over the coefficients; each sum is formed exactly
+    // as value() forms it.
+    void values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], const uint32_t v[2], float out[2][2]) const;
     float log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const;
+    float log_value_pairs(size_t c, uint32_t x, uint32_t y, const AngularPair& pl, const AngularPair& pv) const;
     const Material& m_;
     PatchLookup lookup_;                        // empty: the material's own streams
     std::vector<std::vector<uint64_t>> first_;  // per channel: first coefficient of each patch
     int slot_[3] = {-1, -1, -1};                // channel index of Y, U, V (or R, G, B)
+    Divider div_m1_, div_m2_, div_nL_;
+    std::vector<std::array<float, 3>> light_vec_, view_vec_;  // unit vectors of the direction tables
 };
 
 }  // namespace btfz

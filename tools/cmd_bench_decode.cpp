@@ -1,0 +1,282 @@
+// btfz bench decode: texel evaluations per second through the C API (CPU: single calls and batches,
+// one thread and all) and on a Vulkan device through btfz_decode.glsl (engine::GpuDecoder), beside
+// the bound that the machine's ceilings measured in the same run imply.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "btfz/btfz.h"
+#include "btfz/engine/bench.hpp"
+#include "btfz/engine/context.hpp"
+#include "btfz/engine/decoder.hpp"
+#include "btfz/format.hpp"
+#include "btfz/half.hpp"
+#include "cli.hpp"
+#include "commands.hpp"
+
+namespace btfz::cmd {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Multiply-adds per second of one core in scalar float code, the kind of code the evaluator is
+// (every term gathers its four dictionary entries, so it does not vectorise): eight independent
+// chains so that latency does not bind. Not vectorised, so the figure is the scalar ceiling.
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("no-tree-vectorize")))
+#endif
+double scalar_madd_per_s() {
+    volatile float seed = 1.f, mul = 0.9999999f, add = 1e-7f;
+    float a0 = seed, a1 = seed + 1, a2 = seed + 2, a3 = seed + 3, a4 = seed + 4, a5 = seed + 5, a6 = seed + 6, a7 = seed + 7;
+    const float m = mul, c = add;
+    double best = 0;
+    for (int rep = 0; rep < 3; ++rep) {
+        const uint64_t n = 50'000'000;
+        const auto t0 = Clock::now();
+        for (uint64_t i = 0; i < n; ++i) {
+            a0 = a0 * m + c; a1 = a1 * m + c; a2 = a2 * m + c; a3 = a3 * m + c;
+            a4 = a4 * m + c; a5 = a5 * m + c; a6 = a6 * m + c; a7 = a7 * m + c;
+        }
+        best = std::max(best, 8.0 * double(n) / seconds_since(t0));
+    }
+    seed = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7;  // keeps the chains alive
+    return best;
+}
+
+// A material of the given shape with every patch holding exactly tau_c coefficients (the most work
+// a decoder can meet at that tau; real encodes stop earlier on easy patches).
+Material bench_material(uint32_t size, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau, uint32_t seed) {
+    std::mt19937 rng(seed);
+    Material m;
+    m.width = m.height = size;
+    m.m1 = s.m1;
+    m.m2 = s.m2;
+    for (uint32_t i = 0; i < s.nL; ++i) m.lights.push_back(Direction{1.4f * float(i) / float(s.nL), 2.4f * float(i)});
+    for (uint32_t i = 0; i < s.nV; ++i) m.views.push_back(Direction{1.4f * float(i) / float(s.nV), 2.0f * float(i)});
+    for (auto& d : m.lights) d.phi = std::fmod(d.phi, 6.28f);
+    for (auto& d : m.views) d.phi = std::fmod(d.phi, 6.28f);
+    m.K = K;
+    m.pre.normalize = true;
+    std::uniform_real_distribution<float> u(-0.1f, 0.1f);
+    for (uint64_t j = 0; j < uint64_t(s.nL) * s.nV; ++j) {
+        m.pre.mean.push_back(u(rng));
+        m.pre.stddev.push_back(0.5f + u(rng));
+    }
+    m.writer = "btfz bench decode";
+    m.settings = "{}";
+    std::uniform_int_distribution<uint32_t> loc(0, uint32_t(s.size() - 1));
+    std::normal_distribution<float> val(0.f, 0.05f);
+    const char* names = "YUV";
+    for (size_t c = 0; c < tau.size(); ++c) {
+        SparseChannel ch;
+        ch.name = names[c];
+        ch.tau = tau[c];
+        ch.epsilon = 1e-5f;
+        ch.ensemble.K = K;
+        ch.ensemble.shape = s;
+        for (int j = 0; j < 4; ++j) {
+            const uint64_t n = uint64_t(s.dim(j)) * s.dim(j) * K;
+            const float scale = 1.f / std::sqrt(float(s.dim(j)));
+            for (uint64_t i = 0; i < n; ++i) ch.ensemble.mode[j].push_back(half_to_float(float_to_half(scale * 2.f * u(rng) * 5.f)));
+        }
+        for (uint32_t p = 0; p < m.patch_count(); ++p) {
+            ch.membership.push_back(uint8_t(rng() % K));
+            ch.counts.push_back(uint16_t(tau[c]));
+            std::set<uint32_t> used;
+            while (used.size() < tau[c]) used.insert(loc(rng));
+            std::vector<uint16_t> v;
+            for (uint32_t i = 0; i < tau[c]; ++i) v.push_back(float_to_half(val(rng)));
+            std::sort(v.begin(), v.end(), [](uint16_t a, uint16_t b) { return (a & 0x7fff) > (b & 0x7fff); });
+            ch.locations.insert(ch.locations.end(), used.begin(), used.end());
+            ch.values.insert(ch.values.end(), v.begin(), v.end());
+        }
+        m.channels.push_back(std::move(ch));
+    }
+    return m;
+}
+
+// Calls f(n) (n evaluations) with growing n until one call lasts min_s; evaluations per second.
+template <class F>
+double rate(F f, double min_s, size_t start, size_t most) {
+    size_t n = start;
+    for (;;) {
+        const auto t0 = Clock::now();
+        f(n);
+        const double s = seconds_since(t0);
+        if (s >= min_s || n >= most) return double(n) / s;
+        n = std::min(most, size_t(double(n) * std::max(2.0, 1.2 * min_s / std::max(s, 1e-6))));
+    }
+}
+
+void check(int r, const char* what) {
+    if (r != BTFZ_OK) throw std::runtime_error(std::string(what) + ": " + btfz_result_name(r) + ": " + btfz_error_message());
+}
+
+struct Row {  // one way of evaluating (sampled or Eq. 1) at one tau
+    double single = 0, batch = 0, threads = 0, gpu = 0;
+};
+
+}  // namespace
+
+int bench_decode(const Argv& argv) {
+    cli::Args a(argv, {"json", "help", "no-vulkan"});
+    a.allow_only({"json", "help", "device", "shape", "dicts", "size", "seconds", "no-vulkan"});
+    if (a.has("help")) {
+        std::printf("btfz bench decode [--shape 10x10x151x151] [--dicts 8] [--size 100] [--seconds 0.3]\n"
+                    "                  [--device SEL] [--no-vulkan] [--json]\n"
+                    "Texel evaluations (linear RGB of one texel at one light and view) per second at tau 32,32,32\n"
+                    "and 885,64,64 (every patch full): on the CPU through the C API (btfz_eval_* one query per call\n"
+                    "on one thread; btfz_eval_*_batch on one thread and on all), and on a Vulkan device through\n"
+                    "btfz_decode.glsl (engine::GpuDecoder: upload of the queries and readback included), at sampled\n"
+                    "directions and with Eq. 1 interpolation (4 taps). Beside each: the work per evaluation\n"
+                    "(4 multiply-adds per coefficient term and tap), the bound from the ceilings measured in this\n"
+                    "run (CPU: scalar multiply-add rate of one core x threads; device: the engine's GEMM GFLOP/s,\n"
+                    "2 FLOP per multiply-add), the ratio, and milliseconds per 1920x1080 frame of evaluations.\n");
+        return 0;
+    }
+    const std::string shape = a.get("shape", "10x10x151x151");
+    Shape s;
+    if (std::sscanf(shape.c_str(), "%ux%ux%ux%u", &s.m1, &s.m2, &s.nL, &s.nV) != 4 || s.size() == 0 || s.size() > (1u << 24))
+        throw cli::UsageError("--shape '" + shape + "': expected M1xM2xNLxNV with at most 2^24 elements");
+    const uint32_t K = uint32_t(a.get_int("dicts", 8));
+    const uint32_t size = uint32_t(a.get_int("size", 100));
+    const double min_s = a.get_double("seconds", 0.3);
+    if (K < 1 || K > 255) throw cli::UsageError("--dicts must be 1..255");
+    if (size < 1 || size > 4096) throw cli::UsageError("--size must be 1..4096 texels");
+    if (!(min_s > 0 && min_s <= 60)) throw cli::UsageError("--seconds must be in (0, 60]");
+    const bool json = a.has("json");
+
+    BenchTargets t = bench_targets(a);
+    const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+    const double madd = scalar_madd_per_s();
+    const double gemm = t.vulkan ? engine::gemm_gflops(*t.vulkan) : 0.0;
+    const std::string dev = t.vulkan ? t.vulkan->info().name : "none (" + t.why_no_vulkan + ")";
+    const double frame = 1920.0 * 1080.0;
+
+    std::vector<std::vector<uint32_t>> taus = {{32, 32, 32}, {885, 64, 64}};
+    std::string json_rows;
+    if (!json)
+        std::printf("decode of %ux%u texels, shape %ux%ux%ux%u, K = %u\nCPU: %u threads, scalar multiply-add %.2f G/s per core; device: %s%s\n",
+                    size, size, s.m1, s.m2, s.nL, s.nV, K, hw, madd * 1e-9, dev.c_str(),
+                    t.vulkan ? (", GEMM " + std::to_string(gemm).substr(0, 6) + " GFLOP/s").c_str() : "");
+    for (const auto& tau : taus) {
+        for (uint32_t x : tau)
+            if (uint64_t(x) > s.size()) throw cli::UsageError("tau " + std::to_string(x) + " exceeds the shape's " + std::to_string(s.size()) + " elements");
+        const Material m = bench_material(size, s, K, tau, 5);
+        const std::vector<uint8_t> bytes = write_material_memory(m);
+        btfz_file* f = nullptr;
+        check(btfz_open_memory(bytes.data(), bytes.size(), nullptr, &f), "opening the bench material");
+        const uint64_t terms = uint64_t(tau[0]) + tau[1] + tau[2];
+
+        // A fixed set of random queries, used cyclically (chunks of `pool`) for longer runs.
+        std::mt19937 rng(9);
+        const size_t pool = 1 << 18, most = size_t(1) << 28;
+        std::vector<btfz_sample_query> sq(pool);
+        std::vector<btfz_direction_query> dq(pool);
+        std::uniform_real_distribution<float> th(0.f, 1.4f), ph(-3.1f, 3.1f);
+        for (size_t i = 0; i < pool; ++i) {
+            sq[i] = btfz_sample_query{uint32_t(rng() % size), uint32_t(rng() % size), uint32_t(rng() % s.nL), uint32_t(rng() % s.nV)};
+            dq[i] = btfz_direction_query{sq[i].x, sq[i].y, th(rng), ph(rng), th(rng), ph(rng)};
+        }
+        std::vector<float> out(3 * pool);
+        auto chunks = [pool](size_t n, auto&& body) {
+            for (size_t done = 0; done < n; done += pool) body(std::min(pool, n - done));
+        };
+        Row r[2];
+        // Sampled pairs.
+        r[0].single = rate([&](size_t n) {
+            for (size_t j = 0; j < n; ++j) {
+                const size_t i = j % pool;
+                check(btfz_eval_sampled(f, sq[i].x, sq[i].y, sq[i].light, sq[i].view, &out[3 * i]), "eval");
+            }
+        }, min_s, 256, most);
+        r[0].batch = rate([&](size_t n) { chunks(n, [&](size_t c) { check(btfz_eval_sampled_batch(f, sq.data(), c, out.data(), 1), "batch"); }); },
+                          min_s, 256, most);
+        r[0].threads = rate([&](size_t n) { chunks(n, [&](size_t c) { check(btfz_eval_sampled_batch(f, sq.data(), c, out.data(), 0), "batch"); }); },
+                            min_s, 1024, most);
+        // Eq. 1.
+        r[1].single = rate([&](size_t n) {
+            for (size_t j = 0; j < n; ++j) {
+                const size_t i = j % pool;
+                check(btfz_eval_direction(f, dq[i].x, dq[i].y, dq[i].light_theta, dq[i].light_phi, dq[i].view_theta, dq[i].view_phi,
+                                          &out[3 * i]), "eval");
+            }
+        }, min_s, 64, most);
+        r[1].batch = rate([&](size_t n) { chunks(n, [&](size_t c) { check(btfz_eval_direction_batch(f, dq.data(), c, out.data(), 1), "batch"); }); },
+                          min_s, 64, most);
+        r[1].threads = rate([&](size_t n) { chunks(n, [&](size_t c) { check(btfz_eval_direction_batch(f, dq.data(), c, out.data(), 0), "batch"); }); },
+                            min_s, 256, most);
+        btfz_close(f);
+        if (t.vulkan) {
+            engine::GpuDecoder dec(*t.vulkan, m);
+            std::vector<engine::TexelQuery> q(pool);
+            for (size_t i = 0; i < pool; ++i) {
+                q[i].x = sq[i].x;
+                q[i].y = sq[i].y;
+                q[i].light = sq[i].light;
+                q[i].view = sq[i].view;
+                q[i].light_dir = Direction{dq[i].light_theta, dq[i].light_phi};
+                q[i].view_dir = Direction{dq[i].view_theta, dq[i].view_phi};
+            }
+            std::vector<engine::TexelQuery> part;
+            auto gpu = [&](bool eq1) {
+                part.assign(q.begin(), q.begin() + 256);
+                (void)(eq1 ? dec.rgb(part) : dec.rgb_sampled(part));  // warm-up: pipelines, first upload
+                return rate([&](size_t n) {
+                    chunks(n, [&](size_t c) {
+                        part.assign(q.begin(), q.begin() + c);
+                        (void)(eq1 ? dec.rgb(part) : dec.rgb_sampled(part));
+                    });
+                }, min_s, 4096, most);
+            };
+            r[0].gpu = gpu(false);
+            r[1].gpu = gpu(true);
+        }
+        for (int mode = 0; mode < 2; ++mode) {
+            const uint64_t ops = 4 * terms * (mode ? 4 : 1);  // multiply-adds per evaluation
+            const double cpu_bound = madd / double(ops), threads_bound = cpu_bound * hw;
+            const double gpu_bound = gemm * 1e9 / (2.0 * double(ops));
+            const Row& w = r[mode];
+            const char* name = mode ? "eq1" : "sampled";
+            if (json) {
+                char buf[1600];
+                std::snprintf(buf, sizeof buf,
+                              "%s{\"tau\": [%u, %u, %u], \"mode\": \"%s\", \"ops_per_eval\": %llu, "
+                              "\"cpu_evals_per_s\": %.1f, \"cpu_batch_evals_per_s\": %.1f, \"cpu_threads_evals_per_s\": %.1f, "
+                              "\"gpu_evals_per_s\": %.1f, \"cpu_bound_evals_per_s\": %.1f, \"cpu_threads_bound_evals_per_s\": %.1f, "
+                              "\"gpu_bound_evals_per_s\": %.1f, \"ratio_to_bound\": {\"cpu\": %.4f, \"cpu_batch\": %.4f, "
+                              "\"cpu_threads\": %.4f, \"gpu\": %.4f}, \"ms_per_1080p_frame\": {\"cpu_threads\": %.2f, \"gpu\": %.2f}}",
+                              json_rows.empty() ? "" : ", ", tau[0], tau[1], tau[2], name, (unsigned long long)ops, w.single,
+                              w.batch, w.threads, w.gpu, cpu_bound, threads_bound, gpu_bound, w.single / cpu_bound,
+                              w.batch / cpu_bound, w.threads / threads_bound, gemm > 0 ? w.gpu / gpu_bound : 0.0,
+                              1e3 * frame / w.threads, w.gpu > 0 ? 1e3 * frame / w.gpu : 0.0);
+                json_rows += buf;
+            } else {
+                std::printf("\ntau %u,%u,%u %s: %llu multiply-adds per evaluation\n", tau[0], tau[1], tau[2],
+                            mode ? "Eq. 1 (4 taps)" : "sampled", (unsigned long long)ops);
+                std::printf("  CPU single calls, 1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.single, cpu_bound, w.single / cpu_bound);
+                std::printf("  CPU batch,        1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.batch, cpu_bound, w.batch / cpu_bound);
+                std::printf("  CPU batch, %2u threads       %12.0f evals/s  bound %12.0f  ratio %.3f  %.1f ms per 1920x1080\n", hw,
+                            w.threads, threads_bound, w.threads / threads_bound, 1e3 * frame / w.threads);
+                if (t.vulkan)
+                    std::printf("  device                      %12.0f evals/s  bound %12.0f  ratio %.3f  %.1f ms per 1920x1080\n",
+                                w.gpu, gpu_bound, w.gpu / gpu_bound, 1e3 * frame / w.gpu);
+            }
+        }
+    }
+    if (json)
+        std::printf("{\"device\": \"%s\", \"cpu_threads\": %u, \"cpu_madd_per_s\": %.4g, \"gpu_gemm_gflops\": %.3f, "
+                    "\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"size\": %u, \"results\": [%s]}\n",
+                    cli::json_escape(dev).c_str(), hw, madd, gemm, s.m1, s.m2, s.nL, s.nV, K, size, json_rows.c_str());
+    return 0;
+}
+
+}  // namespace btfz::cmd
