@@ -5,6 +5,8 @@
 //                                          the spec's table has a case
 //   same CASES FILES_DIR OTHER_DIR         uncompressed cases are byte-identical in both folders
 //   tool BTFZ CASES FILES_DIR GOLDEN_DIR   the btfz program prints the goldens with the spec's exit codes
+//   decoded-generate FILES_DIR OUT_DIR     decoded-value vectors of the valid materials (decoded.cpp)
+//   decoded-check FILES_DIR VECTORS_DIR    the vectors, through the C API and a from-spec decoder
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -212,6 +214,9 @@ int same(const std::string& cases, const fs::path& a, const fs::path& b) {
 }
 }  // namespace
 
+int decoded_generate(const std::string& files, const std::string& out);
+int decoded_check(const std::string& files, const std::string& vectors);
+
 int main(int argc, char** argv) {
     try {
         const std::string cmd = argc > 1 ? argv[1] : "";
@@ -219,7 +224,9 @@ int main(int argc, char** argv) {
         if (cmd == "check" && argc == 6) return check(argv[2], argv[3], argv[4], argv[5]);
         if (cmd == "same" && argc == 5) return same(argv[2], argv[3], argv[4]);
         if (cmd == "tool" && argc == 6) return tool(argv[2], argv[3], argv[4], argv[5]);
-        std::fprintf(stderr, "usage: btfz_conformance generate CASES OUT [GOLDEN] | check CASES FILES GOLDEN SPEC | same CASES A B\n");
+        if (cmd == "decoded-generate" && argc == 4) return decoded_generate(argv[2], argv[3]);
+        if (cmd == "decoded-check" && argc == 4) return decoded_check(argv[2], argv[3]);
+        std::fprintf(stderr, "usage: btfz_conformance generate CASES OUT [GOLDEN] | check CASES FILES GOLDEN SPEC | same CASES A B | decoded-generate FILES OUT | decoded-check FILES VECTORS\n");
         return 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "btfz_conformance: %s\n", e.what());
