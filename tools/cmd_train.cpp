@@ -148,10 +148,16 @@ const char* kTrainHelp =
     "           [--channels Y,U,V] [--seed S] [--max-points N] [--patch 10x10] [--batch 16]\n"
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
-    "           [--error-scale total|per-element]\n"
-    "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing from\n"
-    "beta = 0.02, doubling; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
+    "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
+    "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
+    "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
+    "--beta-start auto (default) derives the first beta from the data: beta-scale / (mean error of\n"
+    "the initial dictionaries), so the schedule is in units of the data's own error whatever the\n"
+    "patch size or sampling; rounds go on until M is binary (--binary-tol) or --max-rounds.\n"
+    "--perturb: at each new round every dictionary moves by about this much (orthonormal again):\n"
+    "the symmetry breaking that lets identical warm dictionaries split as beta rises (0: off).\n"
+    "The training JSON (btfz info) records the beta of each split and the membership histogram.\n"
     "--tau takes one value or one per channel (e.g. 885,64,64). --max-points takes an evenly spaced\n"
     "subset of all patches. A checkpoint (default OUT.ckpt) is written after every iteration; Ctrl-C\n"
     "stops at the last completed iteration, and --resume FILE continues to the same result.\n"
@@ -172,7 +178,7 @@ int train(const Argv& argv) {
     cli::Args a(argv, {"help"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
-                  "cache-mb", "device", "error-scale"});
+                  "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb"});
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
         return 0;
@@ -193,6 +199,13 @@ int train(const Argv& argv) {
     base.max_rounds = uint32_t(a.get_int("max-rounds", base.max_rounds));
     base.dict_tol = a.get_double("dict-tol", base.dict_tol);
     base.binary_tol = a.get_double("binary-tol", base.binary_tol);
+    const std::string bs = a.get("beta-start", "auto");
+    base.beta_start = bs == "auto" ? 0.0 : cli::Args::parse_double("beta-start", bs);
+    if (bs != "auto" && !(base.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
+    base.beta_scale = a.get_double("beta-scale", base.beta_scale);
+    if (!(base.beta_scale > 0) || !std::isfinite(base.beta_scale)) throw cli::UsageError("--beta-scale must be > 0");
+    base.perturb = a.get_double("perturb", base.perturb);
+    if (!(base.perturb >= 0) || !(base.perturb < 1)) throw cli::UsageError("--perturb must be in [0, 1)");
     if (base.batch < 1 || base.max_iterations < 1 || base.max_rounds < 1)
         throw cli::UsageError("--batch, --max-iterations and --max-rounds must be >= 1");
     const long long max_points = a.get_int("max-points", 0);
@@ -294,7 +307,8 @@ int train(const Argv& argv) {
        << "],\"batch\":" << base.batch << ",\"max_iterations\":" << base.max_iterations
        << ",\"max_rounds\":" << base.max_rounds << ",\"dict_tol\":" << base.dict_tol
        << ",\"binary_tol\":" << base.binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(base.error_scale)
-       << "\"}";
+       << "\",\"beta_start\":" << base.beta_start << ",\"beta_scale\":" << base.beta_scale
+       << ",\"perturb\":" << base.perturb << "}";
     const std::string params_json = pj.str();
 
     engine::TrainCheckpoint ck;

@@ -28,13 +28,18 @@ namespace {
 
 void check_params(const Shape& s, const TrainParams& p) {
     if (p.K < 1 || p.K > 255)
-        throw std::invalid_argument("--dicts: K = " + std::to_string(p.K) + " must be in 1..255");
+        throw std::invalid_argument("K = " + std::to_string(p.K) + " must be in 1..255");
     if (p.tau < 1 || p.tau > s.size())
-        throw std::invalid_argument("--tau: " + std::to_string(p.tau) + " must be in 1.." +
+        throw std::invalid_argument("tau = " + std::to_string(p.tau) + " must be in 1.." +
                                     std::to_string(s.size()) + " (the data point size)");
     if (!(p.epsilon >= 0) || !std::isfinite(p.epsilon))
-        throw std::invalid_argument("--epsilon: must be a finite number >= 0");
-    if (!(p.beta_start > 0)) throw std::invalid_argument("beta_start must be > 0");
+        throw std::invalid_argument("epsilon must be a finite number >= 0");
+    if (!(p.beta_start >= 0) || !std::isfinite(p.beta_start))
+        throw std::invalid_argument("beta_start = " + std::to_string(p.beta_start) + " must be >= 0 (0: from the data)");
+    if (!(p.beta_scale > 0) || !std::isfinite(p.beta_scale))
+        throw std::invalid_argument("beta_scale = " + std::to_string(p.beta_scale) + " must be > 0");
+    if (!(p.perturb >= 0) || !(p.perturb < 1))
+        throw std::invalid_argument("perturb = " + std::to_string(p.perturb) + " must be in [0, 1)");
     if (p.batch < 1) throw std::invalid_argument("batch must be >= 1");
     if (p.max_iterations < 1 || p.max_rounds < 1) throw std::invalid_argument("iteration caps must be >= 1");
 }
@@ -95,7 +100,32 @@ double procrustes_update(const TrainAccum& acc, Ensemble& e) {
     return change;
 }
 
+// Symmetry breaking at the start of a round (TrainParams::perturb): U <- orth(U + a G / sqrt(n)).
+void perturb_ensemble(Ensemble& e, double a, uint64_t seed, uint32_t round) {
+    Rng rng(seed * 0x9E3779B97F4A7C15ull + round);
+    std::vector<double> U;
+    for (int j = 0; j < 4; ++j) {
+        const uint32_t n = e.shape.dim(j);
+        const uint64_t nn = uint64_t(n) * n;
+        const double sd = a / std::sqrt(double(n));
+        for (uint32_t k = 0; k < e.K; ++k) {
+            float* cur = e.mode[j].data() + k * nn;
+            U.assign(cur, cur + nn);
+            for (auto& u : U) u += sd * rng.normal();
+            orthonormalize(U.data(), n);
+            for (uint64_t i = 0; i < nn; ++i) cur[i] = float(U[i]);
+        }
+    }
+}
+
 }  // namespace
+
+uint32_t dictionaries_in_use(const TrainRound& r, uint64_t points) {
+    const uint64_t need = std::max<uint64_t>(1, points / 100);
+    uint32_t n = 0;
+    for (uint64_t c : r.confident) n += c >= need;
+    return n;
+}
 
 TrainState initial_train_state(const Shape& s, const TrainParams& p) {
     check_params(s, p);
@@ -124,6 +154,18 @@ bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState
         throw std::invalid_argument("training state does not match the data shape or K");
     if (data.count() == 0) throw std::invalid_argument("training set is empty");
     const uint64_t N = data.shape().size();
+    if (st.beta == 0) {
+        // beta_start from the data (TrainParams::beta_start = 0): one pass with the initial
+        // dictionaries for the mean min_k error, which does not depend on beta.
+        const auto t0 = std::chrono::steady_clock::now();
+        be.set_ensemble(st.ensemble);
+        TrainAccum acc;
+        if (!accumulate_all(data, p, be, 1.0, st.ensemble, acc, &hooks, &st)) return false;
+        const double e0 = acc.min_error * membership_error_factor(p, data.shape()) / double(std::max<uint64_t>(1, acc.points));
+        st.beta = e0 > 0 && std::isfinite(e0) ? p.beta_scale / e0 : 1.0;
+        st.rounds.back().beta = st.beta;
+        st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    }
     while (!st.done) {
         const auto t0 = std::chrono::steady_clock::now();
         be.set_ensemble(st.ensemble);
@@ -136,6 +178,9 @@ bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState
         r.mean_error.push_back(acc.min_error / (double(acc.points) * N));
         r.dict_change.push_back(change);
         r.binary = acc.binary / double(acc.points);
+        r.entropy = acc.entropy / double(acc.points);
+        r.confident = acc.confident;
+        st.points = acc.points;
         r.iterations += 1;
         st.iteration += 1;
         st.ensemble = std::move(next);
@@ -152,6 +197,7 @@ bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState
                 st.beta *= 2;  // line 4
                 st.rounds.emplace_back();
                 st.rounds.back().beta = st.beta;
+                if (p.perturb > 0) perturb_ensemble(st.ensemble, p.perturb, p.seed, st.round);
             }
         }
         st.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -179,7 +225,9 @@ std::string train_state_json(const TrainParams& p, const TrainState& s) {
     std::ostringstream o;
     o << "{\"algorithm\":\"SparseBTF Algorithm 1 (deterministic annealing, Procrustes update)\""
       << ",\"K\":" << p.K << ",\"tau\":" << p.tau << ",\"epsilon\":" << num(p.epsilon) << ",\"seed\":" << p.seed
-      << ",\"beta_start\":" << num(p.beta_start) << ",\"error_scale\":\"" << error_scale_name(p.error_scale)
+      << ",\"beta_start\":" << num(s.rounds.empty() ? p.beta_start : s.rounds[0].beta)
+      << ",\"beta_start_from_data\":" << (p.beta_start == 0 ? "true" : "false") << ",\"beta_scale\":" << num(p.beta_scale)
+      << ",\"perturb\":" << num(p.perturb) << ",\"error_scale\":\"" << error_scale_name(p.error_scale)
       << "\",\"objective_units\":\""
       << (p.error_scale == ErrorScale::per_element ? "squared error per element" : "squared error per point")
       << "\",\"dict_tol\":" << num(p.dict_tol)
@@ -190,12 +238,27 @@ std::string train_state_json(const TrainParams& p, const TrainState& s) {
     uint32_t iters = 0;
     for (const auto& r : s.rounds) iters += r.iterations;
     o << ",\"iterations\":" << iters << ",\"membership_mass\":" << arr(s.mass)
-      << ",\"membership_histogram\":" << arr(s.hard) << ",\"per_round\":[";
+      << ",\"membership_histogram\":" << arr(s.hard)
+      << ",\"membership_confident\":" << arr(s.rounds.empty() ? std::vector<uint64_t>{} : s.rounds.back().confident)
+      << ",\"splits\":[";
+    uint32_t prev = 1;
+    bool first = true;
+    for (size_t i = 0; i < s.rounds.size(); ++i) {
+        const uint32_t n = dictionaries_in_use(s.rounds[i], s.points);
+        if (n > prev) {
+            o << (first ? "" : ",") << "{\"round\":" << i + 1 << ",\"beta\":" << num(s.rounds[i].beta)
+              << ",\"dictionaries\":" << n << "}";
+            first = false;
+        }
+        prev = std::max(prev, n);
+    }
+    o << "],\"per_round\":[";
     for (size_t i = 0; i < s.rounds.size(); ++i) {
         const auto& r = s.rounds[i];
         o << (i ? "," : "") << "{\"beta\":" << num(r.beta) << ",\"iterations\":" << r.iterations
           << ",\"objective\":" << arr(r.objective) << ",\"mean_error\":" << arr(r.mean_error)
-          << ",\"dict_change\":" << arr(r.dict_change) << ",\"binary\":" << num(r.binary) << "}";
+          << ",\"dict_change\":" << arr(r.dict_change) << ",\"binary\":" << num(r.binary)
+          << ",\"entropy\":" << num(r.entropy) << ",\"in_use\":" << dictionaries_in_use(r, s.points) << "}";
     }
     o << "]}";
     return o.str();

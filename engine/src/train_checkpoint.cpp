@@ -15,7 +15,7 @@ namespace btfz::engine {
 namespace {
 
 const char kMagic[8] = {'B', 'T', 'F', 'Z', 'T', 'R', 'C', 'K'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 2: per-round entropy and confident counts, point count
 
 struct Out {
     std::string b;
@@ -89,9 +89,12 @@ void write_train_checkpoint(const std::string& path, const TrainCheckpoint& c) {
             o.vec(r.mean_error);
             o.vec(r.dict_change);
             o.pod(r.binary);
+            o.pod(r.entropy);
+            o.vec(r.confident);
         }
         o.vec(s.mass);
         o.vec(s.hard);
+        o.pod(s.points);
     }
     const std::string tmp = path + ".tmp." + std::to_string(::getpid());
     FILE* f = std::fopen(tmp.c_str(), "wb");
@@ -119,7 +122,8 @@ TrainCheckpoint read_train_checkpoint(const std::string& path) {
     if (b.size() < 12 || std::memcmp(b.data(), kMagic, 8) != 0)
         throw std::runtime_error(path + ": not a btfz training checkpoint");
     In in{b, 8, path};
-    if (in.pod<uint32_t>() != kVersion) throw std::runtime_error(path + ": unsupported checkpoint version");
+    const uint32_t version = in.pod<uint32_t>();
+    if (version < 1 || version > kVersion) throw std::runtime_error(path + ": unsupported checkpoint version");
     TrainCheckpoint c;
     c.params_json = in.str();
     const uint32_t count = in.pod<uint32_t>();
@@ -150,10 +154,15 @@ TrainCheckpoint read_train_checkpoint(const std::string& path) {
             tr.mean_error = in.vec<double>();
             tr.dict_change = in.vec<double>();
             tr.binary = in.pod<double>();
+            if (version >= 2) {
+                tr.entropy = in.pod<double>();
+                tr.confident = in.vec<uint64_t>();
+            }
             s.rounds.push_back(std::move(tr));
         }
         s.mass = in.vec<double>();
         s.hard = in.vec<uint64_t>();
+        if (version >= 2) s.points = in.pod<uint64_t>();
         c.states.push_back(std::move(s));
     }
     return c;

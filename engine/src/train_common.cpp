@@ -11,6 +11,8 @@ void TrainAccum::reset(const Ensemble& e) {
     free_energy = min_error = binary = 0;
     mass.assign(e.K, 0.0);
     hard.assign(e.K, 0);
+    confident.assign(e.K, 0);
+    entropy = 0;
     points = pairs = 0;
 }
 
@@ -23,7 +25,9 @@ void TrainAccum::add(const TrainAccum& o) {
     for (size_t k = 0; k < mass.size(); ++k) {
         mass[k] += o.mass[k];
         hard[k] += o.hard[k];
+        confident[k] += o.confident[k];
     }
+    entropy += o.entropy;
     points += o.points;
     pairs += o.pairs;
 }
@@ -56,6 +60,13 @@ void soft_memberships(const std::vector<double>& e_raw, double beta, double fact
         acc.mass[k] += M[k];
     }
     acc.hard[best] += 1;
+    if (M[best] > 0.5) acc.confident[best] += 1;
+    if (K > 1) {
+        double h = 0;
+        for (size_t k = 0; k < K; ++k)
+            if (M[k] > 0) h -= M[k] * std::log(M[k]);
+        acc.entropy += h / std::log(double(K));
+    }
     // Free energy at the optimal M: F_i = -(1/beta) log sum_k exp(-beta e_ik)
     //                                    = emin - (1/beta) log sum_k exp(-beta (e_ik - emin)).
     acc.free_energy += emin - std::log(sum) / beta;

@@ -65,15 +65,24 @@ TEST_CASE("bad training parameters are rejected with the parameter named", "[tra
     p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
     p.K = 256;
     p.tau = 4;
-    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("--dicts"));
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("K = 256"));
     p.K = 2;
     p.tau = 37;
-    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("--tau"));
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("tau = 37"));
     p.tau = 0;
-    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("--tau"));
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("tau = 0"));
     p.tau = 3;
     p.epsilon = -1;
-    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("--epsilon"));
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("epsilon"));
+    p.epsilon = 0;
+    p.beta_start = -1;
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("beta_start"));
+    p.beta_start = 0;
+    p.beta_scale = 0;
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("beta_scale"));
+    p.beta_scale = 1;
+    p.perturb = 2;
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("perturb"));
 }
 
 TEST_CASE("polar factor is the orthogonal Procrustes solution", "[train][polar]") {

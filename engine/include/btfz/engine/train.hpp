@@ -41,7 +41,22 @@ struct TrainParams {
     uint32_t tau = 64;          // coefficients kept per data point and dictionary (line 10)
     float epsilon = 1e-5f;      // recorded with the channel; Algorithm 1 keeps tau always
     uint64_t seed = 1;          // random orthonormal initialisation (line 1)
-    double beta_start = 0.02;   // first inverse temperature (line 2 sets 0.01, line 4 doubles it)
+    // First inverse temperature (line 2 sets 0.01, line 4 doubles it). 0 = derived from the data:
+    // beta_start = beta_scale / e0, with e0 the mean min_k error (in error_scale units) of a pass
+    // over the training set with the initial dictionaries. The softmax only sees beta times error
+    // differences, so a schedule in units of the data's own error is the same schedule whatever
+    // the size of a data point or the scale of the data: at beta_scale = 1 a dictionary 10% worse
+    // than the best keeps weight exp(-0.1), i.e. M starts near uniform (above the first critical
+    // temperature), and every doubling cools it.
+    double beta_start = 0;
+    double beta_scale = 1.0;
+    // Symmetry breaking. In the warm rounds every dictionary sees the same (near-uniform) weights,
+    // so they drift to the same fixed point, and an exactly symmetric state never splits when the
+    // temperature falls below critical (deterministic annealing's phase transitions need a
+    // perturbation). At the start of every round after the first each dictionary is moved by
+    // U <- orth(U + perturb * G / sqrt(n)), G standard normal from (seed, round): deterministic,
+    // and small against the data (columns move by about `perturb`). 0 disables it.
+    double perturb = 0.02;
     ErrorScale error_scale = ErrorScale::per_element;  // see ErrorScale: not line 11 as written
     // Inner loop (lines 5-22): stop when the largest dictionary change
     // max_{k,j} ||U_new - U_old||_F / sqrt(n_j) is below dict_tol, or after max_iterations.
@@ -120,6 +135,8 @@ struct TrainAccum {
     double binary = 0;        // sum_i sum_k (M_ik - round M_ik)^2
     std::vector<double> mass;        // per k: sum_i M_ik
     std::vector<uint64_t> hard;      // per k: points whose largest M is k
+    std::vector<uint64_t> confident; // per k: points whose largest M is k and above 1/2
+    double entropy = 0;              // sum_i -sum_k M_ik log M_ik / log K (1 uniform, 0 binary)
     uint64_t points = 0;
     uint64_t pairs = 0;              // (point, dictionary) pairs that contributed to Z
     void reset(const Ensemble& e);
@@ -155,7 +172,13 @@ struct TrainRound {
     std::vector<double> mean_error;  // mean min_k e_ik / N per element, same iterations
     std::vector<double> dict_change; // after each iteration
     double binary = 0;               // (1/N_l) ||M - round M||^2 at the last iteration
+    double entropy = 1;              // mean normalised membership entropy at the last iteration
+    std::vector<uint64_t> confident; // TrainAccum::confident at the last iteration
 };
+// Dictionaries "in use" after a round: those holding at least max(1, points / 100) confident
+// points (largest M above 1/2). A split is a round where this count grows; train_state_json lists
+// them with their beta.
+uint32_t dictionaries_in_use(const TrainRound& r, uint64_t points);
 struct TrainState {
     Ensemble ensemble;               // current dictionaries (exact floats)
     uint32_t round = 0;              // rounds started (1-based once running)
@@ -166,6 +189,7 @@ struct TrainState {
     std::vector<TrainRound> rounds;
     std::vector<double> mass;        // per k at the last iteration
     std::vector<uint64_t> hard;
+    uint64_t points = 0;             // training points (for dictionaries_in_use)
 };
 
 struct TrainProgress {
