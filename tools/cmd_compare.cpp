@@ -196,7 +196,7 @@ int compare(const Argv& argv) {
                   << c.ranks[0] << ", " << c.ranks[1] << ", " << c.ranks[2] << "], \"bytes\": " << c.bytes
                   << ", \"psnr_rgb\": " << num(c.psnr_rgb) << "}";
             }
-            o << "\n    ],\n    \"seconds\": " << num(r.pca_seconds) << "\n  }";
+            o << "\n    ],\n    \"total_seconds\": " << num(r.pca_seconds) << "\n  }";
         }
         o << "\n}\n";
         std::fputs(o.str().c_str(), stdout);

@@ -66,6 +66,19 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
     CHECK(r.out.find("\"bytes\": " + std::to_string(fs::file_size(file))) != std::string::npos);
     CHECK(r.out.find("\"pairs\": 30") != std::string::npos);
     CHECK(fs::exists(d / "err.exr"));
+    // Well-formed JSON without duplicate keys (python3 is part of the test setup; skipped without it).
+    if (std::system("python3 -c 'import json' > /dev/null 2>&1") == 0) {
+        std::ofstream(d / "out.json") << r.out;
+        const std::string check =
+            "python3 -c \"import json,sys\n"
+            "def once(p):\n"
+            "    k=[a for a,_ in p]\n"
+            "    assert len(k)==len(set(k)), k\n"
+            "    return dict(p)\n"
+            "json.load(open(sys.argv[1]), object_pairs_hook=once)\" " +
+            (d / "out.json").string();
+        CHECK(std::system(check.c_str()) == 0);
+    }
     // Text form names both.
     const Run t = run("compare " + spec + " " + file + " --pairs 5 --quiet");
     INFO(t.out);
