@@ -1,0 +1,84 @@
+// Budgeted compression (issue 8, "Budgets, not taus"): Algorithm 2 runs once per patch and channel
+// at a generous tau (compress_patches), then one global choice over all patches and channels of how
+// many of each patch's coefficients the file keeps, so that the whole file (dictionaries included
+// when embedded) fits a byte budget and the weighted error is as small as the greedy finds.
+//
+// Why a prefix of each patch's list: within a patch the coefficients come in decreasing |s| and,
+// with orthonormal dictionaries, keeping coefficient i lowers the squared error by s_i^2 (the
+// energy identity of the spec's "Errors" section), so the reductions of one patch are
+// non-increasing and the greedy "largest reduction per byte first" over all patches keeps a prefix
+// of every list. Every coefficient costs the same 5 bytes in the storage formula (fp16 value and
+// 3-byte location, spec section 6.7), so reduction per byte orders like reduction per coefficient,
+// and the greedy is a global threshold on  weight(channel) x weight(patch) x s^2.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "btfz/engine/compress.hpp"
+#include "btfz/format.hpp"
+#include "btfz/model.hpp"
+
+namespace btfz::engine {
+
+// Squared-error weight of each channel slot (0, 1, 2 = Y, U, V, or R, G, B without the colour
+// transform) in the space the allocation minimises. The default measures the error in log RGB: the
+// normalisation (spec section 8.2) divides all three channels of a (light, view) pair by the same
+// standard deviation, so it does not change their balance; the inverse colour transform maps a unit
+// error in one channel to the RGB error vector of that channel's column of the YUV -> RGB matrix,
+// so the channel's weight is the squared norm of that column (Y: 3, U: 0.39465^2 + 2.03211^2 =
+// 4.285, V: 1.13983^2 + 0.58060^2 = 1.636; errors of different channels come from independent
+// encodings and are taken as uncorrelated). Without the colour transform every weight is 1.
+std::array<double, 3> log_rgb_channel_weights(const Preprocess& pre);
+
+// Fraction of each patch's texels that lie inside the image (edge patches carry clamped copies
+// that are never decoded, so their error counts only for the texels a decoder shows).
+std::vector<double> inside_fraction(const Material& m);
+
+struct BudgetParams {
+    uint64_t budget_bytes = 0;                 // the file, as written with `write`, is at most this
+    std::array<double, 3> weight{1, 1, 1};     // per channel slot (the slot of channel c is "YUV" or "RGB" index)
+    WriteOptions write;                        // tiles, zstd level, external ensemble
+    uint32_t max_files = 64;                   // files assembled while searching (each is measured)
+};
+
+struct BudgetFit {
+    Material material;               // the pool's material with the chosen counts
+    std::vector<uint8_t> bytes;      // its file, exactly as measured (<= budget)
+    uint64_t coefficients = 0;       // kept, all channels
+    uint64_t pool_coefficients = 0;  // candidates Algorithm 2 supplied
+    double threshold = 0;            // weighted s^2 of the least kept coefficient (0 when none)
+    uint64_t empty_bytes = 0;        // the file with every count 0: the least any budget must allow
+    uint32_t files = 0;              // files assembled and measured
+    bool pool_exhausted = false;     // every candidate fits: raise tau_max to use the rest of the budget
+    uint64_t whole_lists = 0;        // (patch, channel) keeping all tau_max candidates (the cap binds there)
+};
+
+// Bytes of `m` (its ensembles, metadata, normalisation) with every count 0.
+uint64_t empty_file_bytes(const Material& m, const WriteOptions& w);
+
+// The allocation. `pool` holds Algorithm 2's result at tau_max (compress_patches: membership, and
+// per patch the coefficients in decreasing |value|; SparseChannel::tau = tau_max), `slot[c]` the
+// weight slot of pool channel c.
+// Searches the global threshold with the real file size (zstd included) and keeps the largest
+// number of coefficients whose file fits. Throws std::invalid_argument when even the empty file
+// exceeds the budget. Memory: the pool, one truncated copy, one float key per candidate and the
+// file: about 14 bytes per candidate coefficient.
+BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, const BudgetParams& p);
+
+// The error of the decoded file against the data points, per channel, in the normalised space:
+// mean squared error and mean energy per element over the texels inside the image, every sampled
+// (light, view) pair. `decoded` is the material as a reader sees it (fp16 dictionaries and values,
+// e.g. read_material_memory of the written bytes); `slot[c]` is its channel c's slot in `read`.
+// Decoding reconstructs each patch with its dictionary (Kernels::reconstruct), which is Eq. 1 of
+// the paper for every element, as the format's Evaluator computes it one element at a time.
+// `reached` counts patches whose decoded error per element is <= the channel's epsilon.
+std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
+                                            const Material& decoded, const std::vector<uint32_t>& slot,
+                                            const PatchReader& read, uint32_t batch);
+
+}  // namespace btfz::engine

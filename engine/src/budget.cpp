@@ -1,0 +1,303 @@
+// Budgeted compression: global allocation of the coefficients over patches and channels, fitted to
+// a byte budget with the real file size (budget.hpp explains the greedy).
+#include "btfz/engine/budget.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <stdexcept>
+
+#include "btfz/half.hpp"
+
+namespace btfz::engine {
+
+std::array<double, 3> log_rgb_channel_weights(const Preprocess& pre) {
+    if (!pre.yuv) return {1, 1, 1};
+    // Squared column norms of yuv_to_rgb (btfz/colour.hpp): the RGB error of a unit channel error.
+    const double u_g = 0.39465, u_b = 2.03211, v_r = 1.13983, v_g = 0.58060;
+    return {3.0, u_g * u_g + u_b * u_b, v_r * v_r + v_g * v_g};
+}
+
+std::vector<double> inside_fraction(const Material& m) {
+    std::vector<double> f(m.patch_count());
+    const uint32_t px_count = m.patches_x();
+    for (uint32_t p = 0; p < f.size(); ++p) {
+        const uint32_t px = p % px_count, py = p / px_count;
+        const uint32_t wx = std::min(m.m1, m.width - px * m.m1), wy = std::min(m.m2, m.height - py * m.m2);
+        f[p] = double(wx) * wy / (double(m.m1) * m.m2);
+    }
+    return f;
+}
+
+namespace {
+
+// The pool's channels with the first counts[c][p] coefficients of every patch.
+void truncate_into(const Material& pool, const std::vector<std::vector<uint16_t>>& counts, Material& out) {
+    for (size_t c = 0; c < pool.channels.size(); ++c) {
+        const SparseChannel& in = pool.channels[c];
+        SparseChannel& o = out.channels[c];
+        o.counts = counts[c];
+        o.locations.clear();
+        o.values.clear();
+        uint64_t at = 0;
+        uint16_t most = 0;
+        for (size_t p = 0; p < in.counts.size(); ++p) {
+            const uint16_t n = counts[c][p];
+            o.locations.insert(o.locations.end(), in.locations.begin() + at, in.locations.begin() + at + n);
+            o.values.insert(o.values.end(), in.values.begin() + at, in.values.begin() + at + n);
+            most = std::max(most, n);
+            at += in.counts[p];
+        }
+        // tau is the most coefficients any patch keeps (spec: counts <= tau).
+        o.tau = most;
+    }
+}
+
+Material skeleton(const Material& pool) {
+    Material m;
+    m.width = pool.width;
+    m.height = pool.height;
+    m.m1 = pool.m1;
+    m.m2 = pool.m2;
+    m.lights = pool.lights;
+    m.views = pool.views;
+    m.pre = pool.pre;
+    m.K = pool.K;
+    m.writer = pool.writer;
+    m.settings = pool.settings;
+    m.extra_chunks = pool.extra_chunks;
+    m.channels.resize(pool.channels.size());
+    for (size_t c = 0; c < pool.channels.size(); ++c) {
+        const SparseChannel& in = pool.channels[c];
+        SparseChannel& o = m.channels[c];
+        o.name = in.name;
+        o.tau = 0;
+        o.epsilon = in.epsilon;
+        o.error_model = in.error_model;
+        o.encoded_with_fp16 = in.encoded_with_fp16;
+        o.ensemble = in.ensemble;
+        o.membership = in.membership;
+    }
+    return m;
+}
+
+}  // namespace
+
+uint64_t empty_file_bytes(const Material& m, const WriteOptions& w) {
+    Material e = skeleton(m);
+    for (auto& c : e.channels) {
+        c.membership.assign(m.patch_count(), 0);
+        c.counts.assign(m.patch_count(), 0);
+    }
+    return write_material_memory(e, w).size();
+}
+
+BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, const BudgetParams& prm) {
+    const size_t C = pool.channels.size();
+    const uint32_t P = pool.patch_count();
+    if (slot.size() != C) throw std::invalid_argument("fit_budget: one weight slot per channel expected");
+    for (size_t c = 0; c < C; ++c) {
+        if (slot[c] > 2) throw std::invalid_argument("fit_budget: channel slot > 2");
+        if (!(prm.weight[slot[c]] > 0) || !std::isfinite(prm.weight[slot[c]]))
+            throw std::invalid_argument(std::string("budget weight of channel ") + pool.channels[c].name +
+                                        " must be finite and > 0");
+        if (pool.channels[c].counts.size() != P || pool.channels[c].membership.size() != P)
+            throw std::invalid_argument(std::string("fit_budget: channel ") + pool.channels[c].name +
+                                        " does not have one count and membership per patch");
+    }
+    const std::vector<double> inside = inside_fraction(pool);
+
+    // One key per candidate: its weighted error reduction. The value stored is fp16, and with
+    // orthonormal dictionaries the reduction of keeping the rounded value h of a coefficient s is
+    // 2 h s - h^2 = h^2 + O(rounding), so h^2 ranks as well as s^2 and stays non-increasing in a list.
+    auto key_of = [&](size_t c, uint32_t p, uint16_t v) {
+        const double h = half_to_float(v);
+        return float(prm.weight[slot[c]] * inside[p] * h * h);
+    };
+    std::vector<std::vector<uint64_t>> start(C);
+    std::vector<float> keys;
+    for (size_t c = 0; c < C; ++c) {
+        const SparseChannel& ch = pool.channels[c];
+        start[c].resize(P + 1);
+        uint64_t at = 0;
+        for (uint32_t p = 0; p < P; ++p) {
+            start[c][p] = at;
+            at += ch.counts[p];
+        }
+        start[c][P] = at;
+        if (at != ch.locations.size() || at != ch.values.size())
+            throw std::invalid_argument(std::string("fit_budget: channel ") + ch.name +
+                                        ": counts do not add up to the coefficients");
+        for (uint32_t p = 0; p < P; ++p)
+            for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i) keys.push_back(key_of(c, p, ch.values[i]));
+    }
+    std::sort(keys.begin(), keys.end(), std::greater<float>());
+    const uint64_t total = keys.size();
+
+    BudgetFit fit;
+    fit.pool_coefficients = total;
+    Material m = skeleton(pool);
+    std::vector<std::vector<uint16_t>> counts(C, std::vector<uint16_t>(P, 0));
+    // Keeps every candidate whose key is >= the T-th largest key (T = 0: none). A list's keys are
+    // non-increasing, so that is a prefix of each list.
+    auto allocate = [&](uint64_t T) {
+        uint64_t kept = 0;
+        const float lambda = T == 0 ? 0.f : keys[T - 1];
+        for (size_t c = 0; c < C; ++c) {
+            const SparseChannel& ch = pool.channels[c];
+            for (uint32_t p = 0; p < P; ++p) {
+                uint64_t n = 0;
+                if (T > 0) {
+                    // First position in the list whose key is below lambda.
+                    uint64_t lo = start[c][p], hi = start[c][p + 1];
+                    while (lo < hi) {
+                        const uint64_t mid = lo + (hi - lo) / 2;
+                        if (key_of(c, p, ch.values[mid]) >= lambda) lo = mid + 1;
+                        else hi = mid;
+                    }
+                    n = lo - start[c][p];
+                }
+                counts[c][p] = uint16_t(n);
+                kept += n;
+            }
+        }
+        truncate_into(pool, counts, m);
+        return kept;
+    };
+    auto measure = [&](uint64_t T, std::vector<uint8_t>& bytes) {
+        allocate(T);
+        bytes = write_material_memory(m, prm.write);
+        ++fit.files;
+        return uint64_t(bytes.size());
+    };
+
+    std::vector<uint8_t> best, trial;
+    const uint64_t empty = measure(0, best);
+    fit.empty_bytes = empty;
+    if (empty > prm.budget_bytes)
+        throw std::invalid_argument("a budget of " + std::to_string(prm.budget_bytes) + " bytes is below the " +
+                                    std::to_string(empty) +
+                                    " bytes of this file with no coefficients at all (dictionaries, metadata, "
+                                    "normalisation, per-patch membership and counts)");
+    // Search the largest T whose file fits: lo always fits (its bytes are in `best`), hi never does.
+    // The size grows about linearly with T (5 bytes a coefficient before zstd), so each step
+    // interpolates between the two ends, falling back to halving when that does not shrink the
+    // interval fast enough; the real size decides every step, so the result never exceeds the budget.
+    uint64_t lo = 0, hi = total + 1, size_lo = empty, size_hi = 0;
+    if (total > 0) {
+        const uint64_t s = measure(total, trial);
+        if (s <= prm.budget_bytes) {
+            lo = total;
+            size_lo = s;
+            best.swap(trial);
+            fit.pool_exhausted = true;
+        } else {
+            hi = total;
+            size_hi = s;
+        }
+    }
+    bool halve = false;
+    while (hi - lo > 1 && fit.files < prm.max_files) {
+        uint64_t mid;
+        if (!halve && size_hi > size_lo) {
+            const double f = double(prm.budget_bytes - size_lo) / double(size_hi - size_lo);
+            mid = lo + uint64_t(f * double(hi - lo));
+        } else {
+            mid = lo + (hi - lo) / 2;
+        }
+        mid = std::min(std::max(mid, lo + 1), hi - 1);
+        const uint64_t before = hi - lo;
+        const uint64_t s = measure(mid, trial);
+        if (s <= prm.budget_bytes) {
+            lo = mid;
+            size_lo = s;
+            best.swap(trial);
+        } else {
+            hi = mid;
+            size_hi = s;
+        }
+        // Interpolation can creep from one side; halve next when the interval did not at least halve.
+        halve = !halve && (hi - lo) * 2 > before;
+    }
+    fit.coefficients = allocate(lo);
+    fit.threshold = lo == 0 ? 0.0 : keys[lo - 1];
+    fit.bytes = std::move(best);
+    for (size_t c = 0; c < C; ++c)
+        for (uint32_t p = 0; p < P; ++p)
+            if (counts[c][p] > 0 && counts[c][p] == pool.channels[c].counts[p] &&
+                counts[c][p] == pool.channels[c].tau)
+                ++fit.whole_lists;
+    fit.material = std::move(m);
+    return fit;
+}
+
+std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
+                                            const Material& decoded, const std::vector<uint32_t>& slot,
+                                            const PatchReader& read, uint32_t batch) {
+    if (batch == 0) throw std::invalid_argument("batch = 0 patches");
+    const size_t C = decoded.channels.size();
+    if (slot.size() != C) throw std::invalid_argument("decoded_quality: one slot per channel expected");
+    const Shape shape = decoded.shape();
+    const uint64_t N = shape.size();
+    const uint32_t P = decoded.patch_count(), px_count = decoded.patches_x();
+    std::vector<std::unique_ptr<Kernels>> kernels;
+    std::vector<std::vector<uint64_t>> start(C);
+    for (size_t c = 0; c < C; ++c) {
+        if (slot[c] > 2) throw std::invalid_argument("decoded_quality: channel slot > 2");
+        kernels.push_back(make_kernels());
+        kernels.back()->set_ensemble(decoded.channels[c].ensemble);
+        start[c].assign(1, 0);
+        for (uint16_t n : decoded.channels[c].counts) start[c].push_back(start[c].back() + n);
+    }
+    std::vector<float> buf[3];
+    for (size_t c = 0; c < C; ++c) buf[slot[c]].resize(uint64_t(batch) * N);
+    std::vector<float> S(uint64_t(batch) * N), R(uint64_t(batch) * N);
+    std::vector<double> err(C, 0), energy(C, 0);
+    std::vector<uint32_t> reached(C, 0);
+    uint64_t elements = 0;
+    for (uint32_t first = 0; first < P; first += batch) {
+        const uint32_t n = std::min(batch, P - first);
+        float* const ptrs[3] = {buf[0].empty() ? nullptr : buf[0].data(), buf[1].empty() ? nullptr : buf[1].data(),
+                                buf[2].empty() ? nullptr : buf[2].data()};
+        read(first, n, ptrs);
+        for (size_t c = 0; c < C; ++c) {
+            const SparseChannel& ch = decoded.channels[c];
+            std::fill(S.begin(), S.begin() + uint64_t(n) * N, 0.f);
+            for (uint32_t i = 0; i < n; ++i)
+                for (uint64_t q = start[c][first + i]; q < start[c][first + i + 1]; ++q)
+                    S[uint64_t(i) * N + ch.locations[q]] = half_to_float(ch.values[q]);
+            kernels[c]->reconstruct(S.data(), ch.membership.data() + first, n, R.data());
+            for (uint32_t i = 0; i < n; ++i) {
+                const uint32_t p = first + i, px = p % px_count, py = p / px_count;
+                const uint32_t wx = std::min(shape.m1, decoded.width - px * shape.m1);
+                const uint32_t wy = std::min(shape.m2, decoded.height - py * shape.m2);
+                const float* x = ptrs[slot[c]] + uint64_t(i) * N;
+                const float* r = R.data() + uint64_t(i) * N;
+                double e = 0, en = 0;
+                for (uint32_t v = 0; v < shape.nV; ++v)
+                    for (uint32_t l = 0; l < shape.nL; ++l)
+                        for (uint32_t i2 = 0; i2 < wy; ++i2)
+                            for (uint32_t i1 = 0; i1 < wx; ++i1) {
+                                const uint64_t idx = shape.index(i1, i2, l, v);
+                                const double d = double(x[idx]) - double(r[idx]);
+                                e += d * d;
+                                en += double(x[idx]) * x[idx];
+                            }
+                const uint64_t count = uint64_t(wx) * wy * shape.nL * shape.nV;
+                err[c] += e;
+                energy[c] += en;
+                reached[c] += e <= double(ch.epsilon) * double(count) ? 1 : 0;
+                if (c == 0) elements += count;
+            }
+        }
+    }
+    std::vector<ChannelQuality> q(C);
+    for (size_t c = 0; c < C; ++c) {
+        q[c].mean_error = elements ? err[c] / double(elements) : 0;
+        q[c].mean_energy = elements ? energy[c] / double(elements) : 0;
+        q[c].reached = reached[c];
+    }
+    return q;
+}
+
+}  // namespace btfz::engine
