@@ -27,7 +27,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Multiply-adds per second of one core in scalar float code, the kind of code the evaluator is
+// Multiply-add pairs per second of one core in scalar float code, the kind of code the evaluator is
 // (every term gathers its four dictionary entries, so it does not vectorise): eight independent
 // chains so that latency does not bind. Not vectorised, so the figure is the scalar ceiling.
 #if defined(__GNUC__) && !defined(__clang__)
@@ -128,18 +128,21 @@ struct Row {  // one way of evaluating (sampled or Eq. 1) at one tau
 
 int bench_decode(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-vulkan"});
-    a.allow_only({"json", "help", "device", "shape", "dicts", "size", "seconds", "no-vulkan"});
+    a.allow_only({"json", "help", "device", "shape", "dicts", "size", "seconds", "queries", "no-vulkan"});
     if (a.has("help")) {
         std::printf("btfz bench decode [--shape 10x10x151x151] [--dicts 8] [--size 100] [--seconds 0.3]\n"
-                    "                  [--device SEL] [--no-vulkan] [--json]\n"
+                    "                  [--queries frame|random] [--device SEL] [--no-vulkan] [--json]\n"
                     "Texel evaluations (linear RGB of one texel at one light and view) per second at tau 32,32,32\n"
                     "and 885,64,64 (every patch full): on the CPU through the C API (btfz_eval_* one query per call\n"
                     "on one thread; btfz_eval_*_batch on one thread and on all), and on a Vulkan device through\n"
                     "btfz_decode.glsl (engine::GpuDecoder: upload of the queries and readback included), at sampled\n"
                     "directions and with Eq. 1 interpolation (4 taps). Beside each: the work per evaluation\n"
-                    "(4 multiply-adds per coefficient term and tap), the bound from the ceilings measured in this\n"
-                    "run (CPU: scalar multiply-add rate of one core x threads; device: the engine's GEMM GFLOP/s,\n"
-                    "2 FLOP per multiply-add), the ratio, and milliseconds per 1920x1080 frame of evaluations.\n");
+                    "(FLOP: 5 per coefficient term sampled, 12 per term with Eq. 1's taps), the bound from the\n"
+                    "ceilings measured in this run (CPU: scalar multiply+add rate of one core x threads; device:\n"
+                    "the engine's GEMM GFLOP/s), the ratio, and milliseconds per 1920x1080 frame of evaluations.\n"
+                    "Queries: random texels; --queries frame (default) keeps the light and view of 4096 queries in\n"
+                    "a row, as a frame lit by one light and seen from afar does; random draws them per query (every\n"
+                    "term then reads dictionary rows that are rarely in cache: the worst case).\n");
         return 0;
     }
     const std::string shape = a.get("shape", "10x10x151x151");
@@ -153,6 +156,9 @@ int bench_decode(const Argv& argv) {
     if (size < 1 || size > 4096) throw cli::UsageError("--size must be 1..4096 texels");
     if (!(min_s > 0 && min_s <= 60)) throw cli::UsageError("--seconds must be in (0, 60]");
     const bool json = a.has("json");
+    const std::string qmode = a.get("queries", "frame");
+    if (qmode != "frame" && qmode != "random") throw cli::UsageError("--queries must be frame or random");
+    const size_t run = qmode == "frame" ? 4096 : 1;  // queries sharing one light and view
 
     BenchTargets t = bench_targets(a);
     const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
@@ -164,8 +170,8 @@ int bench_decode(const Argv& argv) {
     std::vector<std::vector<uint32_t>> taus = {{32, 32, 32}, {885, 64, 64}};
     std::string json_rows;
     if (!json)
-        std::printf("decode of %ux%u texels, shape %ux%ux%ux%u, K = %u\nCPU: %u threads, scalar multiply-add %.2f G/s per core; device: %s%s\n",
-                    size, size, s.m1, s.m2, s.nL, s.nV, K, hw, madd * 1e-9, dev.c_str(),
+        std::printf("decode of %ux%u texels, shape %ux%ux%ux%u, K = %u, %s queries\nCPU: %u threads, scalar multiply+add %.2f GFLOP/s per core; device: %s%s\n",
+                    size, size, s.m1, s.m2, s.nL, s.nV, K, qmode.c_str(), hw, 2.0 * madd * 1e-9, dev.c_str(),
                     t.vulkan ? (", GEMM " + std::to_string(gemm).substr(0, 6) + " GFLOP/s").c_str() : "");
     for (const auto& tau : taus) {
         for (uint32_t x : tau)
@@ -185,6 +191,15 @@ int bench_decode(const Argv& argv) {
         for (size_t i = 0; i < pool; ++i) {
             sq[i] = btfz_sample_query{uint32_t(rng() % size), uint32_t(rng() % size), uint32_t(rng() % s.nL), uint32_t(rng() % s.nV)};
             dq[i] = btfz_direction_query{sq[i].x, sq[i].y, th(rng), ph(rng), th(rng), ph(rng)};
+            if (i % run != 0) {  // the directions of the run's first query
+                const size_t f0 = i - i % run;
+                sq[i].light = sq[f0].light;
+                sq[i].view = sq[f0].view;
+                dq[i].light_theta = dq[f0].light_theta;
+                dq[i].light_phi = dq[f0].light_phi;
+                dq[i].view_theta = dq[f0].view_theta;
+                dq[i].view_phi = dq[f0].view_phi;
+            }
         }
         std::vector<float> out(3 * pool);
         auto chunks = [pool](size_t n, auto&& body) {
@@ -241,26 +256,30 @@ int bench_decode(const Argv& argv) {
             r[1].gpu = gpu(true);
         }
         for (int mode = 0; mode < 2; ++mode) {
-            const uint64_t ops = 4 * terms * (mode ? 4 : 1);  // multiply-adds per evaluation
-            const double cpu_bound = madd / double(ops), threads_bound = cpu_bound * hw;
-            const double gpu_bound = gemm * 1e9 / (2.0 * double(ops));
+            // FLOPs per evaluation as the CPU evaluator performs them: sampled, 4 multiplies and an
+            // add per term; Eq. 1, 12 per term (the four taps share s U1 U2 and the U3 factors:
+            // 2 + 2 multiplies, then a multiply and an add per tap). The include does about 21 per
+            // term in both modes (one generic two-by-two-tap loop), so the device ratio is conservative.
+            const uint64_t ops = terms * (mode ? 12 : 5);
+            const double cpu_bound = 2.0 * madd / double(ops), threads_bound = cpu_bound * hw;
+            const double gpu_bound = gemm * 1e9 / double(ops);
             const Row& w = r[mode];
             const char* name = mode ? "eq1" : "sampled";
             if (json) {
                 char buf[1600];
                 std::snprintf(buf, sizeof buf,
-                              "%s{\"tau\": [%u, %u, %u], \"mode\": \"%s\", \"ops_per_eval\": %llu, "
+                              "%s{\"tau\": [%u, %u, %u], \"mode\": \"%s\", \"queries\": \"%s\", \"ops_per_eval\": %llu, "
                               "\"cpu_evals_per_s\": %.1f, \"cpu_batch_evals_per_s\": %.1f, \"cpu_threads_evals_per_s\": %.1f, "
                               "\"gpu_evals_per_s\": %.1f, \"cpu_bound_evals_per_s\": %.1f, \"cpu_threads_bound_evals_per_s\": %.1f, "
                               "\"gpu_bound_evals_per_s\": %.1f, \"ratio_to_bound\": {\"cpu\": %.4f, \"cpu_batch\": %.4f, "
                               "\"cpu_threads\": %.4f, \"gpu\": %.4f}, \"ms_per_1080p_frame\": {\"cpu_threads\": %.2f, \"gpu\": %.2f}}",
-                              json_rows.empty() ? "" : ", ", tau[0], tau[1], tau[2], name, (unsigned long long)ops, w.single,
+                              json_rows.empty() ? "" : ", ", tau[0], tau[1], tau[2], name, qmode.c_str(), (unsigned long long)ops, w.single,
                               w.batch, w.threads, w.gpu, cpu_bound, threads_bound, gpu_bound, w.single / cpu_bound,
                               w.batch / cpu_bound, w.threads / threads_bound, gemm > 0 ? w.gpu / gpu_bound : 0.0,
                               1e3 * frame / w.threads, w.gpu > 0 ? 1e3 * frame / w.gpu : 0.0);
                 json_rows += buf;
             } else {
-                std::printf("\ntau %u,%u,%u %s: %llu multiply-adds per evaluation\n", tau[0], tau[1], tau[2],
+                std::printf("\ntau %u,%u,%u %s: %llu FLOP per evaluation\n", tau[0], tau[1], tau[2],
                             mode ? "Eq. 1 (4 taps)" : "sampled", (unsigned long long)ops);
                 std::printf("  CPU single calls, 1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.single, cpu_bound, w.single / cpu_bound);
                 std::printf("  CPU batch,        1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.batch, cpu_bound, w.batch / cpu_bound);
@@ -273,9 +292,9 @@ int bench_decode(const Argv& argv) {
         }
     }
     if (json)
-        std::printf("{\"device\": \"%s\", \"cpu_threads\": %u, \"cpu_madd_per_s\": %.4g, \"gpu_gemm_gflops\": %.3f, "
-                    "\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"size\": %u, \"results\": [%s]}\n",
-                    cli::json_escape(dev).c_str(), hw, madd, gemm, s.m1, s.m2, s.nL, s.nV, K, size, json_rows.c_str());
+        std::printf("{\"device\": \"%s\", \"cpu_threads\": %u, \"cpu_flops_per_s\": %.4g, \"gpu_gemm_gflops\": %.3f, "
+                    "\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"size\": %u, \"queries\": \"%s\", \"results\": [%s]}\n",
+                    cli::json_escape(dev).c_str(), hw, 2.0 * madd, gemm, s.m1, s.m2, s.nL, s.nV, K, size, qmode.c_str(), json_rows.c_str());
     return 0;
 }
 

@@ -24,6 +24,7 @@ struct TileChannel {
     std::vector<uint32_t> first;  // tile-local patch i: coefficients [first[i], first[i + 1])
     std::vector<uint32_t> locations;
     std::vector<uint16_t> values;
+    std::vector<btfz::Term> terms;  // the same coefficients decoded for the evaluator (when they fit)
 };
 struct TileSlot {
     bool resident = false;
@@ -183,6 +184,7 @@ int finish_open_streaming(std::unique_ptr<btfz::Reader> r, bool ensemble_ok, btf
         pv.count = tc.first[i + 1] - tc.first[i];
         pv.locations = tc.locations.data() + tc.first[i];
         pv.values = tc.values.data() + tc.first[i];
+        pv.terms = tc.terms.empty() ? nullptr : tc.terms.data() + tc.first[i];
         return true;
     });
     f->reader = std::move(r);
@@ -512,6 +514,10 @@ int btfz_load_tile(btfz_file* f, uint32_t tile, uint32_t max_coefficients) {
                 tc.values.insert(tc.values.end(), d.values.begin() + q, d.values.begin() + q + keep);
                 q += d.counts[i];
                 tc.first[i + 1] = uint32_t(tc.locations.size());
+            }
+            if (btfz::terms_fit(f->m.shape()) && !tc.locations.empty()) {
+                tc.terms.resize(tc.locations.size());
+                btfz::decode_terms(f->m.shape(), tc.locations.data(), tc.values.data(), tc.terms.size(), tc.terms.data());
             }
             slot.bytes += 3 * uint64_t(tc.membership.size()) + 5 * uint64_t(tc.locations.size());
             slot.ch.push_back(std::move(tc));

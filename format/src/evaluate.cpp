@@ -11,6 +11,23 @@
 
 namespace btfz {
 
+bool terms_fit(const Shape& s) {
+    return uint64_t(s.m1) * s.m1 <= 65536 && uint64_t(s.m2) * s.m2 <= 65536 && s.nL <= 65536 && s.nV <= 65536;
+}
+
+void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out) {
+    for (size_t q = 0; q < count; ++q) {
+        uint32_t idx = locations[q];  // i1 + m1 (i2 + m2 (l + nL v))
+        const uint32_t l1 = idx % s.m1; idx /= s.m1;
+        const uint32_t l2 = idx % s.m2; idx /= s.m2;
+        out[q].s = half_to_float(values[q]);
+        out[q].o1 = uint16_t(l1 * s.m1);
+        out[q].o2 = uint16_t(l2 * s.m2);
+        out[q].l3 = uint16_t(idx % s.nL);
+        out[q].l4 = uint16_t(idx / s.nL);
+    }
+}
+
 Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
     for (size_t c = 0; c < m.channels.size(); ++c) {
         const auto& counts = m.channels[c].counts;
@@ -18,6 +35,18 @@ Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
         for (size_t p = 0; p < counts.size(); ++p) first_[c][p + 1] = first_[c][p] + counts[p];
     }
     init();
+    if (terms_fit(m.shape()))
+        for (const SparseChannel& ch : m.channels) {
+            // Only well-formed channels (as every file the reader accepts); others keep the plain path.
+            bool ok = ch.locations.size() == ch.values.size();
+            for (uint32_t x : ch.locations) ok = ok && x < m.shape().size();
+            std::vector<Term> t;
+            if (ok) {
+                t.resize(ch.locations.size());
+                decode_terms(m.shape(), ch.locations.data(), ch.values.data(), t.size(), t.data());
+            }
+            terms_.push_back(std::move(t));
+        }
 }
 
 Evaluator::Evaluator(const Material& m, PatchLookup lookup) : m_(m), lookup_(std::move(lookup)) { init(); }
@@ -32,6 +61,19 @@ void Evaluator::init() {
     div_nL_ = Divider(uint32_t(m_.lights.size()));
     light_vec_ = direction_vectors(m_.lights);
     view_vec_ = direction_vectors(m_.views);
+    const uint64_t nL = m_.lights.size(), nV = m_.views.size();
+    for (const SparseChannel& ch : m_.channels) {
+        const Ensemble& e = ch.ensemble;
+        std::vector<float> a(e.mode[2].size()), b(e.mode[3].size());
+        for (uint64_t k = 0; k < e.K && (k + 1) * nL * nL <= a.size(); ++k)
+            for (uint64_t r = 0; r < nL; ++r)
+                for (uint64_t c = 0; c < nL; ++c) a[k * nL * nL + r * nL + c] = e.mode[2][k * nL * nL + c * nL + r];
+        for (uint64_t k = 0; k < e.K && (k + 1) * nV * nV <= b.size(); ++k)
+            for (uint64_t r = 0; r < nV; ++r)
+                for (uint64_t c = 0; c < nV; ++c) b[k * nV * nV + r * nV + c] = e.mode[3][k * nV * nV + c * nV + r];
+        t3_.push_back(std::move(a));
+        t4_.push_back(std::move(b));
+    }
 }
 
 PatchView Evaluator::view(size_t c, uint32_t p) const {
@@ -48,6 +90,7 @@ PatchView Evaluator::view(size_t c, uint32_t p) const {
     pv.count = uint32_t(first_[c][p + 1] - q0);
     pv.locations = ch.locations.data() + q0;
     pv.values = ch.values.data() + q0;
+    if (c < terms_.size() && !terms_[c].empty()) pv.terms = terms_[c].data() + q0;
     return pv;
 }
 
@@ -69,16 +112,26 @@ float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v)
     const uint32_t i1 = x % m1, i2 = y % m2;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
-    const float* U3 = &e.mode[2][size_t(k) * nL * nL];
-    const float* U4 = &e.mode[3][size_t(k) * nV * nV];
+    // Row l of U(3,k) and row v of U(4,k), contiguous (t3_, t4_).
+    const float* U3l = &t3_[c][(size_t(k) * nL + l) * nL];
+    const float* U4v = &t4_[c][(size_t(k) * nV + v) * nV];
     float sum = 0;
+    if (pv.terms) {
+        const float* V1 = U1 + i1;
+        const float* V2 = U2 + i2;
+        for (uint32_t q = 0; q < pv.count; ++q) {
+            const Term& t = pv.terms[q];
+            sum += t.s * V1[t.o1] * V2[t.o2] * U3l[t.l3] * U4v[t.l4];  // the same products as below
+        }
+        return sum;
+    }
     for (uint32_t q = 0; q < pv.count; ++q) {
         const uint32_t idx = pv.locations[q];
         const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
         const uint32_t r2 = div_m2_.quot(r1), l2 = r1 - r2 * m2;
         const uint32_t l4 = div_nL_.quot(r2), l3 = r2 - l4 * nL;
         // Column-major U(j,k)[row, atom] = mode[j][k n^2 + atom n + row] (model.hpp).
-        sum += half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3[size_t(l3) * nL + l] * U4[size_t(l4) * nV + v];
+        sum += half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3l[l3] * U4v[l4];
     }
     return sum;
 }
@@ -92,22 +145,40 @@ void Evaluator::values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], c
     const uint32_t i1 = x % m1, i2 = y % m2;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
-    const float* U3 = &e.mode[2][size_t(k) * nL * nL];
-    const float* U4 = &e.mode[3][size_t(k) * nV * nV];
+    const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];
+    const float* U3b = &t3_[c][(size_t(k) * nL + l[1]) * nL];
+    const float* U4a = &t4_[c][(size_t(k) * nV + v[0]) * nV];
+    const float* U4b = &t4_[c][(size_t(k) * nV + v[1]) * nV];
     float s00 = 0, s01 = 0, s10 = 0, s11 = 0;
+    if (pv.terms) {
+        const float* V1 = U1 + i1;
+        const float* V2 = U2 + i2;
+        for (uint32_t q = 0; q < pv.count; ++q) {
+            const Term& t = pv.terms[q];
+            const float b = t.s * V1[t.o1] * V2[t.o2];
+            const float a0 = b * U3a[t.l3], a1 = b * U3b[t.l3];
+            s00 += a0 * U4a[t.l4];
+            s01 += a0 * U4b[t.l4];
+            s10 += a1 * U4a[t.l4];
+            s11 += a1 * U4b[t.l4];
+        }
+        out[0][0] = s00;
+        out[0][1] = s01;
+        out[1][0] = s10;
+        out[1][1] = s11;
+        return;
+    }
     for (uint32_t q = 0; q < pv.count; ++q) {
         const uint32_t idx = pv.locations[q];
         const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
         const uint32_t r2 = div_m2_.quot(r1), l2 = r1 - r2 * m2;
         const uint32_t l4 = div_nL_.quot(r2), l3 = r2 - l4 * nL;
         const float b = half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2];
-        const float* u3 = U3 + size_t(l3) * nL;
-        const float* u4 = U4 + size_t(l4) * nV;
-        const float a0 = b * u3[l[0]], a1 = b * u3[l[1]];
-        s00 += a0 * u4[v[0]];
-        s01 += a0 * u4[v[1]];
-        s10 += a1 * u4[v[0]];
-        s11 += a1 * u4[v[1]];
+        const float a0 = b * U3a[l3], a1 = b * U3b[l3];
+        s00 += a0 * U4a[l4];
+        s01 += a0 * U4b[l4];
+        s10 += a1 * U4a[l4];
+        s11 += a1 * U4b[l4];
     }
     out[0][0] = s00;
     out[0][1] = s01;

@@ -1,6 +1,6 @@
 # cmake -DBTFZ=path/to/btfz -P bench_json.cmake: runs a short `btfz bench decode --json` and checks
-# its keys and the work per evaluation (4 multiply-adds per coefficient term and tap: tau 32,32,32
-# gives 4 x 96 = 384 sampled and 1536 with Eq. 1's 4 taps; 885,64,64 gives 4052 and 16208).
+# its keys and the work per evaluation (FLOP: 5 per coefficient term sampled, 12 with Eq. 1's four
+# taps: tau 32,32,32 is 96 terms, 480 and 1152; 885,64,64 is 1013 terms, 5065 and 12156).
 execute_process(COMMAND ${BTFZ} bench decode --json --seconds 0.01 --size 20 --shape 10x10x31x31 --dicts 2
                 RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(NOT rc EQUAL 0)
@@ -11,7 +11,7 @@ string(JSON n LENGTH "${out}" results)
 if(NOT n EQUAL 4)
   message(FATAL_ERROR "expected 4 results (2 tau x sampled/eq1), got ${n}: ${out}")
 endif()
-set(want_ops 384 1536 4052 16208)
+set(want_ops 480 1152 5065 12156)
 math(EXPR last "${n} - 1")
 foreach(i RANGE ${last})
   string(JSON ops GET "${out}" results ${i} ops_per_eval)

@@ -13,13 +13,26 @@
 
 namespace btfz {
 
+// One coefficient decoded for evaluation: the value as float and the location's four indices
+// (spec 6.6) as the offsets the formula reads: o1 = l1 m1, o2 = l2 m2 (column starts in U(1), U(2)),
+// l3, l4. 12 bytes, where the file stores 5: the decode then costs nothing per evaluation.
+struct Term {
+    float s;
+    uint16_t o1, o2, l3, l4;
+};
+// Whether a shape's indices fit Term (m1^2, m2^2, nL, nV at most 65536).
+bool terms_fit(const Shape& s);
+// Terms of `count` coefficients of a channel of shape s (terms_fit(s) must hold).
+void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out);
+
 // The coefficients of one patch of one channel: membership k and `count` (location, fp16 value)
-// pairs, by decreasing |value| (spec 6.6).
+// pairs, by decreasing |value| (spec 6.6); `terms`, when not null, the same coefficients decoded.
 struct PatchView {
     uint32_t k = 0;
     uint32_t count = 0;
     const uint32_t* locations = nullptr;
     const uint16_t* values = nullptr;
+    const Term* terms = nullptr;
 };
 
 // A texel whose patch is not in memory (streaming: its tile was not loaded).
@@ -72,6 +85,11 @@ private:
     int slot_[3] = {-1, -1, -1};                // channel index of Y, U, V (or R, G, B)
     Divider div_m1_, div_m2_, div_nL_;
     std::vector<std::array<float, 3>> light_vec_, view_vec_;  // unit vectors of the direction tables
+    // Per channel, modes 3 and 4 transposed: t3_[c][k nL^2 + l nL + l3] = U(3,k)[l, l3]. A query
+    // fixes l and v, so its terms read one contiguous row (a few cache lines) instead of one line
+    // per atom l3 spread over the whole matrix; the values are the same floats.
+    std::vector<std::vector<float>> t3_, t4_;
+    std::vector<std::vector<Term>> terms_;  // whole materials: per channel, in patch order (first_)
 };
 
 }  // namespace btfz
