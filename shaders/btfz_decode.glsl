@@ -65,52 +65,101 @@ float btfz_half(uint word_base, uint i) {
     return (i & 1u) == 0u ? h.x : h.y;
 }
 uint btfz_byte(uint word_base, uint i) { return (BTFZ_WORD(word_base + (i >> 2)) >> (8u * (i & 3u))) & 255u; }
+// The u24 location i (spec 6.6): bytes 3i..3i+2 of the packed stream, from at most two words.
 uint btfz_location(uint word_base, uint i) {
     uint b = 3u * i;
-    return btfz_byte(word_base, b) | (btfz_byte(word_base, b + 1u) << 8) | (btfz_byte(word_base, b + 2u) << 16);
+    uint w = word_base + (b >> 2), sh = 8u * (b & 3u);
+    uint lo = BTFZ_WORD(w) >> sh;
+    return (sh <= 8u ? lo : lo | (BTFZ_WORD(w + 1u) << (32u - sh))) & 0xFFFFFFu;
+}
+// q = n / d and r = n % d for n < 2^24, d >= 1, through the reciprocal inv = 1 / d: the float
+// quotient is off by a few units at most (inv need not be correctly rounded), a second pass on the
+// remainder removes that, a last step the rounding of floor. Integer division costs far more than
+// a coefficient's arithmetic on most GPUs and on software rasterisers.
+uint btfz_divmod(uint n, uint d, float inv, out uint r) {
+    uint q = uint(float(n) * inv);
+    int rr = int(n) - int(q * d);
+    int dq = int(floor(float(rr) * inv));
+    q = uint(int(q) + dq);
+    rr -= dq * int(d);
+    if (rr < 0) { q -= 1u; rr += int(d); }
+    else if (rr >= int(d)) { q += 1u; rr -= int(d); }
+    r = uint(rr);
+    return q;
 }
 float btfz_f(uint i) { return uintBitsToFloat(BTFZ_WORD(i)); }
 bool btfz_has(uint slot) { return BTFZ_WORD(BTFZ_GPU_CHANNEL_BASE + BTFZ_GPU_CHANNEL_STRIDE * slot + BTFZ_GPU_CH_PRESENT) != 0u; }
 
-// Coefficient-space evaluation of one channel: sum over the pt's coefficients of
-// s * U1[i1,l1] * U2[i2,l2] * sum_{a,b} wl[a] wv[b] sc[a][b] U3[l_a,l3] U4[v_b,l4]; with one light and
-// one view of weight 1 and sc = 1 this is the plain texel value (spec section 8.1), with two
-// of each it is Eq. 1 of the SparseBTF supplement.
-float btfz_eval(uint slot, uint x, uint y, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv, mat2 sc) {
+// Where the coefficients of texel (x, y)'s patch in one channel slot live (spec 8.4), and the
+// constants their loop needs.
+struct BtfzPatch {
+    uint dict, o1, o2, o3, o4;  // half-element offsets of dictionary k's four matrices (DICT order)
+    uint first, last, locs, vals;
+    uint m1, m2, nL, nV, i1, i2;
+    float inv1, inv2, invL;
+};
+BtfzPatch btfz_patch(uint slot, uint x, uint y) {
+    BtfzPatch p;
     uint ch = BTFZ_GPU_CHANNEL_BASE + BTFZ_GPU_CHANNEL_STRIDE * slot;
-    uint m1 = BTFZ_WORD(BTFZ_GPU_M1), m2 = BTFZ_WORD(BTFZ_GPU_M2);
-    uint nL = BTFZ_WORD(BTFZ_GPU_NL), nV = BTFZ_WORD(BTFZ_GPU_NV), K = BTFZ_WORD(BTFZ_GPU_K);
-    uint pt = x / m1 + BTFZ_WORD(BTFZ_GPU_PATCHES_X) * (y / m2);
-    uint i1 = x % m1, i2 = y % m2;
+    p.m1 = BTFZ_WORD(BTFZ_GPU_M1);
+    p.m2 = BTFZ_WORD(BTFZ_GPU_M2);
+    p.nL = BTFZ_WORD(BTFZ_GPU_NL);
+    p.nV = BTFZ_WORD(BTFZ_GPU_NV);
+    uint K = BTFZ_WORD(BTFZ_GPU_K);
+    uint pt = x / p.m1 + BTFZ_WORD(BTFZ_GPU_PATCHES_X) * (y / p.m2);
+    p.i1 = x % p.m1;
+    p.i2 = y % p.m2;
     uint k = btfz_byte(BTFZ_WORD(ch + BTFZ_GPU_CH_MEMBERSHIP), pt);
-    uint dict = BTFZ_WORD(ch + BTFZ_GPU_CH_DICT);
-    // Half-element offsets of the four modes' matrices of dictionary k.
-    uint o1 = k * m1 * m1;
-    uint o2 = K * m1 * m1 + k * m2 * m2;
-    uint o3 = K * (m1 * m1 + m2 * m2) + k * nL * nL;
-    uint o4 = K * (m1 * m1 + m2 * m2 + nL * nL) + k * nV * nV;
-    uint first = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt);
-    uint last = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt + 1u);
-    uint locs = BTFZ_WORD(ch + BTFZ_GPU_CH_LOCATIONS), vals = BTFZ_WORD(ch + BTFZ_GPU_CH_VALUES);
+    p.dict = BTFZ_WORD(ch + BTFZ_GPU_CH_DICT);
+    p.o1 = k * p.m1 * p.m1;
+    p.o2 = K * p.m1 * p.m1 + k * p.m2 * p.m2;
+    p.o3 = K * (p.m1 * p.m1 + p.m2 * p.m2) + k * p.nL * p.nL;
+    p.o4 = K * (p.m1 * p.m1 + p.m2 * p.m2 + p.nL * p.nL) + k * p.nV * p.nV;
+    p.first = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt);
+    p.last = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt + 1u);
+    p.locs = BTFZ_WORD(ch + BTFZ_GPU_CH_LOCATIONS);
+    p.vals = BTFZ_WORD(ch + BTFZ_GPU_CH_VALUES);
+    p.inv1 = 1.0 / float(p.m1);
+    p.inv2 = 1.0 / float(p.m2);
+    p.invL = 1.0 / float(p.nL);
+    return p;
+}
+
+// Coefficient-space evaluation of one channel: sum over the patch's coefficients of
+// s * U1[i1,l1] * U2[i2,l2] * sum_{a,b} wl[a] wv[b] sc[a][b] U3[l_a,l3] U4[v_b,l4] (spec 8.1 with
+// two lights and two views: Eq. 1 of the SparseBTF supplement, spec 8.3).
+float btfz_eval(uint slot, uint x, uint y, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv, mat2 sc) {
+    BtfzPatch p = btfz_patch(slot, x, y);
     float sum = 0.0;
-    for (uint q = first; q < last; ++q) {
-        uint loc = btfz_location(locs, q);
-        uint l1 = loc % m1; loc /= m1;
-        uint l2 = loc % m2; loc /= m2;
-        uint l3 = loc % nL;
-        uint l4 = loc / nL;
-        float u12 = btfz_half(dict, o1 + l1 * m1 + i1) * btfz_half(dict, o2 + l2 * m2 + i2);
-        float a0 = btfz_half(dict, o3 + l3 * nL + ls.x), a1 = btfz_half(dict, o3 + l3 * nL + ls.y);
-        float b0 = btfz_half(dict, o4 + l4 * nV + vs.x), b1 = btfz_half(dict, o4 + l4 * nV + vs.y);
+    for (uint q = p.first; q < p.last; ++q) {
+        uint l1, l2, l3;
+        uint loc = btfz_divmod(btfz_location(p.locs, q), p.m1, p.inv1, l1);
+        loc = btfz_divmod(loc, p.m2, p.inv2, l2);
+        uint l4 = btfz_divmod(loc, p.nL, p.invL, l3);
+        float u12 = btfz_half(p.dict, p.o1 + l1 * p.m1 + p.i1) * btfz_half(p.dict, p.o2 + l2 * p.m2 + p.i2);
+        uint r3 = p.o3 + l3 * p.nL, r4 = p.o4 + l4 * p.nV;
+        float a0 = btfz_half(p.dict, r3 + ls.x), a1 = btfz_half(p.dict, r3 + ls.y);
+        float b0 = btfz_half(p.dict, r4 + vs.x), b1 = btfz_half(p.dict, r4 + vs.y);
         float ang = wl.x * (wv.x * sc[0][0] * a0 * b0 + wv.y * sc[0][1] * a0 * b1) +
-                          wl.y * (wv.x * sc[1][0] * a1 * b0 + wv.y * sc[1][1] * a1 * b1);
-        sum += btfz_half(vals, q) * u12 * ang;
+                    wl.y * (wv.x * sc[1][0] * a1 * b0 + wv.y * sc[1][1] * a1 * b1);
+        sum += btfz_half(p.vals, q) * u12 * ang;
     }
     return sum;
 }
 
+// The plain texel value at sampled (l, v) (spec 8.1): one tap, so a loop of its own.
 float btfz_value(uint slot, uint x, uint y, uint l, uint v) {
-    return btfz_eval(slot, x, y, uvec2(l, l), vec2(1.0, 0.0), uvec2(v, v), vec2(1.0, 0.0), mat2(1.0, 0.0, 0.0, 0.0));
+    BtfzPatch p = btfz_patch(slot, x, y);
+    float sum = 0.0;
+    for (uint q = p.first; q < p.last; ++q) {
+        uint l1, l2, l3;
+        uint loc = btfz_divmod(btfz_location(p.locs, q), p.m1, p.inv1, l1);
+        loc = btfz_divmod(loc, p.m2, p.inv2, l2);
+        uint l4 = btfz_divmod(loc, p.nL, p.invL, l3);
+        sum += btfz_half(p.vals, q) * btfz_half(p.dict, p.o1 + l1 * p.m1 + p.i1) * btfz_half(p.dict, p.o2 + l2 * p.m2 + p.i2) *
+               btfz_half(p.dict, p.o3 + l3 * p.nL + l) * btfz_half(p.dict, p.o4 + l4 * p.nV + v);
+    }
+    return sum;
 }
 
 // Log-space channels -> linear RGB (undo YUV, then the log), spec section 8.2.
