@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <random>
 
 #include "btfz/btfz.h"
@@ -271,4 +273,31 @@ TEST_CASE("C API batch evaluation equals the single calls for any thread count")
     CHECK(btfz_eval_sampled_batch(s, in_tile, 2, out, 0) == BTFZ_ERROR_NOT_RESIDENT);
     CHECK(std::string(btfz_error_message()).find("query 1") != std::string::npos);
     btfz_close(s);
+}
+
+TEST_CASE("C API streaming from a file resolves an external ensemble; from memory it cannot") {
+    const std::string path = std::string(BTFZ_SOURCE_DIR) + "/spec/conformance/files/valid_external.btfz";
+    btfz_file* s = nullptr;
+    btfz_file* whole = nullptr;
+    REQUIRE(btfz_open_file_streaming(path.c_str(), nullptr, &s) == BTFZ_OK);
+    REQUIRE(btfz_open_file(path.c_str(), nullptr, &whole) == BTFZ_OK);
+    uint32_t tiles = 0;
+    REQUIRE(btfz_tile_count(s, &tiles) == BTFZ_OK);
+    for (uint32_t t = 0; t < tiles; ++t) REQUIRE(btfz_load_tile(s, t, BTFZ_ALL_COEFFICIENTS) == BTFZ_OK);
+    btfz_info in;
+    REQUIRE(btfz_get_info(whole, &in) == BTFZ_OK);
+    for (uint32_t y = 0; y < in.height; ++y)
+        for (uint32_t x = 0; x < in.width; ++x) {
+            float a[3], b[3];
+            REQUIRE(btfz_eval_direction(s, x, y, 0.4f, 0.3f, 0.9f, 2.f, a) == BTFZ_OK);
+            REQUIRE(btfz_eval_direction(whole, x, y, 0.4f, 0.3f, 0.9f, 2.f, b) == BTFZ_OK);
+            for (int k = 0; k < 3; ++k) REQUIRE(a[k] == b[k]);
+        }
+    btfz_close(s);
+    btfz_close(whole);
+    std::ifstream in_file(path, std::ios::binary);
+    const std::vector<uint8_t> bytes((std::istreambuf_iterator<char>(in_file)), std::istreambuf_iterator<char>());
+    REQUIRE(!bytes.empty());
+    CHECK(btfz_open_memory_streaming(bytes.data(), bytes.size(), nullptr, &s) == BTFZ_ERROR_ENSEMBLE);
+    CHECK(s == nullptr);
 }

@@ -6,7 +6,8 @@
  * owned by the handle; every pointer a btfz_get_* function hands out stays valid until btfz_close
  * and must not be freed. btfz_open_*_streaming read the header, index and metadata only; tiles are
  * then loaded and dropped on demand (spec 6.5), and evaluating a texel of a tile that is not
- * loaded returns BTFZ_ERROR_NOT_RESIDENT.
+ * loaded returns BTFZ_ERROR_NOT_RESIDENT. A whole handle holds about 23 bytes per coefficient
+ * (the streams as stored, the decoded model, the evaluator's 12-byte terms), a loaded tile about 18.
  * Threads: a handle may be used from several threads at once for the const (get/eval) functions;
  * btfz_load_tile, btfz_drop_tile, btfz_get_gpu_words and (on streaming handles) btfz_get_stream
  * must not run at the same time as any other call on the same handle.
