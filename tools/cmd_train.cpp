@@ -149,6 +149,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
+    "           [--no-log] [--no-yuv] [--no-normalize]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -175,10 +176,11 @@ const char* kTrainHelp =
 }  // namespace
 
 int train(const Argv& argv) {
-    cli::Args a(argv, {"help"});
+    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
-                  "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb"});
+                  "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "no-log",
+                  "no-yuv", "no-normalize"});
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
         return 0;
@@ -199,6 +201,11 @@ int train(const Argv& argv) {
     base.max_rounds = uint32_t(a.get_int("max-rounds", base.max_rounds));
     base.dict_tol = a.get_double("dict-tol", base.dict_tol);
     base.binary_tol = a.get_double("binary-tol", base.binary_tol);
+    // Pre-processing of the training data: compress must use the same steps for the ensemble to fit.
+    io::PreprocessOptions po;
+    po.log = !a.has("no-log");
+    po.yuv = !a.has("no-yuv");
+    po.normalize = !a.has("no-normalize");
     const std::string bs = a.get("beta-start", "auto");
     base.beta_start = bs == "auto" ? 0.0 : cli::Args::parse_double("beta-start", bs);
     if (bs != "auto" && !(base.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
@@ -308,7 +315,8 @@ int train(const Argv& argv) {
        << ",\"max_rounds\":" << base.max_rounds << ",\"dict_tol\":" << base.dict_tol
        << ",\"binary_tol\":" << base.binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(base.error_scale)
        << "\",\"beta_start\":" << base.beta_start << ",\"beta_scale\":" << base.beta_scale
-       << ",\"perturb\":" << base.perturb << "}";
+       << ",\"perturb\":" << base.perturb << ",\"log\":" << po.log << ",\"yuv\":" << po.yuv
+       << ",\"normalize\":" << po.normalize << "}";
     const std::string params_json = pj.str();
 
     engine::TrainCheckpoint ck;
@@ -338,7 +346,7 @@ int train(const Argv& argv) {
             patches = in[i].coded->material().patch_count();
         } else {
             std::fprintf(stderr, "statistics of %s ...\n", in[i].src->describe().c_str());
-            in[i].pre = io::compute_statistics(*in[i].src, io::PreprocessOptions{});
+            in[i].pre = io::compute_statistics(*in[i].src, po);
             in[i].stream = std::make_unique<io::PatchStream>(*in[i].src, in[i].pre, m1, m2);
             patches = in[i].stream->patch_count();
         }

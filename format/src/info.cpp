@@ -79,12 +79,16 @@ struct Summary {
 
 std::string fmt(const char* f, ...) __attribute__((format(printf, 1, 2)));
 std::string fmt(const char* f, ...) {
-    char b[512];
-    va_list a;
+    // Sized by a first vsnprintf: training metadata alone can be several KB (no fixed buffer).
+    va_list a, b;
     va_start(a, f);
-    std::vsnprintf(b, sizeof b, f, a);
+    va_copy(b, a);
+    const int n = std::vsnprintf(nullptr, 0, f, a);
     va_end(a);
-    return b;
+    std::string out(n > 0 ? size_t(n) : 0, '\0');
+    if (n > 0) std::vsnprintf(&out[0], size_t(n) + 1, f, b);
+    va_end(b);
+    return out;
 }
 using ull = unsigned long long;
 
