@@ -1,5 +1,6 @@
 // btfz compare: quality per byte of a .btfz against its source, beside the PCA baseline at the same
 // bytes (issue 8), with the seam score and colour error of issue 14. Definitions: engine/compare.hpp.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -19,13 +20,17 @@ namespace {
 
 const char* kHelp =
     "btfz compare SRC FILE.btfz [--json] [--pairs all|N] [--seed S] [--baseline pca]\n"
-    "             [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB] [--threads N] [--quiet]\n"
+    "             [--pca-transform LIST] [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB]\n"
+    "             [--threads N] [--quiet]\n"
     "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
     "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
-    "  --pairs        all (default) sampled light/view pairs, or N distinct random pairs (--seed, default 1)\n"
+    "  --pairs        all (default) sampled light/view pairs, or N distinct random pairs (--seed,\n"
+    "                 default 1; all when N is at least their number)\n"
     "  --baseline pca also a per-channel PCA / truncated SVD of SRC (texels x pairs) with fp16 factors\n"
     "                 at the same bytes: three colour transforms (rgb, logY-U/Y-V/Y, yuv-of-logRGB) x\n"
     "                 three rank allocations (weighted, eigenvalue, equal); the best PSNR is reported\n"
+    "  --pca-transform  the baseline's transforms to try, comma-separated (default all three; each\n"
+    "                 costs three Gram matrices and eigen-decompositions)\n"
     "  --heatmap      EXR with channel 'btfz' (and 'pca' with the baseline): per texel mean\n"
     "                 |clip(decoded) - clip(source)| over the evaluated pairs and R, G, B\n"
     "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
@@ -94,7 +99,7 @@ int compare(const Argv& argv) {
         return cli::kOk;
     }
     a.allow_only({"help", "json", "quiet", "pairs", "seed", "baseline", "heatmap", "memory-limit", "cache-mb",
-                  "threads"});
+                  "threads", "pca-transform"});
     if (a.positional().size() != 2) throw cli::UsageError("expected SRC and FILE.btfz");
     const std::string src_spec = a.positional()[0], path = a.positional()[1];
 
@@ -111,6 +116,26 @@ int compare(const Argv& argv) {
     if (a.has("baseline")) {
         if (a.get("baseline") != "pca") throw cli::UsageError("--baseline " + a.get("baseline") + ": only 'pca'");
         p.baseline = true;
+    }
+    if (a.has("pca-transform")) {
+        if (!p.baseline) throw cli::UsageError("--pca-transform needs --baseline pca");
+        p.pca.transforms.clear();
+        std::stringstream ss(a.get("pca-transform"));
+        std::string name;
+        while (std::getline(ss, name, ',')) {
+            bool found = false;
+            for (auto t : {engine::PcaTransform::LinearRgb, engine::PcaTransform::LogYRatioUV,
+                           engine::PcaTransform::YuvOfLogRgb})
+                if (name == engine::pca_transform_name(t)) {
+                    if (std::find(p.pca.transforms.begin(), p.pca.transforms.end(), t) == p.pca.transforms.end())
+                        p.pca.transforms.push_back(t);
+                    found = true;
+                }
+            if (!found)
+                throw cli::UsageError("--pca-transform: unknown transform '" + name +
+                                      "' (known: rgb, logY-U/Y-V/Y, yuv-of-logRGB)");
+        }
+        if (p.pca.transforms.empty()) throw cli::UsageError("--pca-transform: no transform given");
     }
     const long long mem = a.get_int("memory-limit", 3072), cache = a.get_int("cache-mb", 1024);
     if (mem <= 0 || mem > (1ll << 24)) throw cli::UsageError("--memory-limit: expected 1 to 16777216 MiB");

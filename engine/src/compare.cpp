@@ -214,9 +214,15 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
     f.bytes = bytes;
     f.bytes_per_texel = double(bytes) / double(T);
     f.latents_per_texel = f.bytes_per_texel / 2;
-    if (border_n > 0 && inside_n > 0 && inside[0] > 0 && inside[1] > 0) {
-        f.seam_decoded = (border[0] / double(border_n)) / (inside[0] / double(inside_n));
-        f.seam_source = (border[1] / double(border_n)) / (inside[1] / double(inside_n));
+    if (border_n > 0 && inside_n > 0) {
+        // An image flat inside its patches has infinite seams if it steps at a border, none (1)
+        // if it is flat everywhere.
+        auto ratio = [&](double b, double i) {
+            if (i > 0) return (b / double(border_n)) / (i / double(inside_n));
+            return b > 0 ? std::numeric_limits<double>::infinity() : 1.0;
+        };
+        f.seam_decoded = ratio(border[0], inside[0]);
+        f.seam_source = ratio(border[1], inside[1]);
         f.seam_score = f.seam_decoded - f.seam_source;
     } else {
         f.seam_decoded = f.seam_source = f.seam_score = nan;

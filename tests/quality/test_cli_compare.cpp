@@ -58,6 +58,12 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
     write_copy(spec, file);
     const Run r = run("compare " + spec + " " + file + " --json --pairs 30 --baseline pca --heatmap " +
                       (d / "err.exr").string());
+    // One transform: three candidates at most, all of it.
+    const Run one = run("compare " + spec + " " + file + " --json --pairs 5 --baseline pca --pca-transform logY-U/Y-V/Y");
+    INFO(one.out);
+    CHECK(one.rc == 0);
+    CHECK(one.out.find("\"transform\": \"logY-U/Y-V/Y\"") != std::string::npos);
+    CHECK(one.out.find("\"rgb\"") == std::string::npos);
     INFO(r.out);
     REQUIRE(r.rc == 0);
     for (const char* key : {"\"psnr_rgb\"", "\"psnr_log\"", "\"mre\"", "\"bytes\"", "\"bytes_per_texel\"",
@@ -107,6 +113,8 @@ TEST_CASE("cli compare: bad input gives a message, a non-zero exit and no output
         {"compare " + spec + " " + file + " --pairs some", 1, "not an integer"},
         {"compare " + spec + " " + file + " --baseline svd", 1, "only 'pca'"},
         {"compare " + spec + " " + file + " --heatmap x.png", 1, "only .exr"},
+        {"compare " + spec + " " + file + " --baseline pca --pca-transform rgb,hsv", 1, "unknown transform 'hsv'"},
+        {"compare " + spec + " " + file + " --pca-transform rgb", 1, "needs --baseline pca"},
         {"compare " + spec, 1, "expected SRC and FILE.btfz"},
         {"compare " + spec + " " + file + " --bogus 1", 1, "unknown option --bogus"},
         // 300 texels < 625 pairs: a 300 x 300 Gram, 0.7 MiB, twice that above 1 MiB.

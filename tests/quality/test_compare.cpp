@@ -162,6 +162,15 @@ TEST_CASE("compare: seam score 0 for a source against itself, large for planted 
     });
     INFO("source " << planted.seam_source << ", decoded " << planted.seam_decoded);
     CHECK(planted.seam_score > 1.0);
+    // Flat inside every patch, stepping at borders: infinite seams; flat everywhere: none.
+    const auto blocks = engine::measure(img, pairs, peak, 10, 10, 1, [&](uint32_t, const float*, float* out) {
+        for (uint64_t i = 0; i < 3 * T; ++i) out[i] = float(peak) * (0.3f + offset[(i % T % 30) / 10 + 3 * (i % T / 300)]);
+    });
+    CHECK(std::isinf(blocks.seam_decoded));
+    const auto flat = engine::measure(img, pairs, peak, 10, 10, 1,
+                                      [&](uint32_t, const float*, float* out) { std::fill(out, out + 3 * T, 0.1f); });
+    CHECK(flat.seam_decoded == 1.0);
+    CHECK(flat.seam_score == Approx(1.0 - self.seam_source));
 }
 
 TEST_CASE("compare: the exact percentile of two radix passes equals sorting") {

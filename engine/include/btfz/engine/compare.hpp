@@ -17,6 +17,8 @@
 //              texels a, b (4-neighbourhood) on opposite sides of a patch border, divided by the
 //              same mean over neighbours inside one patch, the sums taken over all evaluated pairs;
 //              seam_score = that of D minus that of S (0: no seams beyond the material's own).
+//              An image flat inside patches scores infinity if it steps at a border, else 1; the
+//              score is NaN when the grid has no border or no interior (one patch, patches of 1).
 //   colour     CIE u'v' of clip(RGB) read as linear Rec. 709 / sRGB primaries (D65): XYZ by the
 //              sRGB matrix, u' = 4X / (X + 15Y + 3Z), v' = 9Y / (X + 15Y + 3Z). colour_error is the
 //              mean Euclidean u'v' distance over samples whose luminance Y is at least 1e-3 peak in
