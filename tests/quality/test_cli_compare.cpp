@@ -92,6 +92,31 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
     CHECK(t.out.find("btfz     PSNR") != std::string::npos);
 }
 
+TEST_CASE("cli compare: a material naming an external ensemble counts its fp16 dictionaries") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("compare_external");
+    const std::string spec = "synth:leather,size=6x4,sampling=small";
+    auto src = io::open_source(spec);
+    std::vector<std::vector<float>> rgb(625, std::vector<float>(3 * 24));
+    for (uint32_t j = 0; j < 625; ++j) src->read_image(j % 25, j / 25, rgb[j].data());
+    const Material m = btfz_quality::identity_material(6, 4, 2, 2, src->lights(), src->views(), rgb);
+    EnsembleSet e;
+    for (const auto& c : m.channels) e.channels.push_back(EnsembleChannel{c.name, c.tau, c.epsilon, c.ensemble});
+    const std::string ens = (d / "ens.btfz").string(), file = (d / "m.btfz").string();
+    write_ensemble(ens, e);
+    WriteOptions opt;
+    opt.external_ensemble = ens;
+    write_material(file, m, opt);
+    const Run r = run("compare " + spec + " " + file + " --json --pairs 3");
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    // K = 1 per channel: 2^2 + 2^2 + 25^2 + 25^2 = 1258 fp16 values, 3 channels.
+    const uint64_t dict = 3 * 2 * 1258, size = fs::file_size(file);
+    CHECK(r.out.find("\"external_dictionary_bytes\": " + std::to_string(dict)) != std::string::npos);
+    CHECK(r.out.find("\"bytes\": " + std::to_string(size + dict)) != std::string::npos);
+    CHECK(r.out.find("\"file_bytes\": " + std::to_string(size)) != std::string::npos);
+}
+
 TEST_CASE("cli compare: bad input gives a message, a non-zero exit and no output file") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const auto d = scratch("compare_bad");
