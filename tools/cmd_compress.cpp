@@ -287,6 +287,30 @@ int compress(const Argv& argv) {
     wo.tile_patches_y = ty;
     if (link) wo.external_ensemble = a.get("ensemble");
 
+    uint32_t batch = a.has("batch") ? uint32_t(a.get_int("batch", 1))
+                                    : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
+    if (batch < 1) throw cli::UsageError("--batch must be >= 1");
+    batch = std::min(batch, P);
+
+    std::unique_ptr<engine::Backend> dev;
+    if (!a.has("reference")) dev = std::make_unique<engine::Backend>(a.get("device"));
+    auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
+    // Writer settings (META); with a budget they take part in the size, so they are known first.
+    auto settings_json = [&](uint32_t tau_max) {
+        std::ostringstream o;
+        o << "{\"source\": \"" << cli::json_escape(src->describe()) << "\", \"device\": \""
+          << cli::json_escape(dev ? dev->name() : std::string("cpu-reference")) << "\", \"ensemble\": \""
+          << cli::json_escape(from_file ? a.get("ensemble") : "random orthonormal, seed " + std::to_string(seed))
+          << "\", \"epsilon\": " << eps << ", \"early_stop\": " << (a.has("no-early-stop") ? "false" : "true")
+          << ", \"batch\": " << batch;
+        if (budgeted)
+            o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_weights\": ["
+              << num(weights[0]) << ", " << num(weights[1]) << ", " << num(weights[2]) << "]";
+        o << "}";
+        return o.str();
+    };
+    m.settings = settings_json(0);
+
     // Budget: the file with no coefficients must fit; the candidates per patch and channel follow from
     // what the budget leaves (formula bytes, 5 per coefficient), with room for the allocation to give
     // some patches and channels several times the mean.
@@ -322,7 +346,8 @@ int compress(const Argv& argv) {
         tau_max = tau_max_flag ? uint32_t(tau_max_flag)
                                : uint32_t(std::max(16.0, std::min(65535.0, std::ceil(6.0 * mean))));
         tau_max = uint32_t(std::min<uint64_t>(tau_max, N));
-        const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 14;
+        // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate.
+        const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 16;
         if (pool_bytes > (uint64_t(8) << 30))
             throw std::invalid_argument(src->describe() + ": " + std::to_string(P) + " patches x " +
                                         std::to_string(plan.size()) + " channels x tau_max " +
@@ -330,16 +355,9 @@ int compress(const Argv& argv) {
                                         std::to_string(pool_bytes >> 20) +
                                         " MiB, beyond the 8 GiB in-memory limit; lower --budget-tau-max or the budget");
         for (auto& cp : plan) cp.params.tau = tau_max;
+        m.settings = settings_json(tau_max);
     }
 
-    uint32_t batch = a.has("batch") ? uint32_t(a.get_int("batch", 1))
-                                    : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
-    if (batch < 1) throw cli::UsageError("--batch must be >= 1");
-    batch = std::min(batch, P);
-
-    std::unique_ptr<engine::Backend> dev;
-    if (!a.has("reference")) dev = std::make_unique<engine::Backend>(a.get("device"));
-    auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
     auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
         stream.read(first, count, out[0], out[1], out[2]);
     };
@@ -352,18 +370,6 @@ int compress(const Argv& argv) {
     std::vector<engine::ChannelQuality> quality;
     m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, progress, &quality);
     if (!quiet) std::fprintf(stderr, "\n");
-    std::ostringstream settings;
-    settings << "{\"source\": \"" << cli::json_escape(src->describe()) << "\", \"device\": \""
-             << cli::json_escape(dev ? dev->name() : std::string("cpu-reference")) << "\", \"ensemble\": \""
-             << cli::json_escape(from_file ? a.get("ensemble") : "random orthonormal, seed " + std::to_string(seed))
-             << "\", \"epsilon\": " << eps << ", \"early_stop\": " << (a.has("no-early-stop") ? "false" : "true")
-             << ", \"batch\": " << batch;
-    if (budgeted)
-        settings << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max
-                 << ", \"budget_weights\": [" << num(weights[0]) << ", " << num(weights[1]) << ", " << num(weights[2])
-                 << "]";
-    settings << "}";
-    m.settings = settings.str();
 
     // What the file is and its other way of counting the dictionaries: a material that names a shared
     // ensemble file, or one that embeds the dictionaries.

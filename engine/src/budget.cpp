@@ -116,6 +116,9 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
     };
     std::vector<std::vector<uint64_t>> start(C);
     std::vector<float> keys;
+    uint64_t candidates = 0;
+    for (const auto& ch : pool.channels) candidates += ch.values.size();
+    keys.reserve(candidates);
     for (size_t c = 0; c < C; ++c) {
         const SparseChannel& ch = pool.channels[c];
         start[c].resize(P + 1);

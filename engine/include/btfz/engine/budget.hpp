@@ -66,8 +66,10 @@ uint64_t empty_file_bytes(const Material& m, const WriteOptions& w);
 // weight slot of pool channel c.
 // Searches the global threshold with the real file size (zstd included) and keeps the largest
 // number of coefficients whose file fits. Throws std::invalid_argument when even the empty file
-// exceeds the budget. Memory: the pool, one truncated copy, one float key per candidate and the
-// file: about 14 bytes per candidate coefficient.
+// exceeds the budget. Memory besides the pool (6 bytes a candidate: 4-byte location, fp16 value):
+// one truncated copy (at most 6 bytes a candidate), one float key per candidate, and two files
+// (the best so far and the one being measured, each at most a little over the budget): at most
+// 16 bytes per candidate with the pool, i.e. patches x channels x tau_max x 16 bytes, plus 2 budgets.
 BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, const BudgetParams& p);
 
 // The error of the decoded file against the data points, per channel, in the normalised space:
