@@ -270,7 +270,8 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
     // The baseline's refusals come before any work.
     const uint64_t comp = 2 * (uint64_t(m.width) * m.height + r.nL * r.nV);
     if (p.baseline) {
-        pca_check_limits(uint64_t(m.width) * m.height, r.nL * r.nV, p.pca.limits);
+        pca_check_limits(uint64_t(m.width) * m.height, r.nL * r.nV, p.pca.limits, p.pca.transforms.size(),
+                         bytes / comp);
         if (bytes < comp)
             throw std::runtime_error("PCA baseline: " + std::to_string(bytes) +
                                      " bytes do not hold one component (" + std::to_string(comp) +

@@ -197,7 +197,7 @@ double PcaChannelBasis::discarded(uint32_t k) const {
     return s;
 }
 
-void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits) {
+void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits, size_t transforms, uint64_t max_components) {
     const bool over_pairs = uint64_t(P) <= T;
     const uint64_t n = over_pairs ? P : T;
     const double gram_bytes = 8.0 * double(n) * double(n);
@@ -207,6 +207,14 @@ void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits) {
                                  std::to_string(n) + " doubles, " + mib(uint64_t(gram_bytes)) +
                                  ", twice that with the eigen-solver) exceeds the memory limit of " +
                                  mib(limits.memory_limit_bytes) + " (--memory-limit)");
+    // The factors of every (transform, channel) stay in memory (float), with a double copy of the
+    // angular bases while projecting; they count against the same limit.
+    const uint64_t k = std::min(max_components, n);
+    const double factor_bytes = double(3 * transforms) * double(k) * (4.0 * double(T + P) + (over_pairs ? 8.0 * P : 0));
+    if (factor_bytes > double(limits.memory_limit_bytes))
+        throw std::runtime_error("PCA baseline: factors of " + std::to_string(k) + " components in " +
+                                 std::to_string(3 * transforms) + " channels (" + mib(uint64_t(factor_bytes)) +
+                                 ") exceed the memory limit of " + mib(limits.memory_limit_bytes) + " (--memory-limit)");
 }
 
 std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<PcaTransform>& transforms,
@@ -215,11 +223,11 @@ std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<Pc
     if (transforms.empty()) throw std::invalid_argument("pca_analyse: no transform");
     const uint64_t T = img.texels();
     const uint32_t P = img.pairs(), W = img.width(), H = img.height();
-    pca_check_limits(T, P, limits);
     const bool over_pairs = uint64_t(P) <= T;
     const uint64_t n = over_pairs ? P : T;
     const double gram_bytes = 8.0 * double(n) * double(n);
     const uint32_t kmax = uint32_t(std::min<uint64_t>(max_components, n));
+    pca_check_limits(T, P, limits, transforms.size(), kmax);
 
     std::vector<PcaAnalysis> out(transforms.size());
     for (size_t i = 0; i < transforms.size(); ++i) {

@@ -131,6 +131,9 @@ TEST_CASE("pca: a Gram matrix above the memory limit is refused with its size") 
     const auto a = pca_analyse(img, {PcaTransform::LinearRgb}, 4, INFINITY, lim, &tm);
     CHECK(a[0].ch[2].rank == 4);
     CHECK(tm.source_passes == 4);  // one Gram per pass (3), then the factors
+    // Factors: 3 channels x 400 components x 4 (400 + 625) bytes = 4.9 MB, above 2.6 MB.
+    CHECK_THROWS_WITH(pca_analyse(img, {PcaTransform::LinearRgb}, 1000, INFINITY, lim),
+                      Catch::Contains("factors of 400 components") && Catch::Contains("memory limit"));
 }
 
 TEST_CASE("pca: transforms invert") {

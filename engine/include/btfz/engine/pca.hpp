@@ -75,13 +75,16 @@ private:
 // Memory the analysis may use for Gram matrices and the eigen-solver's copy (the source cache is
 // counted separately, by PairImages). A Gram matrix of n x n doubles takes 8 n^2 bytes; the solver
 // needs one more n x n. pca_analyse refuses, naming sizes, when even one Gram and the solver's copy
-// exceed it, and otherwise accumulates as many Gram matrices per source pass as fit.
+// exceed it, or the factors of every channel (4 (texels + pairs) bytes per component) do, and
+// otherwise accumulates as many Gram matrices per source pass as fit.
 struct PcaLimits {
     uint64_t memory_limit_bytes = uint64_t(3) << 30;  // 3 GiB
 };
 
-// Throws the refusal pca_analyse would give for a source of this size, before any work.
-void pca_check_limits(uint64_t texels, uint32_t pairs, const PcaLimits& limits);
+// Throws the refusal pca_analyse would give for a source of this size and this many transforms
+// and components per channel, before any work.
+void pca_check_limits(uint64_t texels, uint32_t pairs, const PcaLimits& limits, size_t transforms = 0,
+                      uint64_t max_components = 0);
 
 // One channel of one transform after analysis: every eigenvalue, and the factors of the leading
 // `rank` components in full precision (A ~ texel * angular^T, both column-major).
