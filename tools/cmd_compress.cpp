@@ -42,9 +42,11 @@ const char* kHelp =
     "                       patch and channel is encoded once at --budget-tau-max, then the counts are\n"
     "                       chosen globally (largest weighted s^2 first over all patches and channels)\n"
     "                       and searched with the real, zstd-compressed file size, never above the budget\n"
-    "  --budget-weights Y,U,V  squared-error weight per channel in the allocation (default: the squared\n"
-    "                       norms of the YUV -> RGB columns, 3,4.285,1.636 = error in log RGB; 1,1,1\n"
-    "                       with --no-yuv); 1,1,1 minimises the error in the normalised space\n"
+    "  --budget-space S     the space whose squared error the allocation minimises: log-rgb (default;\n"
+    "                       channel weights = squared norms of the YUV -> RGB columns, 3,4.285,1.636, or\n"
+    "                       1,1,1 with --no-yuv), normalised (1,1,1), or linear-rgb (per patch and channel:\n"
+    "                       the patch mean of std^2 sum_k (rgb_k + log_epsilon)^2 M_kc^2; one more pass)\n"
+    "  --budget-weights Y,U,V  explicit squared-error weight per channel instead of --budget-space\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
     "                       patch and channel, at least 16, at most the data-point size and 65535)\n"
     "  --link-ensemble      with --ensemble: the file names the ensemble file (spec section 6.4) instead of\n"
@@ -139,7 +141,8 @@ int compress(const Argv& argv) {
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
-                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-tau-max", "link-ensemble"});
+                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-tau-max", "budget-space",
+                  "link-ensemble"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     uint32_t m1 = 10, m2 = 10, tx = 8, ty = 8;
@@ -149,7 +152,7 @@ int compress(const Argv& argv) {
     if (!(eps >= 0) || !std::isfinite(eps)) throw cli::UsageError("--epsilon " + a.get("epsilon") + " must be >= 0");
     const bool budgeted = a.has("budget-latents") || a.has("budget-bytes");
     if (!budgeted)
-        for (const char* f : {"budget-weights", "budget-tau-max"})
+        for (const char* f : {"budget-weights", "budget-tau-max", "budget-space"})
             if (a.has(f)) throw cli::UsageError(std::string("--") + f + " needs --budget-latents or --budget-bytes");
     const bool link = a.has("link-ensemble");
     if (link && !a.has("ensemble")) throw cli::UsageError("--link-ensemble needs --ensemble FILE (the file to name)");
@@ -182,6 +185,12 @@ int compress(const Argv& argv) {
             if (!(weights[i] > 0) || !std::isfinite(weights[i]))
                 throw cli::UsageError("--budget-weights: '" + w[i] + "' must be a finite number > 0");
         }
+    }
+    const std::string space = a.get("budget-space", own_weights ? "custom" : "log-rgb");
+    if (a.has("budget-space")) {
+        if (own_weights) throw cli::UsageError("--budget-space and --budget-weights are exclusive: give one");
+        if (space != "log-rgb" && space != "normalised" && space != "linear-rgb")
+            throw cli::UsageError("--budget-space '" + space + "': expected log-rgb, normalised or linear-rgb");
     }
     long long tau_max_flag = 0;
     if (a.has("budget-tau-max")) {
@@ -224,7 +233,21 @@ int compress(const Argv& argv) {
     if (N >= (uint64_t(1) << 24))
         throw std::invalid_argument("data point size m1*m2*nL*nV = " + std::to_string(N) +
                                     " must be < 2^24 (3-byte locations); use a smaller --patch");
-    if (budgeted && !own_weights) weights = engine::log_rgb_channel_weights(pre);
+    std::vector<std::array<double, 3>> patch_weights;
+    if (budgeted && !own_weights) {
+        if (space == "normalised") {
+            weights = {1, 1, 1};
+        } else if (space == "linear-rgb") {
+            // Reported as the mean over patches; the allocation uses each patch's own.
+            if (!quiet) std::fprintf(stderr, "  linear-RGB weights pass...\n");
+            patch_weights = engine::linear_rgb_patch_weights(*src, pre, m1, m2);
+            weights = {0, 0, 0};
+            for (const auto& w : patch_weights)
+                for (int c = 0; c < 3; ++c) weights[c] += w[c] / double(patch_weights.size());
+        } else {
+            weights = engine::log_rgb_channel_weights(pre);
+        }
+    }
 
     // Dictionaries: from an ensemble file (fp16 as stored: errors by the Gram model) or random.
     std::vector<engine::ChannelPlan> plan;
@@ -304,7 +327,8 @@ int compress(const Argv& argv) {
           << "\", \"epsilon\": " << eps << ", \"early_stop\": " << (a.has("no-early-stop") ? "false" : "true")
           << ", \"batch\": " << batch;
         if (budgeted)
-            o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_weights\": ["
+            o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
+              << space << "\", \"budget_weights\": ["
               << num(weights[0]) << ", " << num(weights[1]) << ", " << num(weights[2]) << "]";
         o << "}";
         return o.str();
@@ -382,6 +406,7 @@ int compress(const Argv& argv) {
         engine::BudgetParams bp;
         bp.budget_bytes = budget;
         bp.weight = weights;
+        bp.patch_weight = patch_weights;
         bp.write = wo;
         std::vector<uint32_t> slots;
         for (const auto& cp : plan) slots.push_back(cp.slot);
@@ -460,7 +485,8 @@ int compress(const Argv& argv) {
           << ",\n  \"latents_per_texel_without_dictionaries\": " << num(double(without_dict) / (2.0 * texels))
           << ",\n  \"ensemble_file_bytes\": " << ensemble_file_bytes;
         if (budgeted)
-            o << ",\n  \"budget_bytes\": " << budget << ",\n  \"budget_latents_per_texel\": "
+            o << ",\n  \"budget_bytes\": " << budget << ",\n  \"budget_space\": \"" << space
+              << "\",\n  \"budget_latents_per_texel\": "
               << num(double(budget) / (2.0 * texels)) << ",\n  \"budget_used\": " << num(double(file_bytes) / budget)
               << ",\n  \"empty_file_bytes\": " << fit.empty_bytes << ",\n  \"tau_max\": " << tau_max
               << ",\n  \"candidates\": " << fit.pool_coefficients << ",\n  \"files_measured\": " << fit.files
@@ -502,9 +528,9 @@ int compress(const Argv& argv) {
                 (unsigned long long)without_dict, double(without_dict) / (2.0 * texels),
                 (unsigned long long)ensemble_file_bytes);
     if (budgeted)
-        std::printf("  allocation: weights Y,U,V %s,%s,%s; %llu of %llu candidates (tau_max %u) kept, %u files "
-                    "measured, empty file %llu bytes%s%s\n",
-                    num(weights[0]).c_str(), num(weights[1]).c_str(), num(weights[2]).c_str(),
+        std::printf("  allocation in %s space: weights Y,U,V %s%s,%s,%s; %llu of %llu candidates (tau_max %u) kept, "
+                    "%u files measured, empty file %llu bytes%s%s\n",
+                    space.c_str(), patch_weights.empty() ? "" : "(mean over patches) ", num(weights[0]).c_str(), num(weights[1]).c_str(), num(weights[2]).c_str(),
                     (unsigned long long)fit.coefficients, (unsigned long long)fit.pool_coefficients, tau_max, fit.files,
                     (unsigned long long)fit.empty_bytes,
                     fit.pool_exhausted ? "; every candidate fits: raise --budget-tau-max to use the rest" : "",

@@ -29,6 +29,47 @@ std::vector<double> inside_fraction(const Material& m) {
     return f;
 }
 
+std::vector<std::array<double, 3>> linear_rgb_patch_weights(const io::Source& src, const Preprocess& pre,
+                                                            uint32_t m1, uint32_t m2) {
+    const uint32_t W = src.width(), H = src.height();
+    const uint32_t nL = uint32_t(src.lights().size()), nV = uint32_t(src.views().size());
+    const uint64_t pairs = uint64_t(nL) * nV, n = uint64_t(m1) * m2;
+    if (pre.normalize && pre.stddev.size() != pairs)
+        throw std::invalid_argument("linear_rgb_patch_weights: normalisation statistics do not match the source");
+    // M_kc^2: squared entries of the YUV -> RGB matrix (btfz/colour.hpp), row k = R, G, B.
+    double M2[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+    if (pre.yuv) {
+        const double M[3][3] = {{1, 0, 1.13983}, {1, -0.39465, -0.58060}, {1, 2.03211, 0}};
+        for (int k = 0; k < 3; ++k)
+            for (int c = 0; c < 3; ++c) M2[k][c] = M[k][c] * M[k][c];
+    }
+    const uint32_t px_count = (W + m1 - 1) / m1, py_count = (H + m2 - 1) / m2;
+    std::vector<std::array<double, 3>> w(uint64_t(px_count) * py_count);
+    std::vector<float> buf(3 * n * pairs);
+    for (uint32_t py = 0; py < py_count; ++py)
+        for (uint32_t px = 0; px < px_count; ++px) {
+            src.read_rgb(int64_t(px) * m1, int64_t(py) * m2, m1, m2, buf.data());
+            const uint32_t wx = std::min(m1, W - px * m1), wy = std::min(m2, H - py * m2);
+            std::array<double, 3> a{0, 0, 0};
+            for (uint64_t j = 0; j < pairs; ++j) {
+                const double s2 = pre.normalize ? double(pre.stddev[j]) * pre.stddev[j] : 1.0;
+                for (uint32_t ty = 0; ty < wy; ++ty)
+                    for (uint32_t tx = 0; tx < wx; ++tx) {
+                        const uint64_t t = uint64_t(ty) * m1 + tx;
+                        double g[3];
+                        for (int k = 0; k < 3; ++k) {
+                            const double v = pre.log ? std::max(0.0, double(buf[(k * pairs + j) * n + t])) + pre.log_epsilon : 1.0;
+                            g[k] = v * v;
+                        }
+                        for (int c = 0; c < 3; ++c) a[c] += s2 * (g[0] * M2[0][c] + g[1] * M2[1][c] + g[2] * M2[2][c]);
+                    }
+            }
+            for (int c = 0; c < 3; ++c) a[c] /= double(n * pairs);
+            w[uint64_t(py) * px_count + px] = a;
+        }
+    return w;
+}
+
 namespace {
 
 // The pool's channels with the first counts[c][p] coefficients of every patch.
@@ -106,13 +147,24 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
                                         " does not have one count and membership per patch");
     }
     const std::vector<double> inside = inside_fraction(pool);
+    const bool per_patch = !prm.patch_weight.empty();
+    if (per_patch) {
+        if (prm.patch_weight.size() != P)
+            throw std::invalid_argument("fit_budget: " + std::to_string(prm.patch_weight.size()) +
+                                        " patch weights for " + std::to_string(P) + " patches");
+        for (const auto& w : prm.patch_weight)
+            for (double v : w)
+                if (!(v >= 0) || !std::isfinite(v))
+                    throw std::invalid_argument("fit_budget: patch weights must be finite and >= 0");
+    }
 
     // One key per candidate: its weighted error reduction. The value stored is fp16, and with
     // orthonormal dictionaries the reduction of keeping the rounded value h of a coefficient s is
     // 2 h s - h^2 = h^2 + O(rounding), so h^2 ranks as well as s^2 and stays non-increasing in a list.
     auto key_of = [&](size_t c, uint32_t p, uint16_t v) {
         const double h = half_to_float(v);
-        return float(prm.weight[slot[c]] * inside[p] * h * h);
+        const double w = per_patch ? prm.patch_weight[p][slot[c]] : prm.weight[slot[c]] * inside[p];
+        return float(w * h * h);
     };
     std::vector<std::vector<uint64_t>> start(C);
     std::vector<float> keys;

@@ -291,3 +291,83 @@ TEST_CASE("budget: a larger budget gives a smaller decoded error") {
         last_coeffs = fit.coefficients;
     }
 }
+
+namespace {
+// 3 x 2 texels of one colour per texel column, 1 light x 2 views.
+class TinySource final : public io::Source {
+public:
+    uint32_t width() const override { return 3; }
+    uint32_t height() const override { return 2; }
+    const std::vector<Direction>& lights() const override { return l_; }
+    const std::vector<Direction>& views() const override { return v_; }
+    std::string describe() const override { return "tiny"; }
+    static std::array<float, 3> rgb(int64_t x, uint32_t v) {
+        return {0.5f + 0.2f * float(x) + 0.1f * float(v), 0.25f, 0.1f + 0.3f * float(x)};
+    }
+    void read_rgb(int64_t x0, int64_t y0, uint32_t w, uint32_t h, float* out) const override {
+        (void)y0;
+        for (uint32_t c = 0; c < 3; ++c)
+            for (uint32_t v = 0; v < 2; ++v)
+                for (uint32_t ty = 0; ty < h; ++ty)
+                    for (uint32_t tx = 0; tx < w; ++tx)
+                        out[((c * 2 + v) * h + ty) * w + tx] = rgb(std::min<int64_t>(x0 + tx, 2), v)[c];
+    }
+
+private:
+    std::vector<Direction> l_{Direction{0, 0}}, v_{Direction{0, 0}, Direction{0.5f, 1}};
+};
+}  // namespace
+
+TEST_CASE("budget: linear-RGB weights are the squared linear error of a unit normalised error") {
+    TinySource src;
+    Preprocess pre;
+    pre.mean = {-1.0f, -0.5f};
+    pre.stddev = {2.0f, 0.5f};
+    // Patches of 2 x 2: patch 0 = columns 0, 1; patch 1 = column 2 (half of it inside).
+    const auto w = engine::linear_rgb_patch_weights(src, pre, 2, 2);
+    REQUIRE(w.size() == 2);
+    // Independently: push one channel of the normalised value of each texel and pair by a small
+    // step through the decoder's inverse transform and measure the linear-RGB change.
+    const float step = 1e-3f;
+    for (uint32_t p = 0; p < 2; ++p)
+        for (int c = 0; c < 3; ++c) {
+            double sum = 0;
+            for (uint32_t v = 0; v < 2; ++v)
+                for (int64_t x = 2 * p; x < std::min<int64_t>(2 * p + 2, 3); ++x) {
+                    const auto rgb = TinySource::rgb(x, v);
+                    float n[3], back[3];
+                    io::forward_sample(pre, v, rgb.data(), n);
+                    n[c] += step;
+                    io::inverse_sample(pre, v, n, back);
+                    double d2 = 0;
+                    for (int k = 0; k < 3; ++k) d2 += (double(back[k]) - rgb[k]) * (double(back[k]) - rgb[k]);
+                    sum += 2 * d2 / (double(step) * step);  // both rows of the patch
+                }
+            INFO("patch " << p << " channel " << c);
+            CHECK(w[p][c] == Approx(sum / (4 * 2)).epsilon(0.01));  // mean over 2 x 2 texels x 2 pairs
+        }
+    // Without any pre-processing every weight is 1 per element inside the image.
+    Preprocess none;
+    none.log = none.yuv = none.normalize = false;
+    const auto w1 = engine::linear_rgb_patch_weights(src, none, 2, 2);
+    CHECK(w1[0] == std::array<double, 3>{1, 1, 1});
+    CHECK(w1[1] == std::array<double, 3>{0.5, 0.5, 0.5});
+}
+
+TEST_CASE("budget: per-patch weights steer the allocation to the heavier patch") {
+    // Equal lists in two patches: with patch 1 ten times heavier, it gets its coefficients first.
+    const Material pool = hand_pool({{{3, 2, 1}, {3, 2, 1}}}, 3);
+    engine::BudgetParams bp;
+    bp.write.compress = false;
+    bp.patch_weight = {{1, 1, 1}, {10, 10, 10}};
+    // Keys: patch 0 {9, 4, 1}, patch 1 {90, 40, 10}: the first three kept are all of patch 1.
+    Material three = pool;
+    three.channels[0].counts = {0, 3};
+    three.channels[0].locations = {0, 1, 2};
+    three.channels[0].values = {pool.channels[0].values.begin() + 3, pool.channels[0].values.end()};
+    bp.budget_bytes = write_material_memory(three, bp.write).size();
+    const auto fit = engine::fit_budget(pool, {0}, bp);
+    CHECK(fit.material.channels[0].counts == std::vector<uint16_t>{0, 3});
+    bp.patch_weight = {{1, 1, 1}};
+    CHECK_THROWS_WITH(engine::fit_budget(pool, {0}, bp), Catch::Contains("1 patch weights for 2 patches"));
+}

@@ -127,6 +127,17 @@ TEST_CASE("cli budget: the file fits, lands close, and reports the error of the 
     CHECK(t.out.find("budget " + std::to_string(budget) + " bytes (30 latents per texel): file " +
                      std::to_string(fs::file_size(out)) + " bytes") != std::string::npos);
     CHECK(t.out.find("naming a shared ensemble file") != std::string::npos);
+    // The other spaces also fit the budget.
+    for (const char* space : {"normalised", "linear-rgb"}) {
+        const Run s = run("compress " + src + " --dicts 1 --budget-latents 30 --budget-space " + space +
+                              " --json --quiet --out " + out,
+                          false);
+        INFO(s.out);
+        REQUIRE(s.rc == 0);
+        CHECK(s.out.find(std::string("\"budget_space\": \"") + space + "\"") != std::string::npos);
+        CHECK(fs::file_size(out) <= budget);
+        CHECK(double(fs::file_size(out)) >= 0.97 * double(budget));
+    }
 }
 
 TEST_CASE("cli budget: a larger budget gives a smaller error") {
@@ -215,6 +226,9 @@ TEST_CASE("cli budget: bad budgets are refused without leaving a file") {
         {src + " --budget-latents 20 --budget-weights 1,0,1" + out, "'0' must be a finite number > 0"},
         {src + " --budget-weights 1,1,1" + out, "--budget-weights needs --budget-latents or --budget-bytes"},
         {src + " --budget-latents 20 --budget-tau-max 0" + out, "--budget-tau-max 0 must be 1..65535"},
+        {src + " --budget-latents 20 --budget-space rgb" + out, "expected log-rgb, normalised or linear-rgb"},
+        {src + " --budget-latents 20 --budget-space normalised --budget-weights 1,1,1" + out, "exclusive"},
+        {src + " --budget-space linear-rgb" + out, "--budget-space needs --budget-latents or --budget-bytes"},
         {src + " --budget-latents 20 --link-ensemble" + out, "--link-ensemble needs --ensemble"},
         {"compress synth:leather,size=20,sampling=rings:2 --ensemble " + ens + " --budget-latents 20" + out,
          "do not match the source's data points 10x10x7x7"},

@@ -21,6 +21,7 @@
 
 #include "btfz/engine/compress.hpp"
 #include "btfz/format.hpp"
+#include "btfz/io/source.hpp"
 #include "btfz/model.hpp"
 
 namespace btfz::engine {
@@ -39,9 +40,22 @@ std::array<double, 3> log_rgb_channel_weights(const Preprocess& pre);
 // that are never decoded, so their error counts only for the texels a decoder shows).
 std::vector<double> inside_fraction(const Material& m);
 
+// Weights that measure the error in linear RGB, per patch and channel slot. A normalised-space
+// error d of channel c at texel t and pair j is, to first order, a linear-RGB error of
+// (rgb_k + log_epsilon) * std_j * M_kc * d in colour k (M = YUV -> RGB; the log's derivative is
+// rgb + log_epsilon). A coefficient's atom has unit energy spread over the patch, so its squared
+// error counts with the patch mean of a_c(t, j) = std_j^2 * sum_k (rgb_k + log_epsilon)^2 M_kc^2,
+// taken over the texels inside the image (divided by all m1 m2 nL nV elements, so edge patches
+// count by their inside part). One pass over the source. Where a step of the pre-processing is off,
+// its factor is 1 (no log: rgb + log_epsilon -> 1; no YUV: M = I; no normalisation: std = 1).
+std::vector<std::array<double, 3>> linear_rgb_patch_weights(const io::Source& src, const Preprocess& pre,
+                                                            uint32_t m1, uint32_t m2);
+
 struct BudgetParams {
     uint64_t budget_bytes = 0;                 // the file, as written with `write`, is at most this
     std::array<double, 3> weight{1, 1, 1};     // per channel slot (the slot of channel c is "YUV" or "RGB" index)
+    // Optional: one weight per patch and channel slot, used instead of weight x inside fraction.
+    std::vector<std::array<double, 3>> patch_weight;
     WriteOptions write;                        // tiles, zstd level, external ensemble
     uint32_t max_files = 64;                   // files assembled while searching (each is measured)
 };
