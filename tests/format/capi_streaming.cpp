@@ -169,6 +169,30 @@ TEST_CASE("C API streaming: a corrupt tile fails its load, not the open, and lea
     }
     CHECK(failures >= 1);
     btfz_close(s);
+
+    // A source that fails after the open (a stream that broke): the load fails with an I/O code.
+    struct Cut {
+        const std::vector<uint8_t>* data;
+        uint64_t limit;
+    };
+    auto read_cut = [](void* user, uint64_t off, void* dst, uint64_t n) -> uint64_t {
+        auto* c = static_cast<Cut*>(user);
+        if (off + n > c->limit) return 0;
+        std::memcpy(dst, c->data->data() + off, size_t(n));
+        return n;
+    };
+    const std::vector<uint8_t> good = btfz::write_material_memory(m, small_tiles());
+    Cut cut{&good, good.size()};
+    REQUIRE(btfz_open_callback_streaming(read_cut, &cut, good.size(), nullptr, &s) == BTFZ_OK);
+    REQUIRE(btfz_load_tile(s, 0, BTFZ_ALL_COEFFICIENTS) == BTFZ_OK);
+    cut.limit = 0;
+    CHECK(btfz_load_tile(s, 11, BTFZ_ALL_COEFFICIENTS) == BTFZ_ERROR_IO);
+    int resident = 1;
+    REQUIRE(btfz_get_residency(s, 11, &resident, nullptr) == BTFZ_OK);
+    CHECK(resident == 0);
+    float rgb[3];
+    CHECK(btfz_eval_sampled(s, 0, 0, 0, 0, rgb) == BTFZ_OK);  // tile 0 stays usable
+    btfz_close(s);
     CHECK(btfz_open_memory_streaming(nullptr, 10, nullptr, &s) == BTFZ_ERROR_ARGUMENT);
     CHECK(btfz_open_file_streaming((std::string(BTFZ_SOURCE_DIR) + "/no/such.btfz").c_str(), nullptr, &s) == BTFZ_ERROR_IO);
 }
@@ -275,7 +299,7 @@ TEST_CASE("C API batch evaluation equals the single calls for any thread count")
     btfz_close(s);
 }
 
-TEST_CASE("C API streaming from a file resolves an external ensemble; from memory it cannot") {
+TEST_CASE("C API streaming from a file resolves an external ensemble, from memory it cannot") {
     const std::string path = std::string(BTFZ_SOURCE_DIR) + "/spec/conformance/files/valid_external.btfz";
     btfz_file* s = nullptr;
     btfz_file* whole = nullptr;
