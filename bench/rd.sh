@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# Rate-distortion benchmark: btfz against the per-channel PCA baseline at equal bytes.
+#
+# For each preset, a held-out material (seed 7; the ensemble is trained on seed 1) is compressed at
+# 8, 16, 32 and 64 fp16 latents per texel (btfz compress --budget-latents) and measured with
+# `btfz compare SRC FILE --baseline pca --json` (linear-RGB PSNR, peak = 99.9th percentile, both
+# clipped; PCA at the same bytes, dictionaries counted). Writes bench/out/rd.json, a markdown table
+# bench/out/rd.md and a plot bench/out/rd.svg (PSNR against bytes per texel).
+#
+# usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
+#                    [--space log|linear] [--latents "8 16 32 64"] [--presets "leather fabric ..."]
+# Cost on the 2-core CI machine (native backend): rings:4, size 40, K 4: training about 2 min per
+# space, each point about 10 s.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BTFZ=${BTFZ:-build/tools/btfz}
+sampling=rings:4; size=40; dicts=4; ensemble=""; space=log
+latents="8 16 32 64"; presets="leather fabric brushed_metal stone"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --sampling) sampling=$2; shift 2 ;;
+    --size) size=$2; shift 2 ;;
+    --dicts) dicts=$2; shift 2 ;;
+    --ensemble) ensemble=$2; shift 2 ;;
+    --space) space=$2; shift 2 ;;
+    --latents) latents=$2; shift 2 ;;
+    --presets) presets=$2; shift 2 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    *) echo "bench/rd.sh: unknown option $1" >&2; exit 1 ;;
+  esac
+done
+case "$space" in log) pre="" ;; linear) pre="--no-log" ;; *) echo "bench/rd.sh: --space log|linear" >&2; exit 1 ;; esac
+out=bench/out; mkdir -p "$out"
+opt=",size=$size,sampling=$sampling"
+if [ -z "$ensemble" ]; then
+  ensemble="$out/rd_ensemble_${space}_K${dicts}.btfz"
+  if [ ! -f "$ensemble" ]; then
+    inputs=(); for p in $presets; do inputs+=(--input "synth:$p$opt,seed=1"); done
+    echo "training $ensemble on ${presets} (seed 1) ..." >&2
+    "$BTFZ" train "${inputs[@]}" $pre --dicts "$dicts" --tau 560,48,48 --max-iterations 4 --max-rounds 16 \
+      --out "$ensemble" >&2
+  fi
+fi
+rows="$out/rd_rows.jsonl"; : > "$rows"
+for p in $presets; do
+  src="synth:$p$opt,seed=7"
+  for n in $latents; do
+    f="$out/rd_${p}_${n}.btfz"
+    t0=$(date +%s.%N)
+    "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" --quiet --out "$f" >/dev/null
+    t1=$(date +%s.%N)
+    "$BTFZ" compare "$src" "$f" --baseline pca --json --quiet > "$out/rd_${p}_${n}.json"
+    python3 - "$p" "$n" "$out/rd_${p}_${n}.json" "$t0" "$t1" >> "$rows" <<'PY'
+import json, sys
+p, n, path, secs = sys.argv[1], float(sys.argv[2]), sys.argv[3], float(sys.argv[5]) - float(sys.argv[4])
+d = json.load(open(path)); b = d["baseline"]
+print(json.dumps({"preset": p, "latents": n, "bytes": d["bytes"], "bytes_per_texel": d["bytes_per_texel"],
+                  "psnr_rgb": d["psnr_rgb"], "psnr_log": d["psnr_log"], "seam_score": d.get("seam_score"),
+                  "colour_error": d.get("colour_error"), "pca_psnr_rgb": b["psnr_rgb"],
+                  "pca_psnr_log": b["psnr_log"], "pca_bytes": b.get("bytes"), "compress_seconds": secs}))
+PY
+  done
+done
+python3 - "$rows" "$out" "$sampling" "$size" "$dicts" "$space" "$ensemble" <<'PY'
+import json, sys, math
+rows = [json.loads(l) for l in open(sys.argv[1])]
+out, sampling, size, dicts, space, ens = sys.argv[2:8]
+json.dump({"sampling": sampling, "size": int(size), "dicts": int(dicts), "space": space, "ensemble": ens,
+           "rows": rows}, open(out + "/rd.json", "w"), indent=1)
+with open(out + "/rd.md", "w") as f:
+    f.write(f"btfz vs PCA at equal bytes: {sampling}, {size}x{size} texels, K = {dicts}, {space} space, "
+            "held-out seed 7, dictionaries counted\n\n")
+    f.write("| preset | latents | bytes/texel | btfz PSNR | PCA PSNR | btfz - PCA | btfz log PSNR | PCA log PSNR |\n")
+    f.write("|---|---|---|---|---|---|---|---|\n")
+    for r in rows:
+        f.write(f"| {r['preset']} | {r['latents']:g} | {r['bytes_per_texel']:.1f} | {r['psnr_rgb']:.2f} | "
+                f"{r['pca_psnr_rgb']:.2f} | {r['psnr_rgb'] - r['pca_psnr_rgb']:+.2f} | {r['psnr_log']:.2f} | "
+                f"{r['pca_psnr_log']:.2f} |\n")
+# SVG plot: PSNR against bytes per texel, one colour per preset, solid btfz, dashed PCA.
+W, H, m = 640, 420, 56
+xs = [r["bytes_per_texel"] for r in rows]; ys = [v for r in rows for v in (r["psnr_rgb"], r["pca_psnr_rgb"])]
+x0, x1 = math.log2(min(xs)) - 0.2, math.log2(max(xs)) + 0.2
+y0, y1 = math.floor(min(ys)) - 1, math.ceil(max(ys)) + 1
+X = lambda v: m + (math.log2(v) - x0) / (x1 - x0) * (W - 2 * m)
+Y = lambda v: H - m - (v - y0) / (y1 - y0) * (H - 2 * m)
+cols = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"]
+s = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif" font-size="12">',
+     f'<rect width="{W}" height="{H}" fill="white"/>',
+     f'<line x1="{m}" y1="{H-m}" x2="{W-m}" y2="{H-m}" stroke="black"/><line x1="{m}" y1="{m}" x2="{m}" y2="{H-m}" stroke="black"/>',
+     f'<text x="{W/2}" y="{H-16}" text-anchor="middle">bytes per texel (log scale)</text>',
+     f'<text x="16" y="{H/2}" transform="rotate(-90 16 {H/2})" text-anchor="middle">linear-RGB PSNR (dB)</text>',
+     f'<text x="{W/2}" y="20" text-anchor="middle">btfz (solid) vs PCA (dashed), {sampling}, {space} space</text>']
+for y in range(int(y0), int(y1) + 1, 2):
+    s.append(f'<text x="{m-6}" y="{Y(y)+4}" text-anchor="end">{y}</text><line x1="{m}" y1="{Y(y)}" x2="{W-m}" y2="{Y(y)}" stroke="#ddd"/>')
+for v in sorted(set(round(x) for x in xs)):
+    s.append(f'<text x="{X(v)}" y="{H-m+16}" text-anchor="middle">{v}</text>')
+for i, p in enumerate(dict.fromkeys(r["preset"] for r in rows)):
+    pr = [r for r in rows if r["preset"] == p]; c = cols[i % len(cols)]
+    for key, dash in (("psnr_rgb", ""), ("pca_psnr_rgb", ' stroke-dasharray="5,4"')):
+        pts = " ".join(f"{X(r['bytes_per_texel']):.1f},{Y(r[key]):.1f}" for r in pr)
+        s.append(f'<polyline points="{pts}" fill="none" stroke="{c}" stroke-width="2"{dash}/>')
+    s.append(f'<text x="{W-m+4}" y="{Y(pr[-1]["psnr_rgb"])+4}" fill="{c}">{p}</text>')
+s.append("</svg>")
+open(out + "/rd.svg", "w").write("\n".join(s))
+print(open(out + "/rd.md").read())
+PY
