@@ -59,6 +59,7 @@ void Evaluator::init() {
     div_m1_ = Divider(m_.m1);
     div_m2_ = Divider(m_.m2);
     div_nL_ = Divider(uint32_t(m_.lights.size()));
+    patches_x_ = m_.patches_x();
     light_vec_ = direction_vectors(m_.lights);
     view_vec_ = direction_vectors(m_.views);
     const uint64_t nL = m_.lights.size(), nV = m_.views.size();
@@ -107,9 +108,10 @@ float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v)
     const Ensemble& e = ch.ensemble;
     const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
     if (x >= m_.width || y >= m_.height || l >= nL || v >= nV) throw std::out_of_range("btfz: texel or direction index");
-    const PatchView pv = view(c, patch_of(x, y));
+    uint32_t p, i1, i2;
+    locate(x, y, p, i1, i2);
+    const PatchView pv = view(c, p);
     const uint32_t k = pv.k;
-    const uint32_t i1 = x % m1, i2 = y % m2;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
     // Row l of U(3,k) and row v of U(4,k), contiguous (t3_, t4_).
@@ -140,9 +142,10 @@ void Evaluator::values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], c
     const SparseChannel& ch = m_.channels.at(c);
     const Ensemble& e = ch.ensemble;
     const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
-    const PatchView pv = view(c, patch_of(x, y));
+    uint32_t p, i1, i2;
+    locate(x, y, p, i1, i2);
+    const PatchView pv = view(c, p);
     const uint32_t k = pv.k;
-    const uint32_t i1 = x % m1, i2 = y % m2;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
     const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];

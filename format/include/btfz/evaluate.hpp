@@ -73,6 +73,19 @@ private:
         uint32_t quot(uint32_t n) const { return uint32_t((double(n) + 0.5) * inv); }
     };
     void init();
+    // Patch p of texel (x, y) and the texel's place (i1, i2) in it, without integer division.
+    void locate(uint32_t x, uint32_t y, uint32_t& p, uint32_t& i1, uint32_t& i2) const {
+        if (x < (1u << 24) && y < (1u << 24)) {
+            const uint32_t px = div_m1_.quot(x), py = div_m2_.quot(y);
+            p = px + patches_x_ * py;
+            i1 = x - px * m_.m1;
+            i2 = y - py * m_.m2;
+        } else {
+            p = patch_of(x, y);
+            i1 = x % m_.m1;
+            i2 = y % m_.m2;
+        }
+    }
     PatchView view(size_t c, uint32_t p) const;
     // X at (l[a], v[b]) for a, b in {0, 1}, one pass over the coefficients; each sum is formed exactly
     // as value() forms it.
@@ -84,6 +97,7 @@ private:
     std::vector<std::vector<uint64_t>> first_;  // per channel: first coefficient of each patch
     int slot_[3] = {-1, -1, -1};                // channel index of Y, U, V (or R, G, B)
     Divider div_m1_, div_m2_, div_nL_;
+    uint32_t patches_x_ = 0;
     std::vector<std::array<float, 3>> light_vec_, view_vec_;  // unit vectors of the direction tables
     // Per channel, modes 3 and 4 transposed: t3_[c][k nL^2 + l nL + l3] = U(3,k)[l, l3]. A query
     // fixes l and v, so its terms read one contiguous row (a few cache lines) instead of one line
