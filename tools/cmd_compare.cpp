@@ -35,7 +35,8 @@ const char* kHelp =
     "                 |clip(decoded) - clip(source)| over the evaluated pairs and R, G, B\n"
     "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
     "  --cache-mb     keep the source's images in memory when they fit (default 1024)\n"
-    "  --threads      threads decoding FILE.btfz with the CPU evaluator (default: all cores)\n"
+    "  --threads      threads decoding FILE.btfz with the CPU evaluator, and the baseline's\n"
+    "                 eigen-decompositions running at once (default: all cores)\n"
     "Figures, over every texel of the evaluated pairs (n = 3 x texels x pairs values of R, G, B):\n"
     "  peak      99.9th percentile of the source values, nearest rank (value at rank ceil(0.999 n))\n"
     "  psnr_rgb  10 log10(peak^2 / MSE), both images clipped to [0, peak]\n"
@@ -145,6 +146,7 @@ int compare(const Argv& argv) {
     const long long threads = a.get_int("threads", 0);
     if (threads < 0 || threads > 256) throw cli::UsageError("--threads: expected 1 to 256 (0: all cores)");
     p.threads = uint32_t(threads);
+    p.pca.limits.threads = uint32_t(threads);
     const std::string heatmap = a.get("heatmap");
     if (a.has("heatmap")) {
         const std::filesystem::path hp(heatmap);

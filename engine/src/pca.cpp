@@ -6,10 +6,12 @@
 
 #include <Eigen/Dense>
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "btfz/colour.hpp"
 #include "btfz/half.hpp"
@@ -238,7 +240,11 @@ std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<Pc
     }
     // (transform, channel) jobs, as many Gram matrices per source pass as the limit allows.
     const size_t jobs = 3 * transforms.size();
-    const size_t per_pass = std::max<size_t>(1, std::min<size_t>(jobs, size_t(double(limits.memory_limit_bytes) / gram_bytes) - 1));
+    // Each concurrent eigen-solver holds one more n x n; pca_check_limits made sure two fit.
+    const size_t fit = size_t(double(limits.memory_limit_bytes) / gram_bytes);
+    const uint32_t hw = std::max(1u, std::thread::hardware_concurrency());
+    const size_t solvers = std::max<size_t>(1, std::min<size_t>(limits.threads ? limits.threads : hw, fit - 1));
+    const size_t per_pass = std::max<size_t>(1, std::min<size_t>(jobs, fit - solvers));
     PcaTiming tm;
     img.load_all();
 
@@ -316,32 +322,46 @@ std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<Pc
         tm.gram_seconds += now() - t0;
 
         t0 = now();
-        for (size_t q = 0; q < count; ++q) {
-            PcaChannelBasis& b = out[(first + q) / 3].ch[(first + q) % 3];
-            b.energy = energy[q];
-            b.rgb_weight = weight[q] / (double(T) * P);
-            Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
-            {
-                Eigen::Map<const Eigen::MatrixXd> G(gram[q].data(), Eigen::Index(n), Eigen::Index(n));
-                es.compute(G);  // reads the lower triangle, which dsyrk filled
+        // The pass's decompositions are independent: up to `solvers` at once, each job's result
+        // the same whatever the order.
+        std::atomic<size_t> next{0};
+        std::vector<std::string> failed(count);
+        auto work = [&]() {
+            for (size_t q; (q = next++) < count;) {
+                PcaChannelBasis& b = out[(first + q) / 3].ch[(first + q) % 3];
+                b.energy = energy[q];
+                b.rgb_weight = weight[q] / (double(T) * P);
+                Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
+                {
+                    Eigen::Map<const Eigen::MatrixXd> G(gram[q].data(), Eigen::Index(n), Eigen::Index(n));
+                    es.compute(G);  // reads the lower triangle, which dsyrk filled
+                }
+                std::vector<double>().swap(gram[q]);
+                if (es.info() != Eigen::Success) {
+                    failed[q] = std::string("PCA baseline: eigen-decomposition failed (") +
+                                pca_transform_name(out[(first + q) / 3].transform) + ", channel " +
+                                char('0' + (first + q) % 3) + ")";
+                    continue;
+                }
+                // Eigen orders ascending; btfz keeps them descending.
+                const Eigen::VectorXd& ev = es.eigenvalues();
+                b.eigenvalues.resize(n);
+                for (uint64_t i = 0; i < n; ++i) b.eigenvalues[i] = std::max(0.0, ev[Eigen::Index(n - 1 - i)]);
+                // Keep the leading eigenvectors: the angular basis (over pairs) or texel basis (over texels).
+                b.rank = kmax;
+                std::vector<float>& side = over_pairs ? b.angular : b.texel;
+                side.resize(n * kmax);
+                for (uint32_t k = 0; k < kmax; ++k)
+                    for (uint64_t r = 0; r < n; ++r)
+                        side[r + n * k] = float(es.eigenvectors()(Eigen::Index(r), Eigen::Index(n - 1 - k)));
             }
-            std::vector<double>().swap(gram[q]);
-            if (es.info() != Eigen::Success)
-                throw std::runtime_error(std::string("PCA baseline: eigen-decomposition failed (") +
-                                         pca_transform_name(out[(first + q) / 3].transform) + ", channel " +
-                                         char('0' + (first + q) % 3) + ")");
-            // Eigen orders ascending; btfz keeps them descending.
-            const Eigen::VectorXd& ev = es.eigenvalues();
-            b.eigenvalues.resize(n);
-            for (uint64_t i = 0; i < n; ++i) b.eigenvalues[i] = std::max(0.0, ev[Eigen::Index(n - 1 - i)]);
-            // Keep the leading eigenvectors: the angular basis (over pairs) or texel basis (over texels).
-            b.rank = kmax;
-            std::vector<float>& side = over_pairs ? b.angular : b.texel;
-            side.resize(n * kmax);
-            for (uint32_t k = 0; k < kmax; ++k)
-                for (uint64_t r = 0; r < n; ++r)
-                    side[r + n * k] = float(es.eigenvectors()(Eigen::Index(r), Eigen::Index(n - 1 - k)));
-        }
+        };
+        std::vector<std::thread> pool;
+        for (size_t i = 1; i < std::min(solvers, count); ++i) pool.emplace_back(work);
+        work();
+        for (auto& th : pool) th.join();
+        for (const auto& f : failed)
+            if (!f.empty()) throw std::runtime_error(f);
         tm.eigen_seconds += now() - t0;
     }
 

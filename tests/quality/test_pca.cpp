@@ -136,6 +136,22 @@ TEST_CASE("pca: a Gram matrix above the memory limit is refused with its size") 
                       Catch::Contains("factors of 400 components") && Catch::Contains("memory limit"));
 }
 
+TEST_CASE("pca: eigen-decompositions on several threads give the same analysis") {
+    auto src = io::open_source("synth:fabric,size=20,sampling=small");
+    PairImages img(*src, uint64_t(1) << 28);
+    PcaLimits one, two;
+    one.threads = 1;
+    two.threads = 2;
+    const std::vector<PcaTransform> t{PcaTransform::LinearRgb, PcaTransform::YuvOfLogRgb};
+    const auto a = pca_analyse(img, t, 5, INFINITY, one), b = pca_analyse(img, t, 5, INFINITY, two);
+    for (size_t i = 0; i < t.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            CHECK(a[i].ch[c].eigenvalues == b[i].ch[c].eigenvalues);
+            CHECK(a[i].ch[c].texel == b[i].ch[c].texel);
+            CHECK(a[i].ch[c].angular == b[i].ch[c].angular);
+        }
+}
+
 TEST_CASE("pca: transforms invert") {
     const float rgb[3] = {0.3f, 0.05f, 0.7f};
     for (PcaTransform t : {PcaTransform::LinearRgb, PcaTransform::LogYRatioUV, PcaTransform::YuvOfLogRgb}) {

@@ -72,13 +72,14 @@ private:
     mutable uint64_t cached_ = 0, reads_ = 0;
 };
 
-// Memory the analysis may use for Gram matrices and the eigen-solver's copy (the source cache is
-// counted separately, by PairImages). A Gram matrix of n x n doubles takes 8 n^2 bytes; the solver
-// needs one more n x n. pca_analyse refuses, naming sizes, when even one Gram and the solver's copy
-// exceed it, or the factors of every channel (4 (texels + pairs) bytes per component) do, and
-// otherwise accumulates as many Gram matrices per source pass as fit.
+// Memory the analysis may use for Gram matrices and the eigen-solvers' copies (the source cache is
+// counted separately, by PairImages). A Gram matrix of n x n doubles takes 8 n^2 bytes; each solver
+// running at once needs one more n x n. pca_analyse refuses, naming sizes, when even one Gram and
+// one solver's copy exceed it, or the factors of every channel (4 (texels + pairs) bytes per
+// component) do, and otherwise accumulates as many Gram matrices per source pass as fit.
 struct PcaLimits {
     uint64_t memory_limit_bytes = uint64_t(3) << 30;  // 3 GiB
+    uint32_t threads = 0;  // eigen-decompositions at once (each one more n x n); 0: all cores
 };
 
 // Throws the refusal pca_analyse would give for a source of this size and this many transforms
