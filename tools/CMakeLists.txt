@@ -2,3 +2,6 @@
 file(GLOB BTFZ_TOOL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(btfz ${BTFZ_TOOL_SOURCES})
 target_link_libraries(btfz PRIVATE btfz_engine btfz_io btfz_format)
+# compare --heatmap ERR.png writes through libpng (libpng-dev).
+find_package(PNG REQUIRED)
+target_link_libraries(btfz PRIVATE PNG::PNG)

@@ -1,13 +1,19 @@
 // btfz compare: quality per byte of a .btfz against its source, beside the PCA baseline at the same
 // bytes (issue 8), with the seam score and colour error of issue 14. Definitions: engine/compare.hpp.
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <csetjmp>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 
+#include <png.h>
+
 #include "btfz/engine/compare.hpp"
 #include "btfz/format.hpp"
+#include "btfz/io/atomic_file.hpp"
 #include "btfz/io/exr.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/reader.hpp"
@@ -20,7 +26,7 @@ namespace {
 
 const char* kHelp =
     "btfz compare SRC FILE.btfz [--json] [--pairs all|N] [--seed S] [--baseline pca]\n"
-    "             [--pca-transform LIST] [--heatmap ERR.exr] [--memory-limit MiB] [--cache-mb MiB]\n"
+    "             [--pca-transform LIST] [--heatmap ERR.exr|ERR.png] [--memory-limit MiB] [--cache-mb MiB]\n"
     "             [--threads N] [--quiet]\n"
     "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
     "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
@@ -31,8 +37,9 @@ const char* kHelp =
     "                 three rank allocations (weighted, eigenvalue, equal); the best PSNR is reported\n"
     "  --pca-transform  the baseline's transforms to try, comma-separated (default all three; each\n"
     "                 costs three Gram matrices and eigen-decompositions)\n"
-    "  --heatmap      EXR with channel 'btfz' (and 'pca' with the baseline): per texel mean\n"
-    "                 |clip(decoded) - clip(source)| over the evaluated pairs and R, G, B\n"
+    "  --heatmap      per texel mean |clip(decoded) - clip(source)| over the evaluated pairs and\n"
+    "                 R, G, B: .exr with channel 'btfz' (and 'pca' with the baseline), or .png, 8-bit\n"
+    "                 grey, white at 10% of the peak or more (btfz left, PCA right with the baseline)\n"
     "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
     "  --cache-mb     keep the source's images in memory when they fit (default 1024)\n"
     "  --threads      threads decoding FILE.btfz with the CPU evaluator, and the baseline's\n"
@@ -89,6 +96,62 @@ void figures_text(const char* name, const engine::QualityFigures& f) {
                 f.colour_error, f.colour_error_worst, f.worst_light, f.worst_view,
                 f.nonfinite ? (", " + std::to_string(f.nonfinite) + " non-finite decoded values").c_str() : "",
                 f.seconds);
+}
+
+// 8-bit grey PNG through libpng, written to a temporary renamed into place.
+void write_png_grey(const std::string& path, uint32_t w, uint32_t h, const std::vector<uint8_t>& px) {
+    io::AtomicOutput out(path);
+    FILE* f = std::fopen(out.temp_path().c_str(), "wb");
+    if (!f) throw std::runtime_error(path + ": cannot write (" + std::strerror(errno) + ")");
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    volatile bool ok = png && info;  // read after a longjmp
+    if (!ok) {
+        // nothing to write with
+    } else if (setjmp(png_jmpbuf(png)) == 0) {  // libpng reports errors by longjmp to here
+        png_init_io(png, f);
+        png_set_IHDR(png, info, w, h, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+                     PNG_FILTER_TYPE_DEFAULT);
+        png_write_info(png, info);
+        for (uint32_t y = 0; y < h; ++y) png_write_row(png, const_cast<png_bytep>(&px[size_t(y) * w]));
+        png_write_end(png, nullptr);
+    } else {
+        ok = false;
+    }
+    png_destroy_write_struct(png ? &png : nullptr, info ? &info : nullptr);
+    ok = (std::fclose(f) == 0) && ok;
+    if (!ok) throw std::runtime_error(path + ": writing the PNG failed");
+    out.commit();
+}
+
+void write_heatmap(const std::string& path, const engine::CompareResult& r) {
+    if (std::filesystem::path(path).extension() == ".exr") {
+        io::ExrImage img;
+        img.width = r.width;
+        img.height = r.height;
+        img.channels = {"btfz"};
+        img.data = r.heatmap;
+        if (r.has_baseline) {
+            img.channels.push_back("pca");
+            img.data.insert(img.data.end(), r.heatmap_baseline.begin(), r.heatmap_baseline.end());
+        }
+        img.attributes.push_back({"btfzPeak", num(r.peak)});
+        io::write_exr(path, img);
+        return;
+    }
+    // One scale for both maps: white at a mean error of a tenth of the peak.
+    const uint32_t gap = r.has_baseline ? 4 : 0, w = r.width * (r.has_baseline ? 2 : 1) + gap;
+    std::vector<uint8_t> px(size_t(w) * r.height, 0);
+    const double white = 0.1 * r.peak;
+    for (int side = 0; side < (r.has_baseline ? 2 : 1); ++side) {
+        const std::vector<float>& m = side == 0 ? r.heatmap : r.heatmap_baseline;
+        for (uint32_t y = 0; y < r.height; ++y)
+            for (uint32_t x = 0; x < r.width; ++x) {
+                const double v = std::min(1.0, double(m[size_t(y) * r.width + x]) / white);
+                px[size_t(y) * w + side * (r.width + gap) + x] = uint8_t(std::lround(255 * v));
+            }
+    }
+    write_png_grey(path, w, r.height, px);
 }
 
 }  // namespace
@@ -150,7 +213,8 @@ int compare(const Argv& argv) {
     const std::string heatmap = a.get("heatmap");
     if (a.has("heatmap")) {
         const std::filesystem::path hp(heatmap);
-        if (hp.extension() != ".exr") throw cli::UsageError("--heatmap " + heatmap + ": only .exr is written");
+        if (hp.extension() != ".exr" && hp.extension() != ".png")
+            throw cli::UsageError("--heatmap " + heatmap + ": expected a .exr or .png file");
         p.heatmap = true;
     }
     const bool json = a.has("json"), quiet = a.has("quiet") || json;
@@ -188,19 +252,7 @@ int compare(const Argv& argv) {
 
     const engine::CompareResult r = engine::compare(*src, m, p);
 
-    if (p.heatmap) {
-        io::ExrImage img;
-        img.width = r.width;
-        img.height = r.height;
-        img.channels = {"btfz"};
-        img.data = r.heatmap;
-        if (r.has_baseline) {
-            img.channels.push_back("pca");
-            img.data.insert(img.data.end(), r.heatmap_baseline.begin(), r.heatmap_baseline.end());
-        }
-        img.attributes.push_back({"btfzPeak", num(r.peak)});
-        io::write_exr(heatmap, img);
-    }
+    if (p.heatmap) write_heatmap(heatmap, r);
 
     if (json) {
         std::ostringstream o;

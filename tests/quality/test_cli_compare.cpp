@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 
 #include "btfz/format.hpp"
@@ -85,6 +86,22 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
             (d / "out.json").string();
         CHECK(std::system(check.c_str()) == 0);
     }
+    // PNG: 8-bit grey, btfz and PCA side by side with a 4-texel gap (signature and IHDR checked).
+    const Run png = run("compare " + spec + " " + file + " --quiet --pairs 5 --baseline pca --heatmap " +
+                        (d / "err.png").string());
+    INFO(png.out);
+    REQUIRE(png.rc == 0);
+    {
+        std::ifstream f(d / "err.png", std::ios::binary);
+        std::vector<unsigned char> b((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+        REQUIRE(b.size() > 33);
+        CHECK(std::equal(b.begin(), b.begin() + 8, std::vector<unsigned char>{0x89, 'P', 'N', 'G', 13, 10, 26, 10}.begin()));
+        auto be32 = [&](size_t o) { return uint32_t(b[o]) << 24 | uint32_t(b[o + 1]) << 16 | uint32_t(b[o + 2]) << 8 | b[o + 3]; };
+        CHECK(be32(16) == 2 * 12 + 4);  // width
+        CHECK(be32(20) == 10);          // height
+        CHECK(int(b[24]) == 8);         // bit depth
+        CHECK(int(b[25]) == 0);         // grey
+    }
     // Text form names both.
     const Run t = run("compare " + spec + " " + file + " --pairs 5 --quiet");
     INFO(t.out);
@@ -137,7 +154,7 @@ TEST_CASE("cli compare: bad input gives a message, a non-zero exit and no output
         {"compare " + spec + " " + file + " --pairs 0", 1, "--pairs 0"},
         {"compare " + spec + " " + file + " --pairs some", 1, "not an integer"},
         {"compare " + spec + " " + file + " --baseline svd", 1, "only 'pca'"},
-        {"compare " + spec + " " + file + " --heatmap x.png", 1, "only .exr"},
+        {"compare " + spec + " " + file + " --heatmap x.tif", 1, "expected a .exr or .png file"},
         {"compare " + spec + " " + file + " --baseline pca --pca-transform rgb,hsv", 1, "unknown transform 'hsv'"},
         {"compare " + spec + " " + file + " --pca-transform rgb", 1, "needs --baseline pca"},
         {"compare " + spec, 1, "expected SRC and FILE.btfz"},
