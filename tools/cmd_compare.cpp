@@ -26,7 +26,8 @@ namespace {
 
 const char* kHelp =
     "btfz compare SRC FILE.btfz [--json] [--pairs all|N] [--seed S] [--baseline pca]\n"
-    "             [--pca-transform LIST] [--heatmap ERR.exr|ERR.png] [--memory-limit MiB] [--cache-mb MiB]\n"
+    "             [--baseline-bytes LIST | --baseline-latents LIST] [--pca-transform LIST]\n"
+    "             [--heatmap ERR.exr|ERR.png] [--memory-limit MiB] [--cache-mb MiB]\n"
     "             [--threads N] [--quiet]\n"
     "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
     "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
@@ -35,6 +36,8 @@ const char* kHelp =
     "  --baseline pca also a per-channel PCA / truncated SVD of SRC (texels x pairs) with fp16 factors\n"
     "                 at the same bytes: three colour transforms (rgb, logY-U/Y-V/Y, yuv-of-logRGB) x\n"
     "                 three rank allocations (weighted, eigenvalue, equal); the best PSNR is reported\n"
+    "  --baseline-bytes B1,B2,...  /  --baseline-latents L1,L2,...  the baseline also at these\n"
+    "                 budgets (bytes, or fp16 latents per texel = 2 bytes x texels), one analysis\n"
     "  --pca-transform  the baseline's transforms to try, comma-separated (default all three; each\n"
     "                 costs three Gram matrices and eigen-decompositions)\n"
     "  --heatmap      per texel mean |clip(decoded) - clip(source)| over the evaluated pairs and\n"
@@ -163,7 +166,8 @@ int compare(const Argv& argv) {
         return cli::kOk;
     }
     a.allow_only({"help", "json", "quiet", "pairs", "seed", "baseline", "heatmap", "memory-limit", "cache-mb",
-                  "threads", "pca-transform"});
+                  "threads", "pca-transform", "baseline-bytes",
+                  "baseline-latents"});
     if (a.positional().size() != 2) throw cli::UsageError("expected SRC and FILE.btfz");
     const std::string src_spec = a.positional()[0], path = a.positional()[1];
 
@@ -200,6 +204,21 @@ int compare(const Argv& argv) {
                                       "' (known: rgb, logY-U/Y-V/Y, yuv-of-logRGB)");
         }
         if (p.pca.transforms.empty()) throw cli::UsageError("--pca-transform: no transform given");
+    }
+    // More budgets for the baseline, from the same analysis (an R-D sweep costs one analysis).
+    std::vector<double> sweep_latents;
+    for (const char* opt : {"baseline-bytes", "baseline-latents"}) {
+        if (!a.has(opt)) continue;
+        if (!p.baseline) throw cli::UsageError(std::string("--") + opt + " needs --baseline pca");
+        std::stringstream ss(a.get(opt));
+        std::string item;
+        while (std::getline(ss, item, ',')) {
+            const double v = cli::Args::parse_double(opt, item);
+            if (!(v > 0) || !std::isfinite(v) || v > 1e15)
+                throw cli::UsageError(std::string("--") + opt + " '" + item + "': expected a positive number");
+            if (std::string(opt) == "baseline-bytes") p.baseline_sweep.push_back(uint64_t(v));
+            else sweep_latents.push_back(v);  // bytes once the texel count is known
+        }
     }
     const long long mem = a.get_int("memory-limit", 3072), cache = a.get_int("cache-mb", 1024);
     if (mem <= 0 || mem > (1ll << 24)) throw cli::UsageError("--memory-limit: expected 1 to 16777216 MiB");
@@ -249,6 +268,9 @@ int compare(const Argv& argv) {
         return cli::kIo;
     }
     p.bytes = file_bytes + dict_bytes;
+    // A latent is one fp16 value per texel: 2 bytes x texels.
+    for (double l : sweep_latents)
+        p.baseline_sweep.push_back(uint64_t(std::llround(l * 2.0 * double(src->width()) * double(src->height()))));
 
     const engine::CompareResult r = engine::compare(*src, m, p);
 
@@ -277,6 +299,18 @@ int compare(const Argv& argv) {
             }
             o << "\n    ],\n    \"total_seconds\": " << num(r.pca_seconds) << "\n  }";
         }
+        if (!r.sweep.empty()) {
+            o << ",\n  \"baseline_sweep\": [";
+            for (size_t i = 0; i < r.sweep.size(); ++i) {
+                const auto& sp = r.sweep[i];
+                o << (i ? ",\n    {\n" : "\n    {\n") << "      \"budget\": " << sp.budget << ",\n      \"transform\": \""
+                  << engine::pca_transform_name(sp.model.transform) << "\",\n      \"allocation\": \""
+                  << engine::pca_allocation_name(sp.model.allocation) << "\",\n      \"ranks\": [" << sp.model.ranks[0]
+                  << ", " << sp.model.ranks[1] << ", " << sp.model.ranks[2] << "],\n"
+                  << figures_json(sp.figures, "      ") << "\n    }";
+            }
+            o << "\n  ]";
+        }
         o << "\n}\n";
         std::fputs(o.str().c_str(), stdout);
         return cli::kOk;
@@ -290,6 +324,13 @@ int compare(const Argv& argv) {
                     engine::pca_transform_name(b.transform), engine::pca_allocation_name(b.allocation), b.ranks[0],
                     b.ranks[1], b.ranks[2], r.pca_seconds);
         figures_text("pca", r.baseline);
+        for (const auto& sp : r.sweep)
+            std::printf("pca at %llu bytes (%.2f latents/texel): %s, %s, ranks %u/%u/%u: PSNR %.2f dB (log %.2f dB), "
+                        "seam %+.4f, u'v' %.5f\n",
+                        (unsigned long long)sp.budget, double(sp.budget) / (2.0 * r.width * r.height),
+                        engine::pca_transform_name(sp.model.transform), engine::pca_allocation_name(sp.model.allocation),
+                        sp.model.ranks[0], sp.model.ranks[1], sp.model.ranks[2], sp.figures.psnr_rgb,
+                        sp.figures.psnr_log, sp.figures.seam_score, sp.figures.colour_error);
     }
     if (p.heatmap) std::printf("heatmap: %s\n", heatmap.c_str());
     return cli::kOk;

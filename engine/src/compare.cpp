@@ -269,9 +269,17 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
     const uint64_t bytes = p.bytes ? p.bytes : write_material_memory(m).size();
     // The baseline's refusals come before any work.
     const uint64_t comp = 2 * (uint64_t(m.width) * m.height + r.nL * r.nV);
+    uint64_t max_budget = bytes;
     if (p.baseline) {
+        for (uint64_t b : p.baseline_sweep) max_budget = std::max(max_budget, b);
         pca_check_limits(uint64_t(m.width) * m.height, r.nL * r.nV, p.pca.limits, p.pca.transforms.size(),
-                         bytes / comp);
+                         max_budget / comp);
+        for (uint64_t b : p.baseline_sweep) {
+            if (b < comp)
+                throw std::runtime_error("PCA baseline: a budget of " + std::to_string(b) +
+                                         " bytes does not hold one component (" + std::to_string(comp) +
+                                         " bytes: fp16 texel weights and angular basis)");
+        }
         if (bytes < comp)
             throw std::runtime_error("PCA baseline: " + std::to_string(bytes) +
                                      " bytes do not hold one component (" + std::to_string(comp) +
@@ -315,55 +323,68 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
 
     if (p.baseline) {
         const double t0 = now();
-        const uint64_t kmax = bytes / comp;
+        const uint64_t kmax = max_budget / comp;
         const auto analyses = pca_analyse(img, p.pca.transforms, uint32_t(std::min<uint64_t>(kmax, 1u << 30)), r.peak,
                                           p.pca.limits, &r.pca_timing);
         log("PCA analysis: Gram " + std::to_string(r.pca_timing.gram_seconds) + " s, eigen " +
             std::to_string(r.pca_timing.eigen_seconds) + " s, factors " + std::to_string(r.pca_timing.factor_seconds) +
             " s");
-        std::vector<float> heat;
-        for (const PcaAnalysis& a : analyses) {
-            std::set<std::array<uint32_t, 3>> tried;
-            for (PcaAllocation rule : p.pca.allocations) {
-                const auto ranks = pca_allocate(a, bytes, rule);
-                if (!tried.insert(ranks).second) continue;  // same ranks as another rule: same model
-                const PcaModel model = pca_model(a, ranks, p.pca.fp16);
-                PcaCandidate c;
-                c.transform = a.transform;
-                c.allocation = rule;
-                c.ranks = ranks;
-                c.bytes = model.bytes();
-                for (int ch = 0; ch < 3; ++ch) c.discarded += a.ch[ch].discarded(ranks[ch]);
-                std::vector<float> chans(3 * T);
-                double own = 0;
-                const QualityFigures f = measure(
-                    img, r.pairs, r.peak, m.m1, m.m2, model.bytes(),
-                    [&](uint32_t j, const float* s, float* out) {
-                        model.rgb_image(j, out, chans.data());
-                        for (uint64_t t = 0; t < T; ++t) {
-                            const float rgb[3] = {s[t], s[T + t], s[2 * T + t]};
-                            float v[3];
-                            pca_forward(a.transform, rgb, v);
-                            for (int ch = 0; ch < 3; ++ch) {
-                                const double d = double(chans[ch * T + t]) - v[ch];
-                                own += d * d;
+        // Every candidate (transform x allocation) at one budget; the best by psnr_rgb.
+        auto best_at = [&](uint64_t budget, bool primary, QualityFigures& best, PcaCandidate& best_model) {
+            bool have = false;
+            std::vector<float> heat;
+            for (const PcaAnalysis& a : analyses) {
+                std::set<std::array<uint32_t, 3>> tried;
+                for (PcaAllocation rule : p.pca.allocations) {
+                    const auto ranks = pca_allocate(a, budget, rule);
+                    if (!tried.insert(ranks).second) continue;  // same ranks as another rule: same model
+                    const PcaModel model = pca_model(a, ranks, p.pca.fp16);
+                    PcaCandidate c;
+                    c.transform = a.transform;
+                    c.allocation = rule;
+                    c.ranks = ranks;
+                    c.bytes = model.bytes();
+                    for (int ch = 0; ch < 3; ++ch) c.discarded += a.ch[ch].discarded(ranks[ch]);
+                    std::vector<float> chans(3 * T);
+                    double own = 0;
+                    const QualityFigures f = measure(
+                        img, r.pairs, r.peak, m.m1, m.m2, model.bytes(),
+                        [&](uint32_t j, const float* s, float* out) {
+                            model.rgb_image(j, out, chans.data());
+                            for (uint64_t t = 0; t < T; ++t) {
+                                const float rgb[3] = {s[t], s[T + t], s[2 * T + t]};
+                                float v[3];
+                                pca_forward(a.transform, rgb, v);
+                                for (int ch = 0; ch < 3; ++ch) {
+                                    const double d = double(chans[ch * T + t]) - v[ch];
+                                    own += d * d;
+                                }
                             }
-                        }
-                    },
-                    p.heatmap ? &heat : nullptr);
-                c.own_error = own;
-                c.psnr_rgb = f.psnr_rgb;
-                log(std::string("PCA ") + pca_transform_name(a.transform) + " " + pca_allocation_name(rule) +
-                    " ranks " + std::to_string(ranks[0]) + "," + std::to_string(ranks[1]) + "," +
-                    std::to_string(ranks[2]) + ": PSNR " + std::to_string(f.psnr_rgb) + " dB");
-                if (!r.has_baseline || f.psnr_rgb > r.baseline.psnr_rgb) {
-                    r.has_baseline = true;
-                    r.baseline = f;
-                    r.baseline_model = c;
-                    if (p.heatmap) r.heatmap_baseline = heat;
+                        },
+                        primary && p.heatmap ? &heat : nullptr);
+                    c.own_error = own;
+                    c.psnr_rgb = f.psnr_rgb;
+                    log(std::string("PCA at ") + std::to_string(budget) + " bytes, " + pca_transform_name(a.transform) +
+                        " " + pca_allocation_name(rule) + " ranks " + std::to_string(ranks[0]) + "," +
+                        std::to_string(ranks[1]) + "," + std::to_string(ranks[2]) + ": PSNR " +
+                        std::to_string(f.psnr_rgb) + " dB");
+                    if (!have || f.psnr_rgb > best.psnr_rgb) {
+                        have = true;
+                        best = f;
+                        best_model = c;
+                        if (primary && p.heatmap) r.heatmap_baseline = heat;
+                    }
+                    if (primary) r.candidates.push_back(c);
                 }
-                r.candidates.push_back(c);
             }
+        };
+        best_at(bytes, true, r.baseline, r.baseline_model);
+        r.has_baseline = true;
+        for (uint64_t b : p.baseline_sweep) {
+            CompareResult::SweepPoint sp;
+            sp.budget = b;
+            best_at(b, false, sp.figures, sp.model);
+            r.sweep.push_back(sp);
         }
         r.pca_seconds = now() - t0;
     }

@@ -74,8 +74,9 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
     CHECK(r.out.find("\"pairs\": 30") != std::string::npos);
     CHECK(fs::exists(d / "err.exr"));
     // Well-formed JSON without duplicate keys (python3 is part of the test setup; skipped without it).
-    if (std::system("python3 -c 'import json' > /dev/null 2>&1") == 0) {
-        std::ofstream(d / "out.json") << r.out;
+    auto json_ok = [&](const std::string& text) {
+        if (std::system("python3 -c 'import json' > /dev/null 2>&1") != 0) return true;
+        std::ofstream(d / "out.json") << text;
         const std::string check =
             "python3 -c \"import json,sys\n"
             "def once(p):\n"
@@ -84,8 +85,9 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
             "    return dict(p)\n"
             "json.load(open(sys.argv[1]), object_pairs_hook=once)\" " +
             (d / "out.json").string();
-        CHECK(std::system(check.c_str()) == 0);
-    }
+        return std::system(check.c_str()) == 0;
+    };
+    CHECK(json_ok(r.out));
     // PNG: 8-bit grey, btfz and PCA side by side with a 4-texel gap (signature and IHDR checked).
     const Run png = run("compare " + spec + " " + file + " --quiet --pairs 5 --baseline pca --heatmap " +
                         (d / "err.png").string());
@@ -102,6 +104,14 @@ TEST_CASE("cli compare: JSON figures and the baseline, a heatmap EXR") {
         CHECK(int(b[24]) == 8);         // bit depth
         CHECK(int(b[25]) == 0);         // grey
     }
+    // A sweep in latents per texel: 2 bytes x 120 texels each.
+    const Run sw = run("compare " + spec + " " + file + " --json --pairs 5 --baseline pca --baseline-latents 20,40");
+    INFO(sw.out);
+    CHECK(sw.rc == 0);
+    CHECK(sw.out.find("\"baseline_sweep\"") != std::string::npos);
+    CHECK(sw.out.find("\"budget\": 4800") != std::string::npos);
+    CHECK(sw.out.find("\"budget\": 9600") != std::string::npos);
+    CHECK(json_ok(sw.out));
     // Text form names both.
     const Run t = run("compare " + spec + " " + file + " --pairs 5 --quiet");
     INFO(t.out);
@@ -157,6 +167,9 @@ TEST_CASE("cli compare: bad input gives a message, a non-zero exit and no output
         {"compare " + spec + " " + file + " --heatmap x.tif", 1, "expected a .exr or .png file"},
         {"compare " + spec + " " + file + " --baseline pca --pca-transform rgb,hsv", 1, "unknown transform 'hsv'"},
         {"compare " + spec + " " + file + " --pca-transform rgb", 1, "needs --baseline pca"},
+        {"compare " + spec + " " + file + " --baseline-latents 8", 1, "--baseline-latents needs --baseline pca"},
+        {"compare " + spec + " " + file + " --baseline pca --baseline-bytes 1000,-3", 1, "'-3': expected a positive"},
+        {"compare " + spec + " " + file + " --baseline pca --baseline-bytes 100", 4, "100 bytes does not hold one component"},
         {"compare " + spec, 1, "expected SRC and FILE.btfz"},
         {"compare " + spec + " " + file + " --bogus 1", 1, "unknown option --bogus"},
         // 300 texels < 625 pairs: a 300 x 300 Gram, 0.7 MiB, twice that above 1 MiB.

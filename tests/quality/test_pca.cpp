@@ -100,23 +100,34 @@ TEST_CASE("pca: the baseline of compare gains with bytes and stays within them")
     CompareParams p;
     p.baseline = true;
     p.pairs = 50;
-    double last = -INFINITY;
     const uint64_t comp = 2 * (400 + 625);
-    for (uint64_t k : {2, 6, 18}) {
-        p.bytes = k * comp + comp / 2;
-        const CompareResult r = compare(*src, m, p);
-        REQUIRE(r.has_baseline);
-        CHECK(r.baseline.bytes == k * comp);
-        CHECK(r.baseline_model.ranks[0] + r.baseline_model.ranks[1] + r.baseline_model.ranks[2] == k);
-        CHECK(r.baseline.psnr_rgb > last);
-        last = r.baseline.psnr_rgb;
-        for (const PcaCandidate& c : r.candidates) {
-            CHECK(c.bytes <= p.bytes);
-            CHECK(c.psnr_rgb <= r.baseline.psnr_rgb);
-        }
-        CHECK(r.candidates.size() >= 3);
+    // The file's bytes hold 6 components; the sweep asks for 2, 18 and 6 from the same analysis.
+    p.bytes = 6 * comp + comp / 2;
+    p.baseline_sweep = {2 * comp + comp / 2, 18 * comp + comp / 2, 6 * comp + comp / 2};
+    const CompareResult r = compare(*src, m, p);
+    REQUIRE(r.has_baseline);
+    REQUIRE(r.sweep.size() == 3);
+    CHECK(r.baseline.bytes == 6 * comp);
+    CHECK(r.baseline_model.ranks[0] + r.baseline_model.ranks[1] + r.baseline_model.ranks[2] == 6);
+    for (const PcaCandidate& c : r.candidates) {
+        CHECK(c.bytes <= p.bytes);
+        CHECK(c.psnr_rgb <= r.baseline.psnr_rgb);
     }
-    CHECK(last > 25);
+    CHECK(r.candidates.size() >= 3);
+    for (int i = 0; i < 3; ++i) {
+        const uint64_t k = i == 0 ? 2 : i == 1 ? 18 : 6;
+        CHECK(r.sweep[i].figures.bytes == k * comp);
+        CHECK(r.sweep[i].model.ranks[0] + r.sweep[i].model.ranks[1] + r.sweep[i].model.ranks[2] == k);
+    }
+    CHECK(r.sweep[0].figures.psnr_rgb < r.baseline.psnr_rgb);
+    CHECK(r.baseline.psnr_rgb < r.sweep[1].figures.psnr_rgb);
+    CHECK(r.sweep[2].figures.psnr_rgb == r.baseline.psnr_rgb);  // the same budget, the same model
+    CHECK(r.sweep[1].figures.psnr_rgb > 25);
+    // A sweep point equals a compare at that budget alone (fewer components analysed, same leading ones).
+    p.bytes = 2 * comp + comp / 2;
+    p.baseline_sweep.clear();
+    const CompareResult alone = compare(*src, m, p);
+    CHECK(alone.baseline.psnr_rgb == Approx(r.sweep[0].figures.psnr_rgb).epsilon(1e-9));
 }
 
 TEST_CASE("pca: a Gram matrix above the memory limit is refused with its size") {

@@ -80,6 +80,7 @@ struct CompareParams {
     uint64_t bytes = 0;                 // bytes to report for the material (see above); 0: the size
                                         // write_material_memory gives it (dictionaries embedded)
     bool baseline = false;              // also build and measure the PCA baseline at `bytes`
+    std::vector<uint64_t> baseline_sweep;  // more budgets (bytes) for the baseline, from the same analysis
     PcaParams pca;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;  // keep source images in memory up to this
     bool heatmap = false;               // per-texel mean |clip(D) - clip(S)| over pairs and channels
@@ -96,6 +97,12 @@ struct CompareResult {
     QualityFigures baseline;            // the best candidate by psnr_rgb
     PcaCandidate baseline_model;
     std::vector<PcaCandidate> candidates;
+    struct SweepPoint {
+        uint64_t budget = 0;
+        QualityFigures figures;         // the best candidate at this budget
+        PcaCandidate model;
+    };
+    std::vector<SweepPoint> sweep;      // one per CompareParams::baseline_sweep entry, in its order
     PcaTiming pca_timing;
     double pca_seconds = 0;             // the whole baseline: analysis and every candidate
     std::vector<float> heatmap, heatmap_baseline;  // width x height, row-major, when asked
