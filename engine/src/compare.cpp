@@ -9,6 +9,7 @@
 #include <limits>
 #include <random>
 #include <cstring>
+#include <exception>
 #include <set>
 #include <stdexcept>
 #include <thread>
@@ -314,9 +315,18 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
             };
             if (threads <= 1) return rows(0, H);
             std::vector<std::thread> pool;
+            std::vector<std::exception_ptr> failed(threads);  // rethrown here, not terminate() there
             for (uint32_t i = 0; i < threads; ++i)
-                pool.emplace_back(rows, uint32_t(uint64_t(H) * i / threads), uint32_t(uint64_t(H) * (i + 1) / threads));
+                pool.emplace_back([&, i] {
+                    try {
+                        rows(uint32_t(uint64_t(H) * i / threads), uint32_t(uint64_t(H) * (i + 1) / threads));
+                    } catch (...) {
+                        failed[i] = std::current_exception();
+                    }
+                });
             for (auto& th : pool) th.join();
+            for (auto& e : failed)
+                if (e) std::rethrow_exception(e);
         },
         p.heatmap ? &r.heatmap : nullptr);
     log("btfz: PSNR " + std::to_string(r.btfz.psnr_rgb) + " dB (" + std::to_string(r.btfz.seconds) + " s)");

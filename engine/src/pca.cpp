@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <exception>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -326,40 +327,47 @@ std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<Pc
         // the same whatever the order.
         std::atomic<size_t> next{0};
         std::vector<std::string> failed(count);
+        std::vector<std::exception_ptr> thrown(count);  // e.g. bad_alloc, rethrown after the join
         auto work = [&]() {
             for (size_t q; (q = next++) < count;) {
-                PcaChannelBasis& b = out[(first + q) / 3].ch[(first + q) % 3];
-                b.energy = energy[q];
-                b.rgb_weight = weight[q] / (double(T) * P);
-                Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
-                {
-                    Eigen::Map<const Eigen::MatrixXd> G(gram[q].data(), Eigen::Index(n), Eigen::Index(n));
-                    es.compute(G);  // reads the lower triangle, which dsyrk filled
+                try {
+                    PcaChannelBasis& b = out[(first + q) / 3].ch[(first + q) % 3];
+                    b.energy = energy[q];
+                    b.rgb_weight = weight[q] / (double(T) * P);
+                    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es;
+                    {
+                        Eigen::Map<const Eigen::MatrixXd> G(gram[q].data(), Eigen::Index(n), Eigen::Index(n));
+                        es.compute(G);  // reads the lower triangle, which dsyrk filled
+                    }
+                    std::vector<double>().swap(gram[q]);
+                    if (es.info() != Eigen::Success) {
+                        failed[q] = std::string("PCA baseline: eigen-decomposition failed (") +
+                                    pca_transform_name(out[(first + q) / 3].transform) + ", channel " +
+                                    char('0' + (first + q) % 3) + ")";
+                        continue;
+                    }
+                    // Eigen orders ascending; btfz keeps them descending.
+                    const Eigen::VectorXd& ev = es.eigenvalues();
+                    b.eigenvalues.resize(n);
+                    for (uint64_t i = 0; i < n; ++i) b.eigenvalues[i] = std::max(0.0, ev[Eigen::Index(n - 1 - i)]);
+                    // Keep the leading eigenvectors: the angular basis (over pairs) or texel basis (over texels).
+                    b.rank = kmax;
+                    std::vector<float>& side = over_pairs ? b.angular : b.texel;
+                    side.resize(n * kmax);
+                    for (uint32_t k = 0; k < kmax; ++k)
+                        for (uint64_t r = 0; r < n; ++r)
+                            side[r + n * k] = float(es.eigenvectors()(Eigen::Index(r), Eigen::Index(n - 1 - k)));
+                } catch (...) {
+                    thrown[q] = std::current_exception();
                 }
-                std::vector<double>().swap(gram[q]);
-                if (es.info() != Eigen::Success) {
-                    failed[q] = std::string("PCA baseline: eigen-decomposition failed (") +
-                                pca_transform_name(out[(first + q) / 3].transform) + ", channel " +
-                                char('0' + (first + q) % 3) + ")";
-                    continue;
-                }
-                // Eigen orders ascending; btfz keeps them descending.
-                const Eigen::VectorXd& ev = es.eigenvalues();
-                b.eigenvalues.resize(n);
-                for (uint64_t i = 0; i < n; ++i) b.eigenvalues[i] = std::max(0.0, ev[Eigen::Index(n - 1 - i)]);
-                // Keep the leading eigenvectors: the angular basis (over pairs) or texel basis (over texels).
-                b.rank = kmax;
-                std::vector<float>& side = over_pairs ? b.angular : b.texel;
-                side.resize(n * kmax);
-                for (uint32_t k = 0; k < kmax; ++k)
-                    for (uint64_t r = 0; r < n; ++r)
-                        side[r + n * k] = float(es.eigenvectors()(Eigen::Index(r), Eigen::Index(n - 1 - k)));
             }
         };
         std::vector<std::thread> pool;
         for (size_t i = 1; i < std::min(solvers, count); ++i) pool.emplace_back(work);
         work();
         for (auto& th : pool) th.join();
+        for (auto& e : thrown)
+            if (e) std::rethrow_exception(e);
         for (const auto& f : failed)
             if (!f.empty()) throw std::runtime_error(f);
         tm.eigen_seconds += now() - t0;
