@@ -14,6 +14,7 @@
 #include "bytes.hpp"
 #include "crc32c.hpp"
 #include "json.hpp"
+#include "layered.hpp"
 #include "sha256.hpp"
 
 namespace btfz {
@@ -68,11 +69,15 @@ std::string hash_hex_u32(uint32_t v) {
 }
 
 bool material_type(uint32_t t) {
-    return t == kMETA || t == kNORM || t == kDICT || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS;
+    return t == kMETA || t == kNORM || t == kDICT || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS ||
+           t == kLAYL || t == kLAYV;
 }
 bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT; }
-bool stream_type(uint32_t t) { return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS; }
-int stream_of(uint32_t t) { return t == kMEMB ? kStreamMemb : t == kCNTS ? kStreamCnts : t == kLOCS ? kStreamLocs : kStreamVals; }
+bool stream_type(uint32_t t) { return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS || t == kLAYL || t == kLAYV; }
+// LAYL and LAYV (spec 6.8) take the slots of LOCS and VALS: a tile has one location and one value chunk.
+int stream_of(uint32_t t) {
+    return t == kMEMB ? kStreamMemb : t == kCNTS ? kStreamCnts : (t == kLOCS || t == kLAYL) ? kStreamLocs : kStreamVals;
+}
 const uint32_t kStreamTypes[4] = {kMEMB, kCNTS, kLOCS, kVALS};
 
 // The fuzz build skips checksum comparisons (as PNG fuzzers skip CRCs), so mutated inputs reach
@@ -190,10 +195,10 @@ void Decoder::parse_header() {
     if (!checksum_ok(hdr.header_checksum, crc))
         rep.add(issue::kHeaderChecksum, Severity::Fatal, "header", header::header_checksum,
                 "header checksum is " + hash_hex_u32(hdr.header_checksum) + ", bytes 0..59 give " + hash_hex_u32(crc));
-    newer_minor = hdr.minor > kVersionMinor;
+    newer_minor = hdr.minor > kReaderMinor;
     if (newer_minor)
         rep.add(issue::kNewerMinor, Severity::Warning, "header", header::version_minor,
-                "minor version " + num(hdr.minor) + " is newer than 1." + num(kVersionMinor) +
+                "minor version " + num(hdr.minor) + " is newer than 1." + num(kReaderMinor) +
                     ": reserved fields and unknown skippable chunks are ignored");
     if (hdr.kind != kKindMaterial && hdr.kind != kKindEnsemble)
         rep.add(issue::kUnknownKind, Severity::Fatal, "header", header::kind,
@@ -607,9 +612,16 @@ void Decoder::build_stream_table() {
         return;
     }
     stream_slot.assign(size_t(C * T * 4), -1);
+    bool old_minor_reported = false;
     for (size_t i = 0; i < chunks.size(); ++i) {
         const ChunkInfo& c = chunks[i];
         if (!stream_type(c.type) || !usable[i]) continue;
+        // Spec 4 and 6.8: the layered encoding came with 1.1, so a 1.0 file cannot use it.
+        if ((c.type == kLAYL || c.type == kLAYV) && hdr.minor < kVersionMinorLayered && !old_minor_reported) {
+            rep.add(issue::kMinorTooOld, Severity::Error, label(i), int64_t(c.entry_offset),
+                    fourcc_name(c.type) + " (layered stream encoding, v1.1) in a file of minor version " + num(hdr.minor));
+            old_minor_reported = true;
+        }
         if (c.channel >= C || c.tile >= T) {
             rep.add(issue::kChunkTarget, Severity::Error, label(i), int64_t(c.entry_offset + (c.channel >= C ? entry::channel : entry::tile)),
                     "stream chunk for channel " + num(c.channel) + " tile " + num(c.tile) + ", the file has " + num(C) + " channels and " + num(T) + " tiles");
@@ -722,32 +734,90 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
             reported = true;
         }
     }
+    // Spec 6.8: LAYL goes with LAYV and LOCS with VALS, since the layered order pairs them.
+    const bool lay = chunks[li].type == kLAYL;
+    if (lay != (chunks[vi].type == kLAYV)) {
+        rep.add(issue::kLayeredMixed, Severity::Error, label(vi), int64_t(chunks[vi].entry_offset),
+                label(li) + " and " + label(vi) + " use different stream encodings (LAYL pairs with LAYV, LOCS with VALS)");
+        return false;
+    }
     if (!load(li, 3 * total, issue::kCoefficientSize, Severity::Error, "3 bytes x " + num(total) + " coefficients", b)) return false;
+    std::vector<uint8_t> vb;
+    if (!load(vi, 2 * total, issue::kCoefficientSize, Severity::Error, "2 bytes x " + num(total) + " coefficients", vb)) return false;
     out.locations.resize(size_t(total));
-    for (uint64_t k = 0; k < total; ++k) out.locations[k] = bytes::u24(&b[3 * k]);
-    if (!load(vi, 2 * total, issue::kCoefficientSize, Severity::Error, "2 bytes x " + num(total) + " coefficients", b)) return false;
     out.values.resize(size_t(total));
-    for (uint64_t k = 0; k < total; ++k) out.values[k] = u16(&b[2 * k]);
+    // Byte offset (low byte) of the q-th coefficient in its payloads, for messages.
+    std::vector<uint32_t> stored;
     const uint64_t size = mat.shape().size();
     bool bad_range = false, bad_dup = false, bad_order = false, bad_value = false;
+    auto lpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 3 * q; };
+    auto vpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 2 * q; };
+    if (!lay) {
+        for (uint64_t k = 0; k < total; ++k) out.locations[k] = bytes::u24(&b[3 * k]);
+        for (uint64_t k = 0; k < total; ++k) out.values[k] = u16(&vb[2 * k]);
+    } else {
+        // Planes: byte j of element i at j N + i. Per patch and layer, deltas accumulate from 0;
+        // after the first of a layer a delta of 0 would repeat a location (8011). A sum past the
+        // data-point size (8006) is reported at the first delta that reaches it.
+        std::vector<uint32_t> loc(static_cast<size_t>(total));
+        std::vector<uint16_t> val(static_cast<size_t>(total));
+        stored.resize(size_t(total));
+        bool bad_layer = false;
+        uint64_t start = 0;
+        for (uint64_t k = 0; k < n; ++k) {
+            const uint64_t cnt = out.counts[k];
+            for (uint64_t s = 0; s < cnt; s = layered::next_boundary(s)) {
+                const uint64_t e = std::min<uint64_t>(layered::next_boundary(s), cnt);
+                uint64_t prev = 0;
+                for (uint64_t q = start + s; q < start + e; ++q) {
+                    const uint64_t d = uint64_t(b[q]) | uint64_t(b[total + q]) << 8 | uint64_t(b[2 * total + q]) << 16;
+                    if (q > start + s && d == 0 && !bad_layer) {
+                        rep.add(issue::kLayeredOrder, Severity::Error, label(li), at(li, q),
+                                "location delta 0 in layer [" + num(s) + ", " + num(e) + ") of patch " + num(out.patches[k]) +
+                                    ": locations must increase within a layer" + where(li, q));
+                        bad_layer = true;
+                    }
+                    prev += d;  // < 2^40: at most 65535 deltas below 2^24
+                    if (prev >= size && !bad_range) {
+                        rep.add(issue::kLocationRange, Severity::Error, label(li), at(li, q),
+                                "location " + num(prev) + " (sum of the deltas of layer [" + num(s) + ", " + num(e) + ") of patch " +
+                                    num(out.patches[k]) + ") is not < m1*m2*nL*nV = " + num(size) + where(li, q));
+                        bad_range = true;
+                    }
+                    loc[q] = uint32_t(std::min<uint64_t>(prev, 0xFFFFFFFFu));
+                    val[q] = uint16_t(vb[q] | vb[total + q] << 8);
+                    stored[q] = uint32_t(q);
+                }
+                // Back to the canonical magnitude order within the layer (spec 6.8).
+                std::sort(stored.begin() + long(start + s), stored.begin() + long(start + e), [&](uint32_t x, uint32_t y) {
+                    return layered::canonical_before(val[x], loc[x], val[y], loc[y]);
+                });
+            }
+            start += cnt;
+        }
+        for (uint64_t q = 0; q < total; ++q) {
+            out.locations[q] = loc[stored[q]];
+            out.values[q] = val[stored[q]];
+        }
+    }
     std::vector<uint32_t> sorted;
     uint64_t first = 0;
     for (uint64_t k = 0; k < n; ++k) {
         const uint64_t end = first + out.counts[k];
         for (uint64_t q = first; q < end; ++q) {
             if (out.locations[q] >= size && !bad_range) {
-                rep.add(issue::kLocationRange, Severity::Error, label(li), at(li, 3 * q),
-                        "location " + num(out.locations[q]) + " of patch " + num(out.patches[k]) + " is not < m1*m2*nL*nV = " + num(size) + where(li, 3 * q));
+                rep.add(issue::kLocationRange, Severity::Error, label(li), at(li, lpos(q)),
+                        "location " + num(out.locations[q]) + " of patch " + num(out.patches[k]) + " is not < m1*m2*nL*nV = " + num(size) + where(li, lpos(q)));
                 bad_range = true;
             }
             const uint16_t v = out.values[q];
             if ((v & 0x7c00) == 0x7c00 && !bad_value) {
-                rep.add(issue::kValueFinite, Severity::Error, label(vi), at(vi, 2 * q), "coefficient value is Inf or NaN" + where(vi, 2 * q));
+                rep.add(issue::kValueFinite, Severity::Error, label(vi), at(vi, vpos(q)), "coefficient value is Inf or NaN" + where(vi, vpos(q)));
                 bad_value = true;
             }
             if (q > first && (v & 0x7fff) > (out.values[q - 1] & 0x7fff) && !bad_order) {
-                rep.add(issue::kValueOrder, Severity::Error, label(vi), at(vi, 2 * q),
-                        "coefficients of patch " + num(out.patches[k]) + " are not ordered by decreasing |value|" + where(vi, 2 * q));
+                rep.add(issue::kValueOrder, Severity::Error, label(vi), at(vi, vpos(q)),
+                        "coefficients of patch " + num(out.patches[k]) + " are not ordered by decreasing |value|" + where(vi, vpos(q)));
                 bad_order = true;
             }
         }
@@ -758,8 +828,8 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
             if (d != sorted.end()) {
                 uint64_t q = first;
                 while (out.locations[q] != *d) ++q;
-                rep.add(issue::kLocationDuplicate, Severity::Error, label(li), at(li, 3 * q),
-                        "location " + num(*d) + " appears twice in patch " + num(out.patches[k]) + where(li, 3 * q));
+                rep.add(issue::kLocationDuplicate, Severity::Error, label(li), at(li, lpos(q)),
+                        "location " + num(*d) + " appears twice in patch " + num(out.patches[k]) + where(li, lpos(q)));
                 bad_dup = true;
             }
         }

@@ -52,8 +52,9 @@ struct Summary {
             const bool has_ch = c.channel < ch.size();
             if (c.type == kMEMB && has_ch) add(ch[c.channel].stream[0], c);
             else if (c.type == kCNTS && has_ch) add(ch[c.channel].stream[1], c);
-            else if (c.type == kLOCS && has_ch) add(ch[c.channel].stream[2], c), ch[c.channel].coefficients += c.uncompressed_bytes / 3;
-            else if (c.type == kVALS && has_ch) add(ch[c.channel].stream[3], c);
+            // The layered encoding (spec 6.8) stores the same streams, exactly as large uncompressed.
+            else if ((c.type == kLOCS || c.type == kLAYL) && has_ch) add(ch[c.channel].stream[2], c), ch[c.channel].coefficients += c.uncompressed_bytes / 3;
+            else if ((c.type == kVALS || c.type == kLAYV) && has_ch) add(ch[c.channel].stream[3], c);
             else if (c.type == kDICT && has_ch) add(ch[c.channel].dict, c);
             else if (c.type == kNORM) norm += c.stored_bytes;
             else if (c.type == kMETA) {

@@ -9,6 +9,7 @@
 #include "btfz/half.hpp"
 #include "btfz/reader.hpp"
 #include "bytes.hpp"
+#include "layered.hpp"
 #include "tiling.hpp"
 
 namespace btfz {
@@ -147,6 +148,7 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
         first[c].resize(counts.size() + 1, 0);
         for (size_t p = 0; p < counts.size(); ++p) first[c][p + 1] = first[c][p] + counts[p];
     }
+    const bool layers = opt.streams == StreamEncoding::Layered;
     std::vector<uint32_t> order;
     for (uint32_t t = 0; t < tiling.count(); ++t) {
         const std::vector<uint32_t> patches = tiling.patches(t);
@@ -159,9 +161,31 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
                 // Decreasing |value| (spec "Progressive order"); stable, so ties keep the encoder's order.
                 order.resize(ch.counts[p]);
                 std::iota(order.begin(), order.end(), uint32_t(first[c][p]));
-                std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-                    return (ch.values[a] & 0x7fff) > (ch.values[b] & 0x7fff);
-                });
+                if (!layers) {
+                    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+                        return (ch.values[a] & 0x7fff) > (ch.values[b] & 0x7fff);
+                    });
+                } else {
+                    // Spec 6.8: the canonical order (ties by location) cut into layers, each layer
+                    // by ascending location, locations as deltas from the previous one of the layer.
+                    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+                        return layered::canonical_before(ch.values[a], ch.locations[a], ch.values[b], ch.locations[b]);
+                    });
+                    for (uint64_t s = 0; s < order.size(); s = layered::next_boundary(s)) {
+                        const uint64_t e = std::min<uint64_t>(layered::next_boundary(s), order.size());
+                        std::sort(order.begin() + long(s), order.begin() + long(e),
+                                  [&](uint32_t a, uint32_t b) { return ch.locations[a] < ch.locations[b]; });
+                        uint32_t prev = 0;
+                        for (uint64_t q = s; q < e; ++q) {
+                            const uint32_t l = ch.locations[order[q]];
+                            const size_t n = locs.grow(3);
+                            bytes::set_u24(&locs.b[n], l - prev);
+                            prev = l;
+                            vals.u16(ch.values[order[q]]);
+                        }
+                    }
+                    continue;
+                }
                 for (uint32_t i : order) {
                     const size_t n = locs.grow(3);
                     bytes::set_u24(&locs.b[n], ch.locations[i]);
@@ -170,8 +194,16 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
             }
             out.push_back({kMEMB, uint8_t(c), t, std::move(memb.b), true});
             out.push_back({kCNTS, uint8_t(c), t, std::move(cnts.b), true});
-            out.push_back({kLOCS, uint8_t(c), t, std::move(locs.b), true});
-            out.push_back({kVALS, uint8_t(c), t, std::move(vals.b), true});
+            if (layers) {
+                std::vector<uint8_t> planes;
+                layered::to_planes(locs.b, 3, planes);
+                out.push_back({kLAYL, uint8_t(c), t, planes, true});
+                layered::to_planes(vals.b, 2, planes);
+                out.push_back({kLAYV, uint8_t(c), t, std::move(planes), true});
+            } else {
+                out.push_back({kLOCS, uint8_t(c), t, std::move(locs.b), true});
+                out.push_back({kVALS, uint8_t(c), t, std::move(vals.b), true});
+            }
         }
     }
     for (const ExtraChunk& x : m.extra_chunks) {
@@ -212,7 +244,8 @@ std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
 }
 
 std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt) {
-    return assemble(material_chunks(m, opt), AssembleOptions{kKindMaterial, kVersionMinor, opt.compress, opt.zstd_level});
+    const uint16_t minor = opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
+    return assemble(material_chunks(m, opt), AssembleOptions{kKindMaterial, minor, opt.compress, opt.zstd_level});
 }
 void write_material(const std::string& path, const Material& m, const WriteOptions& opt) {
     write_file_atomic(path, write_material_memory(m, opt));

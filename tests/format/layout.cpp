@@ -47,6 +47,7 @@ TEST_CASE("header, index and META bytes follow the spec's tables") {
     o.compress = false;
     o.tile_patches_x = 4;
     o.tile_patches_y = 4;
+    o.streams = StreamEncoding::Plain;  // the v1.0 tables; the layered chunks are tests/format/layered.cpp's
     const std::vector<uint8_t> f = write_material_memory(m, o);
     const uint8_t id[12] = {0xAB, 'B', 'T', 'F', 'Z', ' ', '1', 0xBB, 0x0D, 0x0A, 0x1A, 0x0A};
     REQUIRE(std::memcmp(f.data(), id, 12) == 0);

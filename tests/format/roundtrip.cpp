@@ -61,17 +61,20 @@ TEST_CASE("round trip of random materials through memory, every tiling and compr
     for (const auto& p : shapes) {
         for (uint32_t tx : {1u, 3u, 8u}) {
             for (bool z : {false, true}) {
-                Material m = test::random_material(p, seed++);
-                m.channels[0].error_model = ErrorModel::Gram;
-                m.channels[0].encoded_with_fp16 = true;
-                if (p.channels == "RGB") m.pre.yuv = false;
-                WriteOptions o;
-                o.tile_patches_x = tx;
-                o.tile_patches_y = tx == 1 ? 2 : tx;
-                o.compress = z;
-                const std::vector<uint8_t> f = write_material_memory(m, o);
-                INFO("seed " << seed - 1 << " tile " << tx << " zstd " << z);
-                require_equal(m, read_material_memory(f.data(), f.size()));
+                for (StreamEncoding e : {StreamEncoding::Plain, StreamEncoding::Layered}) {
+                    Material m = test::random_material(p, seed++);
+                    m.channels[0].error_model = ErrorModel::Gram;
+                    m.channels[0].encoded_with_fp16 = true;
+                    if (p.channels == "RGB") m.pre.yuv = false;
+                    WriteOptions o;
+                    o.tile_patches_x = tx;
+                    o.tile_patches_y = tx == 1 ? 2 : tx;
+                    o.compress = z;
+                    o.streams = e;
+                    const std::vector<uint8_t> f = write_material_memory(m, o);
+                    INFO("seed " << seed - 1 << " tile " << tx << " zstd " << z << " layered " << (e == StreamEncoding::Layered));
+                    require_equal(m, read_material_memory(f.data(), f.size()));
+                }
             }
         }
     }

@@ -101,6 +101,12 @@ inline Material random_material(const Params& p, uint32_t seed) {
             std::sort(vals.begin(), vals.end(), [](uint16_t a, uint16_t b) { return (a & 0x7fff) > (b & 0x7fff); });
             std::vector<uint32_t> locs(used.begin(), used.end());
             std::shuffle(locs.begin(), locs.end(), rng);
+            // Equal magnitudes by ascending location: the canonical order that the layered
+            // encoding (spec 6.8) gives back, so both encodings round-trip these materials exactly.
+            for (uint32_t a = 0, b = 0; a < n; a = b) {
+                for (b = a + 1; b < n && (vals[b] & 0x7fff) == (vals[a] & 0x7fff); ++b) {}
+                std::sort(locs.begin() + a, locs.begin() + b);
+            }
             ch.locations.insert(ch.locations.end(), locs.begin(), locs.end());
             ch.values.insert(ch.values.end(), vals.begin(), vals.end());
         }

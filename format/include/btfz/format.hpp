@@ -33,8 +33,14 @@ struct IoError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
 
+// How LOCS and VALS are stored (spec 6.6 and 6.8). Layered (v1.1) stores the same streams in
+// magnitude layers, sorted deltas and byte planes: smaller after zstd, read by v1.1 readers only.
+// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce.
+enum class StreamEncoding { Plain, Layered };
+
 struct WriteOptions {
     uint32_t tile_patches_x = 8, tile_patches_y = 8;  // spatial tile size, in patches
+    StreamEncoding streams = StreamEncoding::Layered;
     int zstd_level = 6;
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written

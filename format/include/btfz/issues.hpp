@@ -21,6 +21,7 @@ constexpr int kTruncated = 2006;            // fatal: file shorter than file_byt
 constexpr int kTrailingBytes = 2007;        // error: file longer than file_bytes
 constexpr int kHeaderReserved = 2008;       // error
 constexpr int kUnknownKind = 2009;          // fatal
+constexpr int kMinorTooOld = 2010;          // error: a v1.1 chunk type in a file of minor version 0
 // 3xxx chunk index
 constexpr int kIndexBounds = 3001;          // fatal: index outside the file or too many chunks
 constexpr int kIndexChecksum = 3002;        // fatal
@@ -74,6 +75,8 @@ constexpr int kLocationRange = 8006;        // error
 constexpr int kLocationDuplicate = 8007;    // error
 constexpr int kValueOrder = 8008;           // error: not by decreasing |value|
 constexpr int kValueFinite = 8009;          // error
+constexpr int kLayeredMixed = 8010;         // error: a tile's location and value chunks differ in encoding
+constexpr int kLayeredOrder = 8011;         // error: layered locations not increasing within a layer
 }  // namespace issue
 
 }  // namespace btfz

@@ -12,7 +12,11 @@ namespace btfz::layout {
 constexpr uint8_t kIdentifier[12] = {0xAB, 'B', 'T', 'F', 'Z', ' ', '1', 0xBB, 0x0D, 0x0A, 0x1A, 0x0A};
 
 constexpr uint16_t kVersionMajor = 1;
+// Files without v1.1 features are written as 1.0 (byte-identical to v1.0 writers); files with the
+// layered stream encoding (section 6.8) as 1.1. This reader implements up to kReaderMinor.
 constexpr uint16_t kVersionMinor = 0;
+constexpr uint16_t kVersionMinorLayered = 1;
+constexpr uint16_t kReaderMinor = 1;
 
 enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
 
@@ -51,6 +55,9 @@ constexpr uint32_t kMEMB = fourcc('M', 'E', 'M', 'B');  // membership stream, on
 constexpr uint32_t kCNTS = fourcc('C', 'N', 'T', 'S');  // coefficient-count stream, one tile
 constexpr uint32_t kLOCS = fourcc('L', 'O', 'C', 'S');  // location stream, one tile
 constexpr uint32_t kVALS = fourcc('V', 'A', 'L', 'S');  // value stream, one tile
+// v1.1 (section 6.8): the layered encoding of LOCS and VALS, critical so a 1.0 reader refuses it.
+constexpr uint32_t kLAYL = fourcc('L', 'A', 'Y', 'L');  // layered location stream, one tile
+constexpr uint32_t kLAYV = fourcc('L', 'A', 'Y', 'V');  // layered value stream, one tile
 constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
 constexpr uint32_t ktrai = fourcc('t', 'r', 'a', 'i');  // training metadata JSON (skippable)
 
