@@ -367,6 +367,10 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     WriteOptions wo;
     pair_param(*base, "tiles", wo.tile_patches_x, wo.tile_patches_y, 8);
     const bool compress = str_param(*base, "compress", "no") == "yes";
+    // encoding=layered: LAYL/LAYV streams (spec 6.8) in a 1.1 file; otherwise the v1.0 streams.
+    const std::string encoding = str_param(*base, "encoding", "plain");
+    if (encoding != "plain" && encoding != "layered") fail(c, "encoding is plain or layered");
+    wo.streams = encoding == "layered" ? StreamEncoding::Layered : StreamEncoding::Plain;
     if (material) {
         const std::string ext = str_param(*base, "external", "");
         if (!ext.empty()) wo.external_ensemble = files_dir + "/" + ext + ".btfz";
@@ -374,7 +378,8 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     } else {
         chunks = ensemble_chunks(make_ensemble(*base));
     }
-    AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, layout::kVersionMinor, compress, 19};
+    const uint16_t minor = material && encoding == "layered" ? layout::kVersionMinorLayered : layout::kVersionMinor;
+    AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, minor, compress, 19};
     std::vector<std::vector<std::string>> post;
     for (const auto& op : c.ops) {
         if (op[0] == "chunk") {

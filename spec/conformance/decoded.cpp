@@ -21,7 +21,7 @@ namespace {
 
 // The valid materials of the suite (valid_ensemble is an ensemble: nothing to decode).
 const char* const kMaterials[] = {"valid_tiny", "valid_tiled_zstd", "valid_sparse_edge_tiles", "valid_rgb_unnormalised",
-                                  "valid_external"};
+                                  "valid_external", "valid_layered", "valid_layered_zstd"};
 
 // Tolerance of every value v: |decoded - v| <= kRelative |v| + kAbsolute. fp32 decoders differ in
 // summation order and in exp/atan2 by a few ulp per term; the engine's GPU decode stays within
