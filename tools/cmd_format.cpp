@@ -20,8 +20,26 @@ bool wants_help(const Argv& a) {
 }
 
 std::string one_file(const cli::Args& args, const char* cmd) {
-    if (args.positional().size() != 1) throw cli::UsageError(std::string(cmd) + " takes exactly one FILE");
+    if (args.positional().size() != 1) throw cli::UsageError(std::string(cmd) + " takes exactly one FILE (or - for stdin)");
     return args.positional()[0];
+}
+
+// FILE or `-` (stdin, read into memory). A FIFO, device or folder is refused before it is opened:
+// opening a FIFO for reading blocks until a writer appears (issue 11, defect 2).
+struct Input {
+    std::string path;  // as the user gave it
+    std::vector<uint8_t> bytes;  // stdin's bytes when path is "-"
+    bool from_stdin() const { return cli::is_stdin(path); }
+};
+Input open_input(const std::string& path) {
+    Input in{path, {}};
+    if (in.from_stdin()) {
+        in.bytes = cli::read_stdin();
+        return in;
+    }
+    const std::string why = cli::not_regular_file(path);
+    if (!why.empty()) throw IoError(why);
+    return in;
 }
 
 // "400x400" -> (400, 400)
@@ -53,14 +71,19 @@ std::vector<uint32_t> parse_taus(const std::string& s) {
 
 int info(const Argv& argv) {
     if (wants_help(argv)) {
-        std::printf("usage: btfz info FILE [--json]\n  version, metadata, chunk table, per-channel streams beside the storage formula\n");
+        std::printf("usage: btfz info FILE|- [--json]\n  version, metadata, chunk table, per-channel streams beside the storage formula;\n"
+                    "  - reads the file from stdin. Exit 0, 2 cannot read, 3 invalid file, 1 usage\n");
         return cli::kOk;
     }
     cli::Args args(argv, {"json"});
     args.allow_only({"json"});
     const std::string path = one_file(args, "info");
     try {
-        const std::string out = args.has("json") ? info_json(path) : info_text(path);
+        const Input in = open_input(path);
+        const bool json = args.has("json");
+        const std::string out = in.from_stdin() ? (json ? info_json_memory(in.bytes.data(), in.bytes.size())
+                                                        : info_text_memory(in.bytes.data(), in.bytes.size()))
+                                                : (json ? info_json(path) : info_text(path));
         std::fputs(out.c_str(), stdout);
         return cli::kOk;
     } catch (const IoError& e) {
@@ -74,7 +97,8 @@ int info(const Argv& argv) {
 
 int validate(const Argv& argv) {
     if (wants_help(argv)) {
-        std::printf("usage: btfz validate FILE [--json]\n  every check of spec/btfz-v1.md; exit 0 valid, 3 invalid, 2 cannot read, 1 usage\n");
+        std::printf("usage: btfz validate FILE|- [--json]\n  every check of spec/btfz-v1.md; - reads the file from stdin (an external ensemble\n"
+                    "  is then looked up in the current folder); exit 0 valid, 3 invalid, 2 cannot read, 1 usage\n");
         return cli::kOk;
     }
     cli::Args args(argv, {"json"});
@@ -82,12 +106,13 @@ int validate(const Argv& argv) {
     const std::string path = one_file(args, "validate");
     ValidationResult r;
     try {
-        r = validate_file(path);
+        const Input in = open_input(path);
+        r = in.from_stdin() ? validate_memory(in.bytes.data(), in.bytes.size(), {}, ".") : validate_file(path);
     } catch (const IoError& e) {
         std::fprintf(stderr, "btfz validate: %s\n", e.what());
         return cli::kIo;
     }
-    const std::string out = args.has("json") ? validation_json(r) : validation_text(r, path);
+    const std::string out = args.has("json") ? validation_json(r) : validation_text(r, path == "-" ? "<stdin>" : path);
     std::fputs(out.c_str(), stdout);
     return r.valid() ? cli::kOk : cli::kInvalid;
 }

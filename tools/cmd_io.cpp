@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,11 +16,13 @@
 #include "btfz/format.hpp"
 #include "btfz/io/btfz_source.hpp"
 #include "btfz/io/exr.hpp"
+#include "btfz/io/image_folder.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/io/sparsebtf_import.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
+#include "picture.hpp"
 
 namespace btfz::cmd {
 namespace {
@@ -54,7 +57,7 @@ int export_from_btfz(const io::BtfzSource& src, uint32_t l, uint32_t v, const st
                                               (space == "linear" && !m.pre.log));
     if (stored_space) {
         if (space == "normalized" && !m.pre.normalize)
-            throw std::runtime_error(src.describe() + ": the file was not normalised; use --space " +
+            throw cli::InputError(src.describe() + ": the file was not normalised; use --space " +
                                      std::string(m.pre.log ? "log" : "linear"));
         for (uint32_t y = 0; y < H; ++y)
             for (uint32_t x = 0; x < W; ++x) {
@@ -66,11 +69,11 @@ int export_from_btfz(const io::BtfzSource& src, uint32_t l, uint32_t v, const st
     if (!src.has_rgb()) {
         std::string hint = stored >= 0 ? " (use --space " + std::string(m.pre.log ? "log" : "linear") + " or normalized)"
                                        : " (use --channel with one of " + src.channel_list() + ")";
-        throw std::runtime_error(src.describe() + ": holds only channel(s) " + src.channel_list() + "; --channel " +
+        throw cli::InputError(src.describe() + ": holds only channel(s) " + src.channel_list() + "; --channel " +
                                  channel + " --space " + space + " needs all of Y, U and V" + hint);
     }
     if (space == "normalized" && (want_rgb || !m.pre.normalize))
-        throw std::runtime_error(src.describe() + ": --space normalized is the file's stored channel space: use it with "
+        throw cli::InputError(src.describe() + ": --space normalized is the file's stored channel space: use it with "
                                  "--channel " + src.channel_list());
     Preprocess pre;
     pre.log = space != "linear";
@@ -112,31 +115,167 @@ void export_from_source(const io::Source& src, uint32_t l, uint32_t v, const std
 }
 }  // namespace
 
+namespace {
+// Box-filter shrink of a planar RGB image by an integer factor (the contact sheet's thumbnails).
+std::vector<float> shrink(const std::vector<float>& in, uint32_t W, uint32_t H, uint32_t f, uint32_t& w, uint32_t& h) {
+    w = std::max<uint32_t>(1, W / f);
+    h = std::max<uint32_t>(1, H / f);
+    std::vector<float> o(size_t(3) * w * h, 0.f);
+    const size_t plane = size_t(W) * H, oplane = size_t(w) * h;
+    for (int c = 0; c < 3; ++c)
+        for (uint32_t y = 0; y < h; ++y)
+            for (uint32_t x = 0; x < w; ++x) {
+                double s = 0;
+                uint32_t n = 0;
+                for (uint32_t dy = 0; dy < f && y * f + dy < H; ++dy)
+                    for (uint32_t dx = 0; dx < f && x * f + dx < W; ++dx, ++n) s += in[c * plane + size_t(y * f + dy) * W + x * f + dx];
+                o[c * oplane + size_t(y) * w + x] = n ? float(s / n) : 0.f;
+            }
+    return o;
+}
+
+// n indices spread evenly over 0..count-1 (all of them when count <= n).
+std::vector<uint32_t> spread(size_t count, uint32_t n) {
+    std::vector<uint32_t> r;
+    if (count <= n) {
+        for (uint32_t i = 0; i < count; ++i) r.push_back(i);
+    } else {
+        for (uint32_t i = 0; i < n; ++i) r.push_back(uint32_t(n == 1 ? 0 : (uint64_t(i) * (count - 1)) / (n - 1)));
+    }
+    return r;
+}
+
+// A grid of light/view pairs, one tone-mapped thumbnail per pair: rows are lights, columns views,
+// both spread evenly over the tables; one exposure for the whole sheet, so brightness compares.
+Picture contact_sheet(const io::Source& src, uint32_t grid, uint32_t thumb, std::vector<uint32_t>& ls, std::vector<uint32_t>& vs) {
+    const uint32_t W = src.width(), H = src.height();
+    ls = spread(src.lights().size(), grid);
+    vs = spread(src.views().size(), grid);
+    const uint32_t f = std::max<uint32_t>(1, (std::max(W, H) + thumb - 1) / thumb);
+    std::vector<float> img(size_t(3) * W * H);
+    std::vector<std::vector<float>> small;
+    uint32_t w = 0, h = 0;
+    for (uint32_t l : ls)
+        for (uint32_t v : vs) {
+            src.read_image(l, v, img.data());
+            small.push_back(shrink(img, W, H, f, w, h));
+        }
+    // Exposure over every thumbnail: concatenate the planes channel by channel.
+    const size_t plane = size_t(w) * h;
+    std::vector<float> all(3 * plane * small.size());
+    for (size_t i = 0; i < small.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            std::copy(small[i].begin() + c * plane, small[i].begin() + (c + 1) * plane, all.begin() + c * plane * small.size() + i * plane);
+    const float exposure = auto_exposure(all.data(), plane * small.size());
+    // Small materials are scaled up (whole pixels) to about the thumbnail size.
+    const uint32_t k = std::max<uint32_t>(1, thumb / std::max(w, h));
+    const uint32_t tw = w * k, th = h * k, gap = 2;
+    Picture sheet(uint32_t(vs.size()) * (tw + gap) + gap, uint32_t(ls.size()) * (th + gap) + gap, 64);
+    for (size_t i = 0; i < ls.size(); ++i)
+        for (size_t j = 0; j < vs.size(); ++j)
+            sheet.paste(upscale(tone_map(small[i * vs.size() + j].data(), w, h, exposure), k), gap + uint32_t(j) * (tw + gap),
+                        gap + uint32_t(i) * (th + gap));
+    return sheet;
+}
+}  // namespace
+
 int export_image(const Argv& argv) {
-    cli::Args a(argv, {"help"});
-    a.allow_only({"help", "light", "view", "channel", "space", "out"});
+    cli::Args a(argv, {"help", "all", "contact-sheet", "quiet", "json"});
+    a.allow_only({"help", "light", "view", "channel", "space", "out", "all", "contact-sheet", "grid", "thumb", "exposure",
+                  "quiet", "json"});
     if (a.has("help")) {
         std::printf("btfz export SRC --light L --view V [--channel rgb|Y|U|V] [--space linear|log|normalized]\n"
-                    "            --out FILE.exr\n"
+                    "            --out FILE.exr|FILE.png [--exposure E] [--json] [--quiet]\n"
+                    "btfz export SRC --all --out DIR              every pair as an image folder (btfz-images.json + EXR)\n"
+                    "btfz export SRC --contact-sheet --out SHEET.png [--grid N] [--thumb PIXELS]\n"
                     "Writes the image of sampled light L and view V (indices into the direction tables) as a float\n"
                     "EXR, pixel (x, y) = texel (x, y). rgb gives channels R, G, B; Y, U or V one channel 'Y'.\n"
                     "Spaces: linear reflectance, log (log(c + 1e-5)), normalized (per-pair (c - mean) / std;\n"
                     "for a plain source the statistics take one pass over it). Default space: linear for rgb,\n"
                     "log for Y, U, V. A .btfz is decoded; one holding only some of Y, U, V exports those\n"
-                    "channels in log or normalized space, and refuses rgb.\n%s",
+                    "channels in log or normalized space, and refuses rgb (exit 3).\n"
+                    "--out FILE.png: tone-mapped 8-bit sRGB of linear rgb (exposure: 99.5th percentile to 1).\n"
+                    "--all: DIR must not exist; it appears complete or not at all; any SRC can be read back from it.\n"
+                    "--contact-sheet: a grid of N x N pairs (default 8; rows lights, columns views, spread evenly\n"
+                    "over the tables), each image shrunk to about --thumb pixels (default 96), one exposure.\n%s",
                     kSourceHelp);
         return 0;
     }
     if (a.positional().size() != 1) throw cli::UsageError("expected one SRC");
     const std::string spec = a.positional()[0], out = a.need("out");
+    const bool all = a.has("all"), sheet = a.has("contact-sheet"), json = a.has("json"), quiet = a.has("quiet") || json;
+    if (all && sheet) throw cli::UsageError("give --all or --contact-sheet, not both");
+    if ((all || sheet) && (a.has("light") || a.has("view") || a.has("channel") || a.has("space")))
+        throw cli::UsageError(std::string(all ? "--all" : "--contact-sheet") +
+                              " takes every pair in linear RGB: no --light, --view, --channel or --space");
+    if (!sheet && (a.has("grid") || a.has("thumb"))) throw cli::UsageError("--grid and --thumb go with --contact-sheet");
+    cli::check_out(out, {spec});
+    const bool png = cli::is_stdin(out) ? false : is_png_path(out);
+    if (sheet && !png) throw cli::UsageError("--contact-sheet writes a PNG: --out SHEET.png");
+    if (all && png) throw cli::UsageError("--all writes a folder of EXR images: --out DIR");
+    const double exposure = a.get_double("exposure", 0);
+    if (a.has("exposure") && (!(exposure > 0 && std::isfinite(exposure)) || !png || sheet))
+        throw cli::UsageError("--exposure E > 0 applies to one image written as PNG");
+    const long long grid = a.get_int("grid", 8), thumb = a.get_int("thumb", 96);
+    if (grid < 1 || grid > 64) throw cli::UsageError("--grid must be 1..64");
+    if (thumb < 8 || thumb > 1024) throw cli::UsageError("--thumb must be 8..1024");
+
+    if (all || sheet) {
+        if (all) {
+            std::error_code ec;
+            if (std::filesystem::exists(out, ec)) throw IoError(out + ": already exists; --all writes a new folder (not overwriting)");
+        }
+        if (const std::string why = cli::unreadable_source(spec); !why.empty()) throw IoError(why);
+        const auto src = io::open_source(spec);
+        if (!src->has_rgb()) {
+            const auto* b = dynamic_cast<const io::BtfzSource*>(src.get());
+            throw cli::InputError(src->describe() + ": holds only channel(s) " + (b ? b->channel_list() : std::string("?")) +
+                                  "; --all and --contact-sheet need all of Y, U and V (use --channel for one image)");
+        }
+        const size_t pairs = src->lights().size() * src->views().size();
+        if (all) {
+            if (!quiet)
+                std::fprintf(stderr, "btfz export: writing %zu images of %ux%u to %s\n", pairs, src->width(), src->height(), out.c_str());
+            io::write_image_folder(*src, out);
+            if (json)
+                std::printf("{\"out\": \"%s\", \"format\": \"btfz-images\", \"width\": %u, \"height\": %u, \"lights\": %zu, "
+                            "\"views\": %zu, \"images\": %zu}\n",
+                            cli::json_escape(out).c_str(), src->width(), src->height(), src->lights().size(), src->views().size(), pairs);
+            else if (!quiet)
+                std::printf("wrote %s: %zu images (%zu lights x %zu views) of %ux%u and %s\n", out.c_str(), pairs,
+                            src->lights().size(), src->views().size(), src->width(), src->height(), io::kImageIndexName);
+        } else {
+            std::vector<uint32_t> ls, vs;
+            const Picture p = contact_sheet(*src, uint32_t(grid), uint32_t(thumb), ls, vs);
+            write_png(out, p);
+            auto list = [](const std::vector<uint32_t>& x) {
+                std::string s;
+                for (size_t i = 0; i < x.size(); ++i) s += (i ? ", " : "") + std::to_string(x[i]);
+                return s;
+            };
+            if (json)
+                std::printf("{\"out\": \"%s\", \"format\": \"png-contact-sheet\", \"width\": %u, \"height\": %u, \"lights\": [%s], "
+                            "\"views\": [%s]}\n",
+                            cli::json_escape(out).c_str(), p.width, p.height, list(ls).c_str(), list(vs).c_str());
+            else if (!quiet)
+                std::printf("wrote %s: %ux%u pixels, rows lights %s, columns views %s\n", out.c_str(), p.width, p.height,
+                            list(ls).c_str(), list(vs).c_str());
+        }
+        return cli::kOk;
+    }
+
     const std::string channel = a.get("channel", "rgb");
     if (channel != "rgb" && channel != "Y" && channel != "U" && channel != "V")
         throw cli::UsageError("--channel '" + channel + "' is not rgb, Y, U or V");
     const std::string space = a.get("space", channel == "rgb" ? "linear" : "log");
     if (space != "linear" && space != "log" && space != "normalized")
         throw cli::UsageError("--space '" + space + "' is not linear, log or normalized");
+    if (png && (channel != "rgb" || space != "linear"))
+        throw cli::UsageError("--out " + out + ": a PNG shows linear rgb; --channel " + channel + " --space " + space +
+                              " values need an EXR");
     const long long L = cli::Args::parse_int("light", a.need("light")), V = cli::Args::parse_int("view", a.need("view"));
 
+    if (const std::string why = cli::unreadable_source(spec); !why.empty()) throw IoError(why);
     const auto src = io::open_source(spec);
     const size_t nL = src->lights().size(), nV = src->views().size();
     if (L < 0 || size_t(L) >= nL)
@@ -153,39 +292,62 @@ int export_image(const Argv& argv) {
         export_from_btfz(*b, uint32_t(L), uint32_t(V), channel, space, img);
     else
         export_from_source(*src, uint32_t(L), uint32_t(V), channel, space, img);
-    img.attributes = {{"btfzSource", spec}, {"btfzChannel", channel}, {"btfzSpace", space},
-                      {"btfzLight", std::to_string(L)}, {"btfzView", std::to_string(V)}};
-    io::write_exr(out, img);
-    std::printf("wrote %s: %ux%u, light %lld, view %lld, channel %s, %s space\n", out.c_str(), img.width, img.height,
-                L, V, channel.c_str(), space.c_str());
+    float used_exposure = 0;
+    if (png) {
+        used_exposure = a.has("exposure") ? float(exposure) : auto_exposure(img.data.data(), uint64_t(img.width) * img.height);
+        write_png(out, tone_map(img.data.data(), img.width, img.height, used_exposure));
+    } else {
+        img.attributes = {{"btfzSource", spec}, {"btfzChannel", channel}, {"btfzSpace", space},
+                          {"btfzLight", std::to_string(L)}, {"btfzView", std::to_string(V)}};
+        io::write_exr(out, img);
+    }
+    if (json)
+        std::printf("{\"out\": \"%s\", \"format\": \"%s\", \"width\": %u, \"height\": %u, \"light\": %lld, \"view\": %lld, "
+                    "\"channel\": \"%s\", \"space\": \"%s\"%s}\n",
+                    cli::json_escape(out).c_str(), png ? "png" : "exr", img.width, img.height, L, V, channel.c_str(), space.c_str(),
+                    png ? (", \"exposure\": " + std::to_string(used_exposure)).c_str() : "");
+    else if (!quiet)
+        std::printf("wrote %s: %ux%u, light %lld, view %lld, channel %s, %s space\n", out.c_str(), img.width, img.height,
+                    L, V, channel.c_str(), space.c_str());
     return cli::kOk;
 }
 
 int import_sparsebtf(const Argv& argv) {
-    cli::Args a(argv, {"help"});
-    a.allow_only({"help", "dictionaries", "coefficients", "material", "angles", "out"});
+    cli::Args a(argv, {"help", "quiet", "json"});
+    a.allow_only({"help", "dictionaries", "coefficients", "material", "angles", "out", "quiet", "json"});
     if (a.has("help")) {
         std::printf("btfz import-sparsebtf --dictionaries DIR --coefficients DIR --material NAME --angles FILE\n"
-                    "                      --out FILE.btfz\n"
+                    "                      --out FILE.btfz [--json] [--quiet]\n"
                     "Converts the SparseBTF reference release (DictEnsOrth4D{Y,U,V}.bin, Coeffs_BTF_NAME_EPS_{Y,U,V}.bin,\n"
                     "NAME_mean_std.bin, bonn_angles.bin) into a .btfz material with exactly the published\n"
                     "coefficients and memberships. Channels without a coefficient file are absent from the output.\n");
         return 0;
     }
+    if (!a.positional().empty()) throw cli::UsageError("import-sparsebtf takes no positional arguments");
     const std::string out = a.need("out");
+    cli::check_out(out, {a.get("angles")});
+    const bool json = a.has("json"), quiet = a.has("quiet") || json;
     const io::SparseBtfImport r = io::import_sparsebtf_release(a.need("dictionaries"), a.need("coefficients"),
                                                                a.need("material"), a.need("angles"));
-    for (const auto& n : r.notes) std::printf("%s\n", n.c_str());
+    if (!quiet)
+        for (const auto& n : r.notes) std::printf("%s\n", n.c_str());
     write_material(out, r.material);
-    std::printf("wrote %s: %ux%u texels, %zu x %zu directions, channels ", out.c_str(), r.material.width,
-                r.material.height, r.material.lights.size(), r.material.views.size());
-    for (const auto& c : r.material.channels) std::printf("%c", c.name);
-    if (!r.absent.empty()) {
-        std::printf(" (absent: ");
-        for (char c : r.absent) std::printf("%c", c);
-        std::printf("; this material has no RGB)");
+    std::string chans, absent;
+    for (const auto& c : r.material.channels) chans += c.name;
+    for (char c : r.absent) absent += c;
+    if (json) {
+        std::printf("{\"out\": \"%s\", \"width\": %u, \"height\": %u, \"lights\": %zu, \"views\": %zu, \"channels\": \"%s\", "
+                    "\"absent\": \"%s\", \"notes\": [",
+                    cli::json_escape(out).c_str(), r.material.width, r.material.height, r.material.lights.size(),
+                    r.material.views.size(), chans.c_str(), absent.c_str());
+        for (size_t i = 0; i < r.notes.size(); ++i) std::printf("%s\"%s\"", i ? ", " : "", cli::json_escape(r.notes[i]).c_str());
+        std::printf("]}\n");
+    } else if (!quiet) {
+        std::printf("wrote %s: %ux%u texels, %zu x %zu directions, channels %s", out.c_str(), r.material.width,
+                    r.material.height, r.material.lights.size(), r.material.views.size(), chans.c_str());
+        if (!absent.empty()) std::printf(" (absent: %s; this material has no RGB)", absent.c_str());
+        std::printf("\n");
     }
-    std::printf("\n");
     return cli::kOk;
 }
 

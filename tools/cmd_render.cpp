@@ -1,5 +1,6 @@
 // btfz render: decode a .btfz image on the device (sampled or arbitrary directions, Eq. 1) to EXR,
 // optionally beside its source with an error map and SNR.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -13,18 +14,26 @@
 #include "btfz/io/source.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
+#include "picture.hpp"
 
 namespace btfz::cmd {
 
 namespace {
 const char* kHelp =
-    "btfz render FILE.btfz --out IMAGE.exr (--light L --view V | --light-dir T,P --view-dir T,P)\n"
-    "             [--compare SRC [--error-map ERR.exr]] [--cpu] [--device SEL] [--json]\n"
+    "btfz render FILE.btfz --out IMAGE.exr|IMAGE.png (--light L --view V | --light-dir T,P --view-dir T,P)\n"
+    "             [--compare SRC [--error-map ERR.exr|ERR.png] [--side-by-side]] [--png] [--exposure E]\n"
+    "             [--cpu] [--device SEL] [--json] [--quiet]\n"
     "  --light/--view        sampled direction indices into the file's tables\n"
     "  --light-dir/--view-dir  any directions, theta,phi in degrees (Eq. 1 angular interpolation)\n"
-    "  --compare SRC         also read the source at the same sampled pair: prints SNR and RMSE,\n"
-    "                        writes |decoded - source| to --error-map when given\n"
-    "  --cpu                 decode with the CPU evaluator instead of the GPU\n";
+    "  --out X.png (or --png) a tone-mapped 8-bit sRGB PNG: linear RGB times the exposure, clipped\n"
+    "                        to 1; default exposure maps the 99.5th percentile to 1. Else a float EXR.\n"
+    "  --compare SRC         also read the source at the same sampled pair: prints SNR, PSNR (peak =\n"
+    "                        the source image's largest value) and RMSE; checked before anything is\n"
+    "                        written. --error-map writes |decoded - source| (EXR, or a PNG heatmap)\n"
+    "  --side-by-side        --out PNG = original | decoded | error heatmap (black, red, yellow, white\n"
+    "                        at the printed error scale) with its colour bar\n"
+    "  --cpu                 decode with the CPU evaluator instead of the GPU\n"
+    "  --json                only a JSON object on stdout (out, size, pair, snr_db, psnr_db, rmse)\n";
 
 Direction parse_dir(const std::string& flag, const std::string& v) {
     double t, p;
@@ -36,31 +45,46 @@ Direction parse_dir(const std::string& flag, const std::string& v) {
 }  // namespace
 
 int render(const Argv& argv) {
-    cli::Args a(argv, {"help", "cpu", "json"});
+    cli::Args a(argv, {"help", "cpu", "json", "quiet", "png", "side-by-side"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
     }
     a.allow_only({"help", "out", "light", "view", "light-dir", "view-dir", "compare", "error-map", "cpu", "device",
-                  "json"});
+                  "json", "quiet", "png", "side-by-side", "exposure"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one .btfz file");
-    const std::string out = a.need("out");
+    const std::string file = a.positional()[0], out = a.need("out");
+    const std::string compare = a.get("compare"), error_map = a.get("error-map");
+    cli::check_out(out, {file, compare});
+    if (a.has("error-map")) {
+        cli::check_out(error_map, {file, compare}, "--error-map");
+        if (cli::same_file(error_map, out)) throw cli::UsageError("--error-map and --out name the same file");
+        if (!a.has("compare")) throw cli::UsageError("--error-map needs --compare SRC");
+    }
+    const bool side = a.has("side-by-side");
+    const bool png = a.has("png") || is_png_path(out) || side;
+    if (png && !is_png_path(out))
+        throw cli::UsageError("--out " + out + ": " + (side ? "--side-by-side" : "--png") + " writes a PNG; name it .png");
+    if (side && !a.has("compare")) throw cli::UsageError("--side-by-side needs --compare SRC (the original)");
+    const double exposure_opt = a.get_double("exposure", 0);
+    if (a.has("exposure") && !(exposure_opt > 0 && std::isfinite(exposure_opt)))
+        throw cli::UsageError("--exposure must be a positive number");
+    if (a.has("exposure") && !png) throw cli::UsageError("--exposure applies to PNG output (--out X.png)");
     const bool sampled = a.has("light") || a.has("view");
     if (sampled == (a.has("light-dir") || a.has("view-dir")))
         throw cli::UsageError("give either --light and --view, or --light-dir and --view-dir");
-    Material m;
-    try {
-        m = read_material(a.positional()[0]);
-    } catch (const IoError& e) {
-        std::fprintf(stderr, "btfz render: %s\n", e.what());
-        return cli::kIo;
-    }
+    if (a.has("compare") && !sampled) throw cli::UsageError("--compare needs sampled --light and --view");
+    const bool json = a.has("json"), quiet = a.has("quiet") || json;
+
+    // Every input is read and checked before any work and before anything is written (issue 11,
+    // defect 3: a failed compare must not leave the render behind).
+    if (const std::string why = cli::not_regular_file(file); !why.empty()) throw IoError(why);
+    const Material m = read_material(file);
     const Evaluator ev(m);
     if (!ev.has_rgb()) {
-        std::fprintf(stderr, "btfz render: %s has channels", a.positional()[0].c_str());
-        for (const auto& c : m.channels) std::fprintf(stderr, " %c", c.name);
-        std::fprintf(stderr, " only; RGB needs all three (use btfz export --channel)\n");
-        return cli::kInvalid;
+        std::string names;
+        for (const auto& c : m.channels) names += std::string(" ") + c.name;
+        throw cli::InputError(file + " has channels" + names + " only; RGB needs all three (use btfz export --channel)");
     }
     engine::TexelQuery base;
     if (sampled) {
@@ -75,10 +99,24 @@ int render(const Argv& argv) {
         base.light_dir = parse_dir("light-dir", a.need("light-dir"));
         base.view_dir = parse_dir("view-dir", a.need("view-dir"));
     }
-    if (a.has("compare") && !sampled) throw cli::UsageError("--compare needs sampled --light and --view");
-
     const uint64_t texels = uint64_t(m.width) * m.height;
-    std::vector<float> rgb(texels * 3);
+    std::vector<float> ref;  // planar R, G, B of the source at the same pair
+    std::string ref_name;
+    if (a.has("compare")) {
+        if (const std::string why = cli::unreadable_source(compare); !why.empty()) throw IoError(why);
+        auto src = io::open_source(compare);
+        if (src->width() != m.width || src->height() != m.height || src->lights().size() != m.lights.size() ||
+            src->views().size() != m.views.size())
+            throw cli::InputError(compare + ": " + std::to_string(src->width()) + "x" + std::to_string(src->height()) + " texels, " +
+                                  std::to_string(src->lights().size()) + " x " + std::to_string(src->views().size()) +
+                                  " directions; " + file + " has " + std::to_string(m.width) + "x" + std::to_string(m.height) +
+                                  ", " + std::to_string(m.lights.size()) + " x " + std::to_string(m.views.size()));
+        ref.resize(texels * 3);
+        src->read_image(base.light, base.view, ref.data());
+        ref_name = src->describe();
+    }
+
+    std::vector<float> rgb(texels * 3);  // interleaved, as the decoders return it
     // The CPU evaluator with --cpu or where the backend is the native one (no Vulkan GPU).
     std::unique_ptr<engine::Backend> dev;
     if (!a.has("cpu")) dev = std::make_unique<engine::Backend>(a.get("device"));
@@ -114,34 +152,74 @@ int render(const Argv& argv) {
     img.data.resize(texels * 3);
     for (uint64_t t = 0; t < texels; ++t)
         for (int c = 0; c < 3; ++c) img.data[c * texels + t] = rgb[3 * t + c];
-    io::write_exr(out, img);
-    std::printf("%s: %u x %u, %s\n", out.c_str(), m.width, m.height,
-                sampled ? ("light " + std::to_string(base.light) + ", view " + std::to_string(base.view)).c_str()
-                        : "interpolated directions (Eq. 1)");
 
-    if (a.has("compare")) {
-        auto src = io::open_source(a.get("compare"));
-        if (src->width() != m.width || src->height() != m.height || src->lights().size() != m.lights.size() ||
-            src->views().size() != m.views.size())
-            throw std::invalid_argument(a.get("compare") + ": size or direction count differs from the .btfz");
-        std::vector<float> ref(texels * 3);
-        src->read_image(base.light, base.view, ref.data());
-        double sig = 0, err = 0;
+    // Figures against the source: SNR and RMSE as before; PSNR with the source image's largest value
+    // as the peak (linear RGB).
+    double snr = 0, rmse = 0, psnr = 0;
+    float err_scale = 0;
+    if (!ref.empty()) {
+        double sig = 0, err = 0, peak = 0;
+        for (uint64_t i = 0; i < texels * 3; ++i) {
+            const double r = ref[i], d = img.data[i];
+            sig += r * r;
+            err += (d - r) * (d - r);
+            peak = std::max(peak, std::fabs(r));
+        }
+        snr = 10 * std::log10(sig / std::max(err, 1e-300));
+        const double mse = err / double(texels * 3);
+        rmse = std::sqrt(mse);
+        psnr = 10 * std::log10(peak * peak / std::max(mse, 1e-300));
+    }
+    // The original sets the exposure of every panel so they compare like for like.
+    const float exposure = a.has("exposure") ? float(exposure_opt)
+                                             : auto_exposure(ref.empty() ? img.data.data() : ref.data(), texels);
+    if (side) {
+        // original | decoded | |decoded - original| heatmap with its colour bar; each panel scaled up
+        // to at least 256 pixels high so small materials can be seen.
+        const uint32_t k = std::max<uint32_t>(1, std::min<uint32_t>(16, (256 + m.height - 1) / m.height));
+        const Picture orig = upscale(tone_map(ref.data(), m.width, m.height, exposure), k);
+        const Picture dec = upscale(tone_map(img.data.data(), m.width, m.height, exposure), k);
+        const Picture heat = upscale(error_heatmap(img.data.data(), ref.data(), m.width, m.height, err_scale), k);
+        const uint32_t gap = 4, bar_w = std::max<uint32_t>(8, orig.width / 16);
+        Picture sheet(3 * orig.width + bar_w + 3 * gap, orig.height, 64);
+        sheet.paste(orig, 0, 0);
+        sheet.paste(dec, orig.width + gap, 0);
+        sheet.paste(heat, 2 * (orig.width + gap), 0);
+        sheet.paste(colour_bar(bar_w, orig.height), 3 * (orig.width + gap), 0);
+        write_png(out, sheet);
+    } else if (png) {
+        write_png(out, tone_map(img.data.data(), m.width, m.height, exposure));
+    } else {
+        io::write_exr(out, img);
+    }
+    if (a.has("error-map")) {
         io::ExrImage e = img;
-        for (uint64_t t = 0; t < texels; ++t)
-            for (int c = 0; c < 3; ++c) {
-                const double r = ref[c * texels + t], d = rgb[3 * t + c];
-                sig += r * r;
-                err += (d - r) * (d - r);
-                e.data[c * texels + t] = float(std::fabs(d - r));
-            }
-        const double snr = 10 * std::log10(sig / std::max(err, 1e-300));
-        const double rmse = std::sqrt(err / double(texels * 3));
-        if (a.has("error-map")) io::write_exr(a.get("error-map"), e);
-        if (a.has("json"))
-            std::printf("{\"snr_db\": %.4f, \"rmse\": %.6g}\n", snr, rmse);
-        else
-            std::printf("compared with %s: SNR %.2f dB, RMSE %.4g (linear RGB)\n", src->describe().c_str(), snr, rmse);
+        for (uint64_t i = 0; i < texels * 3; ++i) e.data[i] = std::fabs(img.data[i] - ref[i]);
+        if (is_png_path(error_map)) {
+            float s = err_scale;
+            write_png(error_map, error_heatmap(img.data.data(), ref.data(), m.width, m.height, s));
+            err_scale = s;
+        } else {
+            io::write_exr(error_map, e);
+        }
+    }
+    const std::string pair = sampled ? "light " + std::to_string(base.light) + ", view " + std::to_string(base.view)
+                                     : "interpolated directions (Eq. 1)";
+    if (json) {
+        std::printf("{\"out\": \"%s\", \"format\": \"%s\", \"width\": %u, \"height\": %u", cli::json_escape(out).c_str(),
+                    side ? "png-side-by-side" : png ? "png" : "exr", m.width, m.height);
+        if (sampled) std::printf(", \"light\": %u, \"view\": %u", base.light, base.view);
+        if (png) std::printf(", \"exposure\": %.6g", exposure);
+        if (!ref.empty()) std::printf(", \"snr_db\": %.4f, \"psnr_db\": %.4f, \"rmse\": %.6g", snr, psnr, rmse);
+        if (err_scale > 0) std::printf(", \"error_scale\": %.6g", err_scale);
+        std::printf("}\n");
+    } else if (!quiet) {
+        std::printf("%s: %u x %u, %s%s\n", out.c_str(), m.width, m.height, pair.c_str(),
+                    side ? " (original | decoded | error)" : "");
+        if (!ref.empty())
+            std::printf("compared with %s: SNR %.2f dB, PSNR %.2f dB, RMSE %.4g (linear RGB)\n", ref_name.c_str(), snr, psnr, rmse);
+        if (err_scale > 0)
+            std::printf("error heatmap: black 0, red, yellow, white at |R|+|G|+|B| error %.4g or more (the colour bar)\n", err_scale);
     }
     return 0;
 }

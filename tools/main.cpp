@@ -3,6 +3,7 @@
 #include <cstring>
 #include <exception>
 
+#include "btfz/format.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -24,8 +25,49 @@ const Command kCommands[] = {
     {"compare", btfz::cmd::compare, "quality of a .btfz against its source, beside PCA at the same bytes"},
     {"import-sparsebtf", btfz::cmd::import_sparsebtf, "convert the SparseBTF release files into .btfz"},
     {"devices", btfz::cmd::devices, "list Vulkan devices and their limits"},
-    {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources"},
+    {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources, decode"},
 };
+
+const Command* find(const char* name) {
+    for (const auto& c : kCommands)
+        if (!std::strcmp(name, c.name)) return &c;
+    return nullptr;
+}
+
+// Runs a command, mapping exceptions to the exit-code table of cli.hpp.
+int run(const Command& c, const btfz::cmd::Argv& args) {
+    try {
+        return c.run(args);
+    } catch (const btfz::cli::UsageError& e) {
+        std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.what(), c.name);
+        return btfz::cli::kUsage;
+    } catch (const btfz::IoError& e) {
+        std::fprintf(stderr, "btfz %s: %s\n", c.name, e.what());
+        return btfz::cli::kIo;
+    } catch (const btfz::FormatError& e) {
+        std::fprintf(stderr, "btfz %s: %s\n", c.name, e.what());
+        return btfz::cli::kInvalid;
+    } catch (const btfz::cli::InputError& e) {
+        std::fprintf(stderr, "btfz %s: %s\n", c.name, e.what());
+        return btfz::cli::kInvalid;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "btfz %s: error: %s\n", c.name, e.what());
+        return btfz::cli::kFailed;
+    }
+}
+
+// `btfz CMD ... -h ...` is `btfz CMD --help` whatever else is on the line (so a missing required
+// option never hides the help). Leading words are kept for commands with subcommands
+// (`btfz bench train -h`).
+btfz::cmd::Argv help_argv(const btfz::cmd::Argv& args) {
+    btfz::cmd::Argv h;
+    for (const auto& a : args) {
+        if (a.empty() || a[0] == '-') break;
+        h.push_back(a);
+    }
+    h.push_back("--help");
+    return h;
+}
 
 void usage(FILE* f) {
     std::fprintf(f, "btfz %s: SparseBTF compression of measured BTFs\n\nusage: btfz COMMAND [ARGS]\n\n",
@@ -44,18 +86,34 @@ int main(int argc, char** argv) {
         std::printf("btfz %s\n", BTFZ_VERSION_STRING);
         return 0;
     }
-    for (const auto& c : kCommands) {
-        if (std::strcmp(argv[1], c.name) != 0) continue;
-        btfz::cmd::Argv args(argv + 2, argv + argc);
-        try {
-            return c.run(args);
-        } catch (const btfz::cli::UsageError& e) {
-            std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.what(), c.name);
-            return btfz::cli::kUsage;
-        } catch (const std::exception& e) {
-            std::fprintf(stderr, "btfz %s: error: %s\n", c.name, e.what());
-            return btfz::cli::kFailed;
+    if (!std::strcmp(argv[1], "help")) {  // btfz help [COMMAND [SUBCOMMAND]]
+        if (argc < 3) {
+            usage(stdout);
+            return 0;
         }
+        const Command* c = find(argv[2]);
+        if (!c) {
+            std::fprintf(stderr, "btfz help: unknown command '%s'\n\n", argv[2]);
+            usage(stderr);
+            return btfz::cli::kUsage;
+        }
+        return run(*c, help_argv(btfz::cmd::Argv(argv + 3, argv + argc)));
+    }
+    if (const Command* c = find(argv[1])) {
+        const btfz::cmd::Argv args(argv + 2, argv + argc);
+        // --help and --version anywhere before a `--` win over everything else on the line.
+        for (const auto& a : args) {
+            if (a == "--") break;
+            if (a == "--version") {
+                std::printf("btfz %s\n", BTFZ_VERSION_STRING);
+                return 0;
+            }
+        }
+        for (const auto& a : args) {
+            if (a == "--") break;
+            if (a == "-h" || a == "--help") return run(*c, help_argv(args));
+        }
+        return run(*c, args);
     }
     std::fprintf(stderr, "btfz: unknown command '%s'\n\n", argv[1]);
     usage(stderr);

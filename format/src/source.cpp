@@ -85,7 +85,8 @@ std::unique_ptr<Source> callback_source(ReadCallback read, uint64_t size) {
 
 std::unique_ptr<Source> open_file_source(const std::string& path) {
 #ifdef BTFZ_HAVE_MMAP
-    const int fd = ::open(path.c_str(), O_RDONLY);
+    // O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused as not regular.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK);
     if (fd < 0) throw IoError("cannot open " + path + ": " + std::strerror(errno));
     struct stat st;
     if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {

@@ -143,7 +143,7 @@ TEST_CASE("cli: import-sparsebtf then export U, rgb refused", "[io][cli][import]
         }
     }
     r = btfz_run("export " + out + " --light 20 --view 33 --out " + (dir / "rgb.exr").string(), dir);
-    CHECK(r.rc != 0);
+    CHECK(r.rc == 3);  // the same refusal exits 3 from render too (cli.hpp's table)
     CHECK_THAT(r.out, Catch::Contains("only channel(s) U, V"));
     r = btfz_run("export " + out + " --light 20 --view 33 --channel Y --out " + (dir / "y.exr").string(), dir);
     CHECK(r.rc != 0);

@@ -6,6 +6,10 @@
 
 namespace btfz::io {
 
+// Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
+// minute); commit() calls it. Best effort: never throws.
+void remove_stale_temps(const std::string& final_path);
+
 class AtomicOutput {
 public:
     explicit AtomicOutput(std::string final_path);

@@ -1,0 +1,503 @@
+// The command-line conventions of issue 11 through the btfz binary: help and version on every
+// command, unknown options, '-' as stdin, JSON-only stdout, one exit code per refusal, FIFOs
+// refused at once, no partial outputs, stale temporaries cleaned, PNG pictures, export --all.
+#include <catch2/catch.hpp>
+
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "btfz/format.hpp"
+#include "btfz/io/exr.hpp"
+#include "btfz/io/source.hpp"
+
+using namespace btfz;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+const char* kCommands[] = {"compress", "train", "info",   "validate",         "plan",    "export",
+                           "render",   "compare", "import-sparsebtf", "devices", "bench"};
+
+struct Run {
+    int rc;
+    std::string out, err;  // stdout and stderr apart: --json must keep stdout pure
+};
+std::string slurp(const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return ss.str();
+}
+// Runs `btfz ARGS` in folder `dir` (relative paths and a stray file named '-' land there); `stdin_from`
+// feeds stdin. `timeout` keeps a blocking open from hanging the suite (exit 124 then).
+Run run_in(const fs::path& dir, const std::string& args, const std::string& stdin_from = "/dev/null") {
+    const fs::path o = dir / "stdout.log", e = dir / "stderr.log";
+    const std::string cmd = "cd '" + dir.string() + "' && timeout 60 " + kBtfz + " " + args + " < " + stdin_from + " > '" +
+                            o.string() + "' 2> '" + e.string() + "'";
+    const int st = std::system(cmd.c_str());
+    Run r{WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), slurp(e)};
+    fs::remove(o);
+    fs::remove(e);
+    return r;
+}
+fs::path scratch(const char* name) {
+    const fs::path d = fs::temp_directory_path() / ("btfz_conv_" + std::string(name) + "_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+// A strict JSON reader that only says whether the text is one JSON value (RFC 8259) and nothing else.
+struct Json {
+    const std::string& s;
+    size_t i = 0;
+    void ws() {
+        while (i < s.size() && (s[i] == ' ' || s[i] == '\n' || s[i] == '\r' || s[i] == '\t')) ++i;
+    }
+    bool lit(const char* w) {
+        const size_t n = std::strlen(w);
+        if (s.compare(i, n, w) != 0) return false;
+        i += n;
+        return true;
+    }
+    bool str() {
+        if (i >= s.size() || s[i] != '"') return false;
+        for (++i; i < s.size(); ++i) {
+            const unsigned char c = s[i];
+            if (c == '"') return ++i, true;
+            if (c < 0x20) return false;
+            if (c == '\\') {
+                if (++i >= s.size()) return false;
+                if (s[i] == 'u') {
+                    for (int k = 0; k < 4; ++k)
+                        if (++i >= s.size() || !std::isxdigit((unsigned char)s[i])) return false;
+                } else if (!std::strchr("\"\\/bfnrt", s[i])) {
+                    return false;
+                }
+            }
+        }
+        return false;
+    }
+    bool num() {
+        const size_t b = i;
+        if (i < s.size() && s[i] == '-') ++i;
+        if (i >= s.size() || !std::isdigit((unsigned char)s[i])) return false;
+        if (s[i] == '0') ++i;
+        else while (i < s.size() && std::isdigit((unsigned char)s[i])) ++i;
+        if (i < s.size() && s[i] == '.') {
+            if (++i >= s.size() || !std::isdigit((unsigned char)s[i])) return false;
+            while (i < s.size() && std::isdigit((unsigned char)s[i])) ++i;
+        }
+        if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+            ++i;
+            if (i < s.size() && (s[i] == '+' || s[i] == '-')) ++i;
+            if (i >= s.size() || !std::isdigit((unsigned char)s[i])) return false;
+            while (i < s.size() && std::isdigit((unsigned char)s[i])) ++i;
+        }
+        return i > b;
+    }
+    bool value(int depth = 0) {
+        if (depth > 64) return false;
+        ws();
+        if (i >= s.size()) return false;
+        const char c = s[i];
+        if (c == '{' || c == '[') {
+            const char close = c == '{' ? '}' : ']';
+            ++i;
+            ws();
+            if (i < s.size() && s[i] == close) return ++i, true;
+            while (true) {
+                if (c == '{') {
+                    ws();
+                    if (!str()) return false;
+                    ws();
+                    if (i >= s.size() || s[i++] != ':') return false;
+                }
+                if (!value(depth + 1)) return false;
+                ws();
+                if (i >= s.size()) return false;
+                if (s[i] == ',') { ++i; continue; }
+                if (s[i] == close) return ++i, true;
+                return false;
+            }
+        }
+        if (c == '"') return str();
+        if (c == 't') return lit("true");
+        if (c == 'f') return lit("false");
+        if (c == 'n') return lit("null");
+        return num();
+    }
+};
+bool is_json(const std::string& text) {
+    Json j{text};
+    if (!j.value()) return false;
+    j.ws();
+    return j.i == text.size();
+}
+
+// PNG signature and IHDR: width, height, bit depth 8, colour type 2 (RGB).
+bool png_rgb8(const fs::path& p, uint32_t& w, uint32_t& h) {
+    const std::string b = slurp(p);
+    static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (b.size() < 33 || std::memcmp(b.data(), sig, 8) != 0 || b.compare(12, 4, "IHDR") != 0) return false;
+    auto be32 = [&](size_t o) {
+        return uint32_t((unsigned char)b[o]) << 24 | uint32_t((unsigned char)b[o + 1]) << 16 |
+               uint32_t((unsigned char)b[o + 2]) << 8 | uint32_t((unsigned char)b[o + 3]);
+    };
+    w = be32(16);
+    h = be32(20);
+    return b[24] == 8 && b[25] == 2;
+}
+
+size_t count_files(const fs::path& d, const std::string& ext = "") {
+    size_t n = 0;
+    for (const auto& e : fs::directory_iterator(d))
+        n += e.is_regular_file() && (ext.empty() || e.path().extension() == ext);
+    return n;
+}
+
+const std::string kSynth = "synth:stone,size=12x9,sampling=small";
+// A small RGB material (12 x 9 texels, 25 x 25 directions) in `d`.
+std::string small_material(const fs::path& d) {
+    const std::string m = (d / "m.btfz").string();
+    const Run r = run_in(d, "compress " + kSynth + " --dicts 2 --tau 20 --patch 6x3 --quiet --out " + m);
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    return m;
+}
+}  // namespace
+
+TEST_CASE("cli conventions: -h, --help and --version on every command, btfz help") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("help");
+    const Run top = run_in(d, "--version");
+    REQUIRE(top.rc == 0);
+    REQUIRE(top.out.rfind("btfz ", 0) == 0);
+    for (const char* c : kCommands) {
+        INFO(c);
+        // -h wins over missing required options (compress, export, render, import-sparsebtf said
+        // "missing required option --out" before).
+        const Run h = run_in(d, std::string(c) + " -h");
+        INFO(h.err);
+        CHECK(h.rc == 0);
+        CHECK(h.out.find("btfz") != std::string::npos);
+        CHECK(h.err.find("missing required option") == std::string::npos);
+        const Run l = run_in(d, std::string(c) + " --help");
+        CHECK(l.rc == 0);
+        CHECK(l.out == h.out);
+        const Run g = run_in(d, std::string("help ") + c);
+        CHECK(g.rc == 0);
+        CHECK(g.out == h.out);
+        // --version on a subcommand: the program's version, whatever else is on the line.
+        const Run v = run_in(d, std::string(c) + " --out x --version");
+        CHECK(v.rc == 0);
+        CHECK(v.out == top.out);
+    }
+    const Run list = run_in(d, "help");
+    CHECK(list.rc == 0);
+    for (const char* c : kCommands) CHECK(list.out.find(std::string("  ") + c + " ") != std::string::npos);
+    CHECK(run_in(d, "help frobnicate").rc == 1);
+    // A subcommand's own help: bench train -h is bench train's, not bench's.
+    const Run bt = run_in(d, "bench train -h");
+    CHECK(bt.rc == 0);
+    CHECK(bt.out.find("btfz bench train") != std::string::npos);
+    CHECK(count_files(d) == 0);
+}
+
+TEST_CASE("cli conventions: an unknown option says so, with or without a value") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("unknown");
+    const std::string m = small_material(d);
+    const std::string cases[] = {"info --bogus",
+                                 "info --bogus " + m,
+                                 "validate " + m + " --bogus 3",
+                                 "plan --size 8x8 --bogus",
+                                 "render " + m + " --light 0 --view 0 --out r.exr --bogus",
+                                 "export " + kSynth + " --light 0 --view 0 --out e.exr --bogus 1",
+                                 "import-sparsebtf --bogus"};
+    for (const auto& c : cases) {
+        const Run r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("unknown option --bogus") != std::string::npos);
+    }
+    Run r = run_in(d, "info -x " + m);
+    CHECK(r.rc == 1);
+    CHECK(r.err.find("unknown option -x") != std::string::npos);
+    // A known option at the end without its value still says what is missing.
+    r = run_in(d, "render " + m + " --light 0 --view 0 --out");
+    CHECK(r.rc == 1);
+    CHECK(r.err.find("option --out needs a value") != std::string::npos);
+    CHECK(count_files(d) == 1);  // m.btfz only
+}
+
+TEST_CASE("cli conventions: '-' is stdin for info and validate; --out - writes no file named '-'") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("stdin");
+    const std::string m = small_material(d);
+    const Run a = run_in(d, "info " + m), b = run_in(d, "info -", m);
+    REQUIRE(a.rc == 0);
+    CHECK(b.rc == 0);
+    CHECK(b.out == a.out);
+    const Run j = run_in(d, "info --json -", m);
+    CHECK(j.rc == 0);
+    CHECK(j.out == run_in(d, "info --json " + m).out);
+    Run v = run_in(d, "validate -", m);
+    CHECK(v.rc == 0);
+    CHECK(v.out.find("<stdin>: valid") != std::string::npos);
+    {
+        std::ofstream f(d / "junk.btfz", std::ios::binary);
+        f << "not a btfz file";
+    }
+    v = run_in(d, "validate -", (d / "junk.btfz").string());
+    CHECK(v.rc == 3);
+    CHECK(run_in(d, "info -", (d / "junk.btfz").string()).rc == 3);
+    fs::remove(d / "junk.btfz");
+    for (const std::string& c : std::vector<std::string>{"render " + m + " --light 0 --view 0 --out -", "export " + kSynth + " --light 0 --view 0 --out -",
+                                "export " + kSynth + " --all --out -"}) {
+        const Run r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("--out -") != std::string::npos);
+        CHECK_FALSE(fs::exists(d / "-"));
+    }
+    CHECK(count_files(d) == 1);
+}
+
+TEST_CASE("cli conventions: --json prints one JSON value and nothing else on stdout") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("json");
+    const std::string m = small_material(d);
+    const std::string cases[] = {
+        "info --json " + m,
+        "validate --json " + m,
+        "plan --size 400x400 --patch 10x10 --sampling ubo2014 --dicts 8 --tau 64 --json",
+        "render " + m + " --light 2 --view 3 --json --out r.exr",  // printed a text line first before
+        "render " + m + " --light 2 --view 3 --compare " + kSynth + " --json --out r2.png",
+        "render " + m + " --light 2 --view 3 --compare " + kSynth + " --side-by-side --json --out s.png",
+        "export " + kSynth + " --light 1 --view 2 --json --out e.exr",
+        "export " + kSynth + " --all --json --out folder",
+        "export " + kSynth + " --contact-sheet --grid 2 --json --out sheet.png",
+        "devices --json",
+    };
+    for (const auto& c : cases) {
+        const Run r = run_in(d, c);
+        INFO(c << "\nstdout: " << r.out << "\nstderr: " << r.err);
+        CHECK(r.rc == 0);
+        CHECK(is_json(r.out));
+    }
+    // The checker itself rejects what used to come out.
+    CHECK_FALSE(is_json("r.exr: 12 x 9, light 2, view 3\n{\"snr_db\": 1}\n"));
+    CHECK_FALSE(is_json("{\"settings\": \"{\"a\": 1\"}"));
+    CHECK(is_json("{\"a\": [1, -2.5e3, true, null, \"x\\n\"], \"b\": {}}\n"));
+}
+
+TEST_CASE("cli conventions: info --json of an ensemble written by btfz train is valid JSON (long training metadata)") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("trainjson");
+    Run r = run_in(d, "train --input synth:fabric,size=16 --patch 2x2 --tau 4 --dicts 2 --max-iterations 2 --max-rounds 2 "
+                      "--out ens.btfz");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    const EnsembleSet set = read_ensemble((d / "ens.btfz").string());
+    CHECK(set.training_json.size() > 512);  // longer than the 512-byte buffer that cut it before
+    r = run_in(d, "info --json ens.btfz");
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    CHECK(is_json(r.out));
+    CHECK(r.out.find("per_round") != std::string::npos);
+}
+
+TEST_CASE("cli conventions: a FIFO, device or folder is refused at once, exit 2") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("fifo");
+    REQUIRE(::mkfifo((d / "pipe").c_str(), 0600) == 0);
+    const auto t0 = std::chrono::steady_clock::now();
+    for (const std::string& c : std::vector<std::string>{"info pipe", "validate pipe", "info --json pipe", "validate /dev/null", "info /dev/zero",
+                                "validate " + d.string(), "render pipe --light 0 --view 0 --out r.exr",
+                                "export pipe --light 0 --view 0 --out e.exr"}) {
+        const Run r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 2);  // 124 if it blocked until the timeout
+        CHECK(r.err.find("not a regular file") != std::string::npos);
+    }
+    CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(30));
+    CHECK(count_files(d) == 0);
+}
+
+TEST_CASE("cli conventions: render --compare writes nothing when the compare step fails") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("cmpfail");
+    const std::string m = small_material(d);
+    struct Bad { std::string src; int rc; std::string says; };
+    const Bad cases[] = {
+        {"synth:stone,size=13x9,sampling=small", 3, "13x9 texels"},  // another size
+        {"synth:stone,size=12x9,sampling=rings:3", 3, "directions"},  // other direction tables
+        {(d / "missing.btf").string(), 2, "missing.btf"},             // no such source
+    };
+    for (const auto& b : cases)
+        for (const std::string& extra : std::vector<std::string>{" --out r.exr", " --out r.png --error-map e.exr", " --side-by-side --out s.png"}) {
+            const Run r = run_in(d, "render " + m + " --light 0 --view 0 --compare " + b.src + extra);
+            INFO(b.src << extra << "\n" << r.err);
+            CHECK(r.rc == b.rc);
+            CHECK(r.err.find(b.says) != std::string::npos);
+            CHECK(count_files(d) == 1);  // m.btfz only: no render, no error map, no temporary
+        }
+}
+
+TEST_CASE("cli conventions: --out naming an input is refused and the input is kept") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("outin");
+    const std::string m = small_material(d);
+    const std::string before = slurp(m);
+    for (const std::string& c : std::vector<std::string>{"render m.btfz --light 0 --view 0 --out m.btfz", "render ./m.btfz --light 0 --view 0 --out " + m,
+                                "render m.btfz --light 0 --view 0 --compare " + kSynth + " --out r.exr --error-map ./m.btfz",
+                                "export m.btfz --light 0 --view 0 --out " + m}) {
+        const Run r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("is also an input") != std::string::npos);
+    }
+    CHECK(slurp(m) == before);
+    CHECK(count_files(d) == 1);
+}
+
+TEST_CASE("cli conventions: the same refusal exits the same from render and export") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("codes");
+    Run r = run_in(d, "compress " + kSynth + " --dicts 2 --tau 10 --patch 6x3 --channels U,V --quiet --out uv.btfz");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    // Channels U V only: exit 3 (the input does not hold what is asked) from both (3 and 4 before).
+    r = run_in(d, "render uv.btfz --light 0 --view 0 --out r.exr");
+    CHECK(r.rc == 3);
+    CHECK(r.err.find("U V only") != std::string::npos);
+    r = run_in(d, "export uv.btfz --light 0 --view 0 --out e.exr");
+    CHECK(r.rc == 3);
+    CHECK(r.err.find("only channel(s) U, V") != std::string::npos);
+    CHECK(run_in(d, "export uv.btfz --all --out all").rc == 3);
+    // A missing input: exit 2 from each command that reads one.
+    for (const std::string& c : std::vector<std::string>{"info none.btfz", "validate none.btfz", "render none.btfz --light 0 --view 0 --out r.exr",
+                                "export none.btf --light 0 --view 0 --out e.exr", "export none.btf --all --out all"})
+        CHECK(run_in(d, c).rc == 2);
+    // A corrupt .btfz: exit 3 from each.
+    {
+        std::ofstream f(d / "bad.btfz", std::ios::binary);
+        f << "BTFZ and then nothing useful";
+    }
+    for (const std::string& c : std::vector<std::string>{"info bad.btfz", "validate bad.btfz", "render bad.btfz --light 0 --view 0 --out r.exr"})
+        CHECK(run_in(d, c).rc == 3);
+    CHECK(count_files(d) == 2);  // uv.btfz, bad.btfz
+    CHECK_FALSE(fs::exists(d / "all"));
+}
+
+TEST_CASE("cli conventions: stale temporaries of dead writers are removed by the next write") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("stale");
+    // A PID that is certainly dead: a child that has exited and been reaped.
+    const pid_t child = ::fork();
+    if (child == 0) ::_exit(0);
+    REQUIRE(child > 0);
+    ::waitpid(child, nullptr, 0);
+    const std::string dead = std::to_string(child), alive = std::to_string(::getpid());
+    auto plant = [&](const std::string& name, bool old) {
+        std::ofstream(d / name) << "partial";
+        if (old) fs::last_write_time(d / name, fs::file_time_type::clock::now() - std::chrono::hours(2));
+    };
+    for (const std::string& target : std::vector<std::string>{"m.btfz", "r.exr", "f.btfz"}) {
+        plant(target + ".tmp-" + dead + "-0", true);    // killed writer: removed
+        plant(target + ".tmp-" + dead + "-17", true);   // removed
+        plant(target + ".tmp-" + alive + "-900", true); // a live writer (this test): kept
+        plant(target + ".tmp-" + dead + "-1", false);   // touched just now: kept (maybe another machine)
+        plant(target + ".tmp-" + dead + "-x", true);    // not our pattern: kept
+        plant("other.btfz.tmp-" + dead + "-0", true);   // another target: kept
+    }
+    // m.btfz and r.exr through the io library's writer (compress, render), f.btfz through the format
+    // library's (write_material, here in this process).
+    Run r = run_in(d, "compress " + kSynth + " --dicts 2 --tau 10 --patch 6x3 --quiet --out m.btfz");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    r = run_in(d, "render m.btfz --light 0 --view 0 --quiet --out r.exr");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    write_material((d / "f.btfz").string(), read_material((d / "m.btfz").string()));
+    for (const std::string& target : std::vector<std::string>{"m.btfz", "r.exr", "f.btfz"}) {
+        INFO(target);
+        CHECK(fs::exists(d / target));
+        CHECK_FALSE(fs::exists(d / (target + ".tmp-" + dead + "-0")));
+        CHECK_FALSE(fs::exists(d / (target + ".tmp-" + dead + "-17")));
+        CHECK(fs::exists(d / (target + ".tmp-" + alive + "-900")));
+        CHECK(fs::exists(d / (target + ".tmp-" + dead + "-1")));
+        CHECK(fs::exists(d / (target + ".tmp-" + dead + "-x")));
+    }
+    CHECK(fs::exists(d / ("other.btfz.tmp-" + dead + "-0")));
+}
+
+TEST_CASE("cli conventions: PNG pictures from render and export, export --all") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("png");
+    const std::string m = small_material(d);
+    uint32_t w = 0, h = 0;
+    // --out x.png is a PNG, never EXR bytes; pixel (x, y) = texel (x, y).
+    Run r = run_in(d, "render " + m + " --light 2 --view 3 --quiet --out r.png");
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.empty());  // --quiet
+    REQUIRE(png_rgb8(d / "r.png", w, h));
+    CHECK(w == 12);
+    CHECK(h == 9);
+    CHECK(run_in(d, "render " + m + " --light 2 --view 3 --png --out r.exr").rc == 1);  // --png names its file .png
+    // Side by side: three panels of 12 x 9 scaled by min(16, ceil(256 / 9)) = 16 to 192 x 144, gaps
+    // of 4, a colour bar of max(8, 192 / 16) = 12 pixels: 3 * 192 + 12 + 3 * 4 = 600 x 144.
+    r = run_in(d, "render " + m + " --light 2 --view 3 --compare " + kSynth + " --side-by-side --out s.png");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("PSNR") != std::string::npos);
+    REQUIRE(png_rgb8(d / "s.png", w, h));
+    CHECK(w == 600);
+    CHECK(h == 144);
+    CHECK(run_in(d, "render " + m + " --light 2 --view 3 --side-by-side --out s2.png").rc == 1);  // needs --compare
+    // export to PNG, and a contact sheet: grid 3 of 12 x 9 thumbnails scaled by 96 / 12 = 8 to
+    // 96 x 72, gaps of 2: 3 * 98 + 2 = 296 by 3 * 74 + 2 = 224.
+    REQUIRE(run_in(d, "export " + kSynth + " --light 1 --view 2 --out e.png").rc == 0);
+    REQUIRE(png_rgb8(d / "e.png", w, h));
+    CHECK((w == 12 && h == 9));
+    CHECK(run_in(d, "export " + kSynth + " --light 1 --view 2 --channel Y --out y.png").rc == 1);
+    r = run_in(d, "export " + m + " --contact-sheet --grid 3 --out sheet.png");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("rows lights 0, 12, 24, columns views 0, 12, 24") != std::string::npos);
+    REQUIRE(png_rgb8(d / "sheet.png", w, h));
+    CHECK(w == 296);
+    CHECK(h == 224);
+    // export --all: one EXR per pair plus the index, each image equal to the source's.
+    r = run_in(d, "export " + kSynth + " --all --quiet --out folder");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    CHECK(count_files(d / "folder", ".exr") == 25 * 25);
+    CHECK(fs::exists(d / "folder" / "btfz-images.json"));
+    const auto src = io::open_source(kSynth);
+    const auto back = io::open_source((d / "folder").string());
+    REQUIRE(back->width() == 12);
+    REQUIRE(back->lights().size() == 25);
+    std::vector<float> a(3 * 12 * 9), b(a.size());
+    for (auto [l, v] : {std::pair<uint32_t, uint32_t>{0, 0}, {7, 19}, {24, 24}}) {
+        src->read_image(l, v, a.data());
+        back->read_image(l, v, b.data());
+        CHECK(a == b);
+    }
+    // An existing folder is not overwritten.
+    r = run_in(d, "export " + kSynth + " --all --out folder");
+    CHECK(r.rc == 2);
+    CHECK(r.err.find("already exists") != std::string::npos);
+    CHECK(run_in(d, "export " + kSynth + " --all --light 0 --out f2").rc == 1);
+    CHECK_FALSE(fs::exists(d / "f2"));
+}
