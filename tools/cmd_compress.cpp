@@ -1,6 +1,8 @@
 // btfz compress: source -> pre-processing -> patch batches -> engine (Algorithm 2) -> .btfz writer.
 #include <algorithm>
 #include <chrono>
+#include <cstring>
+#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -15,6 +17,7 @@
 #include "btfz/engine/compress.hpp"
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/ensemble.hpp"
+#include "btfz/io/default_ensemble.hpp"
 #include "btfz/format.hpp"
 #include "btfz/io/atomic_file.hpp"
 #include "btfz/io/preprocess.hpp"
@@ -26,10 +29,42 @@ namespace btfz::cmd {
 
 namespace {
 
+bool quiet_flag(const cli::Args& a) { return a.has("quiet"); }
+
+// The pre-processing an ensemble's training recorded ("parameters": {..., "log":0|1, "yuv":..,
+// "normalize":..} as btfz train writes it); nullopt when it records none (older files: log YUV
+// normalised, the defaults).
+std::optional<io::PreprocessOptions> ensemble_preprocess(const std::string& tj) {
+    const size_t p = tj.find("\"parameters\":{");
+    if (p == std::string::npos) return std::nullopt;
+    const size_t end = tj.find('}', p);
+    auto flag = [&](const char* key, bool& out) {
+        const size_t k = tj.find(std::string("\"") + key + "\":", p);
+        if (k == std::string::npos || k > end) return false;
+        out = tj[k + std::strlen(key) + 3] != '0';
+        return true;
+    };
+    io::PreprocessOptions o;
+    if (!flag("log", o.log)) return std::nullopt;
+    flag("yuv", o.yuv);
+    flag("normalize", o.normalize);
+    return o;
+}
+
+std::string pre_name(const io::PreprocessOptions& o) {
+    return std::string(o.log ? " log" : " linear (no log)") + (o.yuv ? ", YUV" : ", RGB") +
+           (o.normalize ? ", normalised" : ", not normalised");
+}
+
 const char* kHelp =
     "btfz compress SRC --out FILE.btfz [options]\n"
     "  SRC                  a Bonn .btf file, an image folder, or synth:PRESET[,size=N][,sampling=S][,seed=S]\n"
-    "  --ensemble FILE      dictionaries from an ensemble .btfz (btfz train); without it: --dicts K\n"
+    "  --ensemble FILE      dictionaries from an ensemble .btfz (btfz train). Without it, the shipped\n"
+    "                       default ensemble for the source's shape when there is one (btfz compress\n"
+    "                       prints which; data/ensembles/), else --dicts K random ones. The data are\n"
+    "                       pre-processed as the ensemble's training was (e.g. no log)\n"
+    "  --no-default-ensemble  random dictionaries even where a default ensemble exists\n"
+    "                       (also implied by --dicts or --seed); without an ensemble: --dicts K\n"
     "                       random orthonormal dictionaries (an untrained baseline)\n"
     "  --dicts K            dictionaries per channel without --ensemble (default 8)\n"
     "  --seed S             seed of the random dictionaries (default 1)\n"
@@ -134,7 +169,8 @@ struct ScratchFile {
 
 int compress(const Argv& argv) {
     cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "no-early-stop", "reference", "quiet", "json",
-                       "link-ensemble"});
+                       "no-default-ensemble",
+                       "link-ensemble", "no-default-ensemble"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -207,6 +243,38 @@ int compress(const Argv& argv) {
     po.log = !a.has("no-log");
     po.yuv = !a.has("no-yuv");
     po.normalize = !a.has("no-normalize");
+    const bool pre_given = a.has("no-log") || a.has("no-yuv") || a.has("no-normalize");
+    // Which ensemble: --ensemble, else the shipped default for this shape (data/ensembles/) unless
+    // --dicts/--seed ask for random dictionaries or --no-default-ensemble. An ensemble's training
+    // records its pre-processing; the data must be in the same space for its dictionaries to fit.
+    std::string ens_path = a.get("ensemble");
+    const Shape probe{m1, m2, uint32_t(src->lights().size()), uint32_t(src->views().size())};
+    if (ens_path.empty() && !a.has("dicts") && !a.has("seed") && !a.has("no-default-ensemble")) {
+        if (auto d = io::find_default_ensemble(probe)) {
+            if (!pre_given || (d->pre.log == po.log && d->pre.yuv == po.yuv && d->pre.normalize == po.normalize)) {
+                ens_path = d->path;
+                if (!quiet_flag(a))
+                    std::fprintf(stderr, "btfz compress: default ensemble %s (%s)\n", d->path.c_str(), d->description.c_str());
+            } else if (!quiet_flag(a)) {
+                std::fprintf(stderr, "btfz compress: the default ensemble for %ux%ux%ux%u was trained with other "
+                             "pre-processing; using random dictionaries\n", probe.m1, probe.m2, probe.nL, probe.nV);
+            }
+        }
+    }
+    EnsembleSet ens;
+    const bool from_file = !ens_path.empty();
+    if (from_file) {
+        ens = read_ensemble(ens_path);
+        if (const auto ep = ensemble_preprocess(ens.training_json)) {
+            const bool same = ep->log == po.log && ep->yuv == po.yuv && ep->normalize == po.normalize;
+            if (!same && pre_given)
+                throw cli::UsageError(ens_path + " was trained with" + pre_name(*ep) + "; this command asks for" +
+                                      pre_name(po) + " (drop the --no-* options to follow the ensemble)");
+            po.log = ep->log;
+            po.yuv = ep->yuv;
+            po.normalize = ep->normalize;
+        }
+    }
     const uint64_t patches = uint64_t((src->width() + m1 - 1) / m1) * ((src->height() + m2 - 1) / m2);
     // The writer takes the whole material, so its coefficient streams live in memory until the file
     // is written: refuse sizes whose worst case (every patch at tau) would not fit comfortably, before
@@ -251,9 +319,6 @@ int compress(const Argv& argv) {
 
     // Dictionaries: from an ensemble file (fp16 as stored: errors by the Gram model) or random.
     std::vector<engine::ChannelPlan> plan;
-    EnsembleSet ens;
-    const bool from_file = a.has("ensemble");
-    if (from_file) ens = read_ensemble(a.get("ensemble"));
     const uint32_t K = uint32_t(a.get_int("dicts", 8));
     if (!from_file && (K < 1 || K > 255)) throw cli::UsageError("--dicts " + a.get("dicts") + " must be 1..255");
     const uint64_t seed = uint64_t(a.get_int("seed", 1));
@@ -267,7 +332,7 @@ int compress(const Argv& argv) {
             for (const auto& c : ens.channels)
                 if (c.name == nm) found = &c;
             if (!found)
-                throw std::invalid_argument(a.get("ensemble") + ": has no dictionaries for channel " +
+                throw std::invalid_argument(ens_path + ": has no dictionaries for channel " +
                                             std::string(1, nm) + " (use --channels)");
             cp.ensemble = found->ensemble;
             cp.ensemble_is_fp16 = true;
@@ -285,7 +350,7 @@ int compress(const Argv& argv) {
         plan.push_back(std::move(cp));
     }
     if (from_file && plan[0].ensemble.shape != shape)
-        throw std::invalid_argument(a.get("ensemble") + ": dictionaries of shape " +
+        throw std::invalid_argument(ens_path + ": dictionaries of shape " +
                                     std::to_string(plan[0].ensemble.shape.m1) + "x" +
                                     std::to_string(plan[0].ensemble.shape.m2) + "x" +
                                     std::to_string(plan[0].ensemble.shape.nL) + "x" +
@@ -323,7 +388,7 @@ int compress(const Argv& argv) {
         std::ostringstream o;
         o << "{\"source\": \"" << cli::json_escape(src->describe()) << "\", \"device\": \""
           << cli::json_escape(dev ? dev->name() : std::string("cpu-reference")) << "\", \"ensemble\": \""
-          << cli::json_escape(from_file ? a.get("ensemble") : "random orthonormal, seed " + std::to_string(seed))
+          << cli::json_escape(from_file ? ens_path : "random orthonormal, seed " + std::to_string(seed))
           << "\", \"epsilon\": " << eps << ", \"early_stop\": " << (a.has("no-early-stop") ? "false" : "true")
           << ", \"batch\": " << batch;
         if (budgeted)
@@ -442,8 +507,8 @@ int compress(const Argv& argv) {
             other.external_ensemble = scratch.path;
         }
         other_bytes = write_material_memory(m, other).size();
-        const std::string ens_path = link || from_file ? a.get("ensemble") : scratch.path;
-        ensemble_file_bytes = std::filesystem::file_size(ens_path);
+        const std::string counted = link || from_file ? ens_path : scratch.path;
+        ensemble_file_bytes = std::filesystem::file_size(counted);
     }
     {
         io::AtomicOutput out(out_path);

@@ -1,0 +1,79 @@
+// compress follows its ensemble's pre-processing, and finds a shipped default ensemble by shape
+// (data/ensembles/index.txt under BTFZ_DATA_DIR) when none is given.
+#include <catch2/catch.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "btfz/format.hpp"
+
+using namespace btfz;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+
+struct Result {
+    int rc;
+    std::string out;
+};
+Result btfz_cmd(const std::string& args, const std::string& env = "") {
+    const std::string log =
+        (fs::temp_directory_path() / ("btfz_cli_default_ens." + std::to_string(::getpid()) + ".log")).string();
+    const int st = std::system((env + " " + kBtfz + " " + args + " > '" + log + "' 2>&1").c_str());
+    std::ifstream f(log);
+    std::stringstream ss;
+    ss << f.rdbuf();
+    return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
+}
+}  // namespace
+
+TEST_CASE("cli: compress takes the ensemble's pre-processing and the default ensemble by shape", "[cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_default_ens_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d / "ensembles");
+    const std::string src = "synth:stone,size=8,sampling=small";
+    const std::string ens = (d / "ensembles" / "lin.btfz").string();
+    Result r = btfz_cmd("train --input " + src + ",seed=2 --no-log --dicts 2 --tau 16 --patch 4x4 --max-iterations 2 "
+                        "--max-rounds 2 --out " + ens);
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    // The ensemble was trained without the log: compress follows it.
+    const std::string m1 = (d / "m1.btfz").string();
+    r = btfz_cmd("compress " + src + " --ensemble " + ens + " --patch 4x4 --tau 16 --quiet --out " + m1);
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    CHECK(!read_material(m1).pre.log);
+    CHECK(read_material(m1).pre.yuv);
+    // Asking for another space than the ensemble's is refused, and writes nothing.
+    const std::string m2 = (d / "m2.btfz").string();
+    r = btfz_cmd("compress " + src + " --ensemble " + ens + " --no-yuv --patch 4x4 --tau 16 --quiet --out " + m2);
+    CHECK(r.rc == 1);
+    CHECK(r.out.find("was trained with") != std::string::npos);
+    CHECK(!fs::exists(m2));
+    // A default ensemble for this shape (4x4 patches, 'small' sampling) is used when none is given.
+    const auto sh = read_ensemble(ens).channels.at(0).ensemble.shape;
+    std::ofstream(d / "ensembles" / "index.txt") << "# test\nlin.btfz " << sh.m1 << " " << sh.m2 << " " << sh.nL << " "
+                                                 << sh.nV << " 0 1 1 stone test ensemble\n";
+    const std::string m3 = (d / "m3.btfz").string();
+    r = btfz_cmd("compress " + src + " --patch 4x4 --tau 16 --out " + m3, "BTFZ_DATA_DIR='" + d.string() + "'");
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("default ensemble") != std::string::npos);
+    const Material a = read_material(m1), b = read_material(m3);
+    CHECK(!b.pre.log);
+    REQUIRE(a.channels.size() == b.channels.size());
+    CHECK(a.channels[0].locations == b.channels[0].locations);  // same dictionaries, same data
+    // --dicts asks for random dictionaries: the default is not used.
+    r = btfz_cmd("compress " + src + " --patch 4x4 --tau 16 --dicts 2 --out " + m3, "BTFZ_DATA_DIR='" + d.string() + "'");
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("default ensemble") == std::string::npos);
+    CHECK(read_material(m3).pre.log);
+    fs::remove_all(d);
+}
