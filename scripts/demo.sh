@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The main job on a built-in synthetic material: train a small ensemble, compress a held-out
-# material with it, inspect and validate the file, and write renders and an error map as EXR.
+# material with it, inspect and validate the file, and write renders: EXR, and PNG pictures to look
+# at (original | decoded | error side by side, a contact sheet of light/view pairs).
 # Outputs go to demo/ (ignored by git). Takes a few minutes on 2 cores with lavapipe.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,4 +21,6 @@ $B info demo/leather.btfz
 $B validate demo/leather.btfz
 $B render demo/leather.btfz --compare "$SRC" --light 0 --view 0 --out demo/leather_l0_v0.exr
 $B render demo/leather.btfz --light-dir 45,30 --view-dir 20,200 --out demo/leather_interp.exr
+$B render demo/leather.btfz --compare "$SRC" --light 0 --view 0 --side-by-side --out demo/leather_side_by_side.png
+$B export demo/leather.btfz --contact-sheet --grid 5 --out demo/leather_sheet.png
 echo "demo: outputs in demo/"

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "btfz/format.hpp"
@@ -500,4 +501,133 @@ TEST_CASE("cli conventions: PNG pictures from render and export, export --all") 
     CHECK(r.err.find("already exists") != std::string::npos);
     CHECK(run_in(d, "export " + kSynth + " --all --light 0 --out f2").rc == 1);
     CHECK_FALSE(fs::exists(d / "f2"));
+}
+
+TEST_CASE("cli conventions: render's PNG is the EXR tone-mapped to sRGB (decoded independently)") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    if (std::system("command -v python3 >/dev/null 2>&1") != 0) { WARN("skipped: no python3 to decode the PNG"); return; }
+    const auto d = scratch("pngvalues");
+    const std::string m = small_material(d);
+    // A PNG reader of its own (zlib from Python's standard library, the five PNG filters by hand),
+    // printing width, height and every byte of the RGB rows.
+    std::ofstream(d / "png.py") << R"(import sys, zlib, struct
+b = open(sys.argv[1], 'rb').read()
+assert b[:8] == b'\x89PNG\r\n\x1a\n'
+i, idat = 8, b''
+while i < len(b):
+    n, = struct.unpack('>I', b[i:i + 4]); t = b[i + 4:i + 8]; c = b[i + 8:i + 8 + n]; i += 12 + n
+    if t == b'IHDR': w, h, depth, ctype = struct.unpack('>IIBB', c[:10]); assert depth == 8 and ctype == 2
+    elif t == b'IDAT': idat += c
+raw = zlib.decompress(idat); stride = 3 * w; prev = bytearray(stride); out = []; p = 0
+for y in range(h):
+    f = raw[p]; line = bytearray(raw[p + 1:p + 1 + stride]); p += 1 + stride
+    for x in range(stride):
+        a = line[x - 3] if x >= 3 else 0; up = prev[x]; ul = prev[x - 3] if x >= 3 else 0
+        if f == 1: line[x] = (line[x] + a) & 255
+        elif f == 2: line[x] = (line[x] + up) & 255
+        elif f == 3: line[x] = (line[x] + (a + up) // 2) & 255
+        elif f == 4:
+            pa, pb, pc = abs(up - ul), abs(a - ul), abs(a + up - 2 * ul)
+            line[x] = (line[x] + (a if pa <= pb and pa <= pc else up if pb <= pc else ul)) & 255
+    out += line; prev = line
+print(w, h, ' '.join(map(str, out)))
+)";
+    REQUIRE(run_in(d, "render " + m + " --light 2 --view 3 --out r.exr").rc == 0);
+    const io::ExrImage exr = io::read_exr_rgb((d / "r.exr").string());
+    const size_t n = size_t(exr.width) * exr.height;
+    for (const double exposure : {1.0, 4.0}) {
+        INFO("exposure " << exposure);
+        REQUIRE(run_in(d, "render " + m + " --light 2 --view 3 --exposure " + std::to_string(exposure) + " --out r.png").rc == 0);
+        const std::string txt = (d / "px.txt").string();
+        REQUIRE(std::system(("python3 '" + (d / "png.py").string() + "' '" + (d / "r.png").string() + "' > '" + txt + "'").c_str()) == 0);
+        std::ifstream f(txt);
+        uint32_t w = 0, h = 0;
+        f >> w >> h;
+        REQUIRE(w == exr.width);
+        REQUIRE(h == exr.height);
+        int worst = 0, lit = 0;
+        for (size_t t = 0; t < n; ++t)
+            for (int c = 0; c < 3; ++c) {
+                int got = -1;
+                f >> got;
+                // sRGB encoding (IEC 61966-2-1) of the exposed, clipped linear value.
+                const double v = std::min(1.0, std::max(0.0, double(exr.data[c * n + t]) * exposure));
+                const double s = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1 / 2.4) - 0.055;
+                worst = std::max(worst, std::abs(got - int(std::lround(255 * s))));
+                lit += got > 0 && got < 255;
+            }
+        CHECK(worst <= 1);  // float vs double rounding at the half step
+        CHECK(lit > 0);     // not all black or all clipped
+    }
+}
+
+TEST_CASE("cli conventions: every command of the README's usage block runs as written (small sizes)") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("readme");
+    const std::string readme = slurp(fs::path(BTFZ_SOURCE_DIR) / "README.md");
+    const size_t at = readme.find("## Using it\n\n```sh\n");
+    REQUIRE(at != std::string::npos);
+    const size_t b = readme.find('\n', at + 12) + 1, e = readme.find("```\n", b + 6);
+    REQUIRE(e != std::string::npos);
+    std::istringstream block(readme.substr(b + 6, e - b - 6));
+    // Cut to seconds: 16 texels instead of 64 (so a 16-latent budget cannot hold even the two
+    // dictionaries: 64 there), a short training, small benchmark shapes.
+    auto replace_all = [](std::string s, const std::string& from, const std::string& to) {
+        for (size_t p = s.find(from); p != std::string::npos; p = s.find(from, p + to.size())) s.replace(p, from.size(), to);
+        return s;
+    };
+    const std::pair<const char*, const char*> small[] = {
+        {"size=64", "size=16"}, {"--budget-latents 16", "--budget-latents 64"}, {"--dicts 8 --tau 64", "--dicts 2 --tau 64"}, {"--max-points 48", "--max-points 16"},
+        {"--max-iterations 3", "--max-iterations 2"}, {"--max-rounds 20", "--max-rounds 2"}};
+    // The benchmarks on the native backend only: lavapipe's pipeline set-up takes ~8 s a run, and
+    // the Vulkan paths of these benchmarks are run by "cli: devices and bench projection ...".
+    const std::map<std::string, std::string> bench_small = {
+        {"projection", "--shape 4x4x12x12 --dicts 2 --no-vulkan"},
+        {"encode", "--shape 4x4x12x12 --dicts 2 --tau 8 --points 2"},
+        {"train", "--shape 4x4x6x6 --dicts 2 --tau 4 --points 2 --no-vulkan"},
+        {"sources", "--sizes 8,16"},
+        {"decode", "--shape 4x4x12x12 --dicts 2 --size 16 --seconds 0.05 --no-vulkan"}};
+    size_t ran = 0, skipped = 0;
+    for (std::string line; std::getline(block, line);) {
+        if (line.rfind("btfz ", 0) != 0) continue;
+        const size_t hash = line.find(" #");
+        if (hash != std::string::npos) line = line.substr(0, hash);
+        for (size_t o = line.find('['); o != std::string::npos; o = line.find('[')) line.erase(o, line.find(']', o) - o + 1);
+        for (const auto& [from, to] : small) line = replace_all(line, from, to);
+        std::string stdin_from = "/dev/null";
+        if (const size_t lt = line.find(" < "); lt != std::string::npos) {
+            stdin_from = (d / line.substr(lt + 3)).string();
+            while (!stdin_from.empty() && stdin_from.back() == ' ') stdin_from.pop_back();
+            line = line.substr(0, lt);
+        }
+        std::vector<std::string> runs;
+        if (line.rfind("btfz bench ", 0) == 0) {
+            std::string alts = line.substr(11, line.find(' ', 11) - 11);
+            std::stringstream ss(alts);
+            for (std::string k; std::getline(ss, k, '|');) {
+                INFO(k);
+                REQUIRE(bench_small.count(k));
+                runs.push_back("bench " + k + " " + bench_small.at(k) + " --json");
+            }
+        } else if (line.find("material.btf ") != std::string::npos || line.find(" DIR ") != std::string::npos) {
+            ++skipped;  // a Bonn file of your own / the published release: paths to fill in
+            continue;
+        } else {
+            runs.push_back(line.substr(5));
+        }
+        for (const auto& args : runs) {
+            const Run r = run_in(d, args, stdin_from);
+            INFO("btfz " << args << "\nstdout: " << r.out << "\nstderr: " << r.err);
+            CHECK(r.rc == 0);
+            if (args.find("--json") != std::string::npos) CHECK(is_json(r.out));
+            ++ran;
+        }
+    }
+    CHECK(ran >= 20);
+    CHECK(skipped == 2);
+    for (const char* f : {"ens.btfz", "leather.btfz", "leather16.btfz", "l0v0.exr", "l0v0.png", "any.png", "src.exr", "sheet.png"})
+        CHECK(fs::exists(d / f));
+    CHECK(fs::exists(d / "leather_images" / "btfz-images.json"));
+    uint32_t w = 0, h = 0;
+    CHECK(png_rgb8(d / "l0v0.png", w, h));
 }
