@@ -2,6 +2,10 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
+#include <filesystem>
+#include <string>
+#include <system_error>
+#include <vector>
 
 #include "btfz/format.hpp"
 #include "cli.hpp"
@@ -34,9 +38,37 @@ const Command* find(const char* name) {
     return nullptr;
 }
 
+// For every command, before it starts: `--out -` is refused (every --out names a file), and so is an
+// --out that is the same existing file as any other word on the line (an input: `compress
+// --ensemble e.btfz --out e.btfz` replaced the ensemble before, issue 11 defect 5). Only words
+// that exist and share the inode count, so values such as "2" or "synth:..." never match.
+void check_outputs(const char* command, const btfz::cmd::Argv& args) {
+    // Commands without --out leave it to their own "unknown option" check.
+    for (const char* no_out : {"info", "validate", "plan", "compare", "devices", "bench"})
+        if (!std::strcmp(command, no_out)) return;
+    std::vector<std::string> outs, words;
+    for (size_t i = 0; i < args.size(); ++i) {
+        const std::string& a = args[i];
+        if (a == "--") break;
+        if (a == "--out" && i + 1 < args.size()) outs.push_back(args[++i]);
+        else if (a.rfind("--out=", 0) == 0) outs.push_back(a.substr(6));
+        else if (a.rfind("--", 0) == 0 && a.find('=') != std::string::npos) words.push_back(a.substr(a.find('=') + 1));
+        else words.push_back(a);
+    }
+    for (const auto& o : outs) btfz::cli::check_out(o, {});
+    std::error_code ec;
+    for (const auto& o : outs) {
+        if (!std::filesystem::exists(o, ec)) continue;
+        for (const auto& w : words)
+            if (!w.empty() && w[0] != '-' && std::filesystem::exists(w, ec) && std::filesystem::equivalent(o, w, ec))
+                throw btfz::cli::UsageError("--out " + o + " is also an input (" + w + "); refusing to overwrite it");
+    }
+}
+
 // Runs a command, mapping exceptions to the exit-code table of cli.hpp.
 int run(const Command& c, const btfz::cmd::Argv& args) {
     try {
+        check_outputs(c.name, args);
         return c.run(args);
     } catch (const btfz::cli::UsageError& e) {
         std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.what(), c.name);

@@ -369,7 +369,23 @@ TEST_CASE("cli conventions: --out naming an input is refused and the input is ke
         CHECK(r.err.find("is also an input") != std::string::npos);
     }
     CHECK(slurp(m) == before);
-    CHECK(count_files(d) == 1);
+    // compress and train too, checked before they start (the ensemble was replaced, exit 0, before).
+    Run r = run_in(d, "train --input " + kSynth + " --patch 2x2 --tau 4 --dicts 2 --max-iterations 1 --max-rounds 1 --out ens.btfz");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    const std::string ens = slurp(d / "ens.btfz");
+    for (const std::string& c : std::vector<std::string>{"compress " + kSynth + " --ensemble ens.btfz --tau 4 --quiet --out ens.btfz",
+                                                         "compress " + kSynth + " --ensemble=ens.btfz --tau 4 --quiet --out ./ens.btfz",
+                                                         "compress m.btfz --dicts 2 --tau 4 --quiet --out m.btfz",
+                                                         "train --input m.btfz --tau 4 --dicts 2 --out m.btfz"}) {
+        r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("is also an input") != std::string::npos);
+    }
+    CHECK(slurp(d / "ens.btfz") == ens);
+    CHECK(slurp(m) == before);
+    CHECK(count_files(d) == 2);
 }
 
 TEST_CASE("cli conventions: the same refusal exits the same from render and export") {
