@@ -427,3 +427,45 @@ TEST_CASE("layered: btfz info counts LAYL and LAYV as the location and value str
     }
     CHECK(j.find("\"coefficients\": " + std::to_string(P * 20)) != std::string::npos);
 }
+
+TEST_CASE("layered: C API streaming at a layer-boundary prefix equals the v1.0 file loaded at that prefix") {
+    test::Params p;
+    p.tau = 60;  // counts 0..60: patches end inside layers 0, 1 and 2
+    const Material m = canonical(test::random_material(p, 14));
+    const std::vector<uint8_t> a = write_material_memory(m, options(StreamEncoding::Plain, 3, 3));
+    const std::vector<uint8_t> b = write_material_memory(m, options(StreamEncoding::Layered, 3, 3));
+    for (uint32_t z : {8u, 32u}) {
+        INFO("prefix " << z);
+        btfz_file* fa = nullptr;
+        btfz_file* fb = nullptr;
+        REQUIRE(btfz_open_memory_streaming(a.data(), a.size(), nullptr, &fa) == BTFZ_OK);
+        REQUIRE(btfz_open_memory_streaming(b.data(), b.size(), nullptr, &fb) == BTFZ_OK);
+        for (uint32_t t = 0; t < 4; ++t) {  // 6 x 6 patches in tiles of 3 x 3
+            REQUIRE(btfz_load_tile(fa, t, z) == BTFZ_OK);
+            REQUIRE(btfz_load_tile(fb, t, z) == BTFZ_OK);
+        }
+        const Material want = prefix(m, z);
+        for (uint32_t c = 0; c < 3; ++c) {
+            const void* la = nullptr;
+            const void* lb = nullptr;
+            uint64_t na = 0, nb = 0;
+            REQUIRE(btfz_get_stream(fa, c, BTFZ_STREAM_LOCATIONS, &la, &na) == BTFZ_OK);
+            REQUIRE(btfz_get_stream(fb, c, BTFZ_STREAM_LOCATIONS, &lb, &nb) == BTFZ_OK);
+            REQUIRE(na == 3 * want.channels[c].locations.size());
+            REQUIRE(nb == na);
+            CHECK(std::memcmp(la, lb, size_t(na)) == 0);
+            const uint8_t* l = static_cast<const uint8_t*>(lb);
+            for (size_t q = 0; q < want.channels[c].locations.size(); ++q)
+                REQUIRE(uint32_t(l[3 * q] | l[3 * q + 1] << 8 | l[3 * q + 2] << 16) == want.channels[c].locations[q]);
+        }
+        const uint32_t* wa = nullptr;
+        const uint32_t* wb = nullptr;
+        uint64_t na = 0, nb = 0;
+        REQUIRE(btfz_get_gpu_words(fa, &wa, &na) == BTFZ_OK);
+        REQUIRE(btfz_get_gpu_words(fb, &wb, &nb) == BTFZ_OK);
+        REQUIRE(na == nb);
+        CHECK(std::memcmp(wa, wb, size_t(na) * 4) == 0);
+        btfz_close(fa);
+        btfz_close(fb);
+    }
+}
