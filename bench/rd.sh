@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Rate-distortion benchmark: btfz against the per-channel PCA baseline at equal bytes.
 #
-# For each preset, a held-out material (seed 7; the ensemble is trained on seed 1) is compressed at
-# 8, 16, 32 and 64 fp16 latents per texel (btfz compress --budget-latents) and measured with
-# `btfz compare SRC FILE --baseline pca --json` (linear-RGB PSNR, peak = 99.9th percentile, both
-# clipped; PCA at the same bytes, dictionaries counted). Writes bench/out/rd.json, a markdown table
+# For each preset, a held-out material (seed 7; the ensemble is trained on the presets at seed 1,
+# 40 x 40 texels) is compressed at 8, 16, 32 and 64 fp16 latents per texel (btfz compress
+# --budget-latents, dictionaries embedded and counted) and measured with `btfz compare SRC FILE
+# --json` (linear-RGB PSNR, peak = 99.9th percentile, both clipped); the PCA baseline comes from one
+# analysis per preset at exactly each file's bytes (`--baseline pca --baseline-bytes`). Writes bench/out/rd.json, a markdown table
 # bench/out/rd.md and a plot bench/out/rd.svg (PSNR against bytes per texel).
 #
 # usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
@@ -14,7 +15,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
-sampling=rings:4; size=40; dicts=4; ensemble=""; space=log
+sampling=rings:4; size=100; dicts=4; ensemble=""; space=log
 latents="8 16 32 64"; presets="leather fabric brushed_metal stone"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -37,27 +38,38 @@ if [ -z "$ensemble" ]; then
   if [ ! -f "$ensemble" ]; then
     inputs=(); for p in $presets; do inputs+=(--input "synth:$p$opt,seed=1"); done
     echo "training $ensemble on ${presets} (seed 1) ..." >&2
-    "$BTFZ" train "${inputs[@]}" $pre --dicts "$dicts" --tau 560,48,48 --max-iterations 4 --max-rounds 16 \
+    "$BTFZ" train "${inputs[@]//size=$size/size=40}" $pre --dicts "$dicts" --tau 560,48,48 --max-iterations 4 --max-rounds 16 \
       --out "$ensemble" >&2
   fi
 fi
 rows="$out/rd_rows.jsonl"; : > "$rows"
 for p in $presets; do
   src="synth:$p$opt,seed=7"
+  sizes=""; last=""
   for n in $latents; do
     f="$out/rd_${p}_${n}.btfz"
     t0=$(date +%s.%N)
     "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" --quiet --out "$f" >/dev/null
     t1=$(date +%s.%N)
-    "$BTFZ" compare "$src" "$f" --baseline pca --json --quiet > "$out/rd_${p}_${n}.json"
-    python3 - "$p" "$n" "$out/rd_${p}_${n}.json" "$t0" "$t1" >> "$rows" <<'PY'
+    echo "$t0 $t1" > "$out/rd_${p}_${n}.time"
+    sizes="$sizes${sizes:+,}$(stat -c %s "$f")"; last=$f
+  done
+  # One PCA analysis per preset, at exactly the bytes of each btfz file (dictionaries counted).
+  "$BTFZ" compare "$src" "$last" --baseline pca --baseline-bytes "$sizes" --json --quiet > "$out/rd_${p}_pca.json"
+  for n in $latents; do
+    f="$out/rd_${p}_${n}.btfz"
+    "$BTFZ" compare "$src" "$f" --json --quiet > "$out/rd_${p}_${n}.json"
+    python3 - "$p" "$n" "$out/rd_${p}_${n}.json" "$out/rd_${p}_pca.json" $(cat "$out/rd_${p}_${n}.time") >> "$rows" <<'PY'
 import json, sys
-p, n, path, secs = sys.argv[1], float(sys.argv[2]), sys.argv[3], float(sys.argv[5]) - float(sys.argv[4])
-d = json.load(open(path)); b = d["baseline"]
+p, n, path, pca_path = sys.argv[1], float(sys.argv[2]), sys.argv[3], sys.argv[4]
+secs = float(sys.argv[6]) - float(sys.argv[5])
+d = json.load(open(path)); sweep = json.load(open(pca_path))["baseline_sweep"]
+b = min(sweep, key=lambda s: abs(s["budget"] - d["bytes"]))
 print(json.dumps({"preset": p, "latents": n, "bytes": d["bytes"], "bytes_per_texel": d["bytes_per_texel"],
                   "psnr_rgb": d["psnr_rgb"], "psnr_log": d["psnr_log"], "seam_score": d.get("seam_score"),
                   "colour_error": d.get("colour_error"), "pca_psnr_rgb": b["psnr_rgb"],
-                  "pca_psnr_log": b["psnr_log"], "pca_bytes": b.get("bytes"), "compress_seconds": secs}))
+                  "pca_psnr_log": b["psnr_log"], "pca_bytes": b["budget"], "pca_transform": b["transform"],
+                  "compress_seconds": secs}))
 PY
   done
 done
