@@ -223,8 +223,15 @@ TEST_CASE("budget: a budgeted file fits, lands close, and reports the error of t
         for (uint32_t p = 0; p < P; ++p) {
             const uint16_t n = back.channels[c].counts[p];
             REQUIRE(n <= s.pool.channels[c].counts[p]);
+            // The first n of the pool, as a set: the layered encoding (spec 6.8) gives equal |values|
+            // back by ascending location, whatever order the pool had them in.
+            std::vector<uint32_t> got(back.channels[c].locations.begin() + long(at), back.channels[c].locations.begin() + long(at + n));
+            std::vector<uint32_t> want(s.pool.channels[c].locations.begin() + long(at_pool),
+                                       s.pool.channels[c].locations.begin() + long(at_pool + n));
+            std::sort(got.begin(), got.end());
+            std::sort(want.begin(), want.end());
+            CHECK(got == want);
             for (uint16_t i = 0; i < n; ++i) {
-                CHECK(back.channels[c].locations[at + i] == s.pool.channels[c].locations[at_pool + i]);
                 const double h = half_to_float(back.channels[c].values[at + i]);
                 CHECK(float(bp.weight[c] * inside[p] * h * h) >= float(fit.threshold));
             }
