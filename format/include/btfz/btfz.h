@@ -137,7 +137,8 @@ BTFZ_API int btfz_eval_channel(const btfz_file* file, uint32_t channel, uint32_t
                                float* value);
 
 /* Raw streams for GPU upload, of all patches in patch order p = px + patches_x py (not tile order),
- * packed as in the file (little-endian): */
+ * packed as in a v1.0 file (little-endian; spec 6.6), also when the file stores its locations and
+ * values in the layered encoding of v1.1 (spec 6.8): absolute locations, by decreasing |value|: */
 enum {
     BTFZ_STREAM_MEMBERSHIP = 0, /* u8 per patch                          : patches bytes */
     BTFZ_STREAM_COUNTS = 1,     /* u16 per patch                         : 2 patches bytes */
