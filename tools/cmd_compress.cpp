@@ -64,6 +64,9 @@ const char* kHelp =
     "                       prints which; data/ensembles/), else --dicts K random ones. The data are\n"
     "                       pre-processed as the ensemble's training was (e.g. no log)\n"
     "  --no-default-ensemble  random dictionaries even where a default ensemble exists\n"
+    "  --stream-encoding layered|plain  coefficient streams as magnitude layers of sorted deltas in\n"
+    "                       byte planes (default; a v1.1 file, spec 6.8: about 30% fewer bytes per\n"
+    "                       coefficient) or as v1.0 plain streams (for v1.0 readers)\n"
     "                       (also implied by --dicts or --seed); without an ensemble: --dicts K\n"
     "                       random orthonormal dictionaries (an untrained baseline)\n"
     "  --dicts K            dictionaries per channel without --ensemble (default 8)\n"
@@ -170,7 +173,7 @@ struct ScratchFile {
 int compress(const Argv& argv) {
     cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "no-early-stop", "reference", "quiet", "json",
                        "no-default-ensemble",
-                       "link-ensemble", "no-default-ensemble"});
+                       "link-ensemble"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -178,7 +181,7 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-tau-max", "budget-space",
-                  "link-ensemble"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     uint32_t m1 = 10, m2 = 10, tx = 8, ty = 8;
@@ -190,6 +193,9 @@ int compress(const Argv& argv) {
     if (!budgeted)
         for (const char* f : {"budget-weights", "budget-tau-max", "budget-space"})
             if (a.has(f)) throw cli::UsageError(std::string("--") + f + " needs --budget-latents or --budget-bytes");
+    const std::string stream_encoding = a.get("stream-encoding", "layered");
+    if (stream_encoding != "layered" && stream_encoding != "plain")
+        throw cli::UsageError("--stream-encoding '" + stream_encoding + "': expected layered (v1.1) or plain (v1.0)");
     const bool link = a.has("link-ensemble");
     if (link && !a.has("ensemble")) throw cli::UsageError("--link-ensemble needs --ensemble FILE (the file to name)");
 
@@ -374,6 +380,7 @@ int compress(const Argv& argv) {
     wo.tile_patches_x = tx;
     wo.tile_patches_y = ty;
     if (link) wo.external_ensemble = a.get("ensemble");
+    wo.streams = stream_encoding == "plain" ? StreamEncoding::Plain : StreamEncoding::Layered;
 
     uint32_t batch = a.has("batch") ? uint32_t(a.get_int("batch", 1))
                                     : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));

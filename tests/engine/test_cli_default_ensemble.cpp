@@ -77,3 +77,24 @@ TEST_CASE("cli: compress takes the ensemble's pre-processing and the default ens
     CHECK(read_material(m3).pre.log);
     fs::remove_all(d);
 }
+
+TEST_CASE("cli: compress writes v1.1 layered streams by default and v1.0 with --stream-encoding plain", "[cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_streams_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    const std::string src = "synth:stone,size=8,sampling=small", opts = " --patch 4x4 --dicts 2 --tau 8 --quiet --out ";
+    const std::string lay = (d / "l.btfz").string(), plain = (d / "p.btfz").string();
+    REQUIRE(btfz_cmd("compress " + src + opts + lay).rc == 0);
+    REQUIRE(btfz_cmd("compress " + src + " --stream-encoding plain" + opts + plain).rc == 0);
+    CHECK(btfz_cmd("info " + lay).out.find("btfz 1.1 material") != std::string::npos);
+    CHECK(btfz_cmd("info " + plain).out.find("btfz 1.0 material") != std::string::npos);
+    const Material a = read_material(lay), b = read_material(plain);
+    REQUIRE(a.channels.size() == b.channels.size());
+    for (size_t c = 0; c < a.channels.size(); ++c) CHECK(a.channels[c].locations.size() == b.channels[c].locations.size());
+    const Result bad = btfz_cmd("compress " + src + " --stream-encoding zip" + opts + (d / "x.btfz").string());
+    CHECK(bad.rc == 1);
+    CHECK(bad.out.find("--stream-encoding") != std::string::npos);
+    CHECK(!fs::exists(d / "x.btfz"));
+    fs::remove_all(d);
+}
