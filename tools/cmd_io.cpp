@@ -234,8 +234,9 @@ int export_image(const Argv& argv) {
         }
         const size_t pairs = src->lights().size() * src->views().size();
         if (all) {
-            if (!quiet)
-                std::fprintf(stderr, "btfz export: writing %zu images of %ux%u to %s\n", pairs, src->width(), src->height(), out.c_str());
+            if (!quiet)  // float RGB before the EXR's own compression: a full UBO2014 material is ~44 GB
+                std::fprintf(stderr, "btfz export: writing %zu images of %ux%u to %s (up to %.1f MB of float RGB)\n", pairs,
+                             src->width(), src->height(), out.c_str(), double(pairs) * src->width() * src->height() * 12 / 1e6);
             io::write_image_folder(*src, out);
             if (json)
                 std::printf("{\"out\": \"%s\", \"format\": \"btfz-images\", \"width\": %u, \"height\": %u, \"lights\": %zu, "

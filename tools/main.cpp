@@ -1,4 +1,6 @@
 // btfz: one command-line program, a subcommand per job.
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstring>
 #include <exception>
@@ -57,6 +59,15 @@ void check_outputs(const char* command, const btfz::cmd::Argv& args) {
     }
     for (const auto& o : outs) btfz::cli::check_out(o, {});
     std::error_code ec;
+    // An output folder that is missing or not writable: exit 2 now, not exit 4 after the work.
+    for (const auto& o : outs) {
+        const std::filesystem::path p(o);
+        const std::filesystem::path dir = p.has_parent_path() ? p.parent_path() : std::filesystem::path(".");
+        if (!std::filesystem::is_directory(dir, ec))
+            throw btfz::IoError("cannot write " + o + ": folder " + dir.string() + " does not exist");
+        if (::access(dir.c_str(), W_OK) != 0)
+            throw btfz::IoError("cannot write " + o + ": folder " + dir.string() + " is not writable");
+    }
     for (const auto& o : outs) {
         if (!std::filesystem::exists(o, ec)) continue;
         for (const auto& w : words)

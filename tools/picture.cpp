@@ -5,10 +5,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cerrno>
 #include <csetjmp>
+#include <cstring>
 #include <cstdio>
 #include <stdexcept>
 
+#include "btfz/format.hpp"
 #include "btfz/io/atomic_file.hpp"
 
 namespace btfz::cmd {
@@ -33,7 +36,7 @@ void write_png(const std::string& path, const Picture& p) {
     if (p.width == 0 || p.height == 0) throw std::runtime_error(path + ": empty picture");
     io::AtomicOutput out(path);
     FILE* f = std::fopen(out.temp_path().c_str(), "wb");
-    if (!f) throw std::runtime_error(path + ": cannot create " + out.temp_path());
+    if (!f) throw IoError("cannot write " + path + ": cannot create " + out.temp_path() + " (" + std::strerror(errno) + ")");
     png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
     png_infop info = png ? png_create_info_struct(png) : nullptr;
     volatile bool ok = png && info;  // read after a longjmp

@@ -406,6 +406,17 @@ TEST_CASE("cli conventions: the same refusal exits the same from render and expo
     for (const std::string& c : std::vector<std::string>{"info none.btfz", "validate none.btfz", "render none.btfz --light 0 --view 0 --out r.exr",
                                 "export none.btf --light 0 --view 0 --out e.exr", "export none.btf --all --out all"})
         CHECK(run_in(d, c).rc == 2);
+    // An output that cannot be written: exit 2, before any work (train and compress included).
+    for (const std::string& c : std::vector<std::string>{"render uv.btfz --light 0 --view 0 --out no/such/r.png",
+                                                         "export " + kSynth + " --light 0 --view 0 --out no/such/e.exr",
+                                                         "export " + kSynth + " --all --out no/such/all",
+                                                         "compress " + kSynth + " --dicts 2 --tau 4 --quiet --out no/such/m.btfz",
+                                                         "train --input " + kSynth + " --tau 4 --dicts 2 --out no/such/e.btfz"}) {
+        r = run_in(d, c);
+        INFO(c << "\n" << r.err);
+        CHECK(r.rc == 2);
+        CHECK(r.err.find("folder no/such does not exist") != std::string::npos);
+    }
     // A corrupt .btfz: exit 3 from each.
     {
         std::ofstream f(d / "bad.btfz", std::ios::binary);
