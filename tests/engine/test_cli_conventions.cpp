@@ -658,3 +658,52 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
     uint32_t w = 0, h = 0;
     CHECK(png_rgb8(d / "l0v0.png", w, h));
 }
+
+TEST_CASE("cli conventions: render --shape plane seen from above is the flat texture; a sphere is a disc") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("shape");
+    const std::string m = small_material(d);  // 12 x 9 texels
+    REQUIRE(run_in(d, "render " + m + " --light-dir 0,0 --view-dir 0,0 --cpu --out flat.exr").rc == 0);
+    Run r = run_in(d, "render " + m + " --shape plane --light-dir 0,0 --view-dir 0,0 --size 30x30 --cpu --out plane.exr");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    const io::ExrImage flat = io::read_exr_rgb((d / "flat.exr").string()), plane = io::read_exr_rgb((d / "plane.exr").string());
+    REQUIRE(plane.width == 30);
+    REQUIRE(plane.height == 30);
+    // By hand: the camera spans [-1.5, 1.5] on both axes; the plane covers [-1, 1]; texel column
+    // floor((x + 1) / 2 * 12), row floor((1 - y) / 2 * 9); local light and view along the normal.
+    size_t inside = 0;
+    for (uint32_t py = 0; py < 30; ++py)
+        for (uint32_t px = 0; px < 30; ++px) {
+            const double x = ((px + 0.5) / 30 * 2 - 1) * 1.5, y = (1 - (py + 0.5) / 30 * 2) * 1.5;
+            const bool in = std::fabs(x) <= 1 && std::fabs(y) <= 1;
+            inside += in;
+            const uint32_t tx = std::min(11u, uint32_t((x + 1) / 2 * 12)), ty = std::min(8u, uint32_t((1 - y) / 2 * 9));
+            for (int c = 0; c < 3; ++c) {
+                const float want = in ? flat.data[c * 108 + ty * 12 + tx] : 0.f;
+                CHECK(plane.data[c * 900 + py * 30 + px] == want);
+            }
+        }
+    CHECK(inside == 20 * 20);
+    r = run_in(d, "render " + m + " --shape sphere --light-dir 0,0 --view-dir 0,0 --size 30x30 --cpu --out sphere.exr");
+    REQUIRE(r.rc == 0);
+    const io::ExrImage sph = io::read_exr_rgb((d / "sphere.exr").string());
+    size_t disc = 0, lit = 0;
+    for (uint32_t py = 0; py < 30; ++py)
+        for (uint32_t px = 0; px < 30; ++px) {
+            const double x = ((px + 0.5) / 30 * 2 - 1) * 1.5, y = (1 - (py + 0.5) / 30 * 2) * 1.5;
+            const float s = std::fabs(sph.data[py * 30 + px]) + std::fabs(sph.data[900 + py * 30 + px]) + std::fabs(sph.data[1800 + py * 30 + px]);
+            if (x * x + y * y < 1) {
+                ++disc;
+                lit += s > 0;
+            } else {
+                CHECK(s == 0);  // a miss stays black
+            }
+        }
+    CHECK(lit >= disc * 9 / 10);
+    // Refusals: unknown shape, --shape with sampled indices or --compare, --size without --shape.
+    CHECK(run_in(d, "render " + m + " --shape cube --light-dir 0,0 --view-dir 0,0 --out c.exr").rc == 1);
+    CHECK(run_in(d, "render " + m + " --shape sphere --light 0 --view 0 --out c.exr").rc == 1);
+    CHECK(run_in(d, "render " + m + " --light-dir 0,0 --view-dir 0,0 --size 8x8 --out c.exr").rc == 1);
+    CHECK_FALSE(fs::exists(d / "c.exr"));
+}
