@@ -707,3 +707,21 @@ TEST_CASE("cli conventions: render --shape plane seen from above is the flat tex
     CHECK(run_in(d, "render " + m + " --light-dir 0,0 --view-dir 0,0 --size 8x8 --out c.exr").rc == 1);
     CHECK_FALSE(fs::exists(d / "c.exr"));
 }
+
+TEST_CASE("cli conventions: render --shape on the device equals the CPU evaluator") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("shapegpu");
+    const std::string m = small_material(d);
+    const std::string common = "render " + m + " --shape cylinder --light-dir 50,20 --view-dir 35,60 --size 40x30 --quiet";
+    REQUIRE(run_in(d, common + " --cpu --out cpu.exr").rc == 0);
+    const Run g = run_in(d, common + " --device 0 --out gpu.exr");
+    if (g.rc != 0) { WARN("skipped: no Vulkan device 0: " << g.err); return; }
+    const io::ExrImage a = io::read_exr_rgb((d / "cpu.exr").string()), b = io::read_exr_rgb((d / "gpu.exr").string());
+    REQUIRE(a.data.size() == b.data.size());
+    size_t lit = 0;
+    for (size_t i = 0; i < a.data.size(); ++i) {
+        CHECK(b.data[i] == Approx(a.data[i]).epsilon(1e-3).margin(1e-5));
+        lit += a.data[i] != 0;
+    }
+    CHECK(lit > a.data.size() / 10);  // a real part of the picture, not a few pixels
+}
