@@ -241,7 +241,7 @@ TEST_CASE("cli conventions: an unknown option says so, with or without a value")
     CHECK(count_files(d) == 1);  // m.btfz only
 }
 
-TEST_CASE("cli conventions: '-' is stdin for info and validate; --out - writes no file named '-'") {
+TEST_CASE("cli conventions: '-' is stdin for info and validate, and --out - writes no file named '-'") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const auto d = scratch("stdin");
     const std::string m = small_material(d);
@@ -659,7 +659,7 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
     CHECK(png_rgb8(d / "l0v0.png", w, h));
 }
 
-TEST_CASE("cli conventions: render --shape plane seen from above is the flat texture; a sphere is a disc") {
+TEST_CASE("cli conventions: render --shape plane seen from above is the flat texture, a sphere is a disc") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const auto d = scratch("shape");
     const std::string m = small_material(d);  // 12 x 9 texels
