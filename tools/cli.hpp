@@ -151,12 +151,18 @@ private:
 // `-` as an input means stdin.
 inline bool is_stdin(const std::string& path) { return path == "-"; }
 
-// Reads all of stdin (for `info -` and `validate -`; the format library then reads from memory).
-inline std::vector<uint8_t> read_stdin() {
+// Reads all of stdin (for `info -` and `validate -`; the format library then reads from memory), at
+// most `limit` bytes: `cat /dev/zero | btfz info -` must not grow without bound.
+constexpr uint64_t kStdinLimit = uint64_t(1) << 30;
+inline std::vector<uint8_t> read_stdin(uint64_t limit = kStdinLimit) {
     std::vector<uint8_t> b;
     char buf[1 << 16];
     size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, stdin)) > 0) b.insert(b.end(), buf, buf + n);
+    while ((n = std::fread(buf, 1, sizeof buf, stdin)) > 0) {
+        if (b.size() + n > limit)
+            throw UsageError("stdin holds more than " + std::to_string(limit >> 20) + " MiB; give the file by name");
+        b.insert(b.end(), buf, buf + n);
+    }
     if (std::ferror(stdin)) throw std::runtime_error("cannot read stdin");
     return b;
 }

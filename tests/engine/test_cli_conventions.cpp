@@ -263,6 +263,14 @@ TEST_CASE("cli conventions: '-' is stdin for info and validate, and --out - writ
     CHECK(v.rc == 3);
     CHECK(run_in(d, "info -", (d / "junk.btfz").string()).rc == 3);
     fs::remove(d / "junk.btfz");
+    // stdin is read into memory up to 1 GiB, then refused (an endless stream must not grow forever).
+    {
+        const std::string cmd = "head -c 1074790400 /dev/zero | timeout 60 " + kBtfz + " info - > /dev/null 2> '" + (d / "e.log").string() + "'";
+        const int st = std::system(cmd.c_str());
+        CHECK((WIFEXITED(st) && WEXITSTATUS(st) == 1));
+        CHECK(slurp(d / "e.log").find("more than 1024 MiB") != std::string::npos);
+        fs::remove(d / "e.log");
+    }
     for (const std::string& c : std::vector<std::string>{"render " + m + " --light 0 --view 0 --out -", "export " + kSynth + " --light 0 --view 0 --out -",
                                 "export " + kSynth + " --all --out -"}) {
         const Run r = run_in(d, c);
