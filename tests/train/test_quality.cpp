@@ -6,6 +6,7 @@
 
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
+#include "btfz/engine/native.hpp"
 #include "train/train_fixture.hpp"
 
 using namespace btfz;
@@ -58,7 +59,9 @@ TEST_CASE("trained ensemble beats K = 1 and random dictionaries on held-out inst
     }
     const uint32_t tau = 32;
     engine::MemoryTrainingSet data(s, train);
-    auto be = engine::make_vulkan_train_backend(test::context());
+    // Native backend: this test is about quality; the Vulkan backend is checked against the reference
+    // in test_vulkan_vs_reference.cpp.
+    auto be = engine::make_native_train_backend();
     auto trained = [&](uint32_t K, engine::ErrorScale scale, engine::TrainState* out = nullptr) {
         engine::TrainParams p;
         p.K = K;
@@ -73,7 +76,7 @@ TEST_CASE("trained ensemble beats K = 1 and random dictionaries on held-out inst
         if (out) *out = st;
         return st.ensemble;
     };
-    auto vk = engine::make_vulkan_kernels(test::context());
+    auto vk = engine::make_native_kernels();
     // K = 1 does not depend on the error scale (M = 1 always).
     engine::TrainState st_tot, st_pe;
     const Ensemble e4 = trained(4, engine::ErrorScale::total, &st_tot);
