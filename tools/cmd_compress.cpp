@@ -203,9 +203,14 @@ int compress(const Argv& argv) {
     for (const auto& c : split(a.get("channels", "Y,U,V"), ',')) {
         if (c.size() != 1 || std::string("YUV").find(c[0]) == std::string::npos)
             throw cli::UsageError("--channels: '" + c + "' is not one of Y, U, V");
+        if (std::find(names.begin(), names.end(), c[0]) != names.end())
+            throw cli::UsageError("--channels: " + c + " is given twice");
         names.push_back(c[0]);
     }
     if (names.empty()) throw cli::UsageError("--channels is empty");
+    if (a.has("ensemble"))
+        for (const char* f : {"dicts", "seed"})
+            if (a.has(f)) throw cli::UsageError(std::string("--") + f + " applies to random dictionaries; it conflicts with --ensemble");
     std::vector<long long> taus = {885, 64, 64};
     if (a.has("tau")) {
         const auto t = split(a.get("tau"), ',');
@@ -457,15 +462,22 @@ int compress(const Argv& argv) {
     auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
         stream.read(first, count, out[0], out[1], out[2]);
     };
+    // A terminal gets one line rewritten in place; a log gets a line per update, at most every 10 s.
+    const bool tty = isatty(2);
+    double last_line = -1e9;
     auto progress = [&](const engine::CompressProgress& p) {
         if (quiet) return;
+        const bool done = p.patches_done == p.patch_count;
+        if (!tty && !done && p.seconds - last_line < 10) return;
+        last_line = p.seconds;
         const double rate = p.patches_done / std::max(p.seconds, 1e-9);
-        std::fprintf(stderr, "\r  %u/%u patches  %.2f patches/s  mean error %.3g  %.0f s left   ", p.patches_done,
-                     p.patch_count, rate, p.mean_error, (p.patch_count - p.patches_done) / std::max(rate, 1e-9));
+        std::fprintf(stderr, "%s  %u/%u patches  %.2f patches/s  mean error %.3g  %.0f s left%s", tty ? "\r" : "",
+                     p.patches_done, p.patch_count, rate, p.mean_error,
+                     (p.patch_count - p.patches_done) / std::max(rate, 1e-9), tty ? "   " : "\n");
     };
     std::vector<engine::ChannelQuality> quality;
     m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, progress, &quality);
-    if (!quiet) std::fprintf(stderr, "\n");
+    if (!quiet && tty) std::fprintf(stderr, "\n");
 
     // What the file is and its other way of counting the dictionaries: a material that names a shared
     // ensemble file, or one that embeds the dictionaries.

@@ -98,3 +98,28 @@ TEST_CASE("cli: compress writes v1.1 layered streams by default and v1.0 with --
     CHECK(!fs::exists(d / "x.btfz"));
     fs::remove_all(d);
 }
+
+TEST_CASE("cli: compress refuses conflicting options before any work and logs progress by lines", "[cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_conflicts_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    const std::string src = "synth:stone,size=8,sampling=small --patch 4x4";
+    const std::string ens = (d / "e.btfz").string(), out = (d / "m.btfz").string();
+    REQUIRE(btfz_cmd("train --input " + src + " --dicts 2 --tau 8 --max-iterations 1 --max-rounds 1 --out " + ens).rc == 0);
+    Result r = btfz_cmd("compress " + src + " --ensemble " + ens + " --dicts 2 --out " + out);
+    CHECK(r.rc == 1);
+    CHECK(r.out.find("conflicts with --ensemble") != std::string::npos);
+    r = btfz_cmd("compress " + src + " --ensemble " + ens + " --seed 3 --out " + out);
+    CHECK(r.rc == 1);
+    r = btfz_cmd("compress " + src + " --channels Y,Y --out " + out);
+    CHECK(r.rc == 1);
+    CHECK(r.out.find("given twice") != std::string::npos);
+    CHECK(!fs::exists(out));
+    // stderr is a file here, not a terminal: progress comes as whole lines, no carriage returns.
+    r = btfz_cmd("compress " + src + " --dicts 2 --tau 8 --out " + out);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find('\r') == std::string::npos);
+    CHECK(r.out.find("4/4 patches") != std::string::npos);
+    fs::remove_all(d);
+}
