@@ -149,7 +149,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
-    "           [--no-log] [--no-yuv] [--no-normalize]\n"
+    "           [--no-log] [--no-yuv] [--no-normalize] [--quiet]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -176,11 +176,12 @@ const char* kTrainHelp =
 }  // namespace
 
 int train(const Argv& argv) {
-    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize"});
+    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
                   "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "no-log",
-                  "no-yuv", "no-normalize"});
+                  "no-yuv", "no-normalize", "quiet"});
+    const bool quiet = a.has("quiet");
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
         return 0;
@@ -393,10 +394,18 @@ int train(const Argv& argv) {
             // A terminal gets a live line 4 times a second; a log one line per iteration or per 10 s.
             if (now - last_print < (tty ? 0.25 : 10.0) && pr.points_done < pr.points_total) return;
             last_print = now;
-            std::fprintf(stderr, "%s[%c] round %u beta %.4g iter %u  %llu/%llu pts  err %.4g  M-binary %.3g  %.2f pts/s  left %s (iteration)%s",
+            if (quiet) return;
+            // The whole run at most: the iterations still allowed by the caps in this channel and in
+            // the channels after it, at this iteration's rate (rounds usually end before the cap).
+            const double per_iter = pr.points_per_s > 0 ? double(pr.points_total) / pr.points_per_s : 0;
+            const double iters_here = double(p.max_rounds - std::min(p.max_rounds, pr.round)) * p.max_iterations +
+                                      double(p.max_iterations - std::min(p.max_iterations, pr.iteration));
+            const double iters_after = double(names.size() - 1 - c) * p.max_rounds * p.max_iterations;
+            const double run_left = pr.seconds_left + per_iter * (iters_here + iters_after);
+            std::fprintf(stderr, "%s[%c] round %u beta %.4g iter %u  %llu/%llu pts  err %.4g  M-binary %.3g  %.2f pts/s  left %s (iteration), at most %s (run)%s",
                          tty ? "\r\033[K" : "", names[c], pr.round, pr.beta, pr.iteration,
                          (unsigned long long)pr.points_done, (unsigned long long)pr.points_total, pr.mean_error,
-                         pr.binary, pr.points_per_s, hms(pr.seconds_left).c_str(), tty ? "" : "\n");
+                         pr.binary, pr.points_per_s, hms(pr.seconds_left).c_str(), hms(run_left).c_str(), tty ? "" : "\n");
             std::fflush(stderr);
         };
         hooks.checkpoint = [&](const engine::TrainState& s) {
@@ -404,14 +413,15 @@ int train(const Argv& argv) {
             engine::write_train_checkpoint(ckpt_path, ck);
         };
         const bool finished = engine::train(data, p, *backend, st, hooks);
-        if (tty) std::fprintf(stderr, "\n");
+        if (tty && !quiet) std::fprintf(stderr, "\n");
         if (!finished) {
             std::fprintf(stderr, "interrupted: checkpoint %s holds the last completed iteration; continue with\n"
                                  "  btfz train ... --resume %s\n", ckpt_path.c_str(), ckpt_path.c_str());
             return 130;
         }
-        std::fprintf(stderr, "[%c] done: %zu rounds, final beta %g, %.1f s\n", names[c], st.rounds.size(), st.beta,
-                     st.seconds);
+        if (!quiet)
+            std::fprintf(stderr, "[%c] done: %zu rounds, final beta %g, %.1f s\n", names[c], st.rounds.size(), st.beta,
+                         st.seconds);
         EnsembleChannel ec;
         ec.name = names[c];
         ec.tau = p.tau;
