@@ -10,8 +10,8 @@
 #
 # usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
 #                    [--space log|linear] [--latents "8 16 32 64"] [--presets "leather fabric ..."]
-# Cost on the 2-core CI machine (native backend): rings:4, size 40, K 4: training about 2 min per
-# space, each point about 10 s.
+# Cost on the 2-core CI machine (native backend): training the K = 4 ensemble about 2 min; the
+# default sweep (4 presets x 4 budgets at 100 x 100) about 35 min, mostly compare and PCA.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
