@@ -2,6 +2,8 @@
 // installed), random ensembles and sparse-plus-noise data points.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -50,6 +52,22 @@ inline std::vector<float> sparse_points(const Ensemble& e, uint32_t count, uint3
     for (auto& v : X) v += float(noise * rng.normal());
     if (dict_of) *dict_of = dict;
     return X;
+}
+
+// Largest |a - b| relative to max |b|, and the relative Frobenius error ||a - b|| / ||b||.
+inline double max_rel(const std::vector<float>& a, const std::vector<float>& b) {
+    double scale = 0, worst = 0;
+    for (float v : b) scale = std::max(scale, double(std::fabs(v)));
+    for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::fabs(double(a[i]) - b[i]) / scale);
+    return worst;
+}
+inline double rel_error(const std::vector<float>& a, const std::vector<float>& b) {
+    double num = 0, den = 0;
+    for (size_t i = 0; i < a.size(); ++i) {
+        num += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
+        den += double(b[i]) * b[i];
+    }
+    return std::sqrt(num / std::max(den, 1e-300));
 }
 
 }  // namespace btfz::test

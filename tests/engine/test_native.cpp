@@ -17,12 +17,6 @@ uint64_t fresh_seed() {
     std::random_device rd;
     return (uint64_t(rd()) << 32) ^ rd();
 }
-double max_rel(const std::vector<float>& a, const std::vector<float>& b) {
-    double scale = 0, worst = 0;
-    for (float v : b) scale = std::max(scale, double(std::fabs(v)));
-    for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::fabs(double(a[i]) - b[i]) / scale);
-    return worst;
-}
 }  // namespace
 
 TEST_CASE("native projection and reconstruction match the reference (fused and unfused patch modes)", "[native]") {
@@ -45,7 +39,7 @@ TEST_CASE("native projection and reconstruction match the reference (fused and u
         nat->project(X.data(), P, Sn.data());
         ref->project(X.data(), P, Sr.data());
         INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " K " << K);
-        CHECK(max_rel(Sn, Sr) <= 1e-5);
+        CHECK(test::max_rel(Sn, Sr) <= 1e-5);
         std::vector<uint8_t> dict(P);
         for (uint32_t p = 0; p < P; ++p) dict[p] = uint8_t(rng.next() % K);
         std::vector<float> Sp(P * s.size());
@@ -55,8 +49,8 @@ TEST_CASE("native projection and reconstruction match the reference (fused and u
         std::vector<float> Xn(X.size()), Xr(X.size());
         nat->reconstruct(Sp.data(), dict.data(), P, Xn.data());
         ref->reconstruct(Sp.data(), dict.data(), P, Xr.data());
-        CHECK(max_rel(Xn, Xr) <= 1e-5);
-        CHECK(max_rel(Xn, X) <= 1e-4);  // round trip through an orthonormal basis
+        CHECK(test::max_rel(Xn, Xr) <= 1e-5);
+        CHECK(test::max_rel(Xn, X) <= 1e-4);  // round trip through an orthonormal basis
     }
     std::vector<uint8_t> bad{9};
     std::vector<float> S(shapes[5].size()), X(shapes[5].size());

@@ -9,22 +9,6 @@
 
 using namespace btfz;
 
-namespace {
-double rel_error(const std::vector<float>& a, const std::vector<float>& b) {
-    double num = 0, den = 0;
-    for (size_t i = 0; i < a.size(); ++i) {
-        num += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
-        den += double(b[i]) * b[i];
-    }
-    return std::sqrt(num / std::max(den, 1e-300));
-}
-double max_rel(const std::vector<float>& a, const std::vector<float>& b) {
-    double scale = 0, worst = 0;
-    for (float v : b) scale = std::max(scale, double(std::fabs(v)));
-    for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, std::fabs(double(a[i]) - b[i]) / scale);
-    return worst;
-}
-}  // namespace
 
 TEST_CASE("projection matches the reference on shapes that are not workgroup multiples") {
     const Shape shapes[] = {{3, 2, 5, 7}, {4, 4, 9, 6}, {2, 3, 13, 11}, {5, 1, 17, 3}, {10, 10, 7, 9}};
@@ -47,8 +31,8 @@ TEST_CASE("projection matches the reference on shapes that are not workgroup mul
         gpu->project(X.data(), P, Sg.data());
         ref->project(X.data(), P, Sr.data());
         INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " K " << K);
-        CHECK(max_rel(Sg, Sr) <= 1e-4);
-        CHECK(rel_error(Sg, Sr) <= 1e-5);
+        CHECK(test::max_rel(Sg, Sr) <= 1e-4);
+        CHECK(test::rel_error(Sg, Sr) <= 1e-5);
 
         // Reconstruction with per-point dictionaries, and the round trip X -> S -> X.
         std::vector<uint8_t> dict(P);
@@ -60,8 +44,8 @@ TEST_CASE("projection matches the reference on shapes that are not workgroup mul
         std::vector<float> Xg(X.size()), Xr(X.size());
         gpu->reconstruct(Sp.data(), dict.data(), P, Xg.data());
         ref->reconstruct(Sp.data(), dict.data(), P, Xr.data());
-        CHECK(max_rel(Xg, Xr) <= 1e-4);
-        CHECK(rel_error(Xr, X) <= 1e-5);
+        CHECK(test::max_rel(Xg, Xr) <= 1e-4);
+        CHECK(test::rel_error(Xr, X) <= 1e-5);
     }
     CHECK(ctx.validation_errors() == 0);
 }
@@ -85,7 +69,7 @@ TEST_CASE("projection runs in chunks when a batch exceeds one storage binding") 
     for (uint32_t p : {0u, 57u, 119u}) {
         ref->project(X.data() + p * s.size(), 1, Sr.data());
         std::vector<float> Sg(S.begin() + p * K * s.size(), S.begin() + (p + 1) * K * s.size());
-        CHECK(max_rel(Sg, Sr) <= 1e-4);
+        CHECK(test::max_rel(Sg, Sr) <= 1e-4);
     }
 }
 

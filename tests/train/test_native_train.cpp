@@ -8,14 +8,6 @@
 
 using namespace btfz;
 
-namespace {
-double max_abs(const std::vector<double>& v) {
-    double m = 0;
-    for (double x : v) m = std::max(m, std::fabs(x));
-    return m;
-}
-}  // namespace
-
 TEST_CASE("native and reference training iterations agree", "[train][native]") {
     // 4 x 3: fused patch modes; 17 x 16: unfused.
     const Shape shape = GENERATE(Shape{4, 3, 5, 6}, Shape{17, 16, 2, 3});
@@ -41,8 +33,8 @@ TEST_CASE("native and reference training iterations agree", "[train][native]") {
         for (int j = 0; j < 4; ++j) {
             double d = 0;
             for (size_t i = 0; i < ar.Z[j].size(); ++i) d = std::max(d, std::fabs(ar.Z[j][i] - an.Z[j][i]));
-            INFO("iteration " << it << " mode " << j << " max |Z_ref - Z_native| " << d << " of " << max_abs(ar.Z[j]));
-            CHECK(d <= 1e-5 * max_abs(ar.Z[j]));
+            INFO("iteration " << it << " mode " << j << " max |Z_ref - Z_native| " << d << " of " << test::max_abs(ar.Z[j]));
+            CHECK(d <= 1e-5 * test::max_abs(ar.Z[j]));
             double du = 0;
             for (size_t i = 0; i < er.mode[j].size(); ++i) du = std::max(du, double(std::fabs(er.mode[j][i] - en.mode[j][i])));
             CHECK(du < 1e-3);

@@ -6,14 +6,6 @@
 
 using namespace btfz;
 
-namespace {
-double max_abs(const std::vector<double>& v) {
-    double m = 0;
-    for (double x : v) m = std::max(m, std::fabs(x));
-    return m;
-}
-}  // namespace
-
 TEST_CASE("Vulkan and reference iterations agree", "[train][vulkan]") {
     const bool split = GENERATE(false, true);  // fused path (default) and split path
     const Shape s{4, 3, 5, 6};  // odd sizes: no dimension a multiple of 4 except m1
@@ -40,8 +32,8 @@ TEST_CASE("Vulkan and reference iterations agree", "[train][vulkan]") {
         for (int j = 0; j < 4; ++j) {
             double d = 0;
             for (size_t i = 0; i < ar.Z[j].size(); ++i) d = std::max(d, std::fabs(ar.Z[j][i] - av.Z[j][i]));
-            INFO("iteration " << it << " mode " << j << " max |Z_ref - Z_vk| " << d << " of " << max_abs(ar.Z[j]));
-            CHECK(d <= 1e-4 * max_abs(ar.Z[j]));
+            INFO("iteration " << it << " mode " << j << " max |Z_ref - Z_vk| " << d << " of " << test::max_abs(ar.Z[j]));
+            CHECK(d <= 1e-4 * test::max_abs(ar.Z[j]));
             double du = 0;
             for (size_t i = 0; i < er.mode[j].size(); ++i) du = std::max(du, double(std::fabs(er.mode[j][i] - ev.mode[j][i])));
             INFO("max |U_ref - U_vk| " << du);

@@ -116,4 +116,10 @@ inline std::vector<uint32_t> assign(const Ensemble& e, const std::vector<float>&
     return a;
 }
 
+inline double max_abs(const std::vector<double>& v) {
+    double m = 0;
+    for (double x : v) m = std::max(m, std::fabs(x));
+    return m;
+}
+
 }  // namespace btfz::test
