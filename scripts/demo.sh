@@ -2,7 +2,7 @@
 # The main job on a built-in synthetic material: train a small ensemble, compress a held-out
 # material with it, inspect and validate the file, and write renders: EXR, and PNG pictures to look
 # at (original | decoded | error side by side, a contact sheet of light/view pairs).
-# Outputs go to demo/ (ignored by git). Takes a few minutes on 2 cores with lavapipe.
+# Outputs go to demo/ (ignored by git). About 30 s on 2 cores (native CPU backend, no GPU needed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 B=build/tools/btfz
