@@ -22,7 +22,6 @@
 namespace btfz {
 
 #ifdef BTFZ_POSIX_IO
-namespace {
 // Temporaries `NAME.tmp-PID-N` left by a writer that was killed (issue 11, defect 4) are removed after
 // the next successful write of NAME: only those whose PID is not a live process here and that have
 // not been modified for a minute (a writer on another machine sharing the folder keeps touching its
@@ -51,7 +50,8 @@ void remove_stale_temps(const std::string& path) {
         fs::remove(it->path(), e2);
     }
 }
-}  // namespace
+#else
+void remove_stale_temps(const std::string&) {}
 #endif
 
 void write_file_atomic(const std::string& path, const std::vector<uint8_t>& bytes) {

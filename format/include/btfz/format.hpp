@@ -77,6 +77,11 @@ struct EnsembleSet {
     std::string training_json;  // training metadata JSON text (skippable chunk "trai")
 };
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt = {});  // atomic
+
+// Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
+// minute). Every atomic writer of btfz calls it after a successful write. Best effort: never throws;
+// a no-op where there are no POSIX process ids.
+void remove_stale_temps(const std::string& final_path);
 std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt = {});
 EnsembleSet read_ensemble(const std::string& path, const ReadLimits& limits = {});
 EnsembleSet read_ensemble_memory(const uint8_t* data, size_t size, const ReadLimits& limits = {});

@@ -6,8 +6,7 @@
 
 namespace btfz::io {
 
-// Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
-// minute); commit() calls it. Best effort: never throws.
+// btfz::remove_stale_temps (btfz/format.hpp), the format writer's rule; commit() calls it.
 void remove_stale_temps(const std::string& final_path);
 
 class AtomicOutput {
