@@ -3,6 +3,8 @@
 // Work is split into (data point, dictionary) tasks; each task's result depends only on its
 // inputs, so any number of threads gives the same output.
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <thread>
@@ -167,14 +169,6 @@ private:
 }  // namespace
 
 std::unique_ptr<Kernels> make_native_kernels(uint32_t threads) { return std::make_unique<NativeKernels>(threads); }
-
-}  // namespace btfz::engine
-
-#include <chrono>
-#include <cmath>
-#include <cblas.h>
-
-namespace btfz::engine {
 
 double native_gemm_gflops(uint32_t threads) {
     if (threads == 0) threads = native_threads();
