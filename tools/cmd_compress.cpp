@@ -1,8 +1,6 @@
 // btfz compress: source -> pre-processing -> patch batches -> engine (Algorithm 2) -> .btfz writer.
 #include <algorithm>
 #include <chrono>
-#include <cstring>
-#include <optional>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -30,26 +28,6 @@ namespace btfz::cmd {
 namespace {
 
 bool quiet_flag(const cli::Args& a) { return a.has("quiet"); }
-
-// The pre-processing an ensemble's training recorded ("parameters": {..., "log":0|1, "yuv":..,
-// "normalize":..} as btfz train writes it); nullopt when it records none (older files: log YUV
-// normalised, the defaults).
-std::optional<io::PreprocessOptions> ensemble_preprocess(const std::string& tj) {
-    const size_t p = tj.find("\"parameters\":{");
-    if (p == std::string::npos) return std::nullopt;
-    const size_t end = tj.find('}', p);
-    auto flag = [&](const char* key, bool& out) {
-        const size_t k = tj.find(std::string("\"") + key + "\":", p);
-        if (k == std::string::npos || k > end) return false;
-        out = tj[k + std::strlen(key) + 3] != '0';
-        return true;
-    };
-    io::PreprocessOptions o;
-    if (!flag("log", o.log)) return std::nullopt;
-    flag("yuv", o.yuv);
-    flag("normalize", o.normalize);
-    return o;
-}
 
 std::string pre_name(const io::PreprocessOptions& o) {
     return std::string(o.log ? " log" : " linear (no log)") + (o.yuv ? ", YUV" : ", RGB") +
@@ -276,7 +254,7 @@ int compress(const Argv& argv) {
     const bool from_file = !ens_path.empty();
     if (from_file) {
         ens = read_ensemble(ens_path);
-        if (const auto ep = ensemble_preprocess(ens.training_json)) {
+        if (const auto ep = io::ensemble_preprocess(ens.training_json)) {
             const bool same = ep->log == po.log && ep->yuv == po.yuv && ep->normalize == po.normalize;
             if (!same && pre_given)
                 throw cli::UsageError(ens_path + " was trained with" + pre_name(*ep) + "; this command asks for" +

@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "json.hpp"
+
 namespace btfz::io {
 
 std::vector<std::string> data_dirs() {
@@ -43,6 +45,27 @@ std::vector<DefaultEnsemble> default_ensembles() {
         }
     }
     return out;
+}
+
+std::optional<PreprocessOptions> ensemble_preprocess(const std::string& training_json) {
+    json::Value v;
+    try {
+        v = json::parse(training_json, "training metadata");
+    } catch (const std::exception&) {
+        return std::nullopt;  // not JSON: records nothing
+    }
+    const json::Value* p = v.find("parameters");
+    const json::Value* log = p ? p->find("log") : nullptr;
+    if (!log || log->type != json::Value::Number) return std::nullopt;
+    auto flag = [&](const char* key, bool def) {
+        const json::Value* f = p->find(key);
+        return f && f->type == json::Value::Number ? f->num != 0 : def;
+    };
+    PreprocessOptions o;
+    o.log = log->num != 0;
+    o.yuv = flag("yuv", true);
+    o.normalize = flag("normalize", true);
+    return o;
 }
 
 std::optional<DefaultEnsemble> find_default_ensemble(const Shape& s) {

@@ -26,6 +26,11 @@ std::vector<std::string> data_dirs();
 // FILE M1 M2 NL NV LOG YUV NORMALIZE DESCRIPTION... ('#' starts a comment).
 std::vector<DefaultEnsemble> default_ensembles();
 
+// The pre-processing an ensemble's training recorded: the "log", "yuv" and "normalize" flags of the
+// "parameters" object that `btfz train` writes into the training JSON. nullopt when it records none
+// (files from before the flags, or from other writers: their data were log YUV normalised).
+std::optional<PreprocessOptions> ensemble_preprocess(const std::string& training_json);
+
 // The first default ensemble for this data-point shape, if any.
 std::optional<DefaultEnsemble> find_default_ensemble(const Shape& s);
 
