@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "btfz/format.hpp"
+#include "btfz/pipeline/params.hpp"
+#include "btfz/pipeline/pipeline.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -84,6 +86,14 @@ int run(const Command& c, const btfz::cmd::Argv& args) {
     } catch (const btfz::cli::UsageError& e) {
         std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.what(), c.name);
         return btfz::cli::kUsage;
+    } catch (const btfz::pipeline::ParamError& e) {
+        // A pipeline parameter out of range or in conflict: the same as a bad command line, with the
+        // parameters spelt as this tool's flags.
+        std::fprintf(stderr, "btfz %s: %s (see btfz %s --help)\n", c.name, e.cli_message().c_str(), c.name);
+        return btfz::cli::kUsage;
+    } catch (const btfz::pipeline::InputError& e) {
+        std::fprintf(stderr, "btfz %s: %s\n", c.name, e.what());
+        return btfz::cli::kInvalid;
     } catch (const btfz::IoError& e) {
         std::fprintf(stderr, "btfz %s: %s\n", c.name, e.what());
         return btfz::cli::kIo;

@@ -13,7 +13,7 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                                             const PatchReader& read, const std::vector<ChannelPlan>& plan,
                                             uint32_t batch,
                                             const std::function<void(const CompressProgress&)>& progress,
-                                            std::vector<ChannelQuality>* quality) {
+                                            std::vector<ChannelQuality>* quality, const PatchSink& sink) {
     if (batch == 0) throw std::invalid_argument("batch = 0 patches");
     const uint64_t N = shape.size();
     std::vector<SparseChannel> out(plan.size());
@@ -35,8 +35,10 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
         s.error_model = plan[c].params.error_model;
         s.encoded_with_fp16 = plan[c].ensemble_is_fp16;
         s.ensemble = plan[c].ensemble;
-        s.membership.reserve(patch_count);
-        s.counts.reserve(patch_count);
+        if (!sink) {
+            s.membership.reserve(patch_count);
+            s.counts.reserve(patch_count);
+        }
     }
     std::vector<std::unique_ptr<Kernels>> kernels;
     for (const auto& p : plan) {
@@ -71,6 +73,15 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                 double e = 0;
                 for (uint64_t j = 0; j < N; ++j) e += double(x[j]) * x[j];
                 q[c].mean_energy += e / double(N) / patch_count;
+            }
+        }
+        if (sink) {
+            sink(first, n, out);
+            for (auto& s : out) {
+                s.membership.clear();
+                s.counts.clear();
+                s.locations.clear();
+                s.values.clear();
             }
         }
         if (progress) {

@@ -36,6 +36,11 @@ struct ChannelQuality {
     uint32_t reached = 0;
 };
 
+// Receives the coded patches [first, first + n) of every planned channel after each batch, in
+// plan order: `coded[c]` holds only those patches' streams (membership, counts, locations, values)
+// besides the channel record; the sink may move them away.
+using PatchSink = std::function<void(uint32_t first, uint32_t n, std::vector<SparseChannel>& coded)>;
+
 // Encodes every patch of every planned channel. Batches of `batch` patches are read once and encoded
 // channel by channel, so memory is bounded by batch * N * (channels + K) floats.
 // make_kernels gives one kernel set per channel, so each keeps its dictionaries uploaded.
@@ -44,6 +49,9 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
                                             const PatchReader& read, const std::vector<ChannelPlan>& plan,
                                             uint32_t batch,
                                             const std::function<void(const CompressProgress&)>& progress = {},
-                                            std::vector<ChannelQuality>* quality = nullptr);
+                                            std::vector<ChannelQuality>* quality = nullptr,
+                                            const PatchSink& sink = {});
+// With a sink the streams go to it batch by batch and the returned channels carry only their
+// records (name, tau, epsilon, error model, ensemble), so memory is bounded by the batch.
 
 }  // namespace btfz::engine

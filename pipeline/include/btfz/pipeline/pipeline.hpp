@@ -1,0 +1,177 @@
+// The btfz pipelines as a library: one entry point each for compress, train and compare. The
+// command line (tools/), the Python module (python/) and the MPI drivers call these; they parse
+// nothing and print nothing. Parameters are plain structs whose ranges and defaults are defined
+// here and checked by validate() (ParamError names the parameter, pipeline/params.hpp); hooks
+// report progress and status lines to whoever drives the run.
+//
+//   source -> pre-processing -> patch batches -> engine (Algorithm 2) -> streaming writer
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "btfz/engine/compress.hpp"
+#include "btfz/engine/train.hpp"
+#include "btfz/format.hpp"
+#include "btfz/pipeline/params.hpp"
+
+namespace btfz::io {
+class Source;
+}
+
+namespace btfz::pipeline {
+
+// Status lines ("default ensemble ...", "statistics pass ...") go to `note`; nullptr: silent.
+using Note = std::function<void(const std::string&)>;
+
+// ---------------------------------------------------------------------------------------------
+// compress: a source into a material .btfz (spec section 9).
+
+struct CompressParams {
+    // Dictionaries. `ensemble`: an ensemble .btfz (btfz train). Empty: the shipped default
+    // ensemble for the source's shape (data/ensembles/, io/default_ensemble.hpp) when
+    // default_ensemble and neither dicts nor seed is set; otherwise `dicts` random orthonormal
+    // dictionaries from `seed` (an untrained baseline).
+    std::string ensemble;
+    bool default_ensemble = true;
+    bool link_ensemble = false;           // name the ensemble file (spec 6.4) instead of embedding it
+    std::optional<uint32_t> dicts;        // default 8, kKMin..kKMax
+    std::optional<uint64_t> seed;         // default 1
+    // Coefficients per patch and channel (Y, U, V), capped at the data-point size. Default 885,64,64.
+    std::optional<std::array<uint32_t, 3>> tau;
+    // A global budget instead of tau (exclusive with it and with each other): the whole file in
+    // at most budget_latents fp16 latents per texel (2 * texels * N bytes) or budget_bytes bytes.
+    std::optional<double> budget_latents;
+    std::optional<uint64_t> budget_bytes;
+    std::string budget_space;                          // log-rgb (default), normalised, linear-rgb
+    std::optional<std::array<double, 3>> budget_weights;  // instead of budget_space
+    uint32_t budget_tau_max = 0;                       // 0: derived from the budget
+    double epsilon = 1e-5;                // error threshold per element, normalised space
+    std::string channels = "YUV";
+    std::array<uint32_t, 2> patch{10, 10};  // texels, 1..kPatchMax
+    std::array<uint32_t, 2> tile{8, 8};     // patches, 1..kTileMax
+    uint32_t batch = 0;                     // patches per engine batch; 0: as many as fit 64 MiB
+    // Pre-processing; unset: as the ensemble was trained (its training JSON), else on.
+    std::optional<bool> log, yuv, normalize;
+    bool early_stop = true;
+    StreamEncoding stream_encoding = StreamEncoding::Layered;
+    std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
+    bool reference = false;  // the plain C++ reference kernels
+
+    bool budgeted() const { return budget_latents || budget_bytes; }
+    // Checks every value and every combination; throws ParamError. compress() calls it.
+    void validate() const;
+};
+
+struct CompressHooks {
+    Note note;
+    std::function<void(const engine::CompressProgress&)> progress;
+};
+
+struct CompressReport {
+    std::string file, source, device, ensemble;  // ensemble: its path, or "random orthonormal, seed S"
+    uint32_t width = 0, height = 0, patches = 0, m1 = 0, m2 = 0, nL = 0, nV = 0, K = 0;
+    uint64_t bytes = 0;                       // the file written
+    bool dictionaries_embedded = true;
+    uint64_t bytes_with_dictionaries = 0, bytes_without_dictionaries = 0;  // the same file both ways
+    uint64_t ensemble_file_bytes = 0;         // the shared ensemble file (counted once for many materials)
+    bool streamed = false;                    // tiles went to disk as they were encoded
+    // Budget (budgeted only).
+    bool budgeted = false;
+    uint64_t budget_bytes = 0;
+    std::string budget_space;
+    std::array<double, 3> weights{};          // per channel slot Y, U, V
+    bool weights_per_patch = false;           // linear-rgb: weights are the mean over patches
+    uint64_t empty_file_bytes = 0, candidates = 0, kept = 0;
+    uint32_t tau_max = 0, files_measured = 0, lists_at_tau_max = 0;
+    bool pool_exhausted = false;
+    double threshold = 0, weighted_error = 0;
+    struct Channel {
+        char name = 'Y';
+        uint32_t slot = 0, tau = 0, reached = 0;
+        uint64_t coefficients = 0;
+        double error = 0, energy = 0, snr_db = 0;  // per element, normalised space
+        bool gram = false;                         // errors by the Gram model (else energy)
+    };
+    std::vector<Channel> channels;
+    double snr_db = 0;   // all channels together
+    double seconds = 0;
+    std::string error_measured_on;  // "Algorithm 2, data points" or "decoded file, texels inside the image"
+
+    std::string json() const;  // the `btfz compress --json` report
+};
+
+// Compresses `source` (io::open_source syntax: a path or synth:...) or an open source into `out`,
+// atomically (nothing at `out` unless it succeeds). Without a budget the tiles are encoded in
+// tile-row order and streamed to disk, so memory is bounded by a batch and a row of tiles, not
+// by the material. Throws ParamError for bad parameters, btfz::IoError / FormatError for files.
+CompressReport compress(const std::string& source, const std::string& out, const CompressParams& params,
+                        const CompressHooks& hooks = {});
+CompressReport compress(io::Source& source, const std::string& out, const CompressParams& params,
+                        const CompressHooks& hooks = {});
+
+// ---------------------------------------------------------------------------------------------
+// train: an ensemble .btfz from the patches of several sources (Algorithm 1, engine/train.hpp).
+
+struct TrainParams {
+    std::vector<std::string> inputs;  // io::open_source syntax; at least one
+    uint32_t dicts = 8;               // K, kKMin..kKMax
+    std::vector<uint32_t> tau;        // one value for all channels or one per channel (required)
+    double epsilon = 1e-5;
+    std::string channels;             // "" = Y,U,V, or those every coefficient-only input holds
+    uint64_t seed = 1;
+    uint64_t max_points = 0;          // 0 = all patches; else an evenly spaced subset
+    std::array<uint32_t, 2> patch{10, 10};
+    uint32_t batch = 16;
+    uint32_t max_iterations = 30, max_rounds = 24;
+    double dict_tol = 1e-4, binary_tol = 1e-6;
+    engine::ErrorScale error_scale = engine::ErrorScale::per_element;
+    double beta_start = 0;            // 0 = auto (beta_scale / e0)
+    double beta_scale = 1.0, perturb = 0.02;
+    bool log = true, yuv = true, normalize = true;
+    uint64_t cache_mb = 1024;         // training set held in memory up to this size
+    std::string checkpoint;           // "" = OUT.ckpt (removed after success)
+    std::string resume;               // a checkpoint to continue from (same parameters)
+    std::string device;
+
+    void validate() const;
+    // The canonical parameters JSON recorded in checkpoints and the ensemble's training JSON: a
+    // checkpoint resumes only the run with the same text.
+    std::string canonical_json() const;
+};
+
+struct TrainHooks {
+    Note note;
+    // Per channel name and progress of the running channel.
+    std::function<void(char channel, const engine::TrainProgress&)> progress;
+    const std::atomic<bool>* stop = nullptr;  // set: stop after the current iteration (checkpointed)
+};
+
+struct TrainReport {
+    bool finished = false;        // false: stopped by `stop`; the checkpoint holds the last iteration
+    std::string checkpoint;       // its path
+    uint64_t points = 0;
+    std::string device;
+    struct Channel {
+        char name = 'Y';
+        uint32_t rounds = 0;
+        double beta = 0, seconds = 0;
+    };
+    std::vector<Channel> channels;
+};
+
+// Thrown by train() when an input cannot be used (no RGB, other shape, missing channel); names
+// the input. Files that cannot be read throw btfz::IoError.
+struct InputError : std::invalid_argument {
+    using std::invalid_argument::invalid_argument;
+};
+
+TrainReport train(const TrainParams& params, const std::string& out, const TrainHooks& hooks = {});
+
+}  // namespace btfz::pipeline

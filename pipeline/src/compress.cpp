@@ -1,0 +1,520 @@
+// compress: source -> pre-processing -> patch batches -> engine (Algorithm 2) -> .btfz writer.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "btfz/engine/backend.hpp"
+#include "btfz/engine/budget.hpp"
+#include "btfz/engine/ensemble.hpp"
+#include "btfz/io/atomic_file.hpp"
+#include "btfz/io/default_ensemble.hpp"
+#include "btfz/io/preprocess.hpp"
+#include "btfz/io/source.hpp"
+#include "btfz/json_text.hpp"
+#include "btfz/pipeline/pipeline.hpp"
+#include "tiles.hpp"
+
+
+namespace btfz::pipeline {
+
+namespace {
+
+const std::string kSlots = "YUV";
+
+std::string pre_name(bool log, bool yuv, bool normalize) {
+    return std::string(log ? " log" : " linear (no log)") + (yuv ? ", YUV" : ", RGB") +
+           (normalize ? ", normalised" : ", not normalised");
+}
+
+std::string shape_text(const Shape& s) {
+    return std::to_string(s.m1) + "x" + std::to_string(s.m2) + "x" + std::to_string(s.nL) + "x" + std::to_string(s.nV);
+}
+
+double snr(double energy, double error) { return 10 * std::log10(energy / std::max(error, 1e-300)); }
+
+void write_file(const std::string& path, const std::vector<uint8_t>& bytes) {
+    io::AtomicOutput out(path);
+    {
+        std::ofstream f(out.temp_path(), std::ios::binary | std::ios::trunc);
+        f.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+        f.close();
+        if (!f) throw IoError(path + ": cannot write the file");
+    }
+    out.commit();
+}
+
+// Removes a scratch file when it goes out of scope.
+struct ScratchFile {
+    std::string path;
+    ~ScratchFile() {
+        if (!path.empty()) {
+            std::error_code ec;
+            std::filesystem::remove(path, ec);
+        }
+    }
+};
+
+}  // namespace
+
+void CompressParams::validate() const {
+    if (budget_latents && budget_bytes)
+        throw ParamError("budget_latents", "{budget_latents} and {budget_bytes} are exclusive: give one budget");
+    if (budgeted() && tau)
+        throw ParamError("tau", std::string("{tau} and {budget_") + (budget_latents ? "latents" : "bytes") +
+                                    "} are exclusive: a budget chooses the coefficient counts itself");
+    if (budget_latents) {
+        const double n = *budget_latents;
+        if (!(n > 0) || !std::isfinite(n)) {
+            std::ostringstream v;
+            v << n;
+            throw ParamError("budget_latents", "{budget_latents} " + v.str() + " must be a finite number > 0");
+        }
+    }
+    if (budget_bytes && *budget_bytes == 0) throw ParamError("budget_bytes", "{budget_bytes} 0 must be > 0");
+    if (!budgeted()) {
+        if (budget_weights) throw ParamError("budget_weights", "{budget_weights} needs {budget_latents} or {budget_bytes}");
+        if (budget_tau_max) throw ParamError("budget_tau_max", "{budget_tau_max} needs {budget_latents} or {budget_bytes}");
+        if (!budget_space.empty()) throw ParamError("budget_space", "{budget_space} needs {budget_latents} or {budget_bytes}");
+    }
+    if (budget_weights) {
+        if (!budget_space.empty())
+            throw ParamError("budget_space", "{budget_space} and {budget_weights} are exclusive: give one");
+        for (double w : *budget_weights)
+            if (!(w > 0) || !std::isfinite(w)) {
+                std::ostringstream v;
+                v << w;
+                throw ParamError("budget_weights", "{budget_weights}: '" + v.str() + "' must be a finite number > 0");
+            }
+    }
+    if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
+        throw ParamError("budget_space", "{budget_space} '" + budget_space + "': expected log-rgb, normalised or linear-rgb");
+    if (budget_tau_max) check_tau("budget_tau_max", budget_tau_max);
+    if (tau)
+        for (uint32_t t : *tau) check_tau("tau", t);
+    if (!(epsilon >= 0) || !std::isfinite(epsilon)) {
+        std::ostringstream v;
+        v << epsilon;
+        throw ParamError("epsilon", "{epsilon} " + v.str() + " must be >= 0");
+    }
+    parse_channels("channels", channels);
+    for (uint32_t v : patch)
+        if (v < 1 || v > kPatchMax)
+            throw ParamError("patch", "{patch} " + std::to_string(patch[0]) + "x" + std::to_string(patch[1]) +
+                                          ": sides must be 1.." + std::to_string(kPatchMax));
+    for (uint32_t v : tile)
+        if (v < 1 || v > kTileMax)
+            throw ParamError("tile", "{tile} " + std::to_string(tile[0]) + "x" + std::to_string(tile[1]) +
+                                         ": sides must be 1.." + std::to_string(kTileMax));
+    if (link_ensemble && ensemble.empty())
+        throw ParamError("link_ensemble", "{link_ensemble} needs {ensemble} FILE (the file to name)");
+    if (!ensemble.empty()) {
+        if (dicts) throw ParamError("dicts", "{dicts} applies to random dictionaries; it conflicts with {ensemble}");
+        if (seed) throw ParamError("seed", "{seed} applies to random dictionaries; it conflicts with {ensemble}");
+    }
+    if (dicts) check_K("dicts", *dicts);
+}
+
+std::string CompressReport::json() const {
+    using json::num;
+    std::ostringstream o;
+    o << "{\n  \"file\": " << json::str(file) << ",\n  \"width\": " << width << ",\n  \"height\": " << height
+      << ",\n  \"patches\": " << patches << ",\n  \"K\": " << K << ",\n  \"bytes\": " << bytes
+      << ",\n  \"bytes_per_texel\": " << num(double(bytes) / (double(width) * height))
+      << ",\n  \"latents_per_texel\": " << num(double(bytes) / (2.0 * width * height))
+      << ",\n  \"dictionaries_embedded\": " << (dictionaries_embedded ? "true" : "false")
+      << ",\n  \"bytes_with_dictionaries\": " << bytes_with_dictionaries
+      << ",\n  \"bytes_without_dictionaries\": " << bytes_without_dictionaries
+      << ",\n  \"latents_per_texel_without_dictionaries\": "
+      << num(double(bytes_without_dictionaries) / (2.0 * width * height))
+      << ",\n  \"ensemble_file_bytes\": " << ensemble_file_bytes << ",\n  \"streamed\": " << (streamed ? "true" : "false");
+    if (budgeted)
+        o << ",\n  \"budget_bytes\": " << budget_bytes << ",\n  \"budget_space\": " << json::str(budget_space)
+          << ",\n  \"budget_latents_per_texel\": " << num(double(budget_bytes) / (2.0 * width * height))
+          << ",\n  \"budget_used\": " << num(double(bytes) / double(budget_bytes))
+          << ",\n  \"empty_file_bytes\": " << empty_file_bytes << ",\n  \"tau_max\": " << tau_max
+          << ",\n  \"candidates\": " << candidates << ",\n  \"files_measured\": " << files_measured
+          << ",\n  \"pool_exhausted\": " << (pool_exhausted ? "true" : "false")
+          << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"threshold\": " << num(threshold)
+          << ",\n  \"weighted_error\": " << num(weighted_error);
+    o << ",\n  \"error_measured_on\": " << json::str(error_measured_on) << ",\n  \"snr_db\": " << num(snr_db)
+      << ",\n  \"channels\": [";
+    uint64_t all = 0;
+    for (size_t i = 0; i < channels.size(); ++i) {
+        const auto& c = channels[i];
+        all += c.coefficients;
+        o << (i ? ",\n" : "\n") << "    {\"name\": \"" << c.name << "\", \"tau\": " << c.tau
+          << ", \"coefficients\": " << c.coefficients
+          << ", \"coefficients_per_patch\": " << num(double(c.coefficients) / std::max(patches, 1u));
+        if (budgeted) o << ", \"weight\": " << num(weights[c.slot]);
+        o << ", \"error\": " << num(c.error) << ", \"energy\": " << num(c.energy) << ", \"snr_db\": " << num(c.snr_db)
+          << ", \"reached\": " << c.reached << "}";
+    }
+    o << "\n  ],\n  \"coefficients\": " << all << ",\n  \"device\": " << json::str(device)
+      << ",\n  \"seconds\": " << num(seconds) << "\n}\n";
+    return o.str();
+}
+
+CompressReport compress(const std::string& source, const std::string& out, const CompressParams& params,
+                        const CompressHooks& hooks) {
+    params.validate();
+    auto src = io::open_source(source);
+    return compress(*src, out, params, hooks);
+}
+
+CompressReport compress(io::Source& src, const std::string& out_path, const CompressParams& prm,
+                        const CompressHooks& hooks) {
+    prm.validate();
+    const auto note = [&](const std::string& s) {
+        if (hooks.note) hooks.note(s);
+    };
+    const auto t0 = std::chrono::steady_clock::now();
+    const uint32_t m1 = prm.patch[0], m2 = prm.patch[1];
+    const std::string names = parse_channels("channels", prm.channels);
+    const bool budgeted = prm.budgeted();
+    const uint64_t texels = uint64_t(src.width()) * src.height();
+    if (texels == 0) throw std::invalid_argument(src.describe() + ": the source has no texels");
+    uint64_t budget = 0;
+    if (prm.budget_latents) {
+        const double bytes = std::floor(*prm.budget_latents * 2.0 * double(texels));
+        if (bytes < 1 || bytes > 9e18) {
+            std::ostringstream v;
+            v << *prm.budget_latents;
+            throw ParamError("budget_latents", "{budget_latents} " + v.str() + " gives " + json::num(bytes) +
+                                                   " bytes for " + std::to_string(texels) + " texels");
+        }
+        budget = uint64_t(bytes);
+    } else if (prm.budget_bytes) {
+        budget = *prm.budget_bytes;
+    }
+
+    // Which ensemble: the given one, else the shipped default for this shape unless dicts/seed ask
+    // for random dictionaries. An ensemble's training records its pre-processing; the data must be
+    // in the same space for its dictionaries to fit.
+    io::PreprocessOptions po;
+    po.log = prm.log.value_or(true);
+    po.yuv = prm.yuv.value_or(true);
+    po.normalize = prm.normalize.value_or(true);
+    const auto agrees = [&](bool l, bool y, bool n) {
+        return (!prm.log || *prm.log == l) && (!prm.yuv || *prm.yuv == y) && (!prm.normalize || *prm.normalize == n);
+    };
+    std::string ens_path = prm.ensemble;
+    const Shape probe{m1, m2, uint32_t(src.lights().size()), uint32_t(src.views().size())};
+    if (ens_path.empty() && !prm.dicts && !prm.seed && prm.default_ensemble) {
+        if (auto d = io::find_default_ensemble(probe)) {
+            if (agrees(d->pre.log, d->pre.yuv, d->pre.normalize)) {
+                ens_path = d->path;
+                note("default ensemble " + d->path + " (" + d->description + ")");
+            } else {
+                note("the default ensemble for " + shape_text(probe) +
+                     " was trained with other pre-processing; using random dictionaries");
+            }
+        }
+    }
+    EnsembleSet ens;
+    const bool from_file = !ens_path.empty();
+    if (from_file) {
+        ens = read_ensemble(ens_path);
+        if (const auto ep = io::ensemble_preprocess(ens.training_json)) {
+            if (!agrees(ep->log, ep->yuv, ep->normalize))
+                throw ParamError("log", ens_path + " was trained with" + pre_name(ep->log, ep->yuv, ep->normalize) +
+                                            "; the parameters ask for" + pre_name(po.log, po.yuv, po.normalize) +
+                                            " (leave {log}, {yuv} and {normalize} unset to follow the ensemble)");
+            po.log = ep->log;
+            po.yuv = ep->yuv;
+            po.normalize = ep->normalize;
+        }
+    }
+    const uint64_t patches64 = uint64_t((src.width() + m1 - 1) / m1) * ((src.height() + m2 - 1) / m2);
+    if (patches64 > 0xffffffffull) throw std::invalid_argument(src.describe() + ": more than 2^32 patches");
+    note(src.describe() + ", statistics pass...");
+    const Preprocess pre = io::compute_statistics(src, po);
+    io::PatchStream stream(src, pre, m1, m2);
+    const Shape shape = stream.shape();
+    const uint64_t N = shape.size();
+    if (N >= kMaxShapeSize)
+        throw ParamError("patch", "data point size m1*m2*nL*nV = " + std::to_string(N) +
+                                      " must be < 2^24 (3-byte locations); use a smaller {patch}");
+
+    std::array<double, 3> weights{};
+    std::vector<std::array<double, 3>> patch_weights;
+    const std::string space = prm.budget_weights ? "custom" : prm.budget_space.empty() ? "log-rgb" : prm.budget_space;
+    if (budgeted) {
+        if (prm.budget_weights) {
+            weights = *prm.budget_weights;
+        } else if (space == "normalised") {
+            weights = {1, 1, 1};
+        } else if (space == "linear-rgb") {
+            // Reported as the mean over patches; the allocation uses each patch's own.
+            note("linear-RGB weights pass...");
+            patch_weights = engine::linear_rgb_patch_weights(src, pre, m1, m2);
+            for (const auto& w : patch_weights)
+                for (int c = 0; c < 3; ++c) weights[c] += w[c] / double(patch_weights.size());
+        } else {
+            weights = engine::log_rgb_channel_weights(pre);
+        }
+    }
+
+    // Dictionaries: from an ensemble file (fp16 as stored: errors by the Gram model) or random.
+    const std::array<uint32_t, 3> taus = prm.tau.value_or(std::array<uint32_t, 3>{885, 64, 64});
+    const uint32_t K = prm.dicts.value_or(8);
+    const uint64_t seed = prm.seed.value_or(1);
+    std::vector<engine::ChannelPlan> plan;
+    uint32_t ensemble_K = 0;
+    for (char nm : names) {
+        engine::ChannelPlan cp;
+        cp.name = nm;
+        cp.slot = uint32_t(kSlots.find(nm));
+        if (from_file) {
+            const EnsembleChannel* found = nullptr;
+            for (const auto& c : ens.channels)
+                if (c.name == nm) found = &c;
+            if (!found)
+                throw ParamError("channels", ens_path + ": has no dictionaries for channel " + std::string(1, nm) +
+                                                 " (choose {channels})");
+            cp.ensemble = found->ensemble;
+            cp.ensemble_is_fp16 = true;
+            cp.params.error_model = ErrorModel::Gram;
+        } else {
+            cp.ensemble = engine::random_orthonormal_ensemble(K, shape, seed * 3 + cp.slot);
+            cp.params.error_model = ErrorModel::Energy;
+        }
+        if (ensemble_K && cp.ensemble.K != ensemble_K)
+            throw std::invalid_argument(ens_path + ": channels use different K; btfz files have one K");
+        ensemble_K = cp.ensemble.K;
+        cp.params.tau = uint32_t(std::min<uint64_t>(taus[cp.slot], N));
+        cp.params.epsilon = float(prm.epsilon);
+        cp.params.early_stop = prm.early_stop;
+        plan.push_back(std::move(cp));
+    }
+    if (from_file && plan[0].ensemble.shape != shape)
+        throw std::invalid_argument(ens_path + ": dictionaries of shape " + shape_text(plan[0].ensemble.shape) +
+                                    " do not match the source's data points " + shape_text(shape) +
+                                    " (patch x lights x views)");
+
+    const uint32_t P = stream.patch_count();
+    Material m;
+    m.width = src.width();
+    m.height = src.height();
+    m.m1 = m1;
+    m.m2 = m2;
+    m.lights = src.lights();
+    m.views = src.views();
+    m.pre = pre;
+    m.K = ensemble_K;
+    m.writer = std::string("btfz ") + BTFZ_VERSION_STRING;
+    WriteOptions wo;
+    wo.tile_patches_x = prm.tile[0];
+    wo.tile_patches_y = prm.tile[1];
+    if (prm.link_ensemble) wo.external_ensemble = prm.ensemble;
+    wo.streams = prm.stream_encoding;
+
+    uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
+    batch = std::min(batch, P);
+
+    std::unique_ptr<engine::Backend> dev;
+    if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device);
+    const std::string device = dev ? dev->name() : std::string("cpu-reference");
+    auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
+    // Writer settings (META); with a budget they take part in the size, so they are known first.
+    auto settings_json = [&](uint32_t tau_max) {
+        std::ostringstream o;
+        o << "{\"source\": " << json::str(src.describe()) << ", \"device\": " << json::str(device)
+          << ", \"ensemble\": " << json::str(from_file ? ens_path : "random orthonormal, seed " + std::to_string(seed))
+          << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
+          << ", \"batch\": " << batch;
+        if (budgeted)
+            o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
+              << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "
+              << json::num(weights[2]) << "]";
+        o << "}";
+        return o.str();
+    };
+    m.settings = settings_json(0);
+
+    // The same material with no coefficients: the least any budget must allow, and (written the
+    // other way, dictionaries embedded or named) the difference between the two ways of counting.
+    Material empty = m;
+    for (const auto& cp : plan) {
+        SparseChannel s;
+        s.name = cp.name;
+        s.tau = cp.params.tau;
+        s.epsilon = cp.params.epsilon;
+        s.error_model = cp.params.error_model;
+        s.encoded_with_fp16 = cp.ensemble_is_fp16;
+        s.ensemble = cp.ensemble;
+        s.membership.assign(P, 0);
+        s.counts.assign(P, 0);
+        empty.channels.push_back(std::move(s));
+    }
+
+    uint32_t tau_max = 0;
+    CompressReport r;
+    if (budgeted) {
+        const uint64_t empty_bytes = write_material_memory(empty, wo).size();
+        if (empty_bytes > budget) {
+            uint64_t dict = 0;
+            for (const auto& cp : plan) dict += 2 * cp.ensemble.element_count();
+            throw ParamError(prm.budget_latents ? "budget_latents" : "budget_bytes",
+                             "budget of " + std::to_string(budget) + " bytes (" +
+                                 json::num(double(budget) / (2.0 * texels)) + " latents per texel) is smaller than the " +
+                                 std::to_string(empty_bytes) + " bytes this file takes with no coefficients at all" +
+                                 (prm.link_ensemble
+                                      ? std::string(" (metadata, normalisation, per-patch membership and counts)")
+                                      : " (dictionaries " + std::to_string(dict) +
+                                            " bytes in fp16 before zstd, metadata, normalisation, per-patch "
+                                            "membership and counts)") +
+                                 "; raise the budget" +
+                                 (prm.link_ensemble ? "" : ", use fewer {dicts} or {link_ensemble}"));
+        }
+        const double mean = double(budget - empty_bytes) / (5.0 * double(P) * double(plan.size()));
+        tau_max = prm.budget_tau_max ? prm.budget_tau_max
+                                     : uint32_t(std::max(16.0, std::min(double(kTauMax), std::ceil(6.0 * mean))));
+        tau_max = uint32_t(std::min<uint64_t>(tau_max, N));
+        // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate.
+        const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 16;
+        if (pool_bytes > (uint64_t(8) << 30))
+            throw ParamError("budget_tau_max", src.describe() + ": " + std::to_string(P) + " patches x " +
+                                                   std::to_string(plan.size()) + " channels x tau_max " +
+                                                   std::to_string(tau_max) + " candidates need up to " +
+                                                   std::to_string(pool_bytes >> 20) +
+                                                   " MiB, beyond the 8 GiB in-memory limit; lower {budget_tau_max} "
+                                                   "or the budget");
+        for (auto& cp : plan) cp.params.tau = tau_max;
+        m.settings = empty.settings = settings_json(tau_max);
+        for (auto& c : empty.channels) c.tau = tau_max;
+    }
+
+    auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
+        stream.read(first, count, out[0], out[1], out[2]);
+    };
+    std::vector<engine::ChannelQuality> quality;
+    uint64_t file_bytes = 0;
+    engine::BudgetFit fit;
+    std::vector<uint64_t> coefficients(plan.size(), 0);
+    std::vector<uint32_t> channel_tau(plan.size(), 0);
+    if (budgeted) {
+        m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality);
+        note("allocating candidates to " + std::to_string(budget) + " bytes...");
+        engine::BudgetParams bp;
+        bp.budget_bytes = budget;
+        bp.weight = weights;
+        bp.patch_weight = patch_weights;
+        bp.write = wo;
+        std::vector<uint32_t> slots;
+        for (const auto& cp : plan) slots.push_back(cp.slot);
+        fit = engine::fit_budget(m, slots, bp);
+        m = std::move(fit.material);
+        // The error of what a reader decodes: fp16 values and dictionaries, texels inside the image.
+        note("measuring the decoded error...");
+        const std::string ens_dir =
+            prm.link_ensemble ? std::filesystem::absolute(prm.ensemble).parent_path().string() : std::string();
+        const Material back = read_material_memory(fit.bytes.data(), fit.bytes.size(), {}, ens_dir);
+        quality = engine::decoded_quality(make, back, slots, reader, batch);
+        file_bytes = fit.bytes.size();
+        write_file(out_path, fit.bytes);
+        for (size_t c = 0; c < m.channels.size(); ++c) {
+            coefficients[c] = m.channels[c].locations.size();
+            channel_tau[c] = m.channels[c].tau;
+        }
+    } else {
+        // Tile rows are contiguous runs of patches: encode them in order and hand every completed
+        // tile to the streaming writer, so only a batch and one row of tiles are in memory.
+        TileStreamer streamer(out_path, m, plan, wo);
+        engine::PatchSink sink = [&](uint32_t first, uint32_t n, std::vector<SparseChannel>& coded) {
+            for (size_t c = 0; c < coded.size(); ++c) coefficients[c] += coded[c].locations.size();
+            streamer.add(first, n, coded);
+        };
+        const auto records = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality, sink);
+        file_bytes = streamer.finish();
+        for (size_t c = 0; c < records.size(); ++c) channel_tau[c] = records[c].tau;
+        r.streamed = true;
+    }
+
+    // The other way of counting the dictionaries: a material that names a shared ensemble file, or
+    // one that embeds them. Only the dictionary chunks differ, so the empty material written both
+    // ways gives the difference exactly (payloads are padded to 64 bytes, the last one is a stream).
+    uint64_t other_bytes = 0, ensemble_file_bytes = 0;
+    {
+        WriteOptions other = wo;
+        ScratchFile scratch;
+        if (prm.link_ensemble) {
+            other.external_ensemble.clear();
+        } else if (from_file) {
+            other.external_ensemble = ens_path;
+        } else {
+            // Random dictionaries have no file yet: write them as one to count the material naming it.
+            EnsembleSet es;
+            for (const auto& c : empty.channels) es.channels.push_back(EnsembleChannel{c.name, c.tau, c.epsilon, c.ensemble});
+            scratch.path = (std::filesystem::temp_directory_path() /
+                            ("btfz_compress_ensemble." + std::to_string(::getpid()) + ".btfz"))
+                               .string();
+            write_ensemble(scratch.path, es);
+            other.external_ensemble = scratch.path;
+        }
+        const int64_t delta = int64_t(write_material_memory(empty, other).size()) -
+                              int64_t(write_material_memory(empty, wo).size());
+        other_bytes = uint64_t(int64_t(file_bytes) + delta);
+        ensemble_file_bytes = std::filesystem::file_size(prm.link_ensemble || from_file ? ens_path : scratch.path);
+    }
+
+    r.file = out_path;
+    r.source = src.describe();
+    r.device = device;
+    r.ensemble = from_file ? ens_path : "random orthonormal, seed " + std::to_string(seed);
+    r.width = m.width;
+    r.height = m.height;
+    r.patches = P;
+    r.m1 = m1;
+    r.m2 = m2;
+    r.nL = shape.nL;
+    r.nV = shape.nV;
+    r.K = ensemble_K;
+    r.bytes = file_bytes;
+    r.dictionaries_embedded = !prm.link_ensemble;
+    r.bytes_with_dictionaries = prm.link_ensemble ? other_bytes : file_bytes;
+    r.bytes_without_dictionaries = prm.link_ensemble ? file_bytes : other_bytes;
+    r.ensemble_file_bytes = ensemble_file_bytes;
+    r.budgeted = budgeted;
+    r.error_measured_on = budgeted ? "decoded file, texels inside the image" : "Algorithm 2, data points";
+    if (budgeted) {
+        r.budget_bytes = budget;
+        r.budget_space = space;
+        r.weights = weights;
+        r.weights_per_patch = !patch_weights.empty();
+        r.empty_file_bytes = fit.empty_bytes;
+        r.candidates = fit.pool_coefficients;
+        r.kept = fit.coefficients;
+        r.tau_max = tau_max;
+        r.files_measured = fit.files;
+        r.lists_at_tau_max = uint32_t(fit.whole_lists);
+        r.pool_exhausted = fit.pool_exhausted;
+        r.threshold = fit.threshold;
+    }
+    double err_all = 0, energy_all = 0;
+    for (size_t i = 0; i < plan.size(); ++i) {
+        CompressReport::Channel c;
+        c.name = plan[i].name;
+        c.slot = plan[i].slot;
+        c.tau = channel_tau[i];
+        c.coefficients = coefficients[i];
+        c.error = quality[i].mean_error;
+        c.energy = quality[i].mean_energy;
+        c.snr_db = snr(c.energy, c.error);
+        c.reached = quality[i].reached;
+        c.gram = plan[i].params.error_model == ErrorModel::Gram;
+        err_all += c.error;
+        energy_all += c.energy;
+        r.weighted_error += weights[c.slot] * c.error;
+        r.channels.push_back(c);
+    }
+    r.snr_db = snr(energy_all, err_all);
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return r;
+}
+
+}  // namespace btfz::pipeline

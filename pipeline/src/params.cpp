@@ -1,0 +1,142 @@
+// Parameter checks and value grammar shared by every front end (pipeline/params.hpp).
+#include "btfz/pipeline/params.hpp"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+namespace btfz::pipeline {
+
+namespace {
+
+std::string num(double v) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.10g", v);
+    return b;
+}
+
+std::string p(const char* name) { return std::string("{") + name + "}"; }
+
+}  // namespace
+
+std::string render_params(const std::string& t, bool as_flags) {
+    std::string out;
+    for (size_t i = 0; i < t.size(); ++i) {
+        const size_t close = t[i] == '{' ? t.find('}', i) : std::string::npos;
+        if (close == std::string::npos) {
+            out += t[i];
+            continue;
+        }
+        std::string name = t.substr(i + 1, close - i - 1);
+        if (as_flags) {
+            for (char& c : name)
+                if (c == '_') c = '-';
+            name = "--" + name;
+        }
+        out += name;
+        i = close;
+    }
+    return out;
+}
+
+ParamError::ParamError(std::string param, std::string message)
+    : std::invalid_argument(render_params(message, false)), param_(std::move(param)), template_(std::move(message)) {}
+
+std::string ParamError::cli_message() const { return render_params(template_, true); }
+
+void check_range(const char* name, double v, double lo, double hi) {
+    if (!(v >= lo && v <= hi) || !std::isfinite(v))
+        throw ParamError(name, p(name) + " " + num(v) + " must be " + num(lo) + ".." + num(hi));
+}
+
+void check_positive(const char* name, double v) {
+    if (!(v > 0) || !std::isfinite(v)) throw ParamError(name, p(name) + " " + num(v) + " must be a finite number > 0");
+}
+
+void check_nonnegative(const char* name, double v) {
+    if (!(v >= 0) || !std::isfinite(v)) throw ParamError(name, p(name) + " " + num(v) + " must be a finite number >= 0");
+}
+
+void check_tau(const char* name, uint64_t tau) {
+    if (tau < kTauMin || tau > kTauMax)
+        throw ParamError(name, p(name) + " " + std::to_string(tau) + " must be " + std::to_string(kTauMin) + ".." +
+                                   std::to_string(kTauMax));
+}
+
+void check_K(const char* name, uint64_t K) {
+    if (K < kKMin || K > kKMax)
+        throw ParamError(name, p(name) + " " + std::to_string(K) + " must be " + std::to_string(kKMin) + ".." +
+                                   std::to_string(kKMax) + " (dictionaries per channel)");
+}
+
+std::array<uint32_t, 2> parse_pair(const char* name, const std::string& v, uint32_t max) {
+    unsigned x = 0, y = 0;
+    char extra;
+    if (std::sscanf(v.c_str(), "%ux%u%c", &x, &y, &extra) != 2 || x == 0 || y == 0 || x > max || y > max)
+        throw ParamError(name, p(name) + " '" + v + "': expected AxB with integers 1.." + std::to_string(max));
+    return {x, y};
+}
+
+std::vector<std::string> split(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::string cur;
+    for (char ch : s) {
+        if (ch == sep) {
+            out.push_back(cur);
+            cur.clear();
+        } else {
+            cur += ch;
+        }
+    }
+    out.push_back(cur);
+    return out;
+}
+
+std::string parse_channels(const char* name, const std::string& v, const std::string& allowed) {
+    std::vector<std::string> items = v.find(',') != std::string::npos ? split(v, ',') : std::vector<std::string>{};
+    if (items.empty())
+        for (char c : v) items.push_back(std::string(1, c));
+    std::string out;
+    for (const auto& c : items) {
+        if (c.size() != 1 || allowed.find(c[0]) == std::string::npos)
+            throw ParamError(name, p(name) + ": '" + c + "' is not one of " + allowed);
+        if (out.find(c[0]) != std::string::npos) throw ParamError(name, p(name) + ": " + c + " is given twice");
+        out += c[0];
+    }
+    if (out.empty()) throw ParamError(name, p(name) + " is empty");
+    return out;
+}
+
+long long parse_int(const char* name, const std::string& s) {
+    char* end = nullptr;
+    errno = 0;
+    const long long v = std::strtoll(s.c_str(), &end, 10);
+    if (s.empty() || *end != '\0' || errno != 0) throw ParamError(name, p(name) + ": '" + s + "' is not an integer");
+    return v;
+}
+
+double parse_number(const char* name, const std::string& s) {
+    char* end = nullptr;
+    const double v = std::strtod(s.c_str(), &end);
+    if (s.empty() || *end != '\0') throw ParamError(name, p(name) + ": '" + s + "' is not a number");
+    return v;
+}
+
+std::vector<uint32_t> parse_taus(const char* name, const std::string& v, size_t count) {
+    const auto items = split(v, ',');
+    if (items.size() != 1 && items.size() != count)
+        throw ParamError(name, p(name) + " '" + v + "': expected one value or one per channel (" +
+                                   std::to_string(count) + ")");
+    std::vector<uint32_t> out;
+    for (const auto& t : items) {
+        const long long x = parse_int(name, t);
+        if (x < 0) throw ParamError(name, p(name) + " " + t + " must be " + std::to_string(kTauMin) + ".." + std::to_string(kTauMax));
+        check_tau(name, uint64_t(x));
+        out.push_back(uint32_t(x));
+    }
+    if (out.size() == 1) out.assign(count, out[0]);
+    return out;
+}
+
+}  // namespace btfz::pipeline
