@@ -4,6 +4,10 @@ file(GLOB BTFZ_IO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cp
 add_library(btfz_io STATIC ${BTFZ_IO_SOURCES})
 target_include_directories(btfz_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(btfz_io PUBLIC btfz_format PRIVATE OpenEXR::OpenEXR)
+# The Bonn DFMF reader reconstructs blocks through cblas_sgemm (OpenBLAS, as the engine's native backend).
+find_package(OpenBLAS CONFIG REQUIRED)
+target_include_directories(btfz_io PRIVATE ${OpenBLAS_INCLUDE_DIRS})
+target_link_libraries(btfz_io PRIVATE ${OpenBLAS_LIBRARIES})
 
 # Default ensembles (data/ensembles/, default_ensemble.hpp): found in the source tree when run from
 # the build, and in share/btfz once installed.

@@ -1,11 +1,22 @@
 // Bonn DFMF .btf reader (REFERENCE.md section 5, btflib semantics). The layout is parsed and checked
-// against the exact file length first; U factors are loaded, SxV is read per region.
+// against the exact file length first; U factors are loaded, SxV is read per region. Regions are
+// reconstructed per channel as one float matrix product through OpenBLAS (cblas_sgemm).
 #include "btfz/io/bonn_btf.hpp"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <climits>
+#include <cstdint>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <exception>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
+
+#include <cblas.h>
 
 #include "btfz/colour.hpp"
 #include "btfz/half.hpp"
@@ -69,9 +80,98 @@ Direction read_direction(FileCursor& cur, const std::string& what) {
     d.phi = cur.get<float>(what + " phi");
     return d;
 }
+
+// OpenBLAS's thread count is process-wide; the engine's native backend sets it to 1 and runs its own
+// tasks in parallel. The reader sets it for its products and puts the previous value back.
+class BlasThreads {
+public:
+    explicit BlasThreads(int n) : saved_(openblas_get_num_threads()) {
+        if (n != saved_) openblas_set_num_threads(n);
+    }
+    ~BlasThreads() {
+        if (openblas_get_num_threads() != saved_) openblas_set_num_threads(saved_);
+    }
+    BlasThreads(const BlasThreads&) = delete;
+    BlasThreads& operator=(const BlasThreads&) = delete;
+
+private:
+    int saved_;
+};
+
+// f(begin, end) over [0, n) in `threads` contiguous chunks; the first exception is rethrown.
+template <class F>
+void parallel_chunks(uint64_t n, uint32_t threads, F&& f) {
+    const uint64_t T = std::max<uint64_t>(1, std::min<uint64_t>(threads, n));
+    if (T == 1) {
+        f(uint64_t(0), n);
+        return;
+    }
+    std::exception_ptr error;
+    std::mutex m;
+    auto run = [&](uint64_t i) {
+        try {
+            f(n * i / T, n * (i + 1) / T);
+        } catch (...) {
+            std::lock_guard<std::mutex> lock(m);
+            if (!error) error = std::current_exception();
+        }
+    };
+    std::vector<std::thread> pool;
+    pool.reserve(T - 1);
+    for (uint64_t i = 1; i < T; ++i) pool.emplace_back(run, i);
+    run(0);
+    for (auto& t : pool) t.join();
+    if (error) std::rethrow_exception(error);
+}
 }  // namespace
 
-BonnBtfSource::BonnBtfSource(const std::string& path) : path_(path) {
+uint32_t dfmf_threads() {
+    if (const char* env = std::getenv("BTFZ_THREADS")) {
+        char* end = nullptr;
+        const long v = std::strtol(env, &end, 10);
+        if (end != env && *end == '\0' && v >= 1 && v <= 256) return uint32_t(v);
+    }
+    return std::max(1u, std::thread::hardware_concurrency());
+}
+
+double dfmf_sgemm_gflops(uint32_t M, uint32_t N, uint32_t K, uint32_t threads, double min_seconds) {
+    if (M == 0 || N == 0 || K == 0) throw std::runtime_error("dfmf_sgemm_gflops: empty shape");
+    if (threads == 0) threads = dfmf_threads();
+    const BlasThreads bt{int(threads)};
+    std::vector<float> A(size_t(M) * K), B(size_t(N) * K), C(size_t(M) * N);
+    for (size_t i = 0; i < A.size(); ++i) A[i] = float((i * 7919) % 1000) / 1000.f - 0.5f;
+    for (size_t i = 0; i < B.size(); ++i) B[i] = float((i * 104729) % 997) / 997.f - 0.5f;
+    auto run = [&] {
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, int(M), int(N), int(K), 1.f, A.data(), int(K), B.data(),
+                    int(K), 0.f, C.data(), int(N));
+    };
+    run();  // warm-up: thread start, packing buffers
+    for (int probe = 0; probe < 4; ++probe) {
+        const size_t r = (size_t(probe) * 131) % M, c = (size_t(probe) * 257 + 3) % N;
+        double ref = 0, mag = 0;
+        for (size_t q = 0; q < K; ++q) {
+            ref += double(A[r * K + q]) * B[c * K + q];
+            mag += std::fabs(double(A[r * K + q]) * B[c * K + q]);
+        }
+        if (std::fabs(ref - C[r * N + c]) > 1e-5 * mag + 1e-6)
+            throw std::runtime_error("dfmf_sgemm_gflops: BLAS sgemm check failed");
+    }
+    double best = 0, total = 0;
+    int reps = 0;
+    while (reps < 3 || total < min_seconds) {
+        const auto t0 = std::chrono::steady_clock::now();
+        run();
+        const double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        total += sec;
+        ++reps;
+        best = std::max(best, 2.0 * M * double(N) * K / sec / 1e9);
+    }
+    return best;
+}
+
+BonnBtfSource::BonnBtfSource(const std::string& path, const DfmfOptions& opt) : path_(path), opt_(opt) {
+    if (opt_.threads == 0) opt_.threads = dfmf_threads();
+    if (opt_.threads > 256) throw std::runtime_error(path + ": DFMF reader threads " + std::to_string(opt_.threads) + " is not 1..256");
     file_.open(path, std::ios::binary);
     if (!file_) throw std::runtime_error(path + ": cannot open file");
     file_.seekg(0, std::ios::end);
@@ -260,14 +360,20 @@ void BonnBtfSource::to_rgb(const float c[3], uint32_t l, float rgb[3]) const {
     }
 }
 
-template <class Pairs>
-void BonnBtfSource::decode(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const Pairs& pairs, float* out) const {
+uint64_t BonnBtfSource::multiply_adds() const {
+    uint64_t n = 0;
+    for (const auto& c : h_.channels) n += uint64_t(c.k) * c.rows * c.cols;
+    return n;
+}
+
+// The former path: per value a dot product over the k components, in double.
+void BonnBtfSource::decode_scalar(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const std::vector<uint32_t>& rows,
+                                  float* out) const {
     const uint32_t W = h_.width, H = h_.height, nL = uint32_t(h_.lights.size());
     const int64_t cx0 = std::clamp<int64_t>(x0, 0, W - 1), cx1 = std::clamp<int64_t>(x0 + int64_t(w) - 1, 0, W - 1);
     const uint32_t span = uint32_t(cx1 - cx0 + 1);
-    const size_t np = pairs.size(), plane = size_t(w) * h;
+    const size_t np = rows.size(), plane = size_t(w) * h;
     std::vector<float> sxv[3];
-    std::vector<float> vals(3 * np);
     for (uint32_t ty = 0; ty < h; ++ty) {
         const uint32_t cy = uint32_t(std::clamp<int64_t>(y0 + ty, 0, H - 1));
         for (int c = 0; c < 3; ++c) {
@@ -277,45 +383,122 @@ void BonnBtfSource::decode(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const
         for (uint32_t tx = 0; tx < w; ++tx) {
             const uint32_t i = uint32_t(std::clamp<int64_t>(x0 + tx, 0, W - 1) - cx0);
             for (size_t p = 0; p < np; ++p) {
-                const uint32_t l = pairs[p].first, v = pairs[p].second;
                 float c3[3];
                 for (int c = 0; c < 3; ++c) {
                     const uint32_t k = h_.channels[c].k;
-                    const float* u = u_[c].data() + (uint64_t(v) * nL + l) * k;
+                    const float* u = u_[c].data() + uint64_t(rows[p]) * k;
                     const float* s = sxv[c].data() + size_t(i) * k;
                     double acc = 0;
                     for (uint32_t q = 0; q < k; ++q) acc += double(u[q]) * s[q];
                     c3[c] = float(acc);
                 }
                 float rgb[3];
-                to_rgb(c3, l, rgb);
+                to_rgb(c3, rows[p] % nL, rgb);
                 for (int c = 0; c < 3; ++c) out[(size_t(c) * np + p) * plane + size_t(ty) * w + tx] = rgb[c];
             }
         }
     }
 }
 
+// Texels are taken in tiles of consecutive region indices t = ty * w + tx (so a tile's output columns
+// are contiguous in every row of out). Per tile and channel the SxV rows of its (edge-clamped) texels
+// are gathered into S (tile x k) and one product C = U_rows * S^T is written straight into out; the
+// colour model and cosine flag are then undone per value, in parallel over the pairs.
+void BonnBtfSource::decode_gemm(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const std::vector<uint32_t>& rows,
+                                float* out) const {
+    const uint32_t W = h_.width, H = h_.height, nL = uint32_t(h_.lights.size());
+    const uint64_t np = rows.size(), plane = uint64_t(w) * h;
+    if (np == 0 || plane == 0) return;
+    if (plane > uint64_t(INT32_MAX) || np > uint64_t(INT32_MAX))
+        throw std::runtime_error(path_ + ": region of " + std::to_string(plane) + " texels is too large for one read");
+    const uint64_t all_rows = uint64_t(nL) * h_.views.size();
+    bool identity = np == all_rows;
+    for (uint64_t p = 0; identity && p < np; ++p) identity = rows[p] == p;
+    uint32_t kmax = 0;
+    for (const auto& ch : h_.channels) kmax = std::max(kmax, ch.k);
+    // S of a tile: at most 4 MiB of floats per channel, at least one texel.
+    const uint64_t tile = std::clamp<uint64_t>(opt_.tile_texels ? opt_.tile_texels : (uint64_t(1) << 20) / kmax, 1, plane);
+    const BlasThreads bt{int(opt_.threads)};
+    const bool linear = h_.colour_model == 0 && !h_.cosine_flag;
+
+    for (uint64_t t0 = 0; t0 < plane; t0 += tile) {
+        const uint64_t nt = std::min(tile, plane - t0);
+        for (int c = 0; c < 3; ++c) {
+            const uint32_t k = h_.channels[c].k;
+            s_.resize(nt * k);
+            // Gather: one file read per region row the tile touches.
+            for (uint64_t t = t0; t < t0 + nt;) {
+                const uint32_t ty = uint32_t(t / w), ta = uint32_t(t % w);
+                const uint32_t tb = uint32_t(std::min<uint64_t>(w, ta + (t0 + nt - t)));  // [ta, tb) of this row
+                const uint32_t cy = uint32_t(std::clamp<int64_t>(y0 + ty, 0, H - 1));
+                const int64_t ca = std::clamp<int64_t>(x0 + ta, 0, W - 1), cb = std::clamp<int64_t>(x0 + tb - 1, 0, W - 1);
+                const uint32_t span = uint32_t(cb - ca + 1);
+                row_.resize(size_t(span) * k);
+                read_sxv(c, uint32_t(ca), cy, span, row_.data());
+                for (uint32_t tx = ta; tx < tb; ++tx) {
+                    const uint64_t i = uint64_t(std::clamp<int64_t>(x0 + tx, 0, W - 1) - ca);
+                    std::copy_n(row_.data() + i * k, k, s_.data() + (t - t0 + (tx - ta)) * k);
+                }
+                t += tb - ta;
+            }
+            const float* A = u_[c].data();
+            if (!identity) {
+                ug_.resize(np * k);
+                for (uint64_t p = 0; p < np; ++p) std::copy_n(u_[c].data() + uint64_t(rows[p]) * k, k, ug_.data() + p * k);
+                A = ug_.data();
+            }
+            float* C = out + uint64_t(c) * np * plane + t0;
+            cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, int(np), int(nt), int(k), 1.f, A, int(k), s_.data(),
+                        int(k), 0.f, C, int(plane));
+        }
+        if (linear) continue;
+        parallel_chunks(np, opt_.threads, [&](uint64_t pa, uint64_t pb) {
+            for (uint64_t p = pa; p < pb; ++p) {
+                const uint32_t l = rows[p] % nL;
+                float* r0 = out + p * plane + t0;
+                float* r1 = r0 + np * plane;
+                float* r2 = r1 + np * plane;
+                for (uint64_t t = 0; t < nt; ++t) {
+                    const float c3[3] = {r0[t], r1[t], r2[t]};
+                    float rgb[3];
+                    to_rgb(c3, l, rgb);
+                    r0[t] = rgb[0];
+                    r1[t] = rgb[1];
+                    r2[t] = rgb[2];
+                }
+            }
+        });
+    }
+}
+
+void BonnBtfSource::decode(int64_t x0, int64_t y0, uint32_t w, uint32_t h, const std::vector<uint32_t>& rows,
+                           float* out) const {
+    if (opt_.decode == DfmfDecode::scalar) decode_scalar(x0, y0, w, h, rows, out);
+    else decode_gemm(x0, y0, w, h, rows, out);
+}
+
 void BonnBtfSource::read_rgb(int64_t x0, int64_t y0, uint32_t w, uint32_t h, float* out) const {
     const uint32_t nL = uint32_t(h_.lights.size()), nV = uint32_t(h_.views.size());
-    // Pair order v-major then l matches out[(((c * nV + v) * nL + l) * h + ty) * w + tx].
-    std::vector<std::pair<uint32_t, uint32_t>> pairs;
-    pairs.reserve(size_t(nL) * nV);
-    for (uint32_t v = 0; v < nV; ++v)
-        for (uint32_t l = 0; l < nL; ++l) pairs.emplace_back(l, v);
-    decode(x0, y0, w, h, pairs, out);
+    // U row v * nL + l, in order, matches out[(((c * nV + v) * nL + l) * h + ty) * w + tx].
+    std::vector<uint32_t> rows(size_t(nL) * nV);
+    for (size_t r = 0; r < rows.size(); ++r) rows[r] = uint32_t(r);
+    decode(x0, y0, w, h, rows, out);
 }
 
 void BonnBtfSource::read_image(uint32_t l, uint32_t v, float* out) const {
     if (l >= h_.lights.size() || v >= h_.views.size())
         throw std::runtime_error(path_ + ": light " + std::to_string(l) + " / view " + std::to_string(v) + " out of range");
-    const std::vector<std::pair<uint32_t, uint32_t>> pairs{{l, v}};
-    // Row by row: each row needs only its SxV rows.
-    std::vector<float> row(size_t(3) * h_.width);
-    for (uint32_t y = 0; y < h_.height; ++y) {
-        decode(0, y, h_.width, 1, pairs, row.data());
+    const std::vector<uint32_t> rows{uint32_t(v * h_.lights.size() + l)};
+    // Bands of image rows: each band needs only its SxV rows, and with one pair the output layout
+    // out[(c * height + y) * width + x] is the region layout of the band.
+    const uint32_t band = std::max<uint32_t>(1, std::min<uint32_t>(h_.height, 256 * 1024 / h_.width));
+    std::vector<float> buf(size_t(3) * band * h_.width);
+    for (uint32_t y = 0; y < h_.height; y += band) {
+        const uint32_t bh = std::min(band, h_.height - y);
+        const size_t n = size_t(bh) * h_.width;
+        decode(0, y, h_.width, bh, rows, buf.data());
         for (int c = 0; c < 3; ++c)
-            std::copy(row.begin() + size_t(c) * h_.width, row.begin() + size_t(c + 1) * h_.width,
-                      out + (size_t(c) * h_.height + y) * h_.width);
+            std::copy_n(buf.data() + size_t(c) * n, n, out + (size_t(c) * h_.height + y) * h_.width);
     }
 }
 

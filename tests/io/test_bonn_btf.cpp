@@ -2,7 +2,10 @@
 // size and header version, and its rejection of malformed files.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <thread>
 
 #include "btfz/colour.hpp"
 #include "btfz/io/bonn_btf.hpp"
@@ -211,4 +214,164 @@ TEST_CASE("DFMF: corrupted bytes never crash the reader", "[io][dfmf][bad]") {
         }
     }
     CHECK(rejected > 100);
+}
+
+// ---- The matrix-product reader (DfmfDecode::gemm) against the scalar path -------------------------
+
+namespace {
+// A random DFMF file: factors uniform in [-1, 1] (U) and [0, 1] (SxV), a different k per channel.
+DfmfFile random_file(uint32_t seed, int32_t model, uint32_t W, uint32_t H, const uint32_t k[3], const uint8_t sizes[3]) {
+    uint32_t rng = seed * 2654435761u + 1;
+    auto uni = [&] { rng = rng * 1664525u + 1013904223u; return double(rng >> 8) / double(1u << 24); };
+    DfmfFile f;
+    f.colour_model = model;
+    f.width = W;
+    f.height = H;
+    for (uint32_t i = 0; i < 4; ++i) f.lights.push_back({0.2f * float(i), 0.7f * float(i) - 1.f});
+    for (uint32_t i = 0; i < 3; ++i) f.views.push_back({0.25f * float(i), 1.1f * float(i) - 2.f});
+    const uint32_t rows = 12;
+    for (int c = 0; c < 3; ++c) {
+        btfz_test::DfmfChannel ch;
+        ch.scalar_size = sizes[c];
+        ch.k = k[c];
+        // Scaled by 1/k so the values (and the log models' exponents) stay of order 1.
+        for (uint32_t i = 0; i < rows * ch.k; ++i) ch.U.push_back((2 * uni() - 1) / std::sqrt(double(ch.k)));
+        for (uint32_t i = 0; i < W * H * ch.k; ++i) ch.SxV.push_back(uni() / std::sqrt(double(ch.k)));
+        f.channels.push_back(ch);
+    }
+    return f;
+}
+
+// How far a float product may stray from the exact value: float accumulation of k terms is off by
+// at most about sqrt(k) (random rounding) to k (worst case) units of 6e-8 of sum_q |u_q s_q|.
+double channel_tolerance(const DfmfFile& f, int c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) {
+    const btfz_test::DfmfChannel& ch = f.channels[c];
+    double mag = 0;
+    for (uint32_t q = 0; q < ch.k; ++q)
+        mag += std::abs(DfmfFile::stored(ch.U[(size_t(v) * f.lights.size() + l) * ch.k + q], ch.scalar_size) *
+                        DfmfFile::stored(ch.SxV[(size_t(y) * f.width + x) * ch.k + q], ch.scalar_size));
+    return 1.2e-7 * std::sqrt(double(ch.k)) * mag + 1e-12;
+}
+
+// The value of channel j of rgb and its tolerance, for colour models 0 (identity), 4 (a sum of three
+// channels) and 12 (exp per channel), with the cosine flag.
+void expected_with_tolerance(const DfmfFile& f, uint32_t x, uint32_t y, uint32_t l, uint32_t v, double e[3], double tol[3]) {
+    expected_rgb(f, x, y, l, v, e);
+    double tc[3];
+    for (int c = 0; c < 3; ++c) tc[c] = channel_tolerance(f, c, x, y, l, v);
+    for (int j = 0; j < 3; ++j) {
+        if (f.colour_model == 0) tol[j] = tc[j];
+        else if (f.colour_model == 4) tol[j] = tc[0] + tc[1] + tc[2];
+        else tol[j] = (e[j] + 1e-5) * tc[j] * 1.01;  // 12: d(exp c) = exp(c) dc
+        if (f.cosine_flag) tol[j] /= std::cos(double(f.lights[l].theta));
+        tol[j] += 2.4e-7 * std::abs(e[j]);  // the result's own float rounding
+    }
+}
+
+struct Region {
+    int64_t x0, y0;
+    uint32_t w, h;
+};
+
+std::vector<float> read_region(const Source& s, const Region& r) {
+    std::vector<float> out(size_t(3) * r.w * r.h * s.lights().size() * s.views().size());
+    s.read_rgb(r.x0, r.y0, r.w, r.h, out.data());
+    return out;
+}
+}  // namespace
+
+TEST_CASE("DFMF: matrix-product reader equals the factor products to float rounding", "[io][dfmf][gemm]") {
+    const auto dir = btfz_test::scratch("dfmf_gemm");
+    struct Case {
+        int32_t model;
+        uint32_t cosine;
+        uint32_t k[3];
+        uint8_t sizes[3];
+    };
+    const Case cases[] = {
+        {0, 0, {12, 12, 12}, {4, 4, 4}},  // full rank: k = lights x views
+        {0, 1, {7, 1, 30}, {2, 4, 8}},    // k above the row count, one component, every scalar size
+        {4, 0, {5, 9, 3}, {4, 8, 2}},
+        {12, 1, {20, 16, 11}, {4, 4, 4}},
+    };
+    // Regions that stick out on every side, one texel, and whole rows (the statistics pass's reads).
+    const Region regions[] = {{-3, -2, 9, 6}, {4, 5, 5, 4}, {6, 0, 1, 1}, {0, 0, 11, 7}, {-1, 3, 13, 2}};
+    uint32_t seed = 1;
+    for (const Case& cs : cases) {
+        INFO("colour model " << cs.model << ", cosine " << cs.cosine << ", k " << cs.k[0] << "," << cs.k[1] << "," << cs.k[2]);
+        DfmfFile f = random_file(seed++, cs.model, 11, 7, cs.k, cs.sizes);
+        f.cosine_flag = cs.cosine;
+        const std::string path = (dir / ("r" + std::to_string(seed) + ".btf")).string();
+        btfz_test::write_bytes(path, f.bytes());
+        const BonnBtfSource scalar(path, {DfmfDecode::scalar, 1, 0});
+        const BonnBtfSource one(path, {DfmfDecode::gemm, 1, 0});
+        const BonnBtfSource two(path, {DfmfDecode::gemm, 2, 0});
+        const BonnBtfSource tiled(path, {DfmfDecode::gemm, 2, 5});  // tiles of 5 texels: tiles cut region rows
+        CHECK(one.multiply_adds() == uint64_t(cs.k[0] + cs.k[1] + cs.k[2]) * 12 * 77);
+        const uint32_t nL = 4, nV = 3;
+        for (const Region& r : regions) {
+            INFO("region " << r.x0 << "," << r.y0 << " " << r.w << "x" << r.h);
+            const auto ref = read_region(scalar, r), a = read_region(one, r), b = read_region(two, r),
+                       t = read_region(tiled, r);
+            // The thread count does not change a value; neither does the tiling much (another BLAS shape).
+            CHECK(a == b);
+            size_t bad = 0, bad_scalar = 0, bad_tiled = 0;
+            for (int c = 0; c < 3; ++c)
+                for (uint32_t v = 0; v < nV; ++v)
+                    for (uint32_t l = 0; l < nL; ++l)
+                        for (uint32_t ty = 0; ty < r.h; ++ty)
+                            for (uint32_t tx = 0; tx < r.w; ++tx) {
+                                const uint32_t x = uint32_t(std::clamp<int64_t>(r.x0 + tx, 0, 10));
+                                const uint32_t y = uint32_t(std::clamp<int64_t>(r.y0 + ty, 0, 6));
+                                double e[3], tol[3];
+                                expected_with_tolerance(f, x, y, l, v, e, tol);
+                                const size_t i = (((c * nV + v) * nL + l) * r.h + ty) * r.w + tx;
+                                bad += std::abs(a[i] - e[c]) > tol[c];
+                                bad_tiled += std::abs(t[i] - e[c]) > tol[c];
+                                // The scalar path accumulates in double: closer than the bound, and the
+                                // two paths differ by at most both bounds.
+                                bad_scalar += std::abs(ref[i] - e[c]) > tol[c] || std::abs(double(a[i]) - ref[i]) > 2 * tol[c];
+                            }
+            CHECK(bad == 0);
+            CHECK(bad_tiled == 0);
+            CHECK(bad_scalar == 0);
+        }
+        // One pair's image: the same values as the full read.
+        std::vector<float> img(3 * 77), img_scalar(3 * 77);
+        one.read_image(3, 2, img.data());
+        scalar.read_image(3, 2, img_scalar.data());
+        const auto whole = read_region(one, {0, 0, 11, 7});
+        size_t bad = 0;
+        for (int c = 0; c < 3; ++c)
+            for (uint32_t t = 0; t < 77; ++t) {
+                const float w = whole[((c * nV + 2) * nL + 3) * 77 + t];
+                bad += std::abs(img[c * 77 + t] - w) > 1e-6f * (1 + std::abs(w));
+                bad += std::abs(img_scalar[c * 77 + t] - w) > 1e-5f * (1 + std::abs(w));
+            }
+        CHECK(bad == 0);
+    }
+}
+
+TEST_CASE("DFMF: reader threads follow BTFZ_THREADS", "[io][dfmf][gemm]") {
+    const char* old = std::getenv("BTFZ_THREADS");
+    const std::string saved = old ? old : "";
+    setenv("BTFZ_THREADS", "3", 1);
+    CHECK(dfmf_threads() == 3);
+    const auto dir = btfz_test::scratch("dfmf_threads");
+    btfz_test::write_bytes(dir / "t.btf", small_file(0, 4, 4, 4).bytes());
+    CHECK(BonnBtfSource((dir / "t.btf").string()).options().threads == 3);
+    CHECK(BonnBtfSource((dir / "t.btf").string(), {DfmfDecode::gemm, 1, 0}).options().threads == 1);
+    setenv("BTFZ_THREADS", "zero", 1);
+    CHECK(dfmf_threads() >= 1);
+    CHECK(dfmf_threads() == std::max(1u, std::thread::hardware_concurrency()));
+    if (old) setenv("BTFZ_THREADS", saved.c_str(), 1);
+    else unsetenv("BTFZ_THREADS");
+    CHECK_THROWS_WITH(BonnBtfSource((dir / "t.btf").string(), {DfmfDecode::gemm, 300, 0}),
+                      Catch::Contains("t.btf") && Catch::Contains("threads 300"));
+}
+
+TEST_CASE("DFMF: the sgemm ceiling measurement", "[io][dfmf][gemm]") {
+    const double g = dfmf_sgemm_gflops(64, 48, 80, 1, 0.01);
+    CHECK(g > 0.1);
+    CHECK_THROWS_WITH(dfmf_sgemm_gflops(0, 4, 4), Catch::Contains("empty shape"));
 }
