@@ -80,6 +80,32 @@ if(BTFZ_VULKAN)
   add_library(btfz::engine ALIAS btfz_engine)
 endif()
 
+# The Python module (python/, import btfz): on by default at the top level when Python 3 with its
+# development files and pybind11 are found. Debian's /usr/bin/python3 is preferred (a pyenv
+# python3 on PATH usually lacks numpy); set Python3_EXECUTABLE to choose another.
+set(_btfz_python_default OFF)
+if(BTFZ_TOP_LEVEL AND (NOT DEFINED BTFZ_PYTHON OR BTFZ_PYTHON))
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development QUIET)
+  if(Python3_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
+  if(Python3_FOUND AND pybind11_FOUND)
+    set(_btfz_python_default ON)
+  endif()
+endif()
+option(BTFZ_PYTHON "Build the Python module (needs pybind11 and Python 3 development files)" ${_btfz_python_default})
+if(BTFZ_PYTHON)
+  if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "BTFZ_PYTHON is ON but Python 3 (Interpreter, Development) or pybind11 was not found "
+                        "(Debian: python3-dev python3-pybind11); configure with -DBTFZ_PYTHON=OFF to build without it")
+  endif()
+  message(STATUS "btfz Python module: ${Python3_EXECUTABLE} (${Python3_VERSION}), pybind11 ${pybind11_VERSION}")
+  add_subdirectory(python)
+endif()
+
 # After the Vulkan block: examples/vulkan_decode needs Vulkan and glslangValidator.
 if(BTFZ_EXAMPLES)
   add_subdirectory(examples)

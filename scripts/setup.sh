@@ -9,7 +9,8 @@ if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
 PKGS=(build-essential cmake ninja-build pkg-config
       mesa-vulkan-drivers libvulkan-dev vulkan-tools vulkan-validationlayers glslang-tools
       libglm-dev libopenexr-dev libzstd-dev catch2 python3-jsonschema
-      libopenblas-dev libeigen3-dev libpng-dev)
+      libopenblas-dev libeigen3-dev libpng-dev
+      python3-pybind11 python3-dev python3-numpy python3-pytest)
 missing=()
 for p in "${PKGS[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
