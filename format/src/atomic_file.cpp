@@ -54,56 +54,100 @@ void remove_stale_temps(const std::string& path) {
 void remove_stale_temps(const std::string&) {}
 #endif
 
-void write_file_atomic(const std::string& path, const std::vector<uint8_t>& bytes) {
+AtomicFile::AtomicFile(const std::string& path) : path_(path) {
     static std::atomic<unsigned> counter{0};
 #ifdef BTFZ_POSIX_IO
     // A name taken already (a temporary left by an earlier process with this PID) moves on to the next.
-    std::string tmp;
-    int fd = -1;
-    for (int tries = 0; fd < 0 && tries < 100; ++tries) {
-        tmp = path + ".tmp-" + std::to_string(getpid()) + "-" + std::to_string(counter++);
-        fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
-        if (fd < 0 && errno != EEXIST) break;
+    for (int tries = 0; fd_ < 0 && tries < 100; ++tries) {
+        tmp_ = path + ".tmp-" + std::to_string(getpid()) + "-" + std::to_string(counter++);
+        fd_ = ::open(tmp_.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+        if (fd_ < 0 && errno != EEXIST) break;
     }
-    if (fd < 0) throw IoError("cannot create " + tmp + ": " + std::strerror(errno));
-    size_t done = 0;
-    while (done < bytes.size()) {
-        const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) {
-            const std::string why = std::strerror(errno);
-            ::close(fd);
-            ::unlink(tmp.c_str());
-            throw IoError("cannot write " + tmp + ": " + why);
-        }
-        done += size_t(n);
-    }
-    if (::fsync(fd) != 0 || ::close(fd) != 0) {
-        const std::string why = std::strerror(errno);
-        ::unlink(tmp.c_str());
-        throw IoError("cannot flush " + tmp + ": " + why);
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        const std::string why = std::strerror(errno);
-        ::unlink(tmp.c_str());
-        throw IoError("cannot rename " + tmp + " to " + path + ": " + why);
-    }
-    remove_stale_temps(path);
+    if (fd_ < 0) throw IoError("cannot create " + tmp_ + ": " + std::strerror(errno));
 #else
-    const std::string tmp = path + ".tmp-" + std::to_string(counter++);
-    FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw IoError("cannot create " + tmp);
-    const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    if (std::fclose(f) != 0 || !ok) {
-        std::remove(tmp.c_str());
-        throw IoError("cannot write " + tmp);
+    tmp_ = path + ".tmp-" + std::to_string(counter++);
+    file_ = std::fopen(tmp_.c_str(), "wb");
+    if (!file_) throw IoError("cannot create " + tmp_);
+#endif
+}
+
+AtomicFile::~AtomicFile() {
+    if (!done_) discard();
+}
+
+void AtomicFile::discard() noexcept {
+#ifdef BTFZ_POSIX_IO
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+#else
+    if (file_) std::fclose(file_);
+    file_ = nullptr;
+#endif
+    std::remove(tmp_.c_str());
+    done_ = true;
+}
+
+void AtomicFile::write_at(uint64_t offset, const uint8_t* data, size_t n) {
+    if (done_) throw IoError("cannot write " + tmp_ + ": the file is closed already");
+#ifdef BTFZ_POSIX_IO
+    size_t written = 0;
+    while (written < n) {
+        const ssize_t k = ::pwrite(fd_, data + written, n - written, off_t(offset + written));
+        if (k < 0 && errno == EINTR) continue;
+        if (k <= 0) {
+            const std::string why = k < 0 ? std::strerror(errno) : "no space written";
+            discard();
+            throw IoError("cannot write " + tmp_ + " at offset " + std::to_string(offset + written) + ": " + why);
+        }
+        written += size_t(k);
     }
-    std::remove(path.c_str());  // Windows rename does not replace
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        throw IoError("cannot rename " + tmp + " to " + path);
+#else
+    if (std::fseek(file_, long(offset), SEEK_SET) != 0 || std::fwrite(data, 1, n, file_) != n) {
+        discard();
+        throw IoError("cannot write " + tmp_ + " at offset " + std::to_string(offset));
     }
 #endif
+}
+
+void AtomicFile::commit() {
+    if (done_) throw IoError("cannot commit " + tmp_ + ": the file is closed already");
+#ifdef BTFZ_POSIX_IO
+    const int fd = fd_;
+    fd_ = -1;
+    const bool synced = ::fsync(fd) == 0;
+    std::string why = synced ? "" : std::strerror(errno);
+    if (::close(fd) != 0 && synced) why = std::strerror(errno);
+    if (!why.empty()) {
+        discard();
+        throw IoError("cannot flush " + tmp_ + ": " + why);
+    }
+    if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+        const std::string why = std::strerror(errno);
+        discard();
+        throw IoError("cannot rename " + tmp_ + " to " + path_ + ": " + why);
+    }
+    done_ = true;
+    remove_stale_temps(path_);
+#else
+    std::FILE* f = file_;
+    file_ = nullptr;
+    if (std::fclose(f) != 0) {
+        discard();
+        throw IoError("cannot write " + tmp_);
+    }
+    std::remove(path_.c_str());  // Windows rename does not replace
+    if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
+        discard();
+        throw IoError("cannot rename " + tmp_ + " to " + path_);
+    }
+    done_ = true;
+#endif
+}
+
+void write_file_atomic(const std::string& path, const std::vector<uint8_t>& bytes) {
+    AtomicFile f(path);
+    if (!bytes.empty()) f.write_at(0, bytes.data(), bytes.size());
+    f.commit();
 }
 
 }  // namespace btfz

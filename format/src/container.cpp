@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "bytes.hpp"
+#include "chunk_writer.hpp"
 #include "crc32c.hpp"
 
 namespace btfz {
@@ -23,57 +24,81 @@ void seal_header(std::vector<uint8_t>& f) {
 }
 }  // namespace
 
-std::vector<uint8_t> assemble(const std::vector<RawChunk>& chunks, const AssembleOptions& opt) {
+namespace detail {
+
+ChunkWriter::ChunkWriter(SinkWrite sink, uint64_t chunk_count, const AssembleOptions& opt)
+    : sink_(std::move(sink)), count_(chunk_count), opt_(opt) {
     using namespace layout;
-    struct Stored {
-        std::vector<uint8_t> zbytes;  // empty: stored raw
-        bool z = false;
-    };
-    std::vector<Stored> stored(chunks.size());
-    for (size_t i = 0; i < chunks.size(); ++i) {
-        const auto& c = chunks[i];
-        if (!opt.compress || !c.may_compress || c.payload.size() < 64) continue;
-        std::vector<uint8_t> z(ZSTD_compressBound(c.payload.size()));
-        const size_t n = ZSTD_compress(z.data(), z.size(), c.payload.data(), c.payload.size(), opt.zstd_level);
-        if (ZSTD_isError(n)) throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(n));
-        if (n >= c.payload.size()) continue;  // zstd did not help: store raw
-        z.resize(n);
-        stored[i].zbytes = std::move(z);
-        stored[i].z = true;
+    if (chunk_count > 0xFFFFFFFFu) throw std::invalid_argument("btfz writer: more than 2^32 - 1 chunks");
+    entries_.reserve(size_t(chunk_count) * kEntryBytes);
+    // Header and index are written by finish(); until then zeros hold their place.
+    end_ = kHeaderBytes + chunk_count * kEntryBytes;
+    const std::vector<uint8_t> zeros(size_t(end_), 0);
+    sink_(0, zeros.data(), zeros.size());
+}
+
+ChunkWriter::~ChunkWriter() { ZSTD_freeCCtx(zctx_); }
+
+void ChunkWriter::add(const RawChunk& c) {
+    using namespace layout;
+    if (added() >= count_) throw std::logic_error("btfz writer: more chunks than the " + std::to_string(count_) + " announced");
+    const uint8_t* data = c.payload.data();
+    size_t n = c.payload.size();
+    bool z = false;
+    if (opt_.compress && c.may_compress && c.payload.size() >= 64) {
+        if (!zctx_ && !(zctx_ = ZSTD_createCCtx())) throw std::runtime_error("zstd: cannot create a compression context");
+        zbuf_.resize(ZSTD_compressBound(c.payload.size()));
+        const size_t k = ZSTD_compressCCtx(zctx_, zbuf_.data(), zbuf_.size(), c.payload.data(), c.payload.size(), opt_.zstd_level);
+        if (ZSTD_isError(k)) throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(k));
+        if (k < c.payload.size()) {  // else zstd did not help: store raw
+            data = zbuf_.data();
+            n = k;
+            z = true;
+        }
     }
-    const uint64_t index_offset = kHeaderBytes;
-    uint64_t pos = align_up(index_offset + uint64_t(chunks.size()) * kEntryBytes);
-    std::vector<uint64_t> offsets(chunks.size());
-    uint64_t end = index_offset + uint64_t(chunks.size()) * kEntryBytes;
-    for (size_t i = 0; i < chunks.size(); ++i) {
-        const uint64_t n = stored[i].z ? stored[i].zbytes.size() : chunks[i].payload.size();
-        offsets[i] = pos;
-        end = pos + n;
-        pos = align_up(end);
-    }
-    std::vector<uint8_t> f(size_t(end), 0);
-    std::memcpy(&f[header::identifier], kIdentifier, sizeof kIdentifier);
-    bytes::set_u16(&f[header::version_major], kVersionMajor);
-    bytes::set_u16(&f[header::version_minor], opt.minor);
-    bytes::set_u32(&f[header::kind], opt.kind);
-    bytes::set_u64(&f[header::file_bytes], end);
-    bytes::set_u64(&f[header::index_offset], index_offset);
-    bytes::set_u32(&f[header::chunk_count], uint32_t(chunks.size()));
-    for (size_t i = 0; i < chunks.size(); ++i) {
-        const auto& c = chunks[i];
-        const std::vector<uint8_t>& data = stored[i].z ? stored[i].zbytes : c.payload;
-        uint8_t* e = &f[size_t(index_offset + i * kEntryBytes)];
-        bytes::set_u32(e + entry::type, c.type);
-        e[entry::channel] = c.channel;
-        e[entry::compression] = stored[i].z ? kCompressionZstd : kCompressionNone;
-        bytes::set_u32(e + entry::tile, c.tile);
-        bytes::set_u32(e + entry::checksum, crc32c(data.data(), data.size()));
-        bytes::set_u64(e + entry::offset, offsets[i]);
-        bytes::set_u64(e + entry::stored_bytes, data.size());
-        bytes::set_u64(e + entry::uncompressed_bytes, c.payload.size());
-        if (!data.empty()) std::memcpy(&f[size_t(offsets[i])], data.data(), data.size());
-    }
-    seal_header(f);
+    const uint64_t pos = align_up(end_);
+    static const uint8_t zeros[kAlignment] = {};
+    if (pos > end_) sink_(end_, zeros, size_t(pos - end_));
+    if (n) sink_(pos, data, n);
+    end_ = pos + n;
+    const size_t at = entries_.size();
+    entries_.resize(at + kEntryBytes, 0);
+    uint8_t* e = &entries_[at];
+    bytes::set_u32(e + entry::type, c.type);
+    e[entry::channel] = c.channel;
+    e[entry::compression] = z ? kCompressionZstd : kCompressionNone;
+    bytes::set_u32(e + entry::tile, c.tile);
+    bytes::set_u32(e + entry::checksum, crc32c(data, n));
+    bytes::set_u64(e + entry::offset, pos);
+    bytes::set_u64(e + entry::stored_bytes, n);
+    bytes::set_u64(e + entry::uncompressed_bytes, c.payload.size());
+}
+
+void ChunkWriter::finish() {
+    using namespace layout;
+    if (added() != count_)
+        throw std::logic_error("btfz writer: " + std::to_string(added()) + " of " + std::to_string(count_) + " chunks written");
+    if (!entries_.empty()) sink_(kHeaderBytes, entries_.data(), entries_.size());
+    uint8_t h[kHeaderBytes] = {};
+    std::memcpy(&h[header::identifier], kIdentifier, sizeof kIdentifier);
+    bytes::set_u16(&h[header::version_major], kVersionMajor);
+    bytes::set_u16(&h[header::version_minor], opt_.minor);
+    bytes::set_u32(&h[header::kind], opt_.kind);
+    bytes::set_u64(&h[header::file_bytes], end_);
+    bytes::set_u64(&h[header::index_offset], kHeaderBytes);
+    bytes::set_u32(&h[header::chunk_count], uint32_t(count_));
+    bytes::set_u32(&h[header::index_checksum], crc32c(entries_.data(), entries_.size()));
+    bytes::set_u32(&h[header::header_checksum], crc32c(h, header::header_checksum));
+    sink_(0, h, sizeof h);
+}
+
+}  // namespace detail
+
+std::vector<uint8_t> assemble(const std::vector<RawChunk>& chunks, const AssembleOptions& opt) {
+    std::vector<uint8_t> f;
+    detail::ChunkWriter w(detail::memory_sink(f), chunks.size(), opt);
+    for (const RawChunk& c : chunks) w.add(c);
+    w.finish();
     return f;
 }
 

@@ -10,6 +10,7 @@
 #include "btfz/reader.hpp"
 #include "bytes.hpp"
 #include "layered.hpp"
+#include "material_writer.hpp"
 #include "tiling.hpp"
 
 namespace btfz {
@@ -25,38 +26,6 @@ void check_ensemble(const Ensemble& e, const Shape& s, uint32_t K, char name) {
     for (int j = 0; j < 4; ++j)
         if (e.mode[j].size() != uint64_t(K) * s.dim(j) * s.dim(j))
             bad(std::string("channel ") + name + ": ensemble mode " + std::to_string(j + 1) + " has the wrong size");
-}
-
-// Everything the spec requires of a material that a writer can know; the reader checks it again.
-void check_material(const Material& m, const WriteOptions& opt) {
-    if (!m.width || !m.height || !m.m1 || !m.m2) bad("width, height and patch size must be positive");
-    if (m.lights.empty() || m.views.empty()) bad("direction tables must not be empty");
-    const Shape s = m.shape();
-    if (s.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be < 2^24 (three-byte locations)");
-    if (m.K == 0 || m.K > kMaxK) bad("K must be 1..256");
-    if (m.channels.empty() || m.channels.size() > kMaxChannels) bad("1..3 channels");
-    if (opt.tile_patches_x == 0 || opt.tile_patches_y == 0) bad("tile size must be positive");
-    if (m.pre.normalize && (m.pre.mean.size() != uint64_t(s.nL) * s.nV || m.pre.stddev.size() != uint64_t(s.nL) * s.nV))
-        bad("normalisation needs nL*nV means and standard deviations");
-    const uint32_t P = m.patch_count();
-    for (size_t c = 0; c < m.channels.size(); ++c) {
-        const SparseChannel& ch = m.channels[c];
-        if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
-        for (size_t d = 0; d < c; ++d)
-            if (m.channels[d].name == ch.name) bad("channel names must be distinct");
-        if (ch.tau > kMaxTau || ch.tau > s.size()) bad("tau must be <= 65535 and <= m1*m2*nL*nV");
-        if (opt.external_ensemble.empty()) check_ensemble(ch.ensemble, s, m.K, ch.name);
-        if (ch.membership.size() != P || ch.counts.size() != P) bad("membership and counts need one entry per patch");
-        uint64_t n = 0;
-        for (uint32_t p = 0; p < P; ++p) {
-            if (ch.membership[p] >= m.K) bad("membership must be < K");
-            if (ch.counts[p] > ch.tau) bad("a count exceeds tau");
-            n += ch.counts[p];
-        }
-        if (ch.locations.size() != n || ch.values.size() != n) bad("locations and values need sum(counts) entries");
-        for (uint32_t l : ch.locations)
-            if (l >= s.size()) bad("a location is >= m1*m2*nL*nV");
-    }
 }
 
 std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt) {
@@ -122,8 +91,54 @@ void check_external(const Material& m, const EnsembleSet& e) {
 }
 }  // namespace
 
-std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt) {
-    check_material(m, opt);
+
+namespace detail {
+
+void writer_error(const std::string& what) { bad(what); }
+
+uint16_t material_minor(const WriteOptions& opt) {
+    return opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
+}
+
+// Everything the spec requires of a material that a writer can know; the reader checks it again.
+void check_material_header(const Material& m, const WriteOptions& opt) {
+    if (!m.width || !m.height || !m.m1 || !m.m2) bad("width, height and patch size must be positive");
+    if (m.lights.empty() || m.views.empty()) bad("direction tables must not be empty");
+    const Shape s = m.shape();
+    if (s.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be < 2^24 (three-byte locations)");
+    if (m.K == 0 || m.K > kMaxK) bad("K must be 1..256");
+    if (m.channels.empty() || m.channels.size() > kMaxChannels) bad("1..3 channels");
+    if (opt.tile_patches_x == 0 || opt.tile_patches_y == 0) bad("tile size must be positive");
+    if (m.pre.normalize && (m.pre.mean.size() != uint64_t(s.nL) * s.nV || m.pre.stddev.size() != uint64_t(s.nL) * s.nV))
+        bad("normalisation needs nL*nV means and standard deviations");
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const SparseChannel& ch = m.channels[c];
+        if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
+        for (size_t d = 0; d < c; ++d)
+            if (m.channels[d].name == ch.name) bad("channel names must be distinct");
+        if (ch.tau > kMaxTau || ch.tau > s.size()) bad("tau must be <= 65535 and <= m1*m2*nL*nV");
+        if (opt.external_ensemble.empty()) check_ensemble(ch.ensemble, s, m.K, ch.name);
+    }
+}
+
+void check_material_streams(const Material& m) {
+    const Shape s = m.shape();
+    const uint32_t P = m.patch_count();
+    for (const SparseChannel& ch : m.channels) {
+        if (ch.membership.size() != P || ch.counts.size() != P) bad("membership and counts need one entry per patch");
+        uint64_t n = 0;
+        for (uint32_t p = 0; p < P; ++p) {
+            if (ch.membership[p] >= m.K) bad("membership must be < K");
+            if (ch.counts[p] > ch.tau) bad("a count exceeds tau");
+            n += ch.counts[p];
+        }
+        if (ch.locations.size() != n || ch.values.size() != n) bad("locations and values need sum(counts) entries");
+        for (uint32_t l : ch.locations)
+            if (l >= s.size()) bad("a location is >= m1*m2*nL*nV");
+    }
+}
+
+std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt) {
     std::vector<RawChunk> out;
     out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt), true});
     if (m.pre.normalize) {
@@ -141,71 +156,11 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
         out.push_back({kENSR, kNoChannel, kNoTile,
                        ensr_payload(ensemble_file_hash(opt.external_ensemble), base_name(opt.external_ensemble)), true});
     }
-    const Tiling tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
-    std::vector<std::vector<uint64_t>> first(m.channels.size());  // first coefficient of each patch
-    for (size_t c = 0; c < m.channels.size(); ++c) {
-        const auto& counts = m.channels[c].counts;
-        first[c].resize(counts.size() + 1, 0);
-        for (size_t p = 0; p < counts.size(); ++p) first[c][p + 1] = first[c][p] + counts[p];
-    }
-    const bool layers = opt.streams == StreamEncoding::Layered;
-    std::vector<uint32_t> order;
-    for (uint32_t t = 0; t < tiling.count(); ++t) {
-        const std::vector<uint32_t> patches = tiling.patches(t);
-        for (size_t c = 0; c < m.channels.size(); ++c) {
-            const SparseChannel& ch = m.channels[c];
-            bytes::Out memb, cnts, locs, vals;
-            for (uint32_t p : patches) {
-                memb.u8(ch.membership[p]);
-                cnts.u16(ch.counts[p]);
-                // Decreasing |value| (spec "Progressive order"); stable, so ties keep the encoder's order.
-                order.resize(ch.counts[p]);
-                std::iota(order.begin(), order.end(), uint32_t(first[c][p]));
-                if (!layers) {
-                    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-                        return (ch.values[a] & 0x7fff) > (ch.values[b] & 0x7fff);
-                    });
-                } else {
-                    // Spec 6.8: the canonical order (ties by location) cut into layers, each layer
-                    // by ascending location, locations as deltas from the previous one of the layer.
-                    std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-                        return layered::canonical_before(ch.values[a], ch.locations[a], ch.values[b], ch.locations[b]);
-                    });
-                    for (uint64_t s = 0; s < order.size(); s = layered::next_boundary(s)) {
-                        const uint64_t e = std::min<uint64_t>(layered::next_boundary(s), order.size());
-                        std::sort(order.begin() + long(s), order.begin() + long(e),
-                                  [&](uint32_t a, uint32_t b) { return ch.locations[a] < ch.locations[b]; });
-                        uint32_t prev = 0;
-                        for (uint64_t q = s; q < e; ++q) {
-                            const uint32_t l = ch.locations[order[q]];
-                            const size_t n = locs.grow(3);
-                            bytes::set_u24(&locs.b[n], l - prev);
-                            prev = l;
-                            vals.u16(ch.values[order[q]]);
-                        }
-                    }
-                    continue;
-                }
-                for (uint32_t i : order) {
-                    const size_t n = locs.grow(3);
-                    bytes::set_u24(&locs.b[n], ch.locations[i]);
-                    vals.u16(ch.values[i]);
-                }
-            }
-            out.push_back({kMEMB, uint8_t(c), t, std::move(memb.b), true});
-            out.push_back({kCNTS, uint8_t(c), t, std::move(cnts.b), true});
-            if (layers) {
-                std::vector<uint8_t> planes;
-                layered::to_planes(locs.b, 3, planes);
-                out.push_back({kLAYL, uint8_t(c), t, planes, true});
-                layered::to_planes(vals.b, 2, planes);
-                out.push_back({kLAYV, uint8_t(c), t, std::move(planes), true});
-            } else {
-                out.push_back({kLOCS, uint8_t(c), t, std::move(locs.b), true});
-                out.push_back({kVALS, uint8_t(c), t, std::move(vals.b), true});
-            }
-        }
-    }
+    return out;
+}
+
+std::vector<RawChunk> extra_chunks(const Material& m) {
+    std::vector<RawChunk> out;
     for (const ExtraChunk& x : m.extra_chunks) {
         const uint32_t type = fourcc(x.type[0], x.type[1], x.type[2], x.type[3]);
         bool letters = true;
@@ -214,6 +169,99 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
         if (type == ktrai && (x.channel != kNoChannel || x.tile != kNoTile)) bad("a trai chunk has no channel or tile");
         out.push_back({type, x.channel, x.tile, x.payload, true});
     }
+    return out;
+}
+
+void TileEncoder::patch(uint8_t membership, uint16_t count, const uint32_t* loc, const uint16_t* val) {
+    memb_.u8(membership);
+    cnts_.u16(count);
+    // Decreasing |value| (spec "Progressive order"); stable, so ties keep the encoder's order.
+    order_.resize(count);
+    std::iota(order_.begin(), order_.end(), 0u);
+    if (!layered_) {
+        std::stable_sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t b) {
+            return (val[a] & 0x7fff) > (val[b] & 0x7fff);
+        });
+        for (uint32_t i : order_) {
+            const size_t n = locs_.grow(3);
+            bytes::set_u24(&locs_.b[n], loc[i]);
+            vals_.u16(val[i]);
+        }
+        return;
+    }
+    // Spec 6.8: the canonical order (ties by location) cut into layers, each layer by ascending
+    // location, locations as deltas from the previous one of the layer.
+    std::sort(order_.begin(), order_.end(),
+              [&](uint32_t a, uint32_t b) { return layered::canonical_before(val[a], loc[a], val[b], loc[b]); });
+    for (uint64_t s = 0; s < order_.size(); s = layered::next_boundary(s)) {
+        const uint64_t e = std::min<uint64_t>(layered::next_boundary(s), order_.size());
+        std::sort(order_.begin() + long(s), order_.begin() + long(e), [&](uint32_t a, uint32_t b) { return loc[a] < loc[b]; });
+        uint32_t prev = 0;
+        for (uint64_t q = s; q < e; ++q) {
+            const uint32_t l = loc[order_[q]];
+            const size_t n = locs_.grow(3);
+            bytes::set_u24(&locs_.b[n], l - prev);
+            prev = l;
+            vals_.u16(val[order_[q]]);
+        }
+    }
+}
+
+void TileEncoder::emit(uint8_t c, uint32_t t, std::vector<RawChunk>& out) {
+    out.push_back({kMEMB, c, t, std::move(memb_.b), true});
+    out.push_back({kCNTS, c, t, std::move(cnts_.b), true});
+    if (layered_) {
+        std::vector<uint8_t> planes;
+        layered::to_planes(locs_.b, 3, planes);
+        out.push_back({kLAYL, c, t, std::move(planes), true});
+        planes.clear();
+        layered::to_planes(vals_.b, 2, planes);
+        out.push_back({kLAYV, c, t, std::move(planes), true});
+    } else {
+        out.push_back({kLOCS, c, t, std::move(locs_.b), true});
+        out.push_back({kVALS, c, t, std::move(vals_.b), true});
+    }
+    memb_.b.clear();
+    cnts_.b.clear();
+    locs_.b.clear();
+    vals_.b.clear();
+}
+
+// The chunks of tile t of a whole material (checked already).
+void material_tile_chunks(const Material& m, const Tiling& tiling, const std::vector<std::vector<uint64_t>>& first,
+                          bool layered, uint32_t t, std::vector<RawChunk>& out) {
+    const std::vector<uint32_t> patches = tiling.patches(t);
+    TileEncoder enc(layered);
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const SparseChannel& ch = m.channels[c];
+        for (uint32_t p : patches)
+            enc.patch(ch.membership[p], ch.counts[p], ch.locations.data() + first[c][p], ch.values.data() + first[c][p]);
+        enc.emit(uint8_t(c), t, out);
+    }
+}
+
+// First coefficient of each patch, per channel.
+std::vector<std::vector<uint64_t>> first_coefficients(const Material& m) {
+    std::vector<std::vector<uint64_t>> first(m.channels.size());
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const auto& counts = m.channels[c].counts;
+        first[c].resize(counts.size() + 1, 0);
+        for (size_t p = 0; p < counts.size(); ++p) first[c][p + 1] = first[c][p] + counts[p];
+    }
+    return first;
+}
+
+}  // namespace detail
+
+std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt) {
+    detail::check_material_header(m, opt);
+    detail::check_material_streams(m);
+    std::vector<RawChunk> out = detail::header_chunks(m, opt);
+    const Tiling tiling = detail::material_tiling(m, opt);
+    const auto first = detail::first_coefficients(m);
+    for (uint32_t t = 0; t < tiling.count(); ++t)
+        detail::material_tile_chunks(m, tiling, first, opt.streams == StreamEncoding::Layered, t, out);
+    for (RawChunk& x : detail::extra_chunks(m)) out.push_back(std::move(x));
     return out;
 }
 
@@ -243,13 +291,6 @@ std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
     return out;
 }
 
-std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt) {
-    const uint16_t minor = opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
-    return assemble(material_chunks(m, opt), AssembleOptions{kKindMaterial, minor, opt.compress, opt.zstd_level});
-}
-void write_material(const std::string& path, const Material& m, const WriteOptions& opt) {
-    write_file_atomic(path, write_material_memory(m, opt));
-}
 std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt) {
     return assemble(ensemble_chunks(e), AssembleOptions{kKindEnsemble, kVersionMinor, opt.compress, opt.zstd_level});
 }

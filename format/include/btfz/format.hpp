@@ -56,6 +56,8 @@ struct ReadLimits {
     uint32_t max_chunks = 1u << 20;
 };
 
+// Both run through MaterialStreamWriter (btfz/stream_writer.hpp), which also takes a material tile
+// by tile, so an encoder need not hold all its streams: the same bytes either way.
 void write_material(const std::string& path, const Material& m, const WriteOptions& opt = {});  // atomic
 std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt = {});
 

@@ -1,0 +1,56 @@
+// The material writer's parts that write_material, material_chunks and MaterialStreamWriter share:
+// model checks, the chunks before the tiles (META, NORM, DICT or ENSR), the per-tile stream chunks
+// and the pass-through skippable chunks (spec sections 5.6, 6.1 .. 6.8).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "btfz/container.hpp"
+#include "bytes.hpp"
+#include "tiling.hpp"
+
+namespace btfz::detail {
+
+[[noreturn]] void writer_error(const std::string& what);  // std::invalid_argument "btfz writer: ..."
+
+// Everything about a material a writer can check except its coefficient streams.
+void check_material_header(const Material& m, const WriteOptions& opt);
+// The streams of the whole material (one entry per patch, sum(counts) coefficients).
+void check_material_streams(const Material& m);
+
+// META, NORM (when normalising), then DICT per channel or ENSR (reads and checks the external
+// ensemble). Streams are not read.
+std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt);
+// The material's skippable pass-through chunks, checked (written after the last tile).
+std::vector<RawChunk> extra_chunks(const Material& m);
+
+inline Tiling material_tiling(const Material& m, const WriteOptions& opt) {
+    return Tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
+}
+uint16_t material_minor(const WriteOptions& opt);  // 1.0 plain, 1.1 layered
+
+// One channel of one tile: patch after patch in the tile's row order, then the four chunks.
+class TileEncoder {
+public:
+    explicit TileEncoder(bool layered) : layered_(layered) {}
+    // A patch's coefficients in any order; they are stored by decreasing |value| (plain, ties in
+    // the given order) or in the layered order of spec 6.8.
+    void patch(uint8_t membership, uint16_t count, const uint32_t* locations, const uint16_t* values);
+    // Appends MEMB, CNTS, LOCS, VALS (or LAYL, LAYV) and starts over.
+    void emit(uint8_t channel, uint32_t tile, std::vector<RawChunk>& out);
+
+private:
+    bool layered_;
+    bytes::Out memb_, cnts_, locs_, vals_;
+    std::vector<uint32_t> order_;
+};
+
+// First coefficient of each patch, per channel: [c][p], p = 0 .. patch_count.
+std::vector<std::vector<uint64_t>> first_coefficients(const Material& m);
+// Appends the chunks of tile t of a whole, checked material (every channel).
+void material_tile_chunks(const Material& m, const Tiling& tiling, const std::vector<std::vector<uint64_t>>& first,
+                          bool layered, uint32_t t, std::vector<RawChunk>& out);
+
+}  // namespace btfz::detail

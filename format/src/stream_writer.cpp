@@ -1,0 +1,234 @@
+// MaterialStreamWriter: a material written tile by tile into a temporary file (or memory), index
+// and header last (spec sections 2, 5.6, 9). write_material and write_material_memory run through
+// it too, so there is one way a material's bytes are laid out.
+#include "btfz/stream_writer.hpp"
+
+#include <stdexcept>
+
+#include "atomic_file.hpp"
+#include "chunk_writer.hpp"
+#include "material_writer.hpp"
+
+namespace btfz {
+
+uint32_t material_tile_count(const Material& m, const WriteOptions& opt) {
+    if (opt.tile_patches_x == 0 || opt.tile_patches_y == 0) detail::writer_error("tile size must be positive");
+    return uint32_t(detail::material_tiling(m, opt).count());
+}
+
+std::vector<uint32_t> material_tile_patches(const Material& m, const WriteOptions& opt, uint32_t tile) {
+    const uint32_t n = material_tile_count(m, opt);
+    if (tile >= n)
+        throw std::out_of_range("btfz: tile " + std::to_string(tile) + " does not exist (the material has " +
+                                std::to_string(n) + " tiles)");
+    return detail::material_tiling(m, opt).patches(tile);
+}
+
+struct MaterialStreamWriter::Impl {
+    std::string path;
+    std::unique_ptr<AtomicFile> file;  // null when writing to memory, or after a failure
+    std::vector<uint8_t>* memory = nullptr;
+    Tiling tiling;
+    bool layered = false;
+    uint32_t K = 0;
+    uint64_t shape_size = 0;
+    std::vector<char> names;
+    std::vector<uint32_t> tau;
+    std::vector<RawChunk> extras;  // written after the last tile
+    std::unique_ptr<detail::ChunkWriter> out;
+    uint32_t next = 0;
+    bool finished = false, broken = false;
+
+    std::string who() const { return "btfz stream writer: " + (memory ? std::string("(memory)") : path) + ": "; }
+    [[noreturn]] void misuse(const std::string& what) const { throw std::logic_error(who() + what); }
+    [[noreturn]] void bad(const std::string& what) const { throw std::invalid_argument(who() + what); }
+    void usable(const char* call) const {
+        if (finished) misuse(std::string(call) + " after finish()");
+        if (broken) misuse(std::string(call) + " after an earlier write failed (the temporary is removed)");
+    }
+
+    void open(const Material& h, const WriteOptions& opt) {
+        detail::check_material_header(h, opt);
+        extras = detail::extra_chunks(h);
+        std::vector<RawChunk> head = detail::header_chunks(h, opt);
+        tiling = detail::material_tiling(h, opt);
+        layered = opt.streams == StreamEncoding::Layered;
+        K = h.K;
+        shape_size = h.shape().size();
+        for (const SparseChannel& ch : h.channels) {
+            names.push_back(ch.name);
+            tau.push_back(ch.tau);
+        }
+        const uint64_t count = head.size() + tiling.count() * h.channels.size() * 4 + extras.size();
+        if (count > 0xFFFFFFFFu) bad(std::to_string(count) + " chunks, more than the index can hold (2^32 - 1): use larger tiles");
+        detail::SinkWrite sink;
+        if (memory) {
+            memory->clear();
+            sink = detail::memory_sink(*memory);
+        } else {
+            file = std::make_unique<AtomicFile>(path);
+            AtomicFile* f = file.get();
+            sink = [f](uint64_t offset, const uint8_t* data, size_t n) { f->write_at(offset, data, n); };
+        }
+        out = std::make_unique<detail::ChunkWriter>(
+            std::move(sink), count, AssembleOptions{layout::kKindMaterial, detail::material_minor(opt), opt.compress, opt.zstd_level});
+        for (const RawChunk& c : head) out->add(c);
+    }
+
+    // Writes chunks; any failure leaves the writer broken and the temporary removed.
+    void write(const std::vector<RawChunk>& chunks) {
+        try {
+            for (const RawChunk& c : chunks) out->add(c);
+        } catch (...) {
+            broken = true;
+            file.reset();
+            throw;
+        }
+    }
+
+    void check_order(uint32_t t) const {
+        if (t >= tiling.count())
+            bad("tile " + std::to_string(t) + " does not exist (the material has " + std::to_string(tiling.count()) + " tiles)");
+        if (t != next)
+            misuse("tile " + std::to_string(t) + " given, tile " + std::to_string(next) +
+                   " expected next (tiles go in tile order, each once)");
+    }
+
+    void check_tile(uint32_t t, const std::vector<TileData>& ch) const {
+        if (ch.size() != names.size())
+            bad("tile " + std::to_string(t) + ": " + std::to_string(ch.size()) + " channels given, the material has " +
+                std::to_string(names.size()));
+        const uint64_t P = tiling.patch_count(t);
+        for (size_t c = 0; c < ch.size(); ++c) {
+            const TileData& d = ch[c];
+            const std::string at = "tile " + std::to_string(t) + ", channel " + names[c] + ": ";
+            if (!d.patches.empty() && d.patches != tiling.patches(t)) bad(at + "patches differ from tile_patches(" + std::to_string(t) + ")");
+            if (d.membership.size() != P)
+                bad(at + "membership has " + std::to_string(d.membership.size()) + " entries, the tile has " + std::to_string(P) + " patches");
+            if (d.counts.size() != P)
+                bad(at + "counts has " + std::to_string(d.counts.size()) + " entries, the tile has " + std::to_string(P) + " patches");
+            uint64_t n = 0;
+            for (uint64_t q = 0; q < P; ++q) {
+                if (d.membership[q] >= K)
+                    bad(at + "patch " + std::to_string(q) + " of the tile: membership " + std::to_string(d.membership[q]) +
+                        " is not < K = " + std::to_string(K));
+                if (d.counts[q] > tau[c])
+                    bad(at + "patch " + std::to_string(q) + " of the tile: count " + std::to_string(d.counts[q]) +
+                        " exceeds tau = " + std::to_string(tau[c]));
+                n += d.counts[q];
+            }
+            if (d.locations.size() != n || d.values.size() != n)
+                bad(at + std::to_string(d.locations.size()) + " locations and " + std::to_string(d.values.size()) +
+                    " values given, the counts sum to " + std::to_string(n));
+            for (size_t i = 0; i < d.locations.size(); ++i)
+                if (d.locations[i] >= shape_size)
+                    bad(at + "location " + std::to_string(i) + " is " + std::to_string(d.locations[i]) +
+                        ", not < m1*m2*nL*nV = " + std::to_string(shape_size));
+        }
+    }
+};
+
+MaterialStreamWriter::MaterialStreamWriter(const std::string& path, const Material& header, const WriteOptions& opt)
+    : impl_(std::make_unique<Impl>()) {
+    impl_->path = path;
+    impl_->open(header, opt);
+}
+
+MaterialStreamWriter::MaterialStreamWriter(std::vector<uint8_t>& out, const Material& header, const WriteOptions& opt)
+    : impl_(std::make_unique<Impl>()) {
+    impl_->memory = &out;
+    impl_->open(header, opt);
+}
+
+MaterialStreamWriter::~MaterialStreamWriter() = default;  // AtomicFile removes an uncommitted temporary
+MaterialStreamWriter::MaterialStreamWriter(MaterialStreamWriter&&) noexcept = default;
+MaterialStreamWriter& MaterialStreamWriter::operator=(MaterialStreamWriter&&) noexcept = default;
+
+uint32_t MaterialStreamWriter::tile_count() const { return uint32_t(impl_->tiling.count()); }
+uint32_t MaterialStreamWriter::next_tile() const { return impl_->next; }
+uint32_t MaterialStreamWriter::tile_patch_count(uint32_t tile) const {
+    if (tile >= impl_->tiling.count()) impl_->bad("tile " + std::to_string(tile) + " does not exist");
+    return uint32_t(impl_->tiling.patch_count(tile));
+}
+std::vector<uint32_t> MaterialStreamWriter::tile_patches(uint32_t tile) const {
+    if (tile >= impl_->tiling.count()) impl_->bad("tile " + std::to_string(tile) + " does not exist");
+    return impl_->tiling.patches(tile);
+}
+bool MaterialStreamWriter::finished() const { return impl_->finished; }
+const std::string& MaterialStreamWriter::path() const { return impl_->path; }
+uint64_t MaterialStreamWriter::bytes_written() const { return impl_->out ? impl_->out->end() : 0; }
+
+void MaterialStreamWriter::add_tile(uint32_t tile, const std::vector<TileData>& channels) {
+    Impl& w = *impl_;
+    w.usable("add_tile");
+    w.check_order(tile);
+    w.check_tile(tile, channels);
+    std::vector<RawChunk> chunks;
+    detail::TileEncoder enc(w.layered);
+    for (size_t c = 0; c < channels.size(); ++c) {
+        const TileData& d = channels[c];
+        uint64_t first = 0;
+        for (size_t q = 0; q < d.counts.size(); ++q) {
+            enc.patch(d.membership[q], d.counts[q], d.locations.data() + first, d.values.data() + first);
+            first += d.counts[q];
+        }
+        enc.emit(uint8_t(c), tile, chunks);
+    }
+    w.write(chunks);
+    ++w.next;
+}
+
+void MaterialStreamWriter::finish() {
+    Impl& w = *impl_;
+    if (w.finished) w.misuse("finish() called twice");
+    w.usable("finish()");
+    if (w.next != w.tiling.count())
+        w.misuse("finish() with tiles missing: " + std::to_string(w.next) + " of " + std::to_string(w.tiling.count()) +
+                 " tiles added, tile " + std::to_string(w.next) + " is next");
+    w.write(w.extras);
+    try {
+        w.out->finish();
+        if (w.file) w.file->commit();
+    } catch (...) {
+        w.broken = true;
+        w.file.reset();
+        throw;
+    }
+    w.file.reset();
+    w.finished = true;
+}
+
+// write_material and write_material_memory: the whole material's tiles, encoded straight from its
+// streams (checked once up front) into the same writer.
+struct MaterialStreamWriterAccess {
+    static void write_all(MaterialStreamWriter& w, const Material& m, const WriteOptions& opt) {
+        MaterialStreamWriter::Impl& s = *w.impl_;
+        const auto first = detail::first_coefficients(m);
+        std::vector<RawChunk> chunks;
+        for (uint32_t t = 0; t < s.tiling.count(); ++t) {
+            chunks.clear();
+            detail::material_tile_chunks(m, s.tiling, first, opt.streams == StreamEncoding::Layered, t, chunks);
+            s.write(chunks);
+            ++s.next;
+        }
+        w.finish();
+    }
+};
+
+std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt) {
+    detail::check_material_header(m, opt);
+    detail::check_material_streams(m);
+    std::vector<uint8_t> out;
+    MaterialStreamWriter w(out, m, opt);
+    MaterialStreamWriterAccess::write_all(w, m, opt);
+    return out;
+}
+
+void write_material(const std::string& path, const Material& m, const WriteOptions& opt) {
+    detail::check_material_header(m, opt);
+    detail::check_material_streams(m);
+    MaterialStreamWriter w(path, m, opt);
+    MaterialStreamWriterAccess::write_all(w, m, opt);
+}
+
+}  // namespace btfz
