@@ -201,7 +201,7 @@ int devices(const Argv& argv) {
 
 int bench(const Argv& argv) {
     if (argv.empty() || argv[0] == "--help") {
-        std::printf("btfz bench projection|encode|train|sources|decode [options] [--json]\n"
+        std::printf("btfz bench projection|encode|train|sources|decode|dfmf [options] [--json]\n"
                     "btfz bench NAME --help shows a benchmark's options.\n");
         return argv.empty() ? cli::kUsage : 0;
     }
@@ -211,7 +211,8 @@ int bench(const Argv& argv) {
     if (argv[0] == "train") return bench_train(rest);
     if (argv[0] == "sources") return bench_sources(rest);
     if (argv[0] == "decode") return bench_decode(rest);
-    throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources, decode)");
+    if (argv[0] == "dfmf") return bench_dfmf(rest);
+    throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources, decode, dfmf)");
 }
 
 }  // namespace btfz::cmd

@@ -27,7 +27,7 @@ BenchTargets bench_targets(const cli::Args& a);
 // tools/cmd_engine.cpp
 int devices(const Argv&);
 int compress(const Argv&);
-int bench(const Argv&);  // dispatches: projection, encode, train, sources
+int bench(const Argv&);  // dispatches: projection, encode, train, sources, decode, dfmf
 int render(const Argv&);
 
 // tools/cmd_format.cpp
@@ -42,6 +42,9 @@ int bench_sources(const Argv&);
 
 // tools/cmd_bench_decode.cpp
 int bench_decode(const Argv&);
+
+// tools/cmd_bench_dfmf.cpp
+int bench_dfmf(const Argv&);
 
 // tools/cmd_compare.cpp
 int compare(const Argv&);

@@ -33,7 +33,7 @@ const Command kCommands[] = {
     {"compare", btfz::cmd::compare, "quality of a .btfz against its source, beside PCA at the same bytes"},
     {"import-sparsebtf", btfz::cmd::import_sparsebtf, "convert the SparseBTF release files into .btfz"},
     {"devices", btfz::cmd::devices, "list Vulkan devices and their limits"},
-    {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources, decode"},
+    {"bench", btfz::cmd::bench, "benchmarks: projection, encode, train, sources, decode, dfmf"},
 };
 
 const Command* find(const char* name) {
