@@ -6,6 +6,7 @@ set_target_properties(btfz_python PROPERTIES OUTPUT_NAME btfz
 target_link_libraries(btfz_python PRIVATE btfz_format)
 # compress / train / compare need the pipeline library the command line runs (pipeline/).
 if(TARGET btfz_pipeline)
+  target_sources(btfz_python PRIVATE array_source.cpp)
   target_link_libraries(btfz_python PRIVATE btfz_pipeline)
   target_compile_definitions(btfz_python PRIVATE BTFZ_PYTHON_PIPELINE=1)
 endif()

@@ -1,19 +1,367 @@
-// btfz.compress, btfz.train and btfz.compare: the command line's pipelines (btfz_pipeline).
+// btfz.compress, btfz.train, btfz.compare and btfz.read_source: the command line's pipelines
+// (btfz_pipeline, pipeline/include/btfz/pipeline/pipeline.hpp) with keyword parameters named as the
+// pipeline's Params fields (the CLI's flags with '_' for '-').
 #include "module.hpp"
+
+#include <pybind11/numpy.h>
+#include <pybind11/stl.h>
 
 #include "btfz/btfz.h"
 
+#ifdef BTFZ_PYTHON_PIPELINE
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+
+#include "array_source.hpp"
+#include "btfz/format.hpp"
+#include "btfz/io/source.hpp"
+#include "btfz/pipeline/params.hpp"
+#include "btfz/pipeline/pipeline.hpp"
+#endif
+
 namespace py = pybind11;
+using namespace pybind11::literals;
 
 namespace btfz::python {
 
+#ifdef BTFZ_PYTHON_PIPELINE
+namespace {
+
+py::object json_loads(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
+
+std::string path_arg(py::handle h, const char* name) {
+    py::object os = py::module_::import("os");
+    if (py::isinstance<py::str>(h) || py::hasattr(h, "__fspath__")) return os.attr("fspath")(h).cast<std::string>();
+    throw py::type_error(std::string(name) + " must be a path (str or os.PathLike), got " +
+                         py::str(py::type::handle_of(h).attr("__name__")).cast<std::string>());
+}
+
+// Converters of keyword values, strict about types so that a typo fails where it is made.
+bool as_bool(py::handle v, const std::string& name) {
+    const std::string t = py::str(py::type::handle_of(v).attr("__name__"));
+    if (t != "bool" && t != "bool_") throw py::type_error(name + " must be True or False, got " + t);
+    return v.cast<bool>();
+}
+long long as_int(py::handle v, const std::string& name) {
+    const std::string t = py::str(py::type::handle_of(v).attr("__name__"));
+    if (t == "bool" || t == "bool_" || !py::hasattr(v, "__index__"))
+        throw py::type_error(name + " must be an integer, got " + t);
+    try {
+        return py::module_::import("operator").attr("index")(v).cast<long long>();
+    } catch (const py::cast_error&) {
+        throw pipeline::ParamError(name, name + " is out of range");
+    }
+}
+uint64_t as_count(py::handle v, const std::string& name, uint64_t lo = 0, uint64_t hi = UINT64_MAX) {
+    const long long x = as_int(v, name);
+    if (x < 0 || uint64_t(x) < lo || uint64_t(x) > hi)
+        throw pipeline::ParamError(name, name + " " + std::to_string(x) + " must be " + std::to_string(lo) + ".." + std::to_string(hi));
+    return uint64_t(x);
+}
+double as_number(py::handle v, const std::string& name) {
+    const std::string t = py::str(py::type::handle_of(v).attr("__name__"));
+    if (t == "bool" || t == "bool_" || t == "str" || !py::hasattr(v, "__float__"))
+        throw py::type_error(name + " must be a number, got " + t);
+    return v.cast<double>();
+}
+std::string as_str(py::handle v, const std::string& name) {
+    if (!py::isinstance<py::str>(v)) throw py::type_error(name + " must be a str");
+    return v.cast<std::string>();
+}
+std::vector<py::object> as_seq(py::handle v) {
+    std::vector<py::object> out;
+    for (py::handle x : v) out.push_back(py::reinterpret_borrow<py::object>(x));
+    return out;
+}
+bool is_seq(py::handle v) { return !py::isinstance<py::str>(v) && py::hasattr(v, "__iter__"); }
+// One integer or one per channel (tau): count values checked by check_tau.
+std::vector<uint32_t> as_taus(py::handle v, const std::string& name, size_t count) {
+    std::vector<uint64_t> raw;
+    if (is_seq(v)) {
+        for (auto& x : as_seq(v)) raw.push_back(as_count(x, name));
+        if (raw.size() != 1 && raw.size() != count)
+            throw pipeline::ParamError(name, name + ": expected one value or " + std::to_string(count) + " (one per channel), got " +
+                                  std::to_string(raw.size()));
+    } else {
+        raw.push_back(as_count(v, name));
+    }
+    std::vector<uint32_t> out;
+    for (size_t i = 0; i < count; ++i) {
+        const uint64_t t = raw[raw.size() == 1 ? 0 : i];
+        pipeline::check_tau(name.c_str(), t);
+        out.push_back(uint32_t(t));
+    }
+    return out;
+}
+// A patch or tile size: n (square), (a, b), or "AxB" as the CLI takes it.
+std::array<uint32_t, 2> as_pair(py::handle v, const std::string& name, uint32_t max) {
+    if (py::isinstance<py::str>(v)) return pipeline::parse_pair(name.c_str(), v.cast<std::string>(), max);
+    std::vector<uint64_t> p;
+    if (is_seq(v)) {
+        for (auto& x : as_seq(v)) p.push_back(as_count(x, name, 1, max));
+        if (p.size() != 2) throw pipeline::ParamError(name, name + ": expected (a, b), got " + std::to_string(p.size()) + " values");
+    } else {
+        p.assign(2, as_count(v, name, 1, max));
+    }
+    return {uint32_t(p[0]), uint32_t(p[1])};
+}
+// Channels: "YUV", "Y,U,V" or ["Y", "U"].
+std::string as_channels(py::handle v, const std::string& name) {
+    if (py::isinstance<py::str>(v)) return v.cast<std::string>();
+    std::string s;
+    for (auto& x : as_seq(v)) s += (s.empty() ? "" : ",") + as_str(x, name);
+    return s;
+}
+
+using Setter = std::function<void(py::handle)>;
+// Applies kwargs through the setters; an unknown keyword is a TypeError listing the known ones.
+void apply(const char* fn, const py::kwargs& kw, const std::map<std::string, Setter>& setters) {
+    for (auto item : kw) {
+        const std::string k = py::str(item.first);
+        auto it = setters.find(k);
+        if (it == setters.end()) {
+            std::string known;
+            for (const auto& s : setters) known += (known.empty() ? "" : ", ") + s.first;
+            throw py::type_error(std::string(fn) + "() got an unexpected keyword argument '" + k + "' (parameters: " + known + ")");
+        }
+        it->second(item.second);
+    }
+}
+
+// Runs f with the GIL released and the pipeline's exceptions turned into Python ones.
+template <class F>
+auto run_released(F&& f) {
+    try {
+        py::gil_scoped_release nogil;
+        return f();
+    } catch (const pipeline::ParamError&) {
+        throw;  // the translator registered below: btfz.ParamError
+    } catch (const pipeline::InputError& e) {
+        raise_error(e.what(), py::none(), BTFZ_ERROR_CORRUPT, "", py::none());
+    } catch (const btfz::FormatError& e) {
+        raise_error(e.what(), py::int_(e.issue_id), e.kind == ErrorKind::MissingEnsemble ? BTFZ_ERROR_ENSEMBLE : BTFZ_ERROR_CORRUPT, e.chunk,
+                    py::int_(e.offset));
+    } catch (const btfz::IoError& e) {
+        raise_error(e.what(), py::none(), BTFZ_ERROR_IO, "", py::none());
+    } catch (const py::error_already_set&) {
+        throw;  // a callback raised (or KeyboardInterrupt): as it is
+    } catch (const std::bad_alloc&) {
+        throw;  // pybind11: MemoryError
+    } catch (const std::invalid_argument& e) {
+        throw py::value_error(e.what());
+    } catch (const std::runtime_error& e) {
+        // Sources that cannot be opened (io::open_source names the path), engine failures.
+        raise_error(e.what(), py::none(), BTFZ_ERROR_IO, "", py::none());
+    }
+}
+
+// Calls a Python callable from a pipeline thread; checks for Ctrl-C.
+struct Callback {
+    py::object fn;
+    void operator()(py::object arg) const {
+        py::gil_scoped_acquire gil;
+        if (!fn.is_none()) fn(arg);
+        if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    }
+};
+
+// Turns a numpy array and its direction tables into an ArraySource.
+std::vector<Direction> direction_table(py::handle t, const char* name) {
+    if (t.is_none()) throw py::type_error(std::string("an array source needs ") + name + "= (n x 2 theta, phi in radians, or n x 3 vectors)");
+    py::array_t<double, py::array::c_style | py::array::forcecast> a(py::reinterpret_borrow<py::object>(t));
+    if (a.ndim() != 2 || (a.shape(1) != 2 && a.shape(1) != 3))
+        throw py::value_error(std::string(name) + " must have shape (n, 2) (theta, phi) or (n, 3) (unit vectors)");
+    std::vector<Direction> out;
+    auto r = a.unchecked<2>();
+    for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+        if (a.shape(1) == 2) {
+            out.push_back(Direction{float(r(i, 0)), float(r(i, 1))});
+        } else {
+            const double x = r(i, 0), y = r(i, 1), z = r(i, 2);
+            out.push_back(Direction{float(std::atan2(std::hypot(x, y), z)), float(std::atan2(y, x))});
+        }
+    }
+    return out;
+}
+
+std::unique_ptr<ArraySource> array_source(py::handle data, py::handle lights, py::handle views) {
+    py::array_t<float, py::array::c_style | py::array::forcecast> a(py::reinterpret_borrow<py::object>(data));
+    if (a.ndim() != 5 || a.shape(4) != 3)
+        throw py::value_error("an array source must have shape (views, lights, height, width, 3) (as Material.decode_all), got ndim " +
+                              std::to_string(a.ndim()));
+    std::vector<Direction> L = direction_table(lights, "lights"), V = direction_table(views, "views");
+    if (py::ssize_t(L.size()) != a.shape(1) || py::ssize_t(V.size()) != a.shape(0))
+        throw py::value_error("the array has " + std::to_string(a.shape(0)) + " views x " + std::to_string(a.shape(1)) + " lights; the tables " +
+                              std::to_string(V.size()) + " views and " + std::to_string(L.size()) + " lights");
+    if (a.shape(2) > 0xFFFFFF || a.shape(3) > 0xFFFFFF) throw py::value_error("the array is too large");
+    std::vector<float> v(a.data(), a.data() + a.size());
+    try {
+        return std::make_unique<ArraySource>(std::move(v), uint32_t(a.shape(3)), uint32_t(a.shape(2)), std::move(L), std::move(V),
+                                             "numpy array " + std::to_string(a.shape(3)) + " x " + std::to_string(a.shape(2)) + " texels");
+    } catch (const std::invalid_argument& e) {
+        throw py::value_error(e.what());
+    }
+}
+
+bool same_file(const std::string& a, const std::string& b) {
+    std::error_code ec1, ec2;
+    const auto ca = std::filesystem::weakly_canonical(a, ec1), cb = std::filesystem::weakly_canonical(b, ec2);
+    return !ec1 && !ec2 && ca == cb;
+}
+
+py::dict progress_dict(const engine::CompressProgress& p) {
+    return py::dict("patches_done"_a = p.patches_done, "patch_count"_a = p.patch_count, "seconds"_a = p.seconds, "mean_error"_a = p.mean_error);
+}
+
+py::object compress(py::handle src, py::handle out_h, py::handle lights, py::handle views, py::object note, py::object progress,
+                    const py::kwargs& kw) {
+    const std::string out = path_arg(out_h, "out");
+    pipeline::CompressParams p;
+    std::map<std::string, Setter> s = {
+        {"ensemble", [&](py::handle v) { p.ensemble = v.is_none() ? "" : path_arg(v, "ensemble"); }},
+        {"default_ensemble", [&](py::handle v) { p.default_ensemble = as_bool(v, "default_ensemble"); }},
+        {"link_ensemble", [&](py::handle v) { p.link_ensemble = as_bool(v, "link_ensemble"); }},
+        {"dicts", [&](py::handle v) { p.dicts = uint32_t(as_count(v, "dicts", 0, 1u << 30)); }},
+        {"seed", [&](py::handle v) { p.seed = as_count(v, "seed"); }},
+        {"tau", [&](py::handle v) { const auto t = as_taus(v, "tau", 3); p.tau = std::array<uint32_t, 3>{t[0], t[1], t[2]}; }},
+        {"budget_latents", [&](py::handle v) { p.budget_latents = as_number(v, "budget_latents"); }},
+        {"budget_bytes", [&](py::handle v) { p.budget_bytes = as_count(v, "budget_bytes", 1); }},
+        {"budget_space", [&](py::handle v) { p.budget_space = as_str(v, "budget_space"); }},
+        {"budget_weights", [&](py::handle v) {
+             const auto w = as_seq(v);
+             if (w.size() != 3) throw pipeline::ParamError("budget_weights", "budget_weights: expected (Y, U, V)");
+             p.budget_weights = std::array<double, 3>{as_number(w[0], "budget_weights"), as_number(w[1], "budget_weights"),
+                                                      as_number(w[2], "budget_weights")};
+         }},
+        {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},
+        {"epsilon", [&](py::handle v) { p.epsilon = as_number(v, "epsilon"); }},
+        {"channels", [&](py::handle v) { p.channels = as_channels(v, "channels"); }},
+        {"patch", [&](py::handle v) { p.patch = as_pair(v, "patch", pipeline::kPatchMax); }},
+        {"tile", [&](py::handle v) { p.tile = as_pair(v, "tile", pipeline::kTileMax); }},
+        {"batch", [&](py::handle v) { p.batch = uint32_t(as_count(v, "batch", 1, 0xFFFFFFFFu)); }},
+        {"log", [&](py::handle v) { if (v.is_none()) p.log.reset(); else p.log = as_bool(v, "log"); }},
+        {"yuv", [&](py::handle v) { if (v.is_none()) p.yuv.reset(); else p.yuv = as_bool(v, "yuv"); }},
+        {"normalize", [&](py::handle v) { if (v.is_none()) p.normalize.reset(); else p.normalize = as_bool(v, "normalize"); }},
+        {"early_stop", [&](py::handle v) { p.early_stop = as_bool(v, "early_stop"); }},
+        {"stream_encoding", [&](py::handle v) {
+             const std::string e = as_str(v, "stream_encoding");
+             if (e != "layered" && e != "plain")
+                 throw pipeline::ParamError("stream_encoding", "stream_encoding '" + e + "': expected 'layered' (v1.1) or 'plain' (v1.0)");
+             p.stream_encoding = e == "plain" ? StreamEncoding::Plain : StreamEncoding::Layered;
+         }},
+        {"device", [&](py::handle v) { p.device = as_str(v, "device"); }},
+        {"reference", [&](py::handle v) { p.reference = as_bool(v, "reference"); }},
+    };
+    apply("compress", kw, s);
+
+    pipeline::CompressHooks hooks;
+    Callback note_cb{note}, progress_cb{progress};
+    hooks.note = [note_cb](const std::string& line) { note_cb(py::str(line)); };
+    hooks.progress = [progress_cb](const engine::CompressProgress& pr) {
+        py::gil_scoped_acquire gil;
+        progress_cb(progress_dict(pr));
+    };
+
+    pipeline::CompressReport r;
+    if (py::isinstance<py::array>(src)) {
+        std::unique_ptr<ArraySource> a = array_source(src, lights, views);
+        run_released([&] { r = pipeline::compress(*a, out, p, hooks); return 0; });
+    } else {
+        if (!lights.is_none() || !views.is_none()) throw py::type_error("lights= and views= go with an array source only");
+        const std::string spec = path_arg(src, "src");
+        if (same_file(spec, out)) throw py::value_error("out " + out + " names the source");
+        if (!p.ensemble.empty() && same_file(p.ensemble, out)) throw py::value_error("out " + out + " names the ensemble");
+        run_released([&] { r = pipeline::compress(spec, out, p, hooks); return 0; });
+    }
+    return json_loads(r.json());
+}
+
+// The whole source in memory, as compress takes an array: (data, lights, views), data view x
+// light x height x width x 3 float32, the tables (theta, phi) in radians.
+py::tuple read_source(py::handle src, uint64_t max_bytes) {
+    const std::string spec = path_arg(src, "src");
+    std::unique_ptr<io::Source> s = run_released([&] { return io::open_source(spec); });
+    const uint32_t W = s->width(), H = s->height(), nL = uint32_t(s->lights().size()), nV = uint32_t(s->views().size());
+    const uint64_t bytes = uint64_t(nV) * nL * H * W * 3 * sizeof(float);
+    if (bytes > max_bytes)
+        throw py::value_error("read_source: " + std::to_string(nV) + " views x " + std::to_string(nL) + " lights x " + std::to_string(H) +
+                              " x " + std::to_string(W) + " texels x 3 float32 = " + std::to_string(bytes) + " bytes exceeds max_bytes = " +
+                              std::to_string(max_bytes));
+    py::array_t<float> data(std::vector<py::ssize_t>{nV, nL, H, W, 3});
+    float* dst = data.mutable_data();
+    run_released([&] {
+        std::vector<float> img(size_t(3) * W * H);
+        const size_t n = size_t(W) * H;
+        for (uint32_t v = 0; v < nV; ++v)
+            for (uint32_t l = 0; l < nL; ++l) {
+                s->read_image(l, v, img.data());
+                float* o = dst + (size_t(v) * nL + l) * n * 3;
+                for (size_t i = 0; i < n; ++i)
+                    for (int c = 0; c < 3; ++c) o[3 * i + c] = img[c * n + i];
+            }
+        return 0;
+    });
+    auto table = [](const std::vector<Direction>& t) {
+        py::array_t<float> a(std::vector<py::ssize_t>{py::ssize_t(t.size()), 2});
+        auto w = a.mutable_unchecked<2>();
+        for (size_t i = 0; i < t.size(); ++i) {
+            w(py::ssize_t(i), 0) = t[i].theta;
+            w(py::ssize_t(i), 1) = t[i].phi;
+        }
+        return a;
+    };
+    return py::make_tuple(data, table(s->lights()), table(s->views()));
+}
+
+}  // namespace
+#endif
+
 void register_pipeline(py::module_& m) {
-#ifndef BTFZ_PYTHON_PIPELINE
-    // Built without btfz_pipeline: the names exist and say why they cannot run.
-    for (const char* name : {"compress", "train", "compare"})
+    // ParamError: a bad pipeline parameter, named as its keyword (.param).
+    py::object param_error = py::reinterpret_steal<py::object>(PyErr_NewExceptionWithDoc(
+        "btfz.ParamError", "A pipeline parameter out of range or in conflict with another; .param names the keyword.",
+        PyExc_ValueError, nullptr));
+    m.attr("ParamError") = param_error;
+#ifdef BTFZ_PYTHON_PIPELINE
+    static py::handle param_error_type = param_error.inc_ref();  // kept for the interpreter's life
+    py::register_exception_translator([](std::exception_ptr p) {
+        try {
+            if (p) std::rethrow_exception(p);
+        } catch (const pipeline::ParamError& e) {
+            // what() names the parameters as keywords ("{tau}" -> "tau"), .param the first.
+            py::object err = py::reinterpret_borrow<py::object>(param_error_type)(std::string(e.what()));
+            err.attr("param") = e.param();
+            PyErr_SetObject(param_error_type.ptr(), err.ptr());
+        }
+    });
+    m.attr("has_pipeline") = true;
+    m.def("compress", &compress, "src"_a, "out"_a, py::kw_only(), "lights"_a = py::none(), "views"_a = py::none(), "note"_a = py::none(),
+          "progress"_a = py::none(),
+          "Compresses src into the material file out, as `btfz compress SRC --out OUT` does (the same library, "
+          "btfz_pipeline). src: a path (Bonn .btf, image folder, .btfz), a 'synth:PRESET[,size=N][,sampling=S][,seed=S]' "
+          "string, or a numpy array view x light x height x width x 3 of linear RGB (the layout of "
+          "Material.decode_all) with lights= and views= (n x 2 theta, phi in radians, or n x 3 unit vectors). "
+          "Keywords are CompressParams' fields, the command line's flags with '_' for '-': ensemble, "
+          "default_ensemble, link_ensemble, dicts, seed, tau (int or (Y, U, V)), budget_latents, budget_bytes, "
+          "budget_space, budget_weights, budget_tau_max, epsilon, channels, patch, tile, batch, log, yuv, "
+          "normalize, early_stop, stream_encoding ('layered' or 'plain'), device, reference. note(str) receives "
+          "status lines, progress(dict) progress; Ctrl-C stops at the next progress call. Returns the "
+          "`btfz compress --json` report as a dict. Bad parameters raise btfz.ParamError (a ValueError).");
+    m.def("read_source", &read_source, "src"_a, py::kw_only(), "max_bytes"_a = uint64_t(1) << 30,
+          "Reads a source (compress's path or synth: syntax) into memory: (data, lights, views), data view x light "
+          "x height x width x 3 float32 linear RGB, the tables n x 2 (theta, phi) in radians: what compress takes "
+          "as an array source. Refused (ValueError naming the size) over max_bytes (default 1 GiB).");
+#else
+    m.attr("has_pipeline") = false;
+    // Built without btfz_pipeline (no Vulkan engine): the names exist and say why they cannot run.
+    for (const char* name : {"compress", "train", "compare", "read_source"})
         m.def(name, [name](py::args, py::kwargs) {
-            raise_error(std::string("btfz.") + name + ": this module was built without the btfz_pipeline library", py::none(),
-                        BTFZ_ERROR_UNSUPPORTED, "", py::none());
+            raise_error(std::string("btfz.") + name + ": this module was built without the btfz_pipeline library (BTFZ_VULKAN off)",
+                        py::none(), BTFZ_ERROR_UNSUPPORTED, "", py::none());
         });
 #endif
 }

@@ -1,0 +1,142 @@
+"""btfz.compress (and read_source): the command line's pipeline from Python. A numpy array
+round-trips through compress and decode; the module's file equals the command line's."""
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import btfz
+from conftest import SOURCE_DIR
+
+pytestmark = pytest.mark.skipif(not btfz.has_pipeline, reason="module built without btfz_pipeline")
+
+SYNTH = "synth:leather,size=20,sampling=rings:4"  # the shipped default ensemble covers rings:4
+# Measured (2-core Xeon): 27.09 dB psnr_rgb for this source at the default tau 885,64,64 with
+# the default ensemble; btfz compare reports the same definition.
+PSNR_MIN = 25.0
+
+
+def psnr_rgb(source, decoded):
+    """btfz compare's psnr_rgb: peak = 99.9th percentile of the source (nearest rank), both clipped."""
+    s = np.asarray(source, np.float64).ravel()
+    d = np.asarray(decoded, np.float64).ravel()
+    peak = np.sort(s)[int(np.ceil(0.999 * s.size)) - 1]
+    return float(10 * np.log10(peak ** 2 / np.mean((np.clip(s, 0, peak) - np.clip(d, 0, peak)) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def source():
+    return btfz.read_source(SYNTH)
+
+
+def test_read_source_layout(source):
+    data, lights, views = source
+    assert data.shape == (37, 37, 20, 20, 3) and data.dtype == np.float32
+    assert lights.shape == (37, 2) and views.shape == (37, 2)
+    assert np.all(data >= 0) and np.isfinite(data).all()
+    with pytest.raises(ValueError, match="exceeds max_bytes"):
+        btfz.read_source(SYNTH, max_bytes=1000)
+
+
+def test_array_round_trip(source, tmp_path):
+    data, lights, views = source
+    notes = []
+    out = tmp_path / "array.btfz"
+    r = btfz.compress(data, out, lights=lights, views=views, note=notes.append)
+    assert any("default ensemble" in n for n in notes)
+    assert r["width"] == 20 and r["bytes"] == os.path.getsize(out)
+    m = btfz.open(str(out))
+    decoded = m.decode_all()
+    assert decoded.shape == data.shape
+    p = psnr_rgb(data, decoded)
+    assert p > PSNR_MIN, p
+    # The array is the same source as the synth: string: the same file, value for value.
+    out2 = tmp_path / "synth.btfz"
+    btfz.compress(SYNTH, str(out2))
+    assert np.array_equal(btfz.open(str(out2)).decode_all(), decoded)
+
+
+def test_direction_vectors_give_the_same_file(source, tmp_path):
+    data, lights, views = source
+    vec = lambda t: np.stack([np.sin(t[:, 0]) * np.cos(t[:, 1]), np.sin(t[:, 0]) * np.sin(t[:, 1]), np.cos(t[:, 0])], 1)
+    a, b = tmp_path / "a.btfz", tmp_path / "b.btfz"
+    btfz.compress(data[:, :, :10, :10], a, lights=lights, views=views, tau=32)
+    btfz.compress(data[:, :, :10, :10], b, lights=vec(lights.astype(np.float64)), views=vec(views.astype(np.float64)), tau=32)
+    La, Va = btfz.open(str(a)).directions()
+    Lb, Vb = btfz.open(str(b)).directions()
+    assert np.allclose(La, Lb, atol=1e-6) and np.allclose(Va, Vb, atol=1e-6)
+    assert np.allclose(btfz.open(str(a)).decode_all(), btfz.open(str(b)).decode_all(), rtol=1e-3, atol=1e-5)
+
+
+def test_same_file_as_the_command_line(tool, tmp_path):
+    py_out, cli_out = tmp_path / "py.btfz", tmp_path / "cli.btfz"
+    args = dict(tau=(64, 16, 16), tile=(1, 1), stream_encoding="plain")
+    btfz.compress(SYNTH, py_out, **args)
+    subprocess.run([tool, "compress", SYNTH, "--tau", "64,16,16", "--tile", "1x1", "--stream-encoding", "plain",
+                    "--quiet", "--out", str(cli_out)], check=True, capture_output=True)
+    a, b = btfz.open(str(py_out)), btfz.open(str(cli_out))
+    assert a.info["channels"] == b.info["channels"] and a.info["file_bytes"] == b.info["file_bytes"]
+    assert np.array_equal(a.decode_all(), b.decode_all())
+
+
+def test_budget(source, tmp_path):
+    data, lights, views = source
+    ens = os.path.join(SOURCE_DIR, "data", "ensembles", "rings4_K8_linear.btfz")
+    out = tmp_path / "b.btfz"
+    r = btfz.compress(SYNTH, out, budget_bytes=150000, ensemble=ens)
+    assert r["bytes"] <= 150000 and os.path.getsize(out) == r["bytes"]
+
+
+def test_progress_callback(tmp_path):
+    seen = []
+    btfz.compress(SYNTH, tmp_path / "p.btfz", tau=16, progress=seen.append)
+    assert seen and seen[-1]["patches_done"] == seen[-1]["patch_count"] == 4
+
+
+def test_callback_exception_propagates_and_writes_nothing(tmp_path):
+    out = tmp_path / "x.btfz"
+
+    def boom(p):
+        raise KeyError("stop here")
+
+    with pytest.raises(KeyError, match="stop here"):
+        btfz.compress(SYNTH, out, tau=16, progress=boom)
+    assert not out.exists()
+    assert not [f for f in os.listdir(tmp_path) if f.startswith("x.btfz")]
+
+
+def test_bad_parameters(source, tmp_path):
+    out = str(tmp_path / "x.btfz")
+    with pytest.raises(btfz.ParamError, match="tau 70000") as e:
+        btfz.compress(SYNTH, out, tau=70000)
+    assert e.value.param == "tau" and isinstance(e.value, ValueError)
+    with pytest.raises(btfz.ParamError) as e:
+        btfz.compress(SYNTH, out, tau=8, budget_latents=4)
+    assert "tau" in str(e.value) and "budget_latents" in str(e.value) and "--" not in str(e.value)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'taus'"):
+        btfz.compress(SYNTH, out, taus=8)
+    with pytest.raises(TypeError, match="early_stop must be True or False"):
+        btfz.compress(SYNTH, out, early_stop=1)
+    with pytest.raises(btfz.ParamError, match="stream_encoding"):
+        btfz.compress(SYNTH, out, stream_encoding="zip")
+    with pytest.raises(btfz.ParamError, match="patch"):
+        btfz.compress(SYNTH, out, patch=(10, 10, 10))
+    with pytest.raises(btfz.Error, match="no such file"):
+        btfz.compress("/nonexistent/x.btf", out)
+    with pytest.raises(ValueError, match="names the source"):
+        btfz.compress(out, out)
+    data, lights, views = source
+    with pytest.raises(TypeError, match="lights="):
+        btfz.compress(data, out)
+    with pytest.raises(ValueError, match="lights"):
+        btfz.compress(data, out, lights=lights[:3], views=views)
+    with pytest.raises(ValueError, match="shape"):
+        btfz.compress(data[0], out, lights=lights, views=views)
+    bad = data.copy()
+    bad[0, 0, 0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        btfz.compress(bad, out, lights=lights, views=views)
+    with pytest.raises(ValueError, match="hemisphere"):
+        btfz.compress(data, out, lights=np.full((37, 2), 2.0), views=views)
+    assert not os.path.exists(out)
