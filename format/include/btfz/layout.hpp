@@ -70,6 +70,12 @@ constexpr uint32_t width = 0, height = 4, m1 = 8, m2 = 12, nL = 16, nV = 20, K =
                    tile_patches_x = 32, tile_patches_y = 36, preprocess = 40, log_epsilon = 44,
                    interpolation = 48, ensemble_source = 52, reserved = 56;
 }
+// Channel record (16 bytes), the same layout in META (section 6.1) and EMET (section 7.1); EMET
+// keeps error_model and flags reserved (0).
+namespace channel {
+constexpr uint32_t name = 0, error_model = 1, flags = 2, reserved_byte = 3, tau = 4, epsilon = 8, reserved = 12;
+}
+constexpr uint8_t kChannelFp16 = 1;  // flags bit 0: the encoder used fp16 dictionaries
 enum PreprocessBits : uint32_t { kPreLog = 1, kPreYuv = 2, kPreNormalize = 4, kPreKnown = 7 };
 enum Interpolation : uint32_t { kInterpNearestTwo = 0 };
 enum EnsembleSource : uint32_t { kEnsembleEmbedded = 0, kEnsembleExternal = 1 };
@@ -80,6 +86,9 @@ constexpr uint32_t kMaxTau = 65535;              // counts are two bytes
 
 // Section "EMET".
 constexpr uint32_t kEmetFixedBytes = 32;
+namespace emet {
+constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, reserved = 24;
+}
 constexpr uint32_t kEmetChannelBytes = 16;
 
 // Section "ENSR".
