@@ -121,7 +121,7 @@ public:
             if (rc != BTFZ_OK) msg = btfz_error_message();
         }
         if (rc != BTFZ_OK) raise_open_error(path, rc, msg);
-        file_.reset(f);
+        file_ = std::shared_ptr<btfz_file>(f, FileCloser{});
         btfz_get_info(f, &info_);
         try {
             info_dict_ = json_loads(btfz::info_json(path));
@@ -131,10 +131,13 @@ public:
         }
     }
 
-    const btfz_file* file() const {
+    // The handle, shared with the call in flight: close() from another thread while a call runs
+    // without the GIL frees it only when that call is done.
+    std::shared_ptr<const btfz_file> handle() const {
         if (!file_) throw py::value_error("the material is closed");
-        return file_.get();
+        return file_;
     }
+    const btfz_file* file() const { return handle().get(); }
     void close() { file_.reset(); }
 
     py::object info() const { return info_dict_; }
@@ -180,7 +183,8 @@ public:
 
     // Linear RGB at sampled directions, numpy-broadcast over the four index arguments.
     py::array_t<float> eval(py::handle x, py::handle y, py::handle l, py::handle v, uint32_t threads) const {
-        const btfz_file* f = file();
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
         py::module_ np = py::module_::import("numpy");
         py::tuple b = np.attr("broadcast_arrays")(index_array(x, "x"), index_array(y, "y"), index_array(l, "l"), index_array(v, "v"));
         const char* names[4] = {"x", "y", "l", "v"};
@@ -215,7 +219,8 @@ public:
     // Linear RGB at arbitrary directions (spec 8.3), angles in radians as btfz_eval_direction takes them.
     py::array_t<float> eval_angles(py::handle x, py::handle y, py::handle lt, py::handle lp, py::handle vt, py::handle vp,
                                    uint32_t threads) const {
-        const btfz_file* f = file();
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
         py::module_ np = py::module_::import("numpy");
         py::tuple b = np.attr("broadcast_arrays")(index_array(x, "x"), index_array(y, "y"), np.attr("asarray")(lt, "dtype"_a = "float32"),
                                                   np.attr("asarray")(lp, "dtype"_a = "float32"), np.attr("asarray")(vt, "dtype"_a = "float32"),
@@ -231,7 +236,8 @@ public:
     // Linear RGB at direction vectors wi (towards the light) and wo (towards the viewer), shape (..., 3)
     // in the material's local frame (z the normal); broadcast with x and y over the leading dimensions.
     py::array_t<float> eval_dirs(py::handle x, py::handle y, py::handle wi, py::handle wo, uint32_t threads) const {
-        const btfz_file* f = file();
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
         py::module_ np = py::module_::import("numpy");
         py::object wia = np.attr("asarray")(wi, "dtype"_a = "float64"), woa = np.attr("asarray")(wo, "dtype"_a = "float64");
         for (auto [name, arr] : {std::pair<const char*, py::object>{"wi", wia}, {"wo", woa}}) {
@@ -270,7 +276,8 @@ public:
 
     // One (light, view) image, height x width x 3.
     py::array_t<float> image(int64_t l, int64_t v, uint32_t threads) const {
-        const btfz_file* f = file();
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
         if (l < 0 || l >= info_.light_count) throw py::index_error("l = " + std::to_string(l) + " out of range [0, " + std::to_string(info_.light_count) + ")");
         if (v < 0 || v >= info_.view_count) throw py::index_error("v = " + std::to_string(v) + " out of range [0, " + std::to_string(info_.view_count) + ")");
         py::array_t<float> out(std::vector<py::ssize_t>{py::ssize_t(info_.height), py::ssize_t(info_.width), 3});
@@ -287,7 +294,8 @@ public:
 
     // Every sampled pair: view_count x light_count x height x width x 3, refused over max_bytes.
     py::array_t<float> decode_all(uint64_t max_bytes, uint32_t threads) const {
-        const btfz_file* f = file();
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
         const uint64_t image_floats = uint64_t(info_.width) * info_.height * 3;
         const uint64_t bytes = uint64_t(info_.view_count) * info_.light_count * image_floats * sizeof(float);
         if (bytes > max_bytes)
@@ -303,9 +311,13 @@ public:
         {
             py::gil_scoped_release nogil;
             std::vector<btfz_sample_query> q;
-            for (uint32_t v = 0; v < info_.view_count && rc == BTFZ_OK; ++v)
+            for (uint32_t v = 0; v < info_.view_count && rc == BTFZ_OK; ++v) {
                 for (uint32_t l = 0; l < info_.light_count && rc == BTFZ_OK; ++l)
                     rc = image_into(f, l, v, q, dst + (uint64_t(v) * info_.light_count + l) * image_floats, threads);
+                // Ctrl-C between views.
+                py::gil_scoped_acquire gil;
+                if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+            }
         }
         if (rc != BTFZ_OK) raise_call_error("decode_all", rc);
         return out;
@@ -365,7 +377,7 @@ private:
     }
 
     std::string path_;
-    std::unique_ptr<btfz_file, FileCloser> file_;
+    std::shared_ptr<btfz_file> file_;
     btfz_info info_{};
     py::object info_dict_;
 };

@@ -140,3 +140,17 @@ def test_bad_parameters(source, tmp_path):
     with pytest.raises(ValueError, match="hemisphere"):
         btfz.compress(data, out, lights=np.full((37, 2), 2.0), views=views)
     assert not os.path.exists(out)
+
+
+def test_readme_python_block_runs_as_written(tmp_path, monkeypatch):
+    with open(os.path.join(SOURCE_DIR, "README.md")) as f:
+        readme = f.read()
+    at = readme.index("## Python\n")
+    b = readme.index("```python\n", at) + len("```python\n")
+    block = readme[b:readme.index("```\n", b)]
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(block, "README.md (Python section)", "exec"), scope)
+    assert scope["allv"].shape == (37, 37, 32, 32, 3)
+    assert scope["rgb"].shape == (4, 3) and scope["img"].shape == (32, 32, 3)
+    assert btfz.open("fabric.btfz").info["channels"][1]["tau"] == 16
