@@ -86,6 +86,12 @@ struct MaterialStreamWriter::Impl {
         }
     }
 
+    void exists(uint32_t t) const {
+        if (t >= tiling.count())
+            throw std::out_of_range(who() + "tile " + std::to_string(t) + " does not exist (the material has " +
+                                    std::to_string(tiling.count()) + " tiles)");
+    }
+
     void check_order(uint32_t t) const {
         if (t >= tiling.count())
             bad("tile " + std::to_string(t) + " does not exist (the material has " + std::to_string(tiling.count()) + " tiles)");
@@ -147,11 +153,11 @@ MaterialStreamWriter& MaterialStreamWriter::operator=(MaterialStreamWriter&&) no
 uint32_t MaterialStreamWriter::tile_count() const { return uint32_t(impl_->tiling.count()); }
 uint32_t MaterialStreamWriter::next_tile() const { return impl_->next; }
 uint32_t MaterialStreamWriter::tile_patch_count(uint32_t tile) const {
-    if (tile >= impl_->tiling.count()) impl_->bad("tile " + std::to_string(tile) + " does not exist");
+    impl_->exists(tile);
     return uint32_t(impl_->tiling.patch_count(tile));
 }
 std::vector<uint32_t> MaterialStreamWriter::tile_patches(uint32_t tile) const {
-    if (tile >= impl_->tiling.count()) impl_->bad("tile " + std::to_string(tile) + " does not exist");
+    impl_->exists(tile);
     return impl_->tiling.patches(tile);
 }
 bool MaterialStreamWriter::finished() const { return impl_->finished; }

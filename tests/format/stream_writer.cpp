@@ -213,6 +213,8 @@ TEST_CASE("stream writer: a tile read back feeds add_tile; layered output ignore
     REQUIRE(wa.tile_patch_count(0) == 16);
     REQUIRE(wa.tile_patch_count(3) == 4);
     REQUIRE(wa.tile_patches(1) == std::vector<uint32_t>{4, 5, 10, 11, 16, 17, 22, 23});
+    REQUIRE_THROWS_AS(wa.tile_patches(4), std::out_of_range);
+    REQUIRE_THROWS_AS(wa.tile_patch_count(4), std::out_of_range);
     for (uint32_t t = 0; t < 4; ++t) {
         std::vector<TileData> from_reader;
         for (size_t c = 0; c < m.channels.size(); ++c) from_reader.push_back(r->read_tile(c, t));  // patches filled in

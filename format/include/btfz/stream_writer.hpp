@@ -43,6 +43,7 @@ std::vector<uint32_t> material_tile_patches(const Material& m, const WriteOption
 // channel; nothing is written and the writer stays usable after either. A failed write or rename
 // is an IoError; the temporary is removed and the writer is then unusable. Destroying the writer
 // without a successful finish() removes the temporary: no file appears at the target.
+// One thread at a time; a moved-from writer may only be destroyed or assigned to.
 class MaterialStreamWriter {
 public:
     MaterialStreamWriter(const std::string& path, const Material& header, const WriteOptions& opt = {});
@@ -55,8 +56,8 @@ public:
 
     uint32_t tile_count() const;
     uint32_t next_tile() const;                           // the tile add_tile expects; tile_count() when all are in
-    std::vector<uint32_t> tile_patches(uint32_t tile) const;  // material_tile_patches
-    uint32_t tile_patch_count(uint32_t tile) const;
+    std::vector<uint32_t> tile_patches(uint32_t tile) const;  // material_tile_patches (std::out_of_range past the last tile)
+    uint32_t tile_patch_count(uint32_t tile) const;           // tile_patches(tile).size()
 
     // Tile `tile` (must be next_tile()): one TileData per channel, in the header's channel order.
     // For each channel: membership and counts one per patch of the tile in tile_patches(tile)
@@ -72,7 +73,7 @@ public:
     bool finished() const;
 
     const std::string& path() const;  // "" for memory
-    uint64_t bytes_written() const;   // payload bytes so far (the file size once finished)
+    uint64_t bytes_written() const;   // bytes so far, the reserved header and index included (the file size once finished)
 
 private:
     struct Impl;
