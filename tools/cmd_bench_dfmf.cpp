@@ -146,6 +146,16 @@ double timed_reads(const io::Source& s) {
     return seconds_since(t0);
 }
 
+// The compressor's second pass: every 10 x 10 patch through io::PatchStream (normalised with `pre`).
+double timed_patches(const io::Source& s, const Preprocess& pre) {
+    io::PatchStream ps(s, pre, 10, 10);
+    const uint64_t n = ps.shape().size();
+    std::vector<float> c0(n), c1(n), c2(n);
+    const auto t0 = Clock::now();
+    for (uint32_t p = 0; p < ps.patch_count(); ++p) ps.read(p, 1, c0.data(), c1.data(), c2.data());
+    return seconds_since(t0);
+}
+
 }  // namespace
 
 int bench_dfmf(const Argv& argv) {
@@ -238,6 +248,8 @@ int bench_dfmf(const Argv& argv) {
     const double after = srows == size ? sub_gemm : best_of([&] { return timed_statistics(gemm); });
     const double achieved = flops / after / 1e9;
     const double reads = best_of([&] { return timed_reads(gemm); });
+    const Preprocess pre = io::compute_statistics(gemm, io::PreprocessOptions{});
+    const double patches = best_of([&] { return timed_patches(gemm, pre); });
 
     // The BLAS on the reader's product: C (pairs x tile) = U (pairs x k) * S^T, tile = the texels of
     // one product (about 4 MiB of SxV floats, bonn_btf.cpp), capped by the statistics pass's blocks.
@@ -254,13 +266,13 @@ int bench_dfmf(const Argv& argv) {
                     "\"before\": {\"path\": \"scalar\", \"threads\": 1, \"seconds\": %.3f, \"extrapolated\": %s, "
                     "\"measured_rows\": %lld, \"measured_seconds\": %.3f, \"gflops\": %.4f}, "
                     "\"after\": {\"path\": \"gemm\", \"threads\": %u, \"seconds\": %.3f, \"gflops\": %.3f, "
-                    "\"subset_seconds\": %.4f, \"reads_seconds\": %.3f, \"reads_gflops\": %.3f}, "
+                    "\"subset_seconds\": %.4f, \"reads_seconds\": %.3f, \"reads_gflops\": %.3f, \"patches_seconds\": %.3f, \"patches_gflops\": %.3f}, "
                     "\"speedup\": %.2f, \"subset_speedup\": %.2f, "
                     "\"sgemm\": {\"m\": %llu, \"n\": %u, \"k\": %lld, \"gflops\": %.3f}, \"ratio_to_sgemm\": %.4f, "
                     "\"max_abs_difference\": %.3e, \"max_abs_value\": %.3e}\n",
                     cli::json_escape(machine).c_str(), threads, size, D, (unsigned long long)pairs, K, repeats, bytes, flops,
                     before, extrapolated ? "true" : "false", srows, sub_scalar, flops / before / 1e9, threads, after,
-                    achieved, sub_gemm, reads, flops / reads / 1e9, before / after, sub_scalar / sub_gemm, (unsigned long long)pairs, tile, K,
+                    achieved, sub_gemm, reads, flops / reads / 1e9, patches, flops / patches / 1e9, before / after, sub_scalar / sub_gemm, (unsigned long long)pairs, tile, K,
                     sgemm, ratio, max_diff, max_val);
         return cli::kOk;
     }
@@ -277,6 +289,8 @@ int bench_dfmf(const Argv& argv) {
                 threads == 1 ? "" : "s", after, achieved, before / after, repeats);
     std::printf("  of which the reader (read_rgb of the pass's blocks): %.2f s, %.2f GFLOP/s = %.0f%% of sgemm\n", reads,
                 flops / reads / 1e9, 100 * flops / reads / 1e9 / sgemm);
+    std::printf("  every 10x10 patch (io::PatchStream, compress's second pass): %.2f s, %.2f GFLOP/s\n", patches,
+                flops / patches / 1e9);
     std::printf("  same %lld rows, both paths:    %.3f s scalar, %.3f s sgemm (%.1fx)\n", srows, sub_scalar, sub_gemm,
                 sub_scalar / sub_gemm);
     std::printf("  BLAS sgemm %llux%ux%lld, %u thread%s: %.2f GFLOP/s; the pass reaches %.0f%% of it\n",
