@@ -1,10 +1,14 @@
 // The DFMF reader against values computed by hand from the factors, for every colour model, scalar
-// size and header version, and its rejection of malformed files.
+// size and header version, and its rejection of malformed files; its matrix-product path against a
+// scalar reference on random files; `btfz bench dfmf` at a small shape.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include "btfz/colour.hpp"
@@ -374,4 +378,34 @@ TEST_CASE("DFMF: the sgemm ceiling measurement", "[io][dfmf][gemm]") {
     const double g = dfmf_sgemm_gflops(64, 48, 80, 1, 0.01);
     CHECK(g > 0.1);
     CHECK_THROWS_WITH(dfmf_sgemm_gflops(0, 4, 4), Catch::Contains("empty shape"));
+}
+
+TEST_CASE("cli: btfz bench dfmf at a small shape", "[io][dfmf][cli]") {
+    const std::string btfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+    if (!std::filesystem::exists(btfz)) { WARN("skipped: " << btfz << " not built"); return; }
+    const auto dir = btfz_test::scratch("dfmf_bench");
+    const std::string log = (dir / "out.json").string();
+    const std::string cmd = btfz + " bench dfmf --size 12 --directions 5 --scalar-rows all --repeats 1 --json --dir " +
+                            (dir / "tmp").string() + " > " + log;
+    std::filesystem::create_directories(dir / "tmp");
+    REQUIRE(std::system(cmd.c_str()) == 0);
+    std::ifstream f(log);
+    const std::string out((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    auto number = [&](const std::string& key) {
+        const size_t at = out.find("\"" + key + "\": ");
+        REQUIRE(at != std::string::npos);
+        return std::stod(out.substr(at + key.size() + 4));
+    };
+    CHECK(out.front() == '{');
+    CHECK(number("pairs") == 25);
+    CHECK(number("rank") == 25);  // full rank: min(25 pairs, 144 texels)
+    CHECK(number("flops") == Approx(2.0 * 3 * 25 * 25 * 144));
+    CHECK(out.find("\"extrapolated\": false") != std::string::npos);
+    CHECK(out.find("\"machine\": \"native (") != std::string::npos);
+    CHECK(number("ratio_to_sgemm") > 0);
+    CHECK(number("max_abs_value") > 0.1);
+    CHECK(number("max_abs_difference") < 1e-6);
+    // The benchmark file is gone afterwards.
+    CHECK(std::filesystem::is_empty(dir / "tmp"));
+    CHECK(std::system((btfz + " bench dfmf --size 0 2>/dev/null").c_str()) != 0);
 }
