@@ -151,6 +151,6 @@ def test_readme_python_block_runs_as_written(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     scope = {}
     exec(compile(block, "README.md (Python section)", "exec"), scope)
-    assert scope["allv"].shape == (37, 37, 32, 32, 3)
-    assert scope["rgb"].shape == (4, 3) and scope["img"].shape == (32, 32, 3)
+    assert scope["allv"].shape == (37, 37, 24, 24, 3)
+    assert scope["rgb"].shape == (4, 3) and scope["img"].shape == (24, 24, 3)
     assert btfz.open("fabric.btfz").info["channels"][1]["tau"] == 16
