@@ -94,6 +94,15 @@ namespace {
 
 py::object json_loads(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
 
+// str or os.PathLike (pathlib.Path) -> the path as a string.
+std::string fspath(py::handle h) {
+    if (!py::isinstance<py::str>(h) && !py::hasattr(h, "__fspath__"))
+        throw py::type_error("expected a path (str or os.PathLike), got " + py::str(py::type::handle_of(h).attr("__name__")).cast<std::string>());
+    py::object p = py::module_::import("os").attr("fspath")(h);
+    if (!py::isinstance<py::str>(p)) throw py::type_error("expected a str path, got bytes");
+    return p.cast<std::string>();
+}
+
 // Whole-number array arguments: ints (or arrays of ints) only, so that 1.7 is not silently texel 1.
 py::array_t<int64_t> index_array(py::handle a, const char* name) {
     py::module_ np = py::module_::import("numpy");
@@ -467,11 +476,11 @@ PYBIND11_MODULE(btfz, m) {
         .def("__repr__", &Material::repr);
 
     m.def(
-        "open", [](const std::string& path) { return std::make_unique<Material>(path); }, "path"_a,
+        "open", [](py::handle path) { return std::make_unique<Material>(fspath(path)); }, "path"_a,
         "Opens and decodes a .btfz material (btfz_open_file; an external ensemble is looked up in the file's "
         "folder). A missing, unreadable or invalid file raises btfz.Error with the issue id.");
-    m.def("info", &info, "path"_a, "What `btfz info --json PATH` prints, as a dict (materials and ensemble files).");
-    m.def("validate", &validate, "path"_a,
+    m.def("info", [](py::handle p) { return info(fspath(p)); }, "path"_a, "What `btfz info --json PATH` prints, as a dict (materials and ensemble files).");
+    m.def("validate", [](py::handle p) { return validate(fspath(p)); }, "path"_a,
           "Every finding of `btfz validate PATH` as a list of dicts {id, severity, chunk, offset, message}; "
           "empty for a clean file.");
 

@@ -210,3 +210,11 @@ def test_context_manager_and_repr():
     with btfz.open(conformance_file("valid_tiled_zstd")) as m:
         assert "24 x 24 texels" in repr(m)
     assert "closed" in repr(m)
+
+
+def test_paths_may_be_pathlike():
+    import pathlib
+    p = pathlib.Path(conformance_file("valid_tiled_zstd"))
+    assert btfz.open(p).width == 24 and btfz.info(p)["width"] == 24 and btfz.validate(p) == []
+    with pytest.raises(TypeError, match="expected a path"):
+        btfz.open(3)
