@@ -191,9 +191,8 @@ public:
     }
 
     // Linear RGB at sampled directions, numpy-broadcast over the four index arguments.
-    py::array_t<float> eval(py::handle x, py::handle y, py::handle l, py::handle v, uint32_t threads) const {
-        const auto keep = handle();
-        const btfz_file* f = keep.get();
+    // The broadcast (x, y, l, v) queries, each index checked; `shape` receives the broadcast shape.
+    std::vector<btfz_sample_query> sample_queries(py::handle x, py::handle y, py::handle l, py::handle v, std::vector<py::ssize_t>& shape) const {
         py::module_ np = py::module_::import("numpy");
         py::tuple b = np.attr("broadcast_arrays")(index_array(x, "x"), index_array(y, "y"), index_array(l, "l"), index_array(v, "v"));
         const char* names[4] = {"x", "y", "l", "v"};
@@ -212,16 +211,45 @@ public:
                 *dst = uint32_t(p[i]);
             }
         }
-        std::vector<py::ssize_t> shape(a[0].shape(), a[0].shape() + a[0].ndim());
+        shape.assign(a[0].shape(), a[0].shape() + a[0].ndim());
+        return q;
+    }
+
+    // Linear RGB at sampled directions, numpy-broadcast over the four index arguments.
+    py::array_t<float> eval(py::handle x, py::handle y, py::handle l, py::handle v, uint32_t threads) const {
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
+        std::vector<py::ssize_t> shape;
+        const std::vector<btfz_sample_query> q = sample_queries(x, y, l, v, shape);
         shape.push_back(3);
         py::array_t<float> out(shape);
         float* rgb = out.mutable_data();
         int rc;
         {
             py::gil_scoped_release nogil;
-            rc = btfz_eval_sampled_batch(f, q.data(), n, rgb, threads);
+            rc = btfz_eval_sampled_batch(f, q.data(), q.size(), rgb, threads);
         }
         if (rc != BTFZ_OK) raise_call_error("eval", rc);
+        return out;
+    }
+
+    // One channel's normalised-space value (spec 8.1, before the pre-processing is undone).
+    py::array_t<float> eval_channel(int64_t c, py::handle x, py::handle y, py::handle l, py::handle v) const {
+        const auto keep = handle();
+        const btfz_file* f = keep.get();
+        if (c < 0 || c >= int64_t(info_.channel_count))
+            throw py::index_error("channel = " + std::to_string(c) + " out of range [0, " + std::to_string(info_.channel_count) + ")");
+        std::vector<py::ssize_t> shape;
+        const std::vector<btfz_sample_query> q = sample_queries(x, y, l, v, shape);
+        py::array_t<float> out(shape);
+        float* dst = out.mutable_data();
+        int rc = BTFZ_OK;
+        {
+            py::gil_scoped_release nogil;
+            for (size_t i = 0; i < q.size() && rc == BTFZ_OK; ++i)
+                rc = btfz_eval_channel(f, uint32_t(c), q[i].x, q[i].y, q[i].light, q[i].view, dst + i);
+        }
+        if (rc != BTFZ_OK) raise_call_error("eval_channel", rc);
         return out;
     }
 
@@ -458,6 +486,9 @@ PYBIND11_MODULE(btfz, m) {
         .def("eval", &Material::eval, "x"_a, "y"_a, "l"_a, "v"_a, py::kw_only(), "threads"_a = 0,
              "Linear RGB at texel (x, y), sampled light l and view v (spec 8.1, 8.2): integer scalars or arrays, "
              "broadcast together; returns shape broadcast + (3,), float32, equal to btfz_eval_sampled.")
+        .def("eval_channel", &Material::eval_channel, "channel"_a, "x"_a, "y"_a, "l"_a, "v"_a,
+             "Channel `channel`'s (index into .channels) normalised-space value at sampled directions (spec 8.1, "
+             "before denormalisation and the colour transform), broadcast as eval; equal to btfz_eval_channel.")
         .def("eval_dirs", &Material::eval_dirs, "x"_a, "y"_a, "wi"_a, "wo"_a, py::kw_only(), "threads"_a = 0,
              "Linear RGB at direction vectors wi (towards the light) and wo (towards the viewer), arrays of shape "
              "(..., 3) in the local frame (z = normal, need not be unit length), by nearest-two angular "

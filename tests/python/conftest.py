@@ -46,6 +46,7 @@ class CApi:
                                             [ctypes.POINTER(ctypes.c_float)])
         lib.btfz_get_direction.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32,
                                            ctypes.POINTER(ctypes.c_float), ctypes.POINTER(ctypes.c_float)]
+        lib.btfz_eval_channel.argtypes = [ctypes.c_void_p] + [ctypes.c_uint32] * 5 + [ctypes.POINTER(ctypes.c_float)]
         lib.btfz_error_message.restype = ctypes.c_char_p
         self.lib = lib
 
@@ -65,6 +66,12 @@ class CApi:
         rc = self.lib.btfz_eval_direction(h, x, y, lt, lp, vt, vp, out)
         assert rc == 0, self.lib.btfz_error_message()
         return np.array(out[:], dtype=np.float32)
+
+    def channel(self, h, c, x, y, l, v):
+        out = ctypes.c_float()
+        rc = self.lib.btfz_eval_channel(h, c, x, y, l, v, ctypes.byref(out))
+        assert rc == 0, self.lib.btfz_error_message()
+        return np.float32(out.value)
 
     def get_direction(self, h, table, i):
         t, p = ctypes.c_float(), ctypes.c_float()

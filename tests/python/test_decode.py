@@ -14,7 +14,7 @@ from conftest import CONFORMANCE, conformance_file, error_cases, valid_materials
 
 
 def read_vectors(name):
-    tol, sampled, direction = None, [], []
+    tol, sampled, direction, channel = None, [], [], []
     with open(os.path.join(CONFORMANCE, "decoded", name + ".txt")) as f:
         for line in f:
             w = line.split()
@@ -26,13 +26,15 @@ def read_vectors(name):
                 sampled.append(([int(t) for t in w[1:5]], [float(t) for t in w[5:8]]))
             elif w[0] == "direction":
                 direction.append(([int(t) for t in w[1:3]], [float(t) for t in w[3:7]], [float(t) for t in w[7:10]]))
-    return tol, sampled, direction
+            elif w[0] == "channel":
+                channel.append(([int(t) for t in w[1:6]], float(w[6])))
+    return tol, sampled, direction, channel
 
 
 @pytest.mark.parametrize("name", valid_materials())
 def test_conformance_vectors(name):
-    tol, sampled, direction = read_vectors(name)
-    assert tol and sampled and direction
+    tol, sampled, direction, channel = read_vectors(name)
+    assert tol and sampled and direction and channel
     m = btfz.open(conformance_file(name))
     idx = np.array([q for q, _ in sampled])
     want = np.array([r for _, r in sampled])
@@ -44,6 +46,9 @@ def test_conformance_vectors(name):
     want = np.array([r for _, _, r in direction])
     got = m.eval_angles(xy[:, 0], xy[:, 1], ang[:, 0], ang[:, 1], ang[:, 2], ang[:, 3])
     assert np.all(np.abs(got - want) <= tol[0] * np.abs(want) + tol[1])
+    for (c, x, y, l, v), want in channel:
+        got = float(m.eval_channel(c, x, y, l, v))
+        assert abs(got - want) <= tol[0] * abs(want) + tol[1]
 
 
 def query_grid(m, n=200, seed=7):
@@ -63,6 +68,10 @@ def test_values_equal_c_api(name, capi, request):
         got = m.eval(x, y, l, v)
         want = np.array([capi.sampled(h, *map(int, q)) for q in zip(x, y, l, v)])
         assert np.array_equal(got, want)  # bit for bit: the same evaluator, the same floats
+        for c in range(len(m.channels)):
+            got = m.eval_channel(c, x, y, l, v)
+            assert got.shape == x.shape
+            assert np.array_equal(got, [capi.channel(h, c, *map(int, q)) for q in zip(x, y, l, v)])
         # Directions: the stored angles, and vectors as the module converts them.
         Ls, Vs = m.directions(spherical=True)
         for i in range(m.light_count):
