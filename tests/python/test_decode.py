@@ -227,3 +227,13 @@ def test_paths_may_be_pathlike():
     assert btfz.open(p).width == 24 and btfz.info(p)["width"] == 24 and btfz.validate(p) == []
     with pytest.raises(TypeError, match="expected a path"):
         btfz.open(3)
+
+
+def test_threads_share_a_material():
+    """The C API's evaluation is const and thread-safe; the module releases the GIL around it."""
+    from concurrent.futures import ThreadPoolExecutor
+    m = btfz.open(conformance_file("valid_layered_zstd"))
+    want = [m.image(l, v) for v in range(m.view_count) for l in range(m.light_count)]
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda j: m.image(j % m.light_count, j // m.light_count, threads=1), range(len(want))))
+    assert all(np.array_equal(a, b) for a, b in zip(got, want))
