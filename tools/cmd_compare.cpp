@@ -9,15 +9,16 @@
 #include <filesystem>
 #include <sstream>
 
-#include <png.h>
-
 #include "btfz/engine/compare.hpp"
+#include "btfz/json_text.hpp"
+#include "btfz/pipeline/pipeline.hpp"
 #include "btfz/format.hpp"
 #include "btfz/io/atomic_file.hpp"
 #include "btfz/io/exr.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/reader.hpp"
 #include "cli.hpp"
+#include "picture.hpp"
 #include "commands.hpp"
 
 namespace btfz::cmd {
@@ -60,34 +61,7 @@ const char* kHelp =
     "  bytes     size of FILE.btfz (+ its fp16 dictionaries when it names an external ensemble)\n"
     "Exit: 0 done, 1 usage, 2 cannot read a file, 3 invalid .btfz, 4 mismatch or other error.\n";
 
-std::string num(double v) {
-    if (!std::isfinite(v)) return "null";  // JSON has no infinity or NaN
-    char b[32];
-    std::snprintf(b, sizeof b, "%.6g", v);
-    return b;
-}
-
-std::string figures_json(const engine::QualityFigures& f, const std::string& indent) {
-    std::ostringstream o;
-    o << indent << "\"psnr_rgb\": " << num(f.psnr_rgb) << ",\n"
-      << indent << "\"psnr_log\": " << num(f.psnr_log) << ",\n"
-      << indent << "\"mre\": " << num(f.mre) << ",\n"
-      << indent << "\"mse\": " << num(f.mse) << ",\n"
-      << indent << "\"snr\": {\"R\": " << num(f.snr[0]) << ", \"G\": " << num(f.snr[1]) << ", \"B\": " << num(f.snr[2])
-      << "},\n"
-      << indent << "\"bytes\": " << f.bytes << ",\n"
-      << indent << "\"bytes_per_texel\": " << num(f.bytes_per_texel) << ",\n"
-      << indent << "\"latents_per_texel\": " << num(f.latents_per_texel) << ",\n"
-      << indent << "\"seam_score\": " << num(f.seam_score) << ",\n"
-      << indent << "\"seam_decoded\": " << num(f.seam_decoded) << ",\n"
-      << indent << "\"seam_source\": " << num(f.seam_source) << ",\n"
-      << indent << "\"colour_error\": " << num(f.colour_error) << ",\n"
-      << indent << "\"colour_error_worst\": {\"value\": " << num(f.colour_error_worst)
-      << ", \"light\": " << f.worst_light << ", \"view\": " << f.worst_view << "},\n"
-      << indent << "\"nonfinite\": " << f.nonfinite << ",\n"
-      << indent << "\"seconds\": " << num(f.seconds);
-    return o.str();
-}
+std::string num(double v) { return json::num(v); }
 
 void figures_text(const char* name, const engine::QualityFigures& f) {
     std::printf("%-8s PSNR %.2f dB (log %.2f dB), MRE %.4f, SNR R/G/B %.2f/%.2f/%.2f dB\n", name, f.psnr_rgb,
@@ -99,32 +73,6 @@ void figures_text(const char* name, const engine::QualityFigures& f) {
                 f.colour_error, f.colour_error_worst, f.worst_light, f.worst_view,
                 f.nonfinite ? (", " + std::to_string(f.nonfinite) + " non-finite decoded values").c_str() : "",
                 f.seconds);
-}
-
-// 8-bit grey PNG through libpng, written to a temporary renamed into place.
-void write_png_grey(const std::string& path, uint32_t w, uint32_t h, const std::vector<uint8_t>& px) {
-    io::AtomicOutput out(path);
-    FILE* f = std::fopen(out.temp_path().c_str(), "wb");
-    if (!f) throw std::runtime_error(path + ": cannot write (" + std::strerror(errno) + ")");
-    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
-    png_infop info = png ? png_create_info_struct(png) : nullptr;
-    volatile bool ok = png && info;  // read after a longjmp
-    if (!ok) {
-        // nothing to write with
-    } else if (setjmp(png_jmpbuf(png)) == 0) {  // libpng reports errors by longjmp to here
-        png_init_io(png, f);
-        png_set_IHDR(png, info, w, h, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
-                     PNG_FILTER_TYPE_DEFAULT);
-        png_write_info(png, info);
-        for (uint32_t y = 0; y < h; ++y) png_write_row(png, const_cast<png_bytep>(&px[size_t(y) * w]));
-        png_write_end(png, nullptr);
-    } else {
-        ok = false;
-    }
-    png_destroy_write_struct(png ? &png : nullptr, info ? &info : nullptr);
-    ok = (std::fclose(f) == 0) && ok;
-    if (!ok) throw std::runtime_error(path + ": writing the PNG failed");
-    out.commit();
 }
 
 void write_heatmap(const std::string& path, const engine::CompareResult& r) {
@@ -174,7 +122,7 @@ int compare(const Argv& argv) {
     engine::CompareParams p;
     const std::string pairs = a.get("pairs", "all");
     if (pairs != "all") {
-        const long long n = cli::Args::parse_int("pairs", pairs);
+        const long long n = pipeline::parse_int("pairs", pairs);
         if (n <= 0) throw cli::UsageError("--pairs " + pairs + ": expected 'all' or a positive count");
         p.pairs = uint64_t(n);
     }
@@ -213,7 +161,7 @@ int compare(const Argv& argv) {
         std::stringstream ss(a.get(opt));
         std::string item;
         while (std::getline(ss, item, ',')) {
-            const double v = cli::Args::parse_double(opt, item);
+            const double v = pipeline::parse_number(opt, item);
             if (!(v > 0) || !std::isfinite(v) || v > 1e15)
                 throw cli::UsageError(std::string("--") + opt + " '" + item + "': expected a positive number");
             if (std::string(opt) == "baseline-bytes") p.baseline_sweep.push_back(uint64_t(v));
@@ -239,84 +187,18 @@ int compare(const Argv& argv) {
     const bool json = a.has("json"), quiet = a.has("quiet") || json;
     if (!quiet) p.log = [](const std::string& s) { std::fprintf(stderr, "compare: %s\n", s.c_str()); };
 
-    // The file first: its size (and dictionaries when external) is the byte count of the comparison.
-    Material m;
-    uint64_t file_bytes = 0, dict_bytes = 0;
-    try {
-        std::error_code ec;
-        file_bytes = std::filesystem::file_size(path, ec);
-        if (ec) throw IoError(path + ": " + ec.message());
-        m = read_material(path);
-        if (Reader::open_file(path)->has_external_ensemble())
-            for (const auto& c : m.channels) dict_bytes += 2 * c.ensemble.element_count();
-    } catch (const IoError& e) {
-        std::fprintf(stderr, "btfz compare: %s\n", e.what());
-        return cli::kIo;
-    } catch (const FormatError& e) {
-        std::fprintf(stderr, "btfz compare: %s: %s (btfz validate lists every problem)\n", path.c_str(), e.what());
-        return cli::kInvalid;
-    }
-    if (src_spec.rfind("synth:", 0) != 0 && !std::filesystem::exists(src_spec)) {
-        std::fprintf(stderr, "btfz compare: %s: no such file or folder\n", src_spec.c_str());
-        return cli::kIo;
-    }
-    std::unique_ptr<io::Source> src;
-    try {
-        src = io::open_source(src_spec);
-    } catch (const IoError& e) {
-        std::fprintf(stderr, "btfz compare: %s\n", e.what());
-        return cli::kIo;
-    }
-    p.bytes = file_bytes + dict_bytes;
-    // A latent is one fp16 value per texel: 2 bytes x texels.
-    for (double l : sweep_latents)
-        p.baseline_sweep.push_back(uint64_t(std::llround(l * 2.0 * double(src->width()) * double(src->height()))));
-
-    const engine::CompareResult r = engine::compare(*src, m, p);
-
+    pipeline::CompareParams cp;
+    cp.engine = p;
+    cp.baseline_latents = sweep_latents;
+    const pipeline::CompareReport rep = pipeline::compare(src_spec, path, cp, p.log);
+    const engine::CompareResult& r = rep.result;
     if (p.heatmap) write_heatmap(heatmap, r);
-
     if (json) {
-        std::ostringstream o;
-        o << "{\n  \"source\": \"" << cli::json_escape(src->describe()) << "\",\n  \"file\": \"" << cli::json_escape(path)
-          << "\",\n  \"width\": " << r.width << ",\n  \"height\": " << r.height << ",\n  \"lights\": " << r.nL
-          << ",\n  \"views\": " << r.nV << ",\n  \"pairs\": " << r.pairs.size() << ",\n  \"seed\": " << p.seed
-          << ",\n  \"peak\": " << num(r.peak) << ",\n  \"file_bytes\": " << file_bytes
-          << ",\n  \"external_dictionary_bytes\": " << dict_bytes << ",\n"
-          << figures_json(r.btfz, "  ");
-        if (r.has_baseline) {
-            const auto& b = r.baseline_model;
-            o << ",\n  \"baseline\": {\n    \"method\": \"pca\",\n    \"transform\": \"" << engine::pca_transform_name(b.transform)
-              << "\",\n    \"allocation\": \"" << engine::pca_allocation_name(b.allocation) << "\",\n    \"ranks\": ["
-              << b.ranks[0] << ", " << b.ranks[1] << ", " << b.ranks[2] << "],\n"
-              << figures_json(r.baseline, "    ") << ",\n    \"candidates\": [";
-            for (size_t i = 0; i < r.candidates.size(); ++i) {
-                const auto& c = r.candidates[i];
-                o << (i ? ",\n      " : "\n      ") << "{\"transform\": \"" << engine::pca_transform_name(c.transform)
-                  << "\", \"allocation\": \"" << engine::pca_allocation_name(c.allocation) << "\", \"ranks\": ["
-                  << c.ranks[0] << ", " << c.ranks[1] << ", " << c.ranks[2] << "], \"bytes\": " << c.bytes
-                  << ", \"psnr_rgb\": " << num(c.psnr_rgb) << "}";
-            }
-            o << "\n    ],\n    \"total_seconds\": " << num(r.pca_seconds) << "\n  }";
-        }
-        if (!r.sweep.empty()) {
-            o << ",\n  \"baseline_sweep\": [";
-            for (size_t i = 0; i < r.sweep.size(); ++i) {
-                const auto& sp = r.sweep[i];
-                o << (i ? ",\n    {\n" : "\n    {\n") << "      \"budget\": " << sp.budget << ",\n      \"transform\": \""
-                  << engine::pca_transform_name(sp.model.transform) << "\",\n      \"allocation\": \""
-                  << engine::pca_allocation_name(sp.model.allocation) << "\",\n      \"ranks\": [" << sp.model.ranks[0]
-                  << ", " << sp.model.ranks[1] << ", " << sp.model.ranks[2] << "],\n"
-                  << figures_json(sp.figures, "      ") << "\n    }";
-            }
-            o << "\n  ]";
-        }
-        o << "\n}\n";
-        std::fputs(o.str().c_str(), stdout);
+        std::fputs(rep.json().c_str(), stdout);
         return cli::kOk;
     }
     std::printf("%s against %s: %u x %u texels, %zu of %u x %u pairs, peak %.5g\n", path.c_str(),
-                src->describe().c_str(), r.width, r.height, r.pairs.size(), r.nL, r.nV, r.peak);
+                rep.source.c_str(), r.width, r.height, r.pairs.size(), r.nL, r.nV, r.peak);
     figures_text("btfz", r.btfz);
     if (r.has_baseline) {
         const auto& b = r.baseline_model;

@@ -27,6 +27,7 @@
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/io/sparsebtf_release.hpp"
+#include "btfz/pipeline/pipeline.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -41,73 +42,6 @@ extern "C" void on_sigint(int) {
     std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
 }
 
-const char kChannelNames[3] = {'Y', 'U', 'V'};
-
-// The stored channel `name` of a coefficient-only source, or nullptr.
-const SparseChannel* find_channel(const io::BtfzSource& b, char name) {
-    for (const auto& c : b.material().channels)
-        if (c.name == name) return &c;
-    return nullptr;
-}
-
-// The training set of one channel: patches of several sources, optionally an evenly spaced subset,
-// held in memory when small enough and otherwise re-read from the sources batch by batch. The
-// patch reader is chosen per source: RGB sources are cut into patches and normalised with their
-// own statistics, as compress does; a .btfz without RGB (e.g. an imported SparseBTF release with
-// only U and V) has each patch rebuilt from its stored coefficients and dictionaries, in the
-// file's own normalised space (engine::SparseChannelTrainingSet).
-class SourcesTrainingSet final : public engine::TrainingSet {
-public:
-    struct Input {
-        std::unique_ptr<io::Source> src;
-        Preprocess pre;
-        std::unique_ptr<io::PatchStream> stream;  // RGB sources
-        const io::BtfzSource* coded = nullptr;    // sources with coefficients only (no RGB)
-    };
-    SourcesTrainingSet(std::vector<Input>& in, std::vector<std::pair<uint32_t, uint32_t>> points, Shape s,
-                       int channel, uint64_t cache_bytes, const engine::Backend& dev)
-        : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
-        for (size_t i = 0; i < in_.size(); ++i)
-            if (in_[i].coded)
-                rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
-                    *find_channel(*in_[i].coded, kChannelNames[channel]), s, dev.make_kernels());
-        if (points_.size() * s.size() * 4 <= cache_bytes) {
-            cache_.resize(points_.size() * s.size());
-            fetch(0, uint32_t(points_.size()), cache_.data());
-        }
-    }
-    Shape shape() const override { return shape_; }
-    uint64_t count() const override { return points_.size(); }
-    void read(uint64_t first, uint32_t n, float* out) override {
-        const uint64_t N = shape_.size();
-        if (!cache_.empty()) {
-            std::copy(cache_.begin() + first * N, cache_.begin() + (first + n) * N, out);
-            return;
-        }
-        fetch(first, n, out);
-    }
-
-private:
-    void fetch(uint64_t first, uint32_t n, float* out) {
-        const uint64_t N = shape_.size();
-        for (uint32_t i = 0; i < n; ++i) {
-            const auto [s, p] = points_[first + i];
-            if (rebuilt_[s]) {
-                rebuilt_[s]->read(p, 1, out + i * N);
-                continue;
-            }
-            float* o[3] = {nullptr, nullptr, nullptr};
-            o[channel_] = out + i * N;
-            in_[s].stream->read(p, 1, o[0], o[1], o[2]);
-        }
-    }
-    std::vector<Input>& in_;
-    std::vector<std::pair<uint32_t, uint32_t>> points_;
-    Shape shape_;
-    int channel_;
-    std::vector<std::unique_ptr<engine::SparseChannelTrainingSet>> rebuilt_;  // per input, coded ones
-    std::vector<float> cache_;
-};
 
 // --error-scale total|per-element (TrainParams::error_scale).
 engine::ErrorScale parse_error_scale(const cli::Args& a, engine::ErrorScale dflt) {
@@ -126,21 +60,6 @@ std::string hms(double s) {
     const long t = long(s + 0.5);
     std::snprintf(b, sizeof b, "%02ld:%02ld:%02ld", t / 3600, (t / 60) % 60, t % 60);
     return b;
-}
-
-std::vector<std::string> split(const std::string& s, char c) {
-    std::vector<std::string> out;
-    std::string cur;
-    for (char ch : s) {
-        if (ch == c) {
-            out.push_back(cur);
-            cur.clear();
-        } else {
-            cur += ch;
-        }
-    }
-    out.push_back(cur);
-    return out;
 }
 
 const char* kTrainHelp =
@@ -186,255 +105,93 @@ int train(const Argv& argv) {
         std::printf("%s", kTrainHelp);
         return 0;
     }
-    const std::vector<std::string> inputs = a.all("input");
-    if (inputs.empty()) throw cli::UsageError("no --input given (at least one source is needed)");
+    pipeline::TrainParams p;
+    p.inputs = a.all("input");
+    if (p.inputs.empty()) throw cli::UsageError("no --input given (at least one source is needed)");
     const std::string out = a.need("out");
-    engine::TrainParams base;
-    const long long K = a.get_int("dicts", 8);
-    if (K < 1 || K > 255) throw cli::UsageError("--dicts " + std::to_string(K) + ": K must be in 1..255");
-    base.K = uint32_t(K);
-    base.epsilon = float(a.get_double("epsilon", 1e-5));
-    if (!(base.epsilon >= 0) || !std::isfinite(base.epsilon)) throw cli::UsageError("--epsilon must be a finite number >= 0");
-    base.seed = uint64_t(a.get_int("seed", 1));
-    base.error_scale = parse_error_scale(a, base.error_scale);
-    base.batch = uint32_t(a.get_int("batch", 16));
-    base.max_iterations = uint32_t(a.get_int("max-iterations", base.max_iterations));
-    base.max_rounds = uint32_t(a.get_int("max-rounds", base.max_rounds));
-    base.dict_tol = a.get_double("dict-tol", base.dict_tol);
-    base.binary_tol = a.get_double("binary-tol", base.binary_tol);
-    // Pre-processing of the training data: compress must use the same steps for the ensemble to fit.
-    io::PreprocessOptions po;
-    po.log = !a.has("no-log");
-    po.yuv = !a.has("no-yuv");
-    po.normalize = !a.has("no-normalize");
+    const auto int_flag = [&](const char* flag, const char* name, long long dflt, long long lo) {
+        const long long v = a.has(flag) ? pipeline::parse_int(name, a.get(flag)) : dflt;
+        if (v < lo) throw cli::UsageError(std::string("--") + flag + " must be >= " + std::to_string(lo));
+        return v;
+    };
+    const auto num_flag = [&](const char* flag, const char* name, double dflt) {
+        return a.has(flag) ? pipeline::parse_number(name, a.get(flag)) : dflt;
+    };
+    p.dicts = uint32_t(std::min<long long>(int_flag("dicts", "dicts", 8, 0), 1 << 30));
+    p.tau = pipeline::parse_taus("tau", a.need("tau"), pipeline::split(a.need("tau"), ',').size());
+    p.epsilon = num_flag("epsilon", "epsilon", p.epsilon);
+    p.channels = a.get("channels");
+    p.seed = uint64_t(int_flag("seed", "seed", 1, 0));
+    p.max_points = uint64_t(int_flag("max-points", "max_points", 0, 0));
+    if (a.has("patch")) p.patch = pipeline::parse_pair("patch", a.get("patch"), pipeline::kPatchMax);
+    p.batch = uint32_t(std::min<long long>(int_flag("batch", "batch", 16, 1), 1 << 30));
+    p.max_iterations = uint32_t(std::min<long long>(int_flag("max-iterations", "max_iterations", p.max_iterations, 1), 1 << 30));
+    p.max_rounds = uint32_t(std::min<long long>(int_flag("max-rounds", "max_rounds", p.max_rounds, 1), 1 << 30));
+    p.dict_tol = num_flag("dict-tol", "dict_tol", p.dict_tol);
+    p.binary_tol = num_flag("binary-tol", "binary_tol", p.binary_tol);
+    p.error_scale = parse_error_scale(a, p.error_scale);
     const std::string bs = a.get("beta-start", "auto");
-    base.beta_start = bs == "auto" ? 0.0 : cli::Args::parse_double("beta-start", bs);
-    if (bs != "auto" && !(base.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
-    base.beta_scale = a.get_double("beta-scale", base.beta_scale);
-    if (!(base.beta_scale > 0) || !std::isfinite(base.beta_scale)) throw cli::UsageError("--beta-scale must be > 0");
-    base.perturb = a.get_double("perturb", base.perturb);
-    if (!(base.perturb >= 0) || !(base.perturb < 1)) throw cli::UsageError("--perturb must be in [0, 1)");
-    if (base.batch < 1 || base.max_iterations < 1 || base.max_rounds < 1)
-        throw cli::UsageError("--batch, --max-iterations and --max-rounds must be >= 1");
-    const long long max_points = a.get_int("max-points", 0);
-    if (max_points < 0) throw cli::UsageError("--max-points must be >= 1");
-    uint32_t m1 = 10, m2 = 10;
-    if (a.has("patch") && std::sscanf(a.get("patch").c_str(), "%ux%u", &m1, &m2) != 2)
-        throw cli::UsageError("--patch '" + a.get("patch") + "': expected M1xM2, e.g. 10x10");
-    if (m1 < 1 || m2 < 1 || m1 > 64 || m2 > 64) throw cli::UsageError("--patch: sizes must be 1..64");
+    p.beta_start = bs == "auto" ? 0.0 : pipeline::parse_number("beta_start", bs);
+    if (bs != "auto" && !(p.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
+    p.beta_scale = num_flag("beta-scale", "beta_scale", p.beta_scale);
+    p.perturb = num_flag("perturb", "perturb", p.perturb);
+    p.log = !a.has("no-log");
+    p.yuv = !a.has("no-yuv");
+    p.normalize = !a.has("no-normalize");
+    p.cache_mb = uint64_t(int_flag("cache-mb", "cache_mb", 1024, 0));
+    p.checkpoint = a.get("checkpoint");
+    p.resume = a.get("resume");
+    p.device = a.get("device");
+    p.validate();
 
-    // Sources: all must share the light and view samples (one data point shape).
-    std::vector<SourcesTrainingSet::Input> in;
-    Shape shape;
-    std::vector<std::pair<uint32_t, uint32_t>> all_points;
-    for (size_t i = 0; i < inputs.size(); ++i) {
-        SourcesTrainingSet::Input x;
-        try {
-            x.src = io::open_source(inputs[i]);
-        } catch (const std::exception& e) {
-            std::fprintf(stderr, "btfz train: --input %s: %s\n", inputs[i].c_str(), e.what());
-            return cli::kIo;
-        }
-        if (!x.src->has_rgb()) {
-            x.coded = dynamic_cast<const io::BtfzSource*>(x.src.get());
-            if (!x.coded) {
-                std::fprintf(stderr, "btfz train: --input %s: has no RGB values to train on\n", inputs[i].c_str());
-                return cli::kInvalid;
-            }
-            if (x.coded->material().m1 != m1 || x.coded->material().m2 != m2) {
-                std::fprintf(stderr, "btfz train: --input %s: holds coefficients of %ux%u patches (no RGB to cut "
-                                     "%ux%u patches from); use --patch %ux%u\n", inputs[i].c_str(),
-                             x.coded->material().m1, x.coded->material().m2, m1, m2, x.coded->material().m1,
-                             x.coded->material().m2);
-                return cli::kInvalid;
-            }
-        }
-        const Shape s{m1, m2, uint32_t(x.src->lights().size()), uint32_t(x.src->views().size())};
-        if (i == 0) shape = s;
-        if (s != shape) {
-            std::fprintf(stderr, "btfz train: --input %s: %u lights x %u views, but %s has %u x %u\n", inputs[i].c_str(),
-                         s.nL, s.nV, inputs[0].c_str(), shape.nL, shape.nV);
-            return cli::kInvalid;
-        }
-        in.push_back(std::move(x));
-    }
-    // Channels and tau per channel.
-    std::vector<char> names;
-    // Default: Y, U, V; with coefficient-only inputs, the channels all of those hold.
-    std::string default_channels;
-    for (char n : kChannelNames) {
-        bool all = true;
-        for (const auto& x : in)
-            if (x.coded && !find_channel(*x.coded, n)) all = false;
-        if (all) default_channels += default_channels.empty() ? std::string(1, n) : std::string(",") + n;
-    }
-    for (const auto& c : split(a.get("channels", default_channels), ',')) {
-        if (c.size() != 1 || (c[0] != 'Y' && c[0] != 'U' && c[0] != 'V'))
-            throw cli::UsageError("--channels: '" + c + "' is not Y, U or V");
-        for (char n : names)
-            if (n == c[0]) throw cli::UsageError("--channels: " + c + " given twice");
-        names.push_back(c[0]);
-        for (size_t i = 0; i < in.size(); ++i)
-            if (in[i].coded && !find_channel(*in[i].coded, c[0])) {
-                std::fprintf(stderr, "btfz train: --input %s: has no RGB and stores channel(s) %s only; channel %c "
-                                     "cannot be trained from it\n", inputs[i].c_str(),
-                             in[i].coded->channel_list().c_str(), c[0]);
-                return cli::kInvalid;
-            }
-    }
-    std::vector<uint32_t> taus;
-    for (const auto& t : split(a.need("tau"), ',')) {
-        const long long v = cli::Args::parse_int("tau", t);
-        if (v < 1) throw cli::UsageError("--tau " + t + ": must be >= 1");
-        taus.push_back(uint32_t(v));
-    }
-    if (taus.size() == 1) taus.assign(names.size(), taus[0]);
-    if (taus.size() != names.size())
-        throw cli::UsageError("--tau: give one value or one per channel (" + std::to_string(names.size()) + ")");
-
-    for (size_t k = 0; k < names.size(); ++k)
-        if (taus[k] > shape.size()) {
-            std::fprintf(stderr, "btfz train: --tau %u for channel %c exceeds the data point size %llu (%ux%ux%ux%u)\n",
-                         taus[k], names[k], (unsigned long long)shape.size(), shape.m1, shape.m2, shape.nL, shape.nV);
-            return cli::kInvalid;
-        }
-    if (shape.size() >= (1u << 24)) {
-        std::fprintf(stderr, "btfz train: data point size %llu is not below 2^24 (--patch too large)\n",
-                     (unsigned long long)shape.size());
-        return cli::kInvalid;
-    }
-
-    // Canonical parameters: a checkpoint only resumes the same run.
-    std::ostringstream pj;
-    pj << "{\"inputs\":[";
-    for (size_t i = 0; i < inputs.size(); ++i) pj << (i ? "," : "") << "\"" << cli::json_escape(inputs[i]) << "\"";
-    pj << "],\"dicts\":" << base.K << ",\"tau\":[";
-    for (size_t i = 0; i < taus.size(); ++i) pj << (i ? "," : "") << taus[i];
-    pj << "],\"epsilon\":" << base.epsilon << ",\"channels\":\"" << std::string(names.begin(), names.end())
-       << "\",\"seed\":" << base.seed << ",\"max_points\":" << max_points << ",\"patch\":[" << m1 << "," << m2
-       << "],\"batch\":" << base.batch << ",\"max_iterations\":" << base.max_iterations
-       << ",\"max_rounds\":" << base.max_rounds << ",\"dict_tol\":" << base.dict_tol
-       << ",\"binary_tol\":" << base.binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(base.error_scale)
-       << "\",\"beta_start\":" << base.beta_start << ",\"beta_scale\":" << base.beta_scale
-       << ",\"perturb\":" << base.perturb << ",\"log\":" << po.log << ",\"yuv\":" << po.yuv
-       << ",\"normalize\":" << po.normalize << "}";
-    const std::string params_json = pj.str();
-
-    engine::TrainCheckpoint ck;
-    ck.params_json = params_json;
-    if (a.has("resume")) {
-        try {
-            ck = engine::read_train_checkpoint(a.get("resume"));
-        } catch (const std::exception& e) {
-            std::fprintf(stderr, "btfz train: --resume: %s\n", e.what());
-            return cli::kIo;
-        }
-        if (ck.params_json != params_json) {
-            std::fprintf(stderr, "btfz train: --resume %s: the checkpoint was made with other parameters:\n  %s\n"
-                                 "this command has:\n  %s\n", a.get("resume").c_str(), ck.params_json.c_str(),
-                         params_json.c_str());
-            return cli::kInvalid;
-        }
-    }
-    const std::string ckpt_path = a.get("checkpoint", a.has("resume") ? a.get("resume") : out + ".ckpt");
-
-    // Statistics and the patch list (evenly spaced subset with --max-points).
-    for (uint32_t i = 0; i < in.size(); ++i) {
-        uint32_t patches = 0;
-        if (in[i].coded) {
-            std::fprintf(stderr, "%s: no RGB; patches rebuilt from its coefficients (%s)\n",
-                         in[i].src->describe().c_str(), in[i].coded->channel_list().c_str());
-            patches = in[i].coded->material().patch_count();
-        } else {
-            std::fprintf(stderr, "statistics of %s ...\n", in[i].src->describe().c_str());
-            in[i].pre = io::compute_statistics(*in[i].src, po);
-            in[i].stream = std::make_unique<io::PatchStream>(*in[i].src, in[i].pre, m1, m2);
-            patches = in[i].stream->patch_count();
-        }
-        for (uint32_t p = 0; p < patches; ++p) all_points.push_back({i, p});
-    }
-    std::vector<std::pair<uint32_t, uint32_t>> points = all_points;
-    if (max_points > 0 && uint64_t(max_points) < all_points.size()) {
-        points.clear();
-        for (uint64_t i = 0; i < uint64_t(max_points); ++i) points.push_back(all_points[i * all_points.size() / max_points]);
-    }
-
-    engine::Backend dev(a.get("device"));
-    auto backend = dev.make_train_backend();
-    std::fprintf(stderr, "training on %zu patches (%ux%ux%ux%u) from %zu input(s), K = %u, device %s\n",
-                 points.size(), shape.m1, shape.m2, shape.nL, shape.nV, in.size(), base.K, dev.name().c_str());
-
+    pipeline::TrainHooks hooks;
+    hooks.note = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
     g_stop = false;
-    std::signal(SIGINT, on_sigint);
+    hooks.stop = &g_stop;
     const bool tty = isatty(2);
-    EnsembleSet set;
-    std::ostringstream tj;
-    tj << "{\"writer\":\"btfz train\",\"parameters\":" << params_json << ",\"points\":" << points.size()
-       << ",\"device\":\"" << cli::json_escape(dev.name()) << "\",\"channels\":[";
-    for (size_t c = 0; c < names.size(); ++c) {
-        engine::TrainParams p = base;
-        p.tau = taus[c];
-        const int channel = names[c] == 'Y' ? 0 : names[c] == 'U' ? 1 : 2;
-        SourcesTrainingSet data(in, points, shape, channel, uint64_t(a.get_int("cache-mb", 1024)) << 20, dev);
-        engine::TrainState st;
-        if (c < ck.states.size()) {
-            st = ck.states[c];
-        } else {
-            st = engine::initial_train_state(shape, p);
-            ck.channel_names.push_back(names[c]);
-            ck.states.push_back(st);
-            engine::write_train_checkpoint(ckpt_path, ck);
+    double last_print = 0;
+    char last_channel = 0;
+    auto t0 = std::chrono::steady_clock::now();
+    // The channels still to come after the running one (for the whole run's time left).
+    const std::string names = p.channels.empty() ? std::string() : pipeline::parse_channels("channels", p.channels);
+    hooks.progress = [&](char ch, const engine::TrainProgress& pr) {
+        if (ch != last_channel) {
+            if (last_channel && tty && !quiet) std::fprintf(stderr, "\n");
+            last_channel = ch;
+            t0 = std::chrono::steady_clock::now();
+            last_print = 0;
         }
-        engine::TrainHooks hooks;
-        hooks.stop = &g_stop;
-        double last_print = 0;
-        const auto t0 = std::chrono::steady_clock::now();
-        hooks.progress = [&](const engine::TrainProgress& pr) {
-            const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            // A terminal gets a live line 4 times a second; a log one line per iteration or per 10 s.
-            if (now - last_print < (tty ? 0.25 : 10.0) && pr.points_done < pr.points_total) return;
-            last_print = now;
-            if (quiet) return;
-            // The whole run at most: the iterations still allowed by the caps in this channel and in
-            // the channels after it, at this iteration's rate (rounds usually end before the cap).
-            const double per_iter = pr.points_per_s > 0 ? double(pr.points_total) / pr.points_per_s : 0;
-            const double iters_here = double(p.max_rounds - std::min(p.max_rounds, pr.round)) * p.max_iterations +
-                                      double(p.max_iterations - std::min(p.max_iterations, pr.iteration));
-            const double iters_after = double(names.size() - 1 - c) * p.max_rounds * p.max_iterations;
-            const double run_left = pr.seconds_left + per_iter * (iters_here + iters_after);
-            std::fprintf(stderr, "%s[%c] round %u beta %.4g iter %u  %llu/%llu pts  err %.4g  M-binary %.3g  %.2f pts/s  left %s (iteration), at most %s (run)%s",
-                         tty ? "\r\033[K" : "", names[c], pr.round, pr.beta, pr.iteration,
-                         (unsigned long long)pr.points_done, (unsigned long long)pr.points_total, pr.mean_error,
-                         pr.binary, pr.points_per_s, hms(pr.seconds_left).c_str(), hms(run_left).c_str(), tty ? "" : "\n");
-            std::fflush(stderr);
-        };
-        hooks.checkpoint = [&](const engine::TrainState& s) {
-            ck.states[c] = s;
-            engine::write_train_checkpoint(ckpt_path, ck);
-        };
-        const bool finished = engine::train(data, p, *backend, st, hooks);
-        if (tty && !quiet) std::fprintf(stderr, "\n");
-        if (!finished) {
-            std::fprintf(stderr, "interrupted: checkpoint %s holds the last completed iteration; continue with\n"
-                                 "  btfz train ... --resume %s\n", ckpt_path.c_str(), ckpt_path.c_str());
-            return 130;
-        }
-        if (!quiet)
-            std::fprintf(stderr, "[%c] done: %zu rounds, final beta %g, %.1f s\n", names[c], st.rounds.size(), st.beta,
-                         st.seconds);
-        EnsembleChannel ec;
-        ec.name = names[c];
-        ec.tau = p.tau;
-        ec.epsilon = p.epsilon;
-        ec.ensemble = st.ensemble;
-        set.channels.push_back(std::move(ec));
-        tj << (c ? "," : "") << "{\"name\":\"" << names[c] << "\",\"training\":" << engine::train_state_json(p, st) << "}";
-    }
+        const double now = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        // A terminal gets a live line 4 times a second; a log one line per iteration or per 10 s.
+        if (now - last_print < (tty ? 0.25 : 10.0) && pr.points_done < pr.points_total) return;
+        last_print = now;
+        if (quiet) return;
+        // The whole run at most: the iterations still allowed by the caps in this channel and in
+        // the channels after it, at this iteration's rate (rounds usually end before the cap).
+        const double per_iter = pr.points_per_s > 0 ? double(pr.points_total) / pr.points_per_s : 0;
+        const double iters_here = double(p.max_rounds - std::min(p.max_rounds, pr.round)) * p.max_iterations +
+                                  double(p.max_iterations - std::min(p.max_iterations, pr.iteration));
+        const size_t pos = names.find(ch);
+        const double after = pos == std::string::npos ? 0 : double(names.size() - 1 - pos);
+        const double run_left = pr.seconds_left + per_iter * (iters_here + after * p.max_rounds * p.max_iterations);
+        std::fprintf(stderr, "%s[%c] round %u beta %.4g iter %u  %llu/%llu pts  err %.4g  M-binary %.3g  %.2f pts/s  left %s (iteration), at most %s (run)%s",
+                     tty ? "\r\033[K" : "", ch, pr.round, pr.beta, pr.iteration, (unsigned long long)pr.points_done,
+                     (unsigned long long)pr.points_total, pr.mean_error, pr.binary, pr.points_per_s,
+                     hms(pr.seconds_left).c_str(), hms(run_left).c_str(), tty ? "" : "\n");
+        std::fflush(stderr);
+    };
+    std::signal(SIGINT, on_sigint);
+    const pipeline::TrainReport r = pipeline::train(p, out, hooks);
     std::signal(SIGINT, SIG_DFL);
-    tj << "]}";
-    set.training_json = tj.str();
-    write_ensemble(out, set);
-    if (!a.has("checkpoint")) std::remove(ckpt_path.c_str());
+    if (tty && !quiet && last_channel) std::fprintf(stderr, "\n");
+    if (!r.finished) {
+        std::fprintf(stderr, "interrupted: checkpoint %s holds the last completed iteration; continue with\n"
+                             "  btfz train ... --resume %s\n", r.checkpoint.c_str(), r.checkpoint.c_str());
+        return 130;
+    }
+    if (!quiet)
+        for (const auto& c : r.channels)
+            std::fprintf(stderr, "[%c] done: %u rounds, final beta %g, %.1f s\n", c.name, c.rounds, c.beta, c.seconds);
     std::fprintf(stderr, "wrote %s\n", out.c_str());
     return 0;
 }

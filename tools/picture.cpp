@@ -130,4 +130,30 @@ Picture colour_bar(uint32_t w, uint32_t h) {
     return p;
 }
 
+// 8-bit grey PNG through libpng, written to a temporary renamed into place.
+void write_png_grey(const std::string& path, uint32_t w, uint32_t h, const std::vector<uint8_t>& px) {
+    io::AtomicOutput out(path);
+    FILE* f = std::fopen(out.temp_path().c_str(), "wb");
+    if (!f) throw std::runtime_error(path + ": cannot write (" + std::strerror(errno) + ")");
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, nullptr, nullptr, nullptr);
+    png_infop info = png ? png_create_info_struct(png) : nullptr;
+    volatile bool ok = png && info;  // read after a longjmp
+    if (!ok) {
+        // nothing to write with
+    } else if (setjmp(png_jmpbuf(png)) == 0) {  // libpng reports errors by longjmp to here
+        png_init_io(png, f);
+        png_set_IHDR(png, info, w, h, 8, PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT,
+                     PNG_FILTER_TYPE_DEFAULT);
+        png_write_info(png, info);
+        for (uint32_t y = 0; y < h; ++y) png_write_row(png, const_cast<png_bytep>(&px[size_t(y) * w]));
+        png_write_end(png, nullptr);
+    } else {
+        ok = false;
+    }
+    png_destroy_write_struct(png ? &png : nullptr, info ? &info : nullptr);
+    ok = (std::fclose(f) == 0) && ok;
+    if (!ok) throw std::runtime_error(path + ": writing the PNG failed");
+    out.commit();
+}
+
 }  // namespace btfz::cmd

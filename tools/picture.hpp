@@ -25,6 +25,9 @@ Picture upscale(const Picture& p, uint32_t k);
 // failure). Throws std::runtime_error naming the path.
 void write_png(const std::string& path, const Picture& p);
 
+// Writes 8-bit grey pixels (rows top to bottom) as a grey PNG, atomically like write_png.
+void write_png_grey(const std::string& path, uint32_t w, uint32_t h, const std::vector<uint8_t>& px);
+
 // True when the path ends in .png (any case).
 bool is_png_path(const std::string& path);
 

@@ -3,14 +3,15 @@
 #include <string>
 
 #include "btfz/engine/kernels.hpp"
+#include "btfz/layout.hpp"
 
 namespace btfz::engine {
 
 void check_ensemble(const Ensemble& e) {
     if (e.K == 0) throw std::invalid_argument("dictionaries: K = 0 (need at least one dictionary)");
-    if (e.K > 255)
-        throw std::invalid_argument("dictionaries: K = " + std::to_string(e.K) +
-                                    " exceeds 255 (membership is stored in one byte)");
+    if (e.K > layout::kMaxK)
+        throw std::invalid_argument("dictionaries: K = " + std::to_string(e.K) + " exceeds " +
+                                    std::to_string(layout::kMaxK) + " (membership is stored in one byte)");
     for (int j = 0; j < 4; ++j) {
         const uint64_t n = e.shape.dim(j);
         if (n == 0) throw std::invalid_argument("dictionaries: mode " + std::to_string(j + 1) + " has size 0");

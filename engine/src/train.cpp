@@ -9,6 +9,7 @@
 
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/engine/train.hpp"
+#include "btfz/layout.hpp"
 
 namespace btfz::engine {
 
@@ -27,8 +28,8 @@ void MemoryTrainingSet::read(uint64_t first, uint32_t n, float* out) {
 namespace {
 
 void check_params(const Shape& s, const TrainParams& p) {
-    if (p.K < 1 || p.K > 255)
-        throw std::invalid_argument("K = " + std::to_string(p.K) + " must be in 1..255");
+    if (p.K < 1 || p.K > layout::kMaxK)
+        throw std::invalid_argument("K = " + std::to_string(p.K) + " must be in 1.." + std::to_string(layout::kMaxK));
     if (p.tau < 1 || p.tau > s.size())
         throw std::invalid_argument("tau = " + std::to_string(p.tau) + " must be in 1.." +
                                     std::to_string(s.size()) + " (the data point size)");

@@ -89,7 +89,8 @@ TEST_CASE("cli: compress refuses bad input without leaving a file") {
         {"compress synth:leather,size=8,sampling=small --frobnicate 1" + out, "--frobnicate"},
         {"compress synth:leather,size=8,sampling=small --ensemble /no/ens.btfz" + out, "/no/ens.btfz"},
         {"compress synth:leather,size=8,sampling=small --device nosuchgpu" + out, "nosuchgpu"},
-        {"compress synth:leather,size=60000,sampling=small" + out, "8 GiB"},
+        {"compress synth:leather,size=8,sampling=small --tile 4x0" + out, "--tile"},
+        {"compress synth:leather,size=8,sampling=small --tau 1,2" + out, "--tau"},
     };
     for (const auto& b : cases) {
         const Run r = run(b.args);

@@ -107,8 +107,8 @@ TEST_CASE("bad parameters and data are rejected with the parameter named") {
     X[5] = INFINITY;
     CHECK_THROWS_WITH(gpu->encode(X.data(), 1, prm, &pc), Catch::Contains("Inf"));
     Ensemble big = e;
-    big.K = 256;
-    CHECK_THROWS_WITH(gpu->set_ensemble(big), Catch::Contains("K = 256"));
+    big.K = 257;  // membership is one byte: K = 256 is the most (spec 6.1)
+    CHECK_THROWS_WITH(gpu->set_ensemble(big), Catch::Contains("K = 257"));
     Ensemble huge;
     huge.K = 1;
     huge.shape = Shape{16, 16, 256, 256};

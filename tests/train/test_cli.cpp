@@ -35,7 +35,7 @@ TEST_CASE("btfz train rejects bad input without writing output", "[train][cli]")
     ::mkdir(dir.c_str(), 0755);
     const std::string out = dir + "/e.btfz";
     const std::string src = "--input synth:leather,size=10,sampling=small";
-    CHECK(run("train " + src + " --tau 4 --dicts 256 --out " + out) != 0);
+    CHECK(run("train " + src + " --tau 4 --dicts 257 --out " + out) != 0);
     CHECK(run("train " + src + " --tau 99999999 --out " + out) != 0);
     CHECK(run("train --tau 4 --out " + out) != 0);
     CHECK(run("train --input " + dir + "/missing.btf --tau 4 --out " + out) != 0);

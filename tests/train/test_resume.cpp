@@ -63,9 +63,9 @@ TEST_CASE("bad training parameters are rejected with the parameter named", "[tra
     const Shape s{2, 2, 3, 3};
     engine::TrainParams p;
     p.error_scale = engine::ErrorScale::total;  // explicit: the expectations below were set with it
-    p.K = 256;
+    p.K = 257;  // membership is one byte: 256 is the most
     p.tau = 4;
-    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("K = 256"));
+    CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("K = 257"));
     p.K = 2;
     p.tau = 37;
     CHECK_THROWS_WITH(engine::initial_train_state(s, p), Catch::Contains("tau = 37"));

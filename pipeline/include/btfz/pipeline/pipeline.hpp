@@ -175,3 +175,32 @@ struct InputError : std::invalid_argument {
 TrainReport train(const TrainParams& params, const std::string& out, const TrainHooks& hooks = {});
 
 }  // namespace btfz::pipeline
+
+// ---------------------------------------------------------------------------------------------
+// compare: quality per byte of a .btfz against its source, beside the PCA baseline at the same
+// bytes (engine/compare.hpp has the definitions of every figure).
+
+#include "btfz/engine/compare.hpp"
+
+namespace btfz::pipeline {
+
+struct CompareParams {
+    engine::CompareParams engine;          // pairs, seed, baseline, sweep (bytes), PCA, cache, heatmap, threads
+    std::vector<double> baseline_latents;  // more baseline budgets in fp16 latents per texel (2 bytes x texels)
+    void validate() const;
+};
+
+struct CompareReport {
+    std::string source, file;
+    uint64_t file_bytes = 0, external_dictionary_bytes = 0;  // the bytes counted: both
+    uint64_t seed = 1;
+    engine::CompareResult result;
+    std::string json() const;  // the `btfz compare --json` report
+};
+
+// Reads `file` (its size, and its fp16 dictionaries when it names an external ensemble, are the
+// bytes of the comparison), opens `source` and compares. IoError / FormatError name the file.
+CompareReport compare(const std::string& source, const std::string& file, const CompareParams& params,
+                      const Note& note = {});
+
+}  // namespace btfz::pipeline
