@@ -27,6 +27,9 @@ public:
     ChunkWriter& operator=(const ChunkWriter&) = delete;
 
     void add(const RawChunk& c);  // the next chunk, in file order
+    // The next chunk, compressed (compress_payload) and checksummed (CRC-32C of the stored bytes) already.
+    void add_stored(uint32_t type, uint8_t channel, uint32_t tile, bool zstd, uint32_t crc, uint64_t uncompressed,
+                    const uint8_t* data, size_t n);
     void finish();                // after chunk_count chunks: index, then header
     uint64_t added() const { return entries_.size() / layout::kEntryBytes; }
     uint64_t chunk_count() const { return count_; }
@@ -40,6 +43,11 @@ private:
     std::vector<uint8_t> entries_, zbuf_;
     uint64_t end_ = 0;
 };
+
+// The assembler's compression rule (spec 5.3): zstd at opt.zstd_level when allowed, the payload has
+// at least 64 bytes and the frame is smaller; then true with the frame in `out`. `ctx` is created on
+// first use (the caller frees it); one context per thread.
+bool compress_payload(ZSTD_CCtx*& ctx, const RawChunk& c, const AssembleOptions& opt, std::vector<uint8_t>& out);
 
 // A sink that appends to (and writes inside) a byte vector.
 inline SinkWrite memory_sink(std::vector<uint8_t>& out) {

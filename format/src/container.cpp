@@ -39,23 +39,28 @@ ChunkWriter::ChunkWriter(SinkWrite sink, uint64_t chunk_count, const AssembleOpt
 
 ChunkWriter::~ChunkWriter() { ZSTD_freeCCtx(zctx_); }
 
+bool compress_payload(ZSTD_CCtx*& ctx, const RawChunk& c, const AssembleOptions& opt, std::vector<uint8_t>& out) {
+    if (!opt.compress || !c.may_compress || c.payload.size() < 64) return false;
+    if (!ctx && !(ctx = ZSTD_createCCtx())) throw std::runtime_error("zstd: cannot create a compression context");
+    out.resize(ZSTD_compressBound(c.payload.size()));
+    const size_t k = ZSTD_compressCCtx(ctx, out.data(), out.size(), c.payload.data(), c.payload.size(), opt.zstd_level);
+    if (ZSTD_isError(k)) throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(k));
+    if (k >= c.payload.size()) return false;  // zstd did not help: store raw
+    out.resize(k);
+    return true;
+}
+
 void ChunkWriter::add(const RawChunk& c) {
+    const bool z = compress_payload(zctx_, c, opt_, zbuf_);
+    const uint8_t* data = z ? zbuf_.data() : c.payload.data();
+    const size_t n = z ? zbuf_.size() : c.payload.size();
+    add_stored(c.type, c.channel, c.tile, z, crc32c(data, n), c.payload.size(), data, n);
+}
+
+void ChunkWriter::add_stored(uint32_t type, uint8_t channel, uint32_t tile, bool zstd, uint32_t crc, uint64_t uncompressed,
+                             const uint8_t* data, size_t n) {
     using namespace layout;
     if (added() >= count_) throw std::logic_error("btfz writer: more chunks than the " + std::to_string(count_) + " announced");
-    const uint8_t* data = c.payload.data();
-    size_t n = c.payload.size();
-    bool z = false;
-    if (opt_.compress && c.may_compress && c.payload.size() >= 64) {
-        if (!zctx_ && !(zctx_ = ZSTD_createCCtx())) throw std::runtime_error("zstd: cannot create a compression context");
-        zbuf_.resize(ZSTD_compressBound(c.payload.size()));
-        const size_t k = ZSTD_compressCCtx(zctx_, zbuf_.data(), zbuf_.size(), c.payload.data(), c.payload.size(), opt_.zstd_level);
-        if (ZSTD_isError(k)) throw std::runtime_error(std::string("zstd: ") + ZSTD_getErrorName(k));
-        if (k < c.payload.size()) {  // else zstd did not help: store raw
-            data = zbuf_.data();
-            n = k;
-            z = true;
-        }
-    }
     const uint64_t pos = align_up(end_);
     static const uint8_t zeros[kAlignment] = {};
     if (pos > end_) sink_(end_, zeros, size_t(pos - end_));
@@ -64,14 +69,14 @@ void ChunkWriter::add(const RawChunk& c) {
     const size_t at = entries_.size();
     entries_.resize(at + kEntryBytes, 0);
     uint8_t* e = &entries_[at];
-    bytes::set_u32(e + entry::type, c.type);
-    e[entry::channel] = c.channel;
-    e[entry::compression] = z ? kCompressionZstd : kCompressionNone;
-    bytes::set_u32(e + entry::tile, c.tile);
-    bytes::set_u32(e + entry::checksum, crc32c(data, n));
+    bytes::set_u32(e + entry::type, type);
+    e[entry::channel] = channel;
+    e[entry::compression] = zstd ? kCompressionZstd : kCompressionNone;
+    bytes::set_u32(e + entry::tile, tile);
+    bytes::set_u32(e + entry::checksum, crc);
     bytes::set_u64(e + entry::offset, pos);
     bytes::set_u64(e + entry::stored_bytes, n);
-    bytes::set_u64(e + entry::uncompressed_bytes, c.payload.size());
+    bytes::set_u64(e + entry::uncompressed_bytes, uncompressed);
 }
 
 void ChunkWriter::finish() {

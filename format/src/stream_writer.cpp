@@ -7,6 +7,7 @@
 
 #include "atomic_file.hpp"
 #include "chunk_writer.hpp"
+#include "crc32c.hpp"
 #include "material_writer.hpp"
 
 namespace btfz {
@@ -30,6 +31,7 @@ struct MaterialStreamWriter::Impl {
     std::vector<uint8_t>* memory = nullptr;
     Tiling tiling;
     bool layered = false;
+    AssembleOptions aopt;
     uint32_t K = 0;
     uint64_t shape_size = 0;
     std::vector<char> names;
@@ -70,20 +72,26 @@ struct MaterialStreamWriter::Impl {
             AtomicFile* f = file.get();
             sink = [f](uint64_t offset, const uint8_t* data, size_t n) { f->write_at(offset, data, n); };
         }
-        out = std::make_unique<detail::ChunkWriter>(
-            std::move(sink), count, AssembleOptions{layout::kKindMaterial, detail::material_minor(opt), opt.compress, opt.zstd_level});
+        aopt = AssembleOptions{layout::kKindMaterial, detail::material_minor(opt), opt.compress, opt.zstd_level};
+        out = std::make_unique<detail::ChunkWriter>(std::move(sink), count, aopt);
         for (const RawChunk& c : head) out->add(c);
     }
 
-    // Writes chunks; any failure leaves the writer broken and the temporary removed.
-    void write(const std::vector<RawChunk>& chunks) {
+    // Runs a write; any failure leaves the writer broken and the temporary removed.
+    template <class F>
+    void guarded(F&& f) {
         try {
-            for (const RawChunk& c : chunks) out->add(c);
+            f();
         } catch (...) {
             broken = true;
             file.reset();
             throw;
         }
+    }
+    void write(const std::vector<RawChunk>& chunks) {
+        guarded([&] {
+            for (const RawChunk& c : chunks) out->add(c);
+        });
     }
 
     void exists(uint32_t t) const {
@@ -164,10 +172,18 @@ bool MaterialStreamWriter::finished() const { return impl_->finished; }
 const std::string& MaterialStreamWriter::path() const { return impl_->path; }
 uint64_t MaterialStreamWriter::bytes_written() const { return impl_->out ? impl_->out->end() : 0; }
 
-void MaterialStreamWriter::add_tile(uint32_t tile, const std::vector<TileData>& channels) {
-    Impl& w = *impl_;
-    w.usable("add_tile");
-    w.check_order(tile);
+namespace {
+// One zstd context per thread for encode_tile (contexts do not change the output).
+struct ThreadZstd {
+    ZSTD_CCtx* ctx = nullptr;
+    ~ThreadZstd() { ZSTD_freeCCtx(ctx); }
+};
+}  // namespace
+
+EncodedTile MaterialStreamWriter::encode_tile(uint32_t tile, const std::vector<TileData>& channels) const {
+    const Impl& w = *impl_;  // only what the constructor set: safe on several threads
+    if (tile >= w.tiling.count())
+        w.bad("tile " + std::to_string(tile) + " does not exist (the material has " + std::to_string(w.tiling.count()) + " tiles)");
     w.check_tile(tile, channels);
     std::vector<RawChunk> chunks;
     detail::TileEncoder enc(w.layered);
@@ -180,8 +196,44 @@ void MaterialStreamWriter::add_tile(uint32_t tile, const std::vector<TileData>& 
         }
         enc.emit(uint8_t(c), tile, chunks);
     }
-    w.write(chunks);
+    thread_local ThreadZstd z;
+    EncodedTile e;
+    e.writer_ = &w;
+    e.tile_ = tile;
+    for (RawChunk& c : chunks) {
+        EncodedTile::Chunk k;
+        k.type = c.type;
+        k.channel = c.channel;
+        k.uncompressed = c.payload.size();
+        std::vector<uint8_t> frame;
+        k.zstd = detail::compress_payload(z.ctx, c, w.aopt, frame);
+        k.bytes = k.zstd ? std::move(frame) : std::move(c.payload);
+        k.crc = crc32c(k.bytes.data(), k.bytes.size());
+        e.chunks_.push_back(std::move(k));
+    }
+    return e;
+}
+
+void MaterialStreamWriter::add_encoded(EncodedTile&& e) {
+    Impl& w = *impl_;
+    w.usable("add_encoded");
+    if (e.writer_ != &w)
+        w.misuse("tile " + std::to_string(e.tile_) + (e.writer_ ? " was encoded by another writer" : " is not an encoded tile (added already?)"));
+    w.check_order(e.tile_);
+    w.guarded([&] {
+        for (const EncodedTile::Chunk& k : e.chunks_)
+            w.out->add_stored(k.type, k.channel, e.tile_, k.zstd, k.crc, k.uncompressed, k.bytes.data(), k.bytes.size());
+    });
     ++w.next;
+    e.chunks_.clear();
+    e.writer_ = nullptr;
+}
+
+void MaterialStreamWriter::add_tile(uint32_t tile, const std::vector<TileData>& channels) {
+    Impl& w = *impl_;
+    w.usable("add_tile");
+    w.check_order(tile);
+    add_encoded(encode_tile(tile, channels));
 }
 
 void MaterialStreamWriter::finish() {

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <thread>
 
 #include "../format/src/crc32c.hpp"
 #include "btfz/container.hpp"
@@ -369,4 +370,48 @@ TEST_CASE("stream writer: a material naming an external ensemble") {
     w.finish();
     REQUIRE(file_bytes(dir + "/m.btfz") == write_material_memory(m, o));
     REQUIRE(read_material(dir + "/m.btfz").channels[2].values == m.channels[2].values);
+}
+
+TEST_CASE("stream writer: tiles encoded on several threads, added in order, give the same bytes") {
+    test::Params p;
+    p.width = 61;
+    p.height = 47;
+    p.tau = 20;
+    const Material m = test::random_material(p, 53);  // 16 x 16 patches
+    for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered}) {
+        const WriteOptions o = options(s, 3, 3, true);  // 6 x 6 tiles, edge tiles of one patch column and row
+        const std::vector<uint8_t> whole = write_material_memory(m, o);
+        std::vector<uint8_t> out;
+        MaterialStreamWriter w(out, header_of(m), o);
+        const uint32_t T = w.tile_count();
+        REQUIRE(T == 36);
+        std::vector<EncodedTile> encoded(T);
+        std::vector<std::thread> pool;
+        for (uint32_t k = 0; k < 4; ++k)
+            pool.emplace_back([&, k] {
+                for (uint32_t t = T - 1 - k; t < T; t -= 4) encoded[t] = w.encode_tile(t, tile_of(m, o, t));  // from the end
+            });
+        for (auto& th : pool) th.join();
+        uint64_t stored = 0;
+        for (uint32_t t = 0; t < T; ++t) {
+            REQUIRE(encoded[t].tile() == t);
+            stored += encoded[t].stored_bytes();
+        }
+        REQUIRE(stored > 0);
+        REQUIRE(stored < whole.size());
+        EncodedTile later = std::move(encoded[1]);
+        REQUIRE_THROWS_AS(w.add_encoded(std::move(later)), std::logic_error);  // tile 0 first
+        w.add_encoded(std::move(encoded[0]));
+        REQUIRE_THROWS_AS(w.add_encoded(std::move(encoded[0])), std::logic_error);  // added already
+        {
+            std::vector<uint8_t> other_out;
+            MaterialStreamWriter other(other_out, header_of(m), o);
+            EncodedTile foreign = other.encode_tile(1, tile_of(m, o, 1));
+            REQUIRE_THROWS_WITH(w.add_encoded(std::move(foreign)), Catch::Matchers::Contains("encoded by another writer"));
+        }
+        w.add_encoded(std::move(later));  // still intact after the refusal
+        for (uint32_t t = 2; t < T; ++t) w.add_encoded(std::move(encoded[t]));
+        w.finish();
+        REQUIRE(out == whole);
+    }
 }

@@ -20,6 +20,34 @@ uint32_t material_tile_count(const Material& m, const WriteOptions& opt);
 // ascending, then px ascending. std::out_of_range for t >= material_tile_count.
 std::vector<uint32_t> material_tile_patches(const Material& m, const WriteOptions& opt, uint32_t tile);
 
+class MaterialStreamWriter;
+
+// One tile's chunks, encoded, compressed and checksummed by MaterialStreamWriter::encode_tile and
+// waiting for add_encoded. Move-only in practice (it holds the tile's stored bytes); opaque.
+class EncodedTile {
+public:
+    uint32_t tile() const { return tile_; }
+    uint64_t stored_bytes() const {
+        uint64_t n = 0;
+        for (const Chunk& c : chunks_) n += c.bytes.size();
+        return n;
+    }
+
+private:
+    friend class MaterialStreamWriter;
+    struct Chunk {
+        uint32_t type = 0;
+        uint8_t channel = 0;
+        bool zstd = false;
+        uint32_t crc = 0;
+        uint64_t uncompressed = 0;
+        std::vector<uint8_t> bytes;  // as stored
+    };
+    const void* writer_ = nullptr;  // the writer that encoded it
+    uint32_t tile_ = 0;
+    std::vector<Chunk> chunks_;
+};
+
 // Usage:
 //   MaterialStreamWriter w(path, header, opt);   // header: a Material whose streams are empty
 //   for (uint32_t t = 0; t < w.tile_count(); ++t) {
@@ -59,7 +87,7 @@ public:
     std::vector<uint32_t> tile_patches(uint32_t tile) const;  // material_tile_patches (std::out_of_range past the last tile)
     uint32_t tile_patch_count(uint32_t tile) const;           // tile_patches(tile).size()
 
-    // Tile `tile` (must be next_tile()): one TileData per channel, in the header's channel order.
+    // Tile `tile` (must be next_tile()), encoded and written: one TileData per channel, in the header's channel order.
     // For each channel: membership and counts one per patch of the tile in tile_patches(tile)
     // order (each membership < K, each count <= the channel's tau); locations and values
     // sum(counts) entries, patch after patch, each location < m1*m2*nL*nV, values fp16 bits.
@@ -67,6 +95,15 @@ public:
     // (decreasing |value|, ties in the given order; layered: spec 6.8). TileData::tile is not
     // read; TileData::patches, when not empty, must equal tile_patches(tile).
     void add_tile(uint32_t tile, const std::vector<TileData>& channels);
+
+    // add_tile in two steps, so tiles can be compressed on several threads: encode_tile checks
+    // the data as add_tile does (std::invalid_argument), encodes and compresses (zstd) the tile's
+    // chunks; it may run for any tiles in any order, on several threads at once, also while
+    // another thread calls add_encoded. add_encoded writes them; tiles still go in tile order
+    // (std::logic_error otherwise, or for a tile encoded by another writer or added already).
+    // add_tile(t, c) is add_encoded(encode_tile(t, c)); the bytes are the same either way.
+    EncodedTile encode_tile(uint32_t tile, const std::vector<TileData>& channels) const;
+    void add_encoded(EncodedTile&& tile);
 
     // Index and header, flush to disk, atomic rename over the target.
     void finish();
