@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <mutex>
+#include <shared_mutex>
 #include <string>
 #include <vector>
 
@@ -89,7 +91,17 @@ namespace {
 }
 
 [[noreturn]] void raise_call_error(const char* what, int code) {
-    raise_error(std::string(what) + ": " + btfz_error_message() + " [" + code_text(code) + "]", py::none(), code, "", py::none());
+    // A reader failure inside the call (a tile's chunks) names its issue id as "[issue N]" (reader.cpp).
+    const std::string msg = btfz_error_message();
+    py::object issue = py::none();
+    const size_t at = msg.rfind("[issue ");
+    if (at != std::string::npos) {
+        try {
+            issue = py::int_(std::stoi(msg.substr(at + 7)));
+        } catch (const std::exception&) {
+        }
+    }
+    raise_error(std::string(what) + ": " + msg + " [" + code_text(code) + "]", issue, code, "", py::none());
 }
 
 py::object json_loads(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
@@ -120,13 +132,13 @@ struct FileCloser {
 
 class Material {
 public:
-    explicit Material(const std::string& path) : path_(path) {
+    Material(const std::string& path, bool streaming) : path_(path), streaming_(streaming) {
         btfz_file* f = nullptr;
         int rc;
         std::string msg;
         {
             py::gil_scoped_release nogil;
-            rc = btfz_open_file(path.c_str(), nullptr, &f);
+            rc = streaming ? btfz_open_file_streaming(path.c_str(), nullptr, &f) : btfz_open_file(path.c_str(), nullptr, &f);
             if (rc != BTFZ_OK) msg = btfz_error_message();
         }
         if (rc != BTFZ_OK) raise_open_error(path, rc, msg);
@@ -227,6 +239,7 @@ public:
         int rc;
         {
             py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);  // not beside load_tile / drop_tile
             rc = btfz_eval_sampled_batch(f, q.data(), q.size(), rgb, threads);
         }
         if (rc != BTFZ_OK) raise_call_error("eval", rc);
@@ -246,6 +259,7 @@ public:
         int rc = BTFZ_OK;
         {
             py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);  // not beside load_tile / drop_tile
             for (size_t i = 0; i < q.size() && rc == BTFZ_OK; ++i)
                 rc = btfz_eval_channel(f, uint32_t(c), q[i].x, q[i].y, q[i].light, q[i].view, dst + i);
         }
@@ -323,6 +337,7 @@ public:
         int rc;
         {
             py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);  // not beside load_tile / drop_tile
             rc = image_into(f, uint32_t(l), uint32_t(v), q, dst, threads);
         }
         if (rc != BTFZ_OK) raise_call_error("image", rc);
@@ -347,6 +362,7 @@ public:
         int rc = BTFZ_OK;
         {
             py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);  // not beside load_tile / drop_tile
             std::vector<btfz_sample_query> q;
             for (uint32_t v = 0; v < info_.view_count && rc == BTFZ_OK; ++v) {
                 for (uint32_t l = 0; l < info_.light_count && rc == BTFZ_OK; ++l)
@@ -359,6 +375,80 @@ public:
         if (rc != BTFZ_OK) raise_call_error("decode_all", rc);
         return out;
     }
+
+    // Streaming handles (open(..., streaming=True)): tiles of tile_patches patches, loaded on demand.
+    uint32_t tile_count() const { return info_.tiles_x * info_.tiles_y; }
+    uint32_t tile_of(int64_t x, int64_t y) const {
+        if (x < 0 || x >= info_.width || y < 0 || y >= info_.height)
+            throw py::index_error("texel (" + std::to_string(x) + ", " + std::to_string(y) + ") outside " + std::to_string(info_.width) + " x " +
+                                  std::to_string(info_.height));
+        uint32_t t = 0;
+        const auto keep = handle();
+        py::gil_scoped_release nogil;
+        std::shared_lock<std::shared_mutex> lock(mu_);
+        btfz_tile_of_texel(keep.get(), uint32_t(x), uint32_t(y), &t);
+        return t;
+    }
+    void check_tile(int64_t t) const {
+        if (t < 0 || t >= int64_t(tile_count()))
+            throw py::index_error("tile " + std::to_string(t) + " out of range [0, " + std::to_string(tile_count()) + ")");
+    }
+    void load_tile(int64_t t, py::object max_coefficients) {
+        check_tile(t);
+        uint32_t prefix = BTFZ_ALL_COEFFICIENTS;
+        if (!max_coefficients.is_none()) {
+            const long long n = max_coefficients.cast<long long>();
+            if (n < 0 || n >= 0xFFFFFFFFll) throw py::value_error("max_coefficients must be >= 0 (None: all)");
+            prefix = uint32_t(n);
+        }
+        if (!streaming_) throw py::value_error("load_tile needs a streaming handle: btfz.open(path, streaming=True)");
+        const std::shared_ptr<btfz_file> keep = file_;
+        if (!keep) throw py::value_error("the material is closed");
+        int rc;
+        {
+            // btfz.h: load and drop must not run beside any other call on the handle.
+            py::gil_scoped_release nogil;
+            std::unique_lock<std::shared_mutex> lock(mu_);
+            rc = btfz_load_tile(keep.get(), uint32_t(t), prefix);
+        }
+        if (rc != BTFZ_OK) raise_call_error("load_tile", rc);
+    }
+    void drop_tile(int64_t t) {
+        check_tile(t);
+        if (!streaming_) throw py::value_error("drop_tile needs a streaming handle: btfz.open(path, streaming=True)");
+        const std::shared_ptr<btfz_file> keep = file_;
+        if (!keep) throw py::value_error("the material is closed");
+        int rc;
+        {
+            py::gil_scoped_release nogil;
+            std::unique_lock<std::shared_mutex> lock(mu_);
+            rc = btfz_drop_tile(keep.get(), uint32_t(t));
+        }
+        if (rc != BTFZ_OK) raise_call_error("drop_tile", rc);
+    }
+    py::object residency(int64_t t) const {
+        check_tile(t);
+        int resident = 0;
+        uint32_t prefix = 0;
+        {
+            const auto keep = handle();
+            // The lock is only ever waited for without the GIL, so a holder may take the GIL (decode_all).
+            py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);
+            btfz_get_residency(keep.get(), uint32_t(t), &resident, &prefix);
+        }
+        if (!resident) return py::none();
+        return prefix == BTFZ_ALL_COEFFICIENTS ? py::object(py::str("all")) : py::object(py::int_(prefix));
+    }
+    uint64_t resident_bytes() const {
+        uint64_t b = 0;
+        const auto keep = handle();
+        py::gil_scoped_release nogil;
+        std::shared_lock<std::shared_mutex> lock(mu_);
+        btfz_resident_bytes(keep.get(), &b);
+        return b;
+    }
+    bool streaming() const { return streaming_; }
 
     std::string repr() const {
         std::string chans;
@@ -407,6 +497,7 @@ private:
         int rc;
         {
             py::gil_scoped_release nogil;
+            std::shared_lock<std::shared_mutex> lock(mu_);  // not beside load_tile / drop_tile
             rc = btfz_eval_direction_batch(f, q.data(), n, rgb, threads);
         }
         if (rc != BTFZ_OK) raise_call_error("eval", rc);
@@ -414,7 +505,9 @@ private:
     }
 
     std::string path_;
+    bool streaming_ = false;
     std::shared_ptr<btfz_file> file_;
+    mutable std::shared_mutex mu_;  // evaluations shared, load_tile / drop_tile exclusive (btfz.h)
     btfz_info info_{};
     py::object info_dict_;
 };
@@ -501,15 +594,30 @@ PYBIND11_MODULE(btfz, m) {
         .def("decode_all", &Material::decode_all, py::kw_only(), "max_bytes"_a = uint64_t(1) << 30, "threads"_a = 0,
              "Every sampled pair: view_count x light_count x height x width x 3 float32. Refused (ValueError naming "
              "the size) when that is more than max_bytes (default 1 GiB).")
+        .def_property_readonly("streaming", &Material::streaming)
+        .def_property_readonly("tile_count", &Material::tile_count)
+        .def("tile_of", &Material::tile_of, "x"_a, "y"_a, "The tile holding texel (x, y).")
+        .def("load_tile", &Material::load_tile, "tile"_a, "max_coefficients"_a = py::none(),
+             "Streaming handles: reads, checks and decodes a tile, keeping at most max_coefficients coefficients "
+             "per patch (None: all; the coefficients are stored by decreasing magnitude, so a prefix is the best "
+             "approximation with that many terms). btfz_load_tile.")
+        .def("drop_tile", &Material::drop_tile, "tile"_a, "Streaming handles: frees a tile; its texels then raise btfz.Error (BTFZ_ERROR_NOT_RESIDENT).")
+        .def("residency", &Material::residency, "tile"_a, "None when the tile is not loaded, else its prefix (an int, or 'all').")
+        .def_property_readonly("resident_bytes", &Material::resident_bytes,
+                               "Coefficient data held, counted as the file stores it (spec 6.7).")
         .def("close", &Material::close, "Frees the decoded material; later calls raise ValueError.")
         .def("__enter__", [](py::object self) { return self; })
         .def("__exit__", [](Material& self, py::args) { self.close(); })
         .def("__repr__", &Material::repr);
 
     m.def(
-        "open", [](py::handle path) { return std::make_unique<Material>(fspath(path)); }, "path"_a,
+        "open", [](py::handle path, bool streaming) { return std::make_unique<Material>(fspath(path), streaming); }, "path"_a,
+        py::kw_only(), "streaming"_a = false,
         "Opens and decodes a .btfz material (btfz_open_file; an external ensemble is looked up in the file's "
-        "folder). A missing, unreadable or invalid file raises btfz.Error with the issue id.");
+        "folder). A missing, unreadable or invalid file raises btfz.Error with the issue id. streaming=True "
+        "reads the header, index and metadata only (btfz_open_file_streaming): tiles are then loaded with "
+        "load_tile, and evaluating a texel of a tile not loaded raises btfz.Error (code_name "
+        "BTFZ_ERROR_NOT_RESIDENT).");
     m.def("info", [](py::handle p) { return info(fspath(p)); }, "path"_a, "What `btfz info --json PATH` prints, as a dict (materials and ensemble files).");
     m.def("validate", [](py::handle p) { return validate(fspath(p)); }, "path"_a,
           "Every finding of `btfz validate PATH` as a list of dicts {id, severity, chunk, offset, message}; "

@@ -237,3 +237,45 @@ def test_threads_share_a_material():
     with ThreadPoolExecutor(4) as pool:
         got = list(pool.map(lambda j: m.image(j % m.light_count, j // m.light_count, threads=1), range(len(want))))
     assert all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+def test_streaming_tiles():
+    path = conformance_file("valid_tiled_zstd")
+    whole = btfz.open(path)
+    s = btfz.open(path, streaming=True)
+    assert s.streaming and not whole.streaming and s.tile_count == 4 and s.tile_of(23, 23) == 3
+    assert s.residency(0) is None and s.resident_bytes == 0 and whole.residency(0) == "all"
+    with pytest.raises(btfz.Error, match="not loaded") as e:
+        s.eval(0, 0, 0, 0)
+    assert e.value.code_name == "BTFZ_ERROR_NOT_RESIDENT"
+    for t in range(s.tile_count):
+        s.load_tile(t)
+    assert np.array_equal(s.decode_all(), whole.decode_all())
+    assert s.resident_bytes == 36 * 3 + 288 * 5  # spec 6.7: 3 bytes per patch, 5 per coefficient
+    # A prefix of each patch's coefficients: a coarser image, the error falling as the prefix grows.
+    ref = whole.image(1, 1)
+    errors = []
+    for n in (1, 2, 4, 8):
+        s.load_tile(0, max_coefficients=n)
+        assert s.residency(0) == n
+        errors.append(np.abs(s.image(1, 1)[:12, :12] - ref[:12, :12]).mean())
+    assert errors[0] > errors[1] > errors[2] >= errors[3] == 0
+    s.drop_tile(0)
+    assert s.residency(0) is None
+    with pytest.raises(ValueError, match="streaming handle"):
+        whole.load_tile(0)
+    with pytest.raises(IndexError):
+        s.load_tile(4)
+
+
+@pytest.mark.parametrize("name", [n for n in error_cases() if n.startswith(("error_4", "error_8")) and n != "error_8001_no_vals"])
+def test_streaming_tile_defects_raise_with_issue_id(name):
+    expected = int(re.match(r"error_(\d+)_", name).group(1))
+    m = btfz.open(conformance_file(name), streaming=True)
+    issues = []
+    for t in range(m.tile_count):
+        try:
+            m.load_tile(t)
+        except btfz.Error as e:
+            issues.append(e.issue)
+    assert issues == [expected]
