@@ -122,7 +122,7 @@ void AtomicFile::commit() {
         throw IoError("cannot flush " + tmp_ + ": " + why);
     }
     if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
-        const std::string why = std::strerror(errno);
+        why = std::strerror(errno);
         discard();
         throw IoError("cannot rename " + tmp_ + " to " + path_ + ": " + why);
     }

@@ -4,6 +4,8 @@
 #include <catch2/catch.hpp>
 #include <zstd.h>
 
+#include <csignal>
+
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -415,3 +417,55 @@ TEST_CASE("stream writer: tiles encoded on several threads, added in order, give
         REQUIRE(out == whole);
     }
 }
+
+#if defined(__unix__)
+#include <sys/resource.h>
+
+TEST_CASE("stream writer: a failed write is an IoError naming the file, and leaves nothing") {
+    test::Params p;
+    p.width = 80;
+    p.height = 80;
+    p.tau = 40;
+    const Material m = test::random_material(p, 59);
+    const WriteOptions o = options(StreamEncoding::Plain, 2, 2, false);
+    const std::string dir = test::temp_dir("stream-writer-io");
+    const std::string path = dir + "/m.btfz";
+    REQUIRE(write_material_memory(m, o).size() > 64 * 1024);
+    std::string what;
+    bool later_refused = false;
+    struct Restore {  // the process's file size limit and SIGXFSZ handler come back however the block ends
+        rlimit limit{};
+        void (*handler)(int) = nullptr;
+        ~Restore() {
+            setrlimit(RLIMIT_FSIZE, &limit);
+            std::signal(SIGXFSZ, handler);
+        }
+    };
+    rlimit old{};
+    REQUIRE(getrlimit(RLIMIT_FSIZE, &old) == 0);
+    {
+        Restore restore{old, std::signal(SIGXFSZ, SIG_IGN)};
+        MaterialStreamWriter w(path, header_of(m), o);
+        // From here on files may not grow past 16 KiB beyond the header chunks: writes fail with EFBIG.
+        rlimit small = old;
+        small.rlim_cur = w.bytes_written() + 16 * 1024;
+        REQUIRE(setrlimit(RLIMIT_FSIZE, &small) == 0);
+        try {
+            for (uint32_t t = 0; t < w.tile_count(); ++t) w.add_tile(t, tile_of(m, o, t));
+        } catch (const IoError& e) {
+            what = e.what();
+        }
+        try {
+            w.add_tile(w.next_tile(), tile_of(m, o, w.next_tile()));
+        } catch (const std::logic_error& e) {
+            later_refused = std::string(e.what()).find("after an earlier write failed") != std::string::npos;
+        }
+        REQUIRE_THROWS_AS(w.finish(), std::logic_error);
+    }
+    CHECK_THAT(what, Catch::Matchers::Contains("cannot write " + path + ".tmp-") && Catch::Matchers::Contains("at offset"));
+    CHECK(later_refused);
+    CHECK(files_in(dir) == 0);
+    write_material(path, m, o);  // the limit is back: the same write succeeds
+    REQUIRE(file_bytes(path) == write_material_memory(m, o));
+}
+#endif
