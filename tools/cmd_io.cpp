@@ -1,4 +1,4 @@
-// btfz export | import-sparsebtf | bench sources: BTF data in and out (io/).
+// btfz export | import-sparsebtf: BTF data in and out (io/).
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -348,111 +348,6 @@ int import_sparsebtf(const Argv& argv) {
                     r.material.height, r.material.lights.size(), r.material.views.size(), chans.c_str());
         if (!absent.empty()) std::printf(" (absent: %s; this material has no RGB)", absent.c_str());
         std::printf("\n");
-    }
-    return cli::kOk;
-}
-
-namespace {
-struct SourceRun {
-    double seconds = 0, stats_seconds = 0;
-    uint64_t patches = 0;
-    long peak_kib = 0;
-};
-
-// One streaming pass (statistics, then every patch in batches) in a child process, so each size's
-// peak resident memory is measured on its own.
-SourceRun run_child(const std::string& spec, uint32_t batch) {
-    int fd[2];
-    if (pipe(fd) != 0) throw std::runtime_error("pipe failed");
-    const pid_t pid = fork();
-    if (pid < 0) throw std::runtime_error("fork failed");
-    if (pid == 0) {
-        close(fd[0]);
-        SourceRun r;
-        try {
-            const auto src = io::open_source(spec);
-            const auto t0 = std::chrono::steady_clock::now();
-            const Preprocess pre = io::compute_statistics(*src, io::PreprocessOptions{});
-            const auto t1 = std::chrono::steady_clock::now();
-            io::PatchStream ps(*src, pre, 10, 10);
-            const uint64_t n = ps.shape().size();
-            std::vector<float> c0(n * batch), c1(n * batch), c2(n * batch);
-            for (uint32_t p = 0; p < ps.patch_count(); p += batch) {
-                const uint32_t k = std::min(batch, ps.patch_count() - p);
-                ps.read(p, k, c0.data(), c1.data(), c2.data());
-            }
-            r.patches = ps.patch_count();
-            r.stats_seconds = std::chrono::duration<double>(t1 - t0).count();
-            r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        } catch (const std::exception& e) {
-            std::fprintf(stderr, "btfz bench sources: %s\n", e.what());
-            _exit(3);
-        }
-        if (write(fd[1], &r, sizeof r) != ssize_t(sizeof r)) _exit(4);
-        _exit(0);
-    }
-    close(fd[1]);
-    SourceRun r;
-    const ssize_t got = read(fd[0], &r, sizeof r);
-    close(fd[0]);
-    int status = 0;
-    struct rusage ru {};
-    wait4(pid, &status, 0, &ru);
-    if (got != ssize_t(sizeof r) || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
-        throw std::runtime_error("benchmark child for " + spec + " failed");
-    r.peak_kib = ru.ru_maxrss;
-    return r;
-}
-}  // namespace
-
-int bench_sources(const Argv& argv) {
-    cli::Args a(argv, {"json", "help"});
-    a.allow_only({"json", "help", "preset", "sampling", "sizes", "batch", "seed"});
-    if (a.has("help")) {
-        std::printf("btfz bench sources [--preset stone] [--sampling small] [--sizes 64,400] [--batch 16] [--json]\n"
-                    "Streams a synthetic material of each size (statistics pass, then every 10x10 patch in batches\n"
-                    "of --batch data points per channel) in a child process and prints its peak resident memory;\n"
-                    "memory is bounded by the batch, not the texel count, when the ratio stays near 1.\n");
-        return 0;
-    }
-    const std::string preset = a.get("preset", "stone"), sampling = a.get("sampling", "small");
-    const long long batch = a.get_int("batch", 16);
-    if (batch < 1 || batch > 4096) throw cli::UsageError("--batch must be 1..4096");
-    std::vector<uint32_t> sizes;
-    {
-        std::stringstream ss(a.get("sizes", "64,400"));
-        std::string s;
-        while (std::getline(ss, s, ',')) {
-            const long long v = cli::Args::parse_int("sizes", s);
-            if (v < 1 || v > 65536) throw cli::UsageError("--sizes: " + s + " is not 1..65536");
-            sizes.push_back(uint32_t(v));
-        }
-    }
-    if (sizes.empty()) throw cli::UsageError("--sizes is empty");
-    std::vector<SourceRun> runs;
-    for (uint32_t s : sizes) {
-        const std::string spec = "synth:" + preset + ",size=" + std::to_string(s) + ",sampling=" + sampling +
-                                 (a.has("seed") ? ",seed=" + a.get("seed") : "");
-        runs.push_back(run_child(spec, uint32_t(batch)));
-    }
-    const double ratio = double(runs.back().peak_kib) / double(runs.front().peak_kib);
-    if (a.has("json")) {
-        std::printf("{\"preset\": %s, \"sampling\": %s, \"batch\": %lld, \"runs\": [", cli::json_escape(preset).insert(0, "\"").append("\"").c_str(),
-                    cli::json_escape(sampling).insert(0, "\"").append("\"").c_str(), batch);
-        for (size_t i = 0; i < runs.size(); ++i)
-            std::printf("%s{\"size\": %u, \"patches\": %llu, \"seconds\": %.3f, \"statistics_seconds\": %.3f, "
-                        "\"peak_rss_kib\": %ld}",
-                        i ? ", " : "", sizes[i], (unsigned long long)runs[i].patches, runs[i].seconds,
-                        runs[i].stats_seconds, runs[i].peak_kib);
-        std::printf("], \"peak_ratio_last_first\": %.4f}\n", ratio);
-    } else {
-        std::printf("synthetic %s, sampling %s, batch %lld data points per channel\n", preset.c_str(), sampling.c_str(), batch);
-        std::printf("%10s %9s %10s %10s %14s\n", "texels", "patches", "total s", "stats s", "peak RSS MiB");
-        for (size_t i = 0; i < runs.size(); ++i)
-            std::printf("%4ux%-5u %9llu %10.2f %10.2f %14.1f\n", sizes[i], sizes[i], (unsigned long long)runs[i].patches,
-                        runs[i].seconds, runs[i].stats_seconds, runs[i].peak_kib / 1024.0);
-        std::printf("peak RSS ratio %ux%u / %ux%u: %.3f (texel ratio %.1f)\n", sizes.back(), sizes.back(), sizes.front(),
-                    sizes.front(), ratio, double(sizes.back()) * sizes.back() / (double(sizes.front()) * sizes.front()));
     }
     return cli::kOk;
 }

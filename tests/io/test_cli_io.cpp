@@ -164,3 +164,19 @@ TEST_CASE("cli: bench sources reports peak memory per size", "[io][cli]") {
     REQUIRE(r.rc == 0);
     CHECK_THAT(r.out, Catch::Contains("\"size\": 48") && Catch::Contains("peak_rss_kib") && Catch::Contains("peak_ratio_last_first"));
 }
+
+// The streaming writer (issue 10): compressing a 9x larger material through pipeline::compress
+// keeps the same peak memory, and every file was written and removed (bytes > 0 per run).
+TEST_CASE("cli: bench sources --compress: peak memory does not grow with the material", "[io][cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto dir = btfz_test::scratch("cli_bench_compress");
+    const Run r = btfz_run("bench sources --compress --preset leather --sizes 40,120 --batch 4 --json", dir);
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    CHECK_THAT(r.out, Catch::Contains("\"mode\": \"compress\"") && Catch::Contains("\"patches\": 144"));
+    const size_t at = r.out.find("\"peak_ratio_last_first\": ");
+    REQUIRE(at != std::string::npos);
+    const double ratio = std::stod(r.out.substr(at + 25));
+    CHECK(ratio < 1.15);  // 9x the texels and coefficients
+    CHECK(r.out.find("\"bytes\": 0,") == std::string::npos);
+}
