@@ -3,6 +3,7 @@
 
 #include <zstd.h>
 
+#include <algorithm>
 #include <cstring>
 #include <stdexcept>
 
@@ -33,8 +34,8 @@ ChunkWriter::ChunkWriter(SinkWrite sink, uint64_t chunk_count, const AssembleOpt
     entries_.reserve(size_t(chunk_count) * kEntryBytes);
     // Header and index are written by finish(); until then zeros hold their place.
     end_ = kHeaderBytes + chunk_count * kEntryBytes;
-    const std::vector<uint8_t> zeros(size_t(end_), 0);
-    sink_(0, zeros.data(), zeros.size());
+    const std::vector<uint8_t> zeros(size_t(std::min<uint64_t>(end_, 1u << 16)), 0);
+    for (uint64_t at = 0; at < end_; at += zeros.size()) sink_(at, zeros.data(), size_t(std::min<uint64_t>(zeros.size(), end_ - at)));
 }
 
 ChunkWriter::~ChunkWriter() { ZSTD_freeCCtx(zctx_); }
