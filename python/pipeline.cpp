@@ -9,6 +9,7 @@
 #include "btfz/btfz.h"
 
 #ifdef BTFZ_PYTHON_PIPELINE
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
@@ -280,6 +281,186 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
     return json_loads(r.json());
 }
 
+py::object train(py::handle inputs_h, py::handle out_h, py::object note, py::object progress, const py::kwargs& kw) {
+    const std::string out = path_arg(out_h, "out");
+    pipeline::TrainParams p;
+    if (py::isinstance<py::str>(inputs_h) || py::hasattr(inputs_h, "__fspath__")) {
+        p.inputs.push_back(path_arg(inputs_h, "inputs"));
+    } else {
+        for (auto& x : as_seq(inputs_h)) p.inputs.push_back(path_arg(x, "inputs"));
+    }
+    bool have_tau = false;
+    std::map<std::string, Setter> s = {
+        {"dicts", [&](py::handle v) { p.dicts = uint32_t(as_count(v, "dicts", 0, 1u << 30)); }},
+        {"tau", [&](py::handle v) {
+             p.tau.clear();
+             for (auto& x : is_seq(v) ? as_seq(v) : std::vector<py::object>{py::reinterpret_borrow<py::object>(v)}) {
+                 const uint64_t t = as_count(x, "tau");
+                 pipeline::check_tau("tau", t);
+                 p.tau.push_back(uint32_t(t));
+             }
+             have_tau = true;
+         }},
+        {"epsilon", [&](py::handle v) { p.epsilon = as_number(v, "epsilon"); }},
+        {"channels", [&](py::handle v) { p.channels = as_channels(v, "channels"); }},
+        {"seed", [&](py::handle v) { p.seed = as_count(v, "seed"); }},
+        {"max_points", [&](py::handle v) { p.max_points = as_count(v, "max_points"); }},
+        {"patch", [&](py::handle v) { p.patch = as_pair(v, "patch", pipeline::kPatchMax); }},
+        {"batch", [&](py::handle v) { p.batch = uint32_t(as_count(v, "batch", 1, 0xFFFFFFFFu)); }},
+        {"max_iterations", [&](py::handle v) { p.max_iterations = uint32_t(as_count(v, "max_iterations", 0, 0xFFFFFFFFu)); }},
+        {"max_rounds", [&](py::handle v) { p.max_rounds = uint32_t(as_count(v, "max_rounds", 0, 0xFFFFFFFFu)); }},
+        {"dict_tol", [&](py::handle v) { p.dict_tol = as_number(v, "dict_tol"); }},
+        {"binary_tol", [&](py::handle v) { p.binary_tol = as_number(v, "binary_tol"); }},
+        {"error_scale", [&](py::handle v) {
+             const std::string e = as_str(v, "error_scale");
+             if (e != "total" && e != "per_element")
+                 throw pipeline::ParamError("error_scale", "error_scale '" + e + "': expected 'per_element' or 'total'");
+             p.error_scale = e == "total" ? engine::ErrorScale::total : engine::ErrorScale::per_element;
+         }},
+        {"beta_start", [&](py::handle v) { p.beta_start = as_number(v, "beta_start"); }},
+        {"beta_scale", [&](py::handle v) { p.beta_scale = as_number(v, "beta_scale"); }},
+        {"perturb", [&](py::handle v) { p.perturb = as_number(v, "perturb"); }},
+        {"log", [&](py::handle v) { p.log = as_bool(v, "log"); }},
+        {"yuv", [&](py::handle v) { p.yuv = as_bool(v, "yuv"); }},
+        {"normalize", [&](py::handle v) { p.normalize = as_bool(v, "normalize"); }},
+        {"cache_mb", [&](py::handle v) { p.cache_mb = as_count(v, "cache_mb"); }},
+        {"checkpoint", [&](py::handle v) { p.checkpoint = v.is_none() ? "" : path_arg(v, "checkpoint"); }},
+        {"resume", [&](py::handle v) { p.resume = v.is_none() ? "" : path_arg(v, "resume"); }},
+        {"device", [&](py::handle v) { p.device = as_str(v, "device"); }},
+    };
+    apply("train", kw, s);
+    if (!have_tau) throw py::type_error("train() needs tau= (coefficients per data point: one value, or one per channel)");
+    for (const auto& in : p.inputs)
+        if (same_file(in, out)) throw py::value_error("out " + out + " names the input " + in);
+
+    // Ctrl-C asks the pipeline to stop after the current iteration (checkpointed), then raises
+    // KeyboardInterrupt naming the checkpoint; an exception in a callback propagates at once.
+    std::atomic<bool> stop{false};
+    bool interrupted = false;
+    pipeline::TrainHooks hooks;
+    hooks.stop = &stop;
+    hooks.note = [note](const std::string& line) {
+        py::gil_scoped_acquire gil;
+        if (!note.is_none()) note(py::str(line));
+    };
+    hooks.progress = [&, progress](char channel, const engine::TrainProgress& pr) {
+        py::gil_scoped_acquire gil;
+        if (interrupted) return;
+        if (!progress.is_none()) try {
+            progress(py::dict("channel"_a = std::string(1, channel), "round"_a = pr.round, "iteration"_a = pr.iteration, "beta"_a = pr.beta,
+                              "points_done"_a = pr.points_done, "points_total"_a = pr.points_total, "mean_error"_a = pr.mean_error,
+                              "binary"_a = pr.binary, "points_per_s"_a = pr.points_per_s, "seconds_left"_a = pr.seconds_left));
+        } catch (py::error_already_set& e) {
+            // Ctrl-C lands in the callback's Python code as often as not: the same graceful stop.
+            if (!e.matches(PyExc_KeyboardInterrupt)) throw;
+            interrupted = true;
+            stop = true;
+            return;
+        }
+        if (PyErr_CheckSignals() != 0) {
+            if (!PyErr_ExceptionMatches(PyExc_KeyboardInterrupt)) throw py::error_already_set();
+            PyErr_Clear();
+            interrupted = true;
+            stop = true;
+        }
+    };
+    pipeline::TrainReport r = run_released([&] { return pipeline::train(p, out, hooks); });
+    if (interrupted || !r.finished) {
+        const std::string msg = "training stopped after the last complete iteration; its checkpoint " + r.checkpoint +
+                                " resumes it (btfz.train(..., resume=" + py::repr(py::str(r.checkpoint)).cast<std::string>() + "))";
+        PyErr_SetString(PyExc_KeyboardInterrupt, msg.c_str());
+        throw py::error_already_set();
+    }
+    py::list chans;
+    for (const auto& c : r.channels)
+        chans.append(py::dict("name"_a = std::string(1, c.name), "rounds"_a = c.rounds, "beta"_a = c.beta, "seconds"_a = c.seconds));
+    return py::dict("file"_a = out, "finished"_a = r.finished, "points"_a = r.points, "device"_a = r.device, "channels"_a = chans);
+}
+
+py::object compare(py::handle src, py::handle file_h, py::object note, const py::kwargs& kw) {
+    const std::string file = path_arg(file_h, "file");
+    if (py::isinstance<py::array>(src))
+        throw py::type_error("compare() takes the source as a path or synth: string; btfz_pipeline's compare has no in-memory "
+                             "source (compress an array and compare its decode_all() with numpy instead)");
+    const std::string spec = path_arg(src, "src");
+    pipeline::CompareParams cp;
+    engine::CompareParams& p = cp.engine;
+    bool baseline_extra = false;
+    std::map<std::string, Setter> s = {
+        {"pairs", [&](py::handle v) {
+             if (py::isinstance<py::str>(v) && v.cast<std::string>() == "all") p.pairs = 0;
+             else if (v.is_none()) p.pairs = 0;
+             else p.pairs = as_count(v, "pairs", 1);
+         }},
+        {"seed", [&](py::handle v) { p.seed = as_count(v, "seed"); }},
+        {"baseline", [&](py::handle v) {
+             if (v.is_none()) p.baseline = false;
+             else if (py::isinstance<py::str>(v)) {
+                 if (v.cast<std::string>() != "pca")
+                     throw pipeline::ParamError("baseline", "baseline '" + v.cast<std::string>() + "': only 'pca'");
+                 p.baseline = true;
+             } else p.baseline = as_bool(v, "baseline");
+         }},
+        {"pca_transform", [&](py::handle v) {
+             std::vector<std::string> names;
+             if (py::isinstance<py::str>(v)) names = pipeline::split(v.cast<std::string>(), ',');
+             else for (auto& x : as_seq(v)) names.push_back(as_str(x, "pca_transform"));
+             p.pca.transforms.clear();
+             for (const auto& n : names) {
+                 bool found = false;
+                 for (auto t : {engine::PcaTransform::LinearRgb, engine::PcaTransform::LogYRatioUV, engine::PcaTransform::YuvOfLogRgb})
+                     if (n == engine::pca_transform_name(t)) {
+                         if (std::find(p.pca.transforms.begin(), p.pca.transforms.end(), t) == p.pca.transforms.end())
+                             p.pca.transforms.push_back(t);
+                         found = true;
+                     }
+                 if (!found)
+                     throw pipeline::ParamError("pca_transform", "pca_transform: unknown transform '" + n +
+                                                                     "' (known: rgb, logY-U/Y-V/Y, yuv-of-logRGB)");
+             }
+             baseline_extra = true;
+         }},
+        {"baseline_bytes", [&](py::handle v) {
+             for (auto& x : is_seq(v) ? as_seq(v) : std::vector<py::object>{py::reinterpret_borrow<py::object>(v)})
+                 p.baseline_sweep.push_back(as_count(x, "baseline_bytes", 1));
+             baseline_extra = true;
+         }},
+        {"baseline_latents", [&](py::handle v) {
+             for (auto& x : is_seq(v) ? as_seq(v) : std::vector<py::object>{py::reinterpret_borrow<py::object>(v)})
+                 cp.baseline_latents.push_back(as_number(x, "baseline_latents"));
+             baseline_extra = true;
+         }},
+        {"memory_limit", [&](py::handle v) { p.pca.limits.memory_limit_bytes = as_count(v, "memory_limit", 1, 1ull << 24) << 20; }},
+        {"cache_mb", [&](py::handle v) { p.cache_limit_bytes = as_count(v, "cache_mb", 0, 1ull << 24) << 20; }},
+        {"threads", [&](py::handle v) {
+             p.threads = uint32_t(as_count(v, "threads", 0, 256));
+             p.pca.limits.threads = p.threads;
+         }},
+        {"heatmap", [&](py::handle v) { p.heatmap = as_bool(v, "heatmap"); }},
+    };
+    apply("compare", kw, s);
+    if (baseline_extra && !p.baseline)
+        throw pipeline::ParamError("baseline", "pca_transform, baseline_bytes and baseline_latents need baseline='pca'");
+    pipeline::Note log;
+    if (!note.is_none())
+        log = [note](const std::string& line) {
+            py::gil_scoped_acquire gil;
+            note(py::str(line));
+        };
+    const pipeline::CompareReport rep = run_released([&] { return pipeline::compare(spec, file, cp, log); });
+    py::dict out = json_loads(rep.json());
+    if (p.heatmap) {
+        auto image = [&](const std::vector<float>& h) {
+            py::array_t<float> a(std::vector<py::ssize_t>{rep.result.height, rep.result.width});
+            if (h.size() == size_t(a.size())) std::copy(h.begin(), h.end(), a.mutable_data());
+            return a;
+        };
+        out["heatmap"] = image(rep.result.heatmap);
+        if (rep.result.has_baseline) out["heatmap_baseline"] = image(rep.result.heatmap_baseline);
+    }
+    return std::move(out);
+}
+
 // The whole source in memory, as compress takes an array: (data, lights, views), data view x
 // light x height x width x 3 float32, the tables (theta, phi) in radians.
 py::tuple read_source(py::handle src, uint64_t max_bytes) {
@@ -355,6 +536,21 @@ void register_pipeline(py::module_& m) {
           "Reads a source (compress's path or synth: syntax) into memory: (data, lights, views), data view x light "
           "x height x width x 3 float32 linear RGB, the tables n x 2 (theta, phi) in radians: what compress takes "
           "as an array source. Refused (ValueError naming the size) over max_bytes (default 1 GiB).");
+    m.def("compare", &compare, "src"_a, "file"_a, py::kw_only(), "note"_a = py::none(),
+          "Measures file (a .btfz) against src (a path or synth: string), as `btfz compare SRC FILE --json` does "
+          "(btfz_pipeline): psnr_rgb, psnr_log, mre, snr, seam_score, colour_error, bytes (engine/compare.hpp "
+          "defines each). Keywords: pairs ('all' or N), seed, baseline ('pca'), pca_transform, baseline_bytes, "
+          "baseline_latents, memory_limit (MiB), cache_mb, threads, heatmap (True: the per-texel mean error as "
+          "height x width arrays 'heatmap' and 'heatmap_baseline'). Returns the --json report as a dict.");
+    m.def("train", &train, "inputs"_a, "out"_a, py::kw_only(), "note"_a = py::none(), "progress"_a = py::none(),
+          "Trains an ensemble .btfz from the patches of inputs (one source or a list; compress's path or synth: "
+          "syntax), as `btfz train --input ... --out OUT` does (btfz_pipeline). tau= is required (one value, or "
+          "one per channel). Keywords are TrainParams' fields: dicts, tau, epsilon, channels, seed, max_points, "
+          "patch, batch, max_iterations, max_rounds, dict_tol, binary_tol, error_scale ('per_element' or "
+          "'total'), beta_start, beta_scale, perturb, log, yuv, normalize, cache_mb, checkpoint, resume, device. "
+          "progress(dict) is called after every batch (its 'channel' names the channel). Ctrl-C stops after the "
+          "current iteration and raises KeyboardInterrupt naming the checkpoint that resumes it. Returns "
+          "{file, finished, points, device, channels: [{name, rounds, beta, seconds}]}.");
 #else
     m.attr("has_pipeline") = false;
     // Built without btfz_pipeline (no Vulkan engine): the names exist and say why they cannot run.

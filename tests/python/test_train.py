@@ -1,0 +1,81 @@
+"""btfz.train: the command line's training pipeline from Python."""
+import os
+import signal
+import subprocess
+import threading
+
+import numpy as np
+import pytest
+
+import btfz
+
+pytestmark = pytest.mark.skipif(not btfz.has_pipeline, reason="module built without btfz_pipeline")
+
+INPUTS = ["synth:fabric,size=16,sampling=small", "synth:stone,size=16,sampling=small"]
+SMALL = dict(dicts=2, tau=16, max_points=8, max_iterations=2, max_rounds=2)
+
+
+def dict_checksums(path):
+    return [c["checksum"] for c in btfz.info(path)["chunks"] if c["type"] == "DICT"]
+
+
+def test_train_then_compress(tmp_path):
+    seen = []
+    ens = tmp_path / "ens.btfz"
+    r = btfz.train(INPUTS, ens, progress=seen.append, **SMALL)
+    assert r["finished"] and r["points"] == 8 and [c["name"] for c in r["channels"]] == ["Y", "U", "V"]
+    assert seen and {p["channel"] for p in seen} == {"Y", "U", "V"}
+    info = btfz.info(str(ens))
+    assert info["kind"] == "ensemble" and info["K"] == 2
+    assert not os.path.exists(str(ens) + ".ckpt")  # removed after success
+    out = tmp_path / "m.btfz"
+    btfz.compress("synth:leather,size=16,sampling=small", out, ensemble=ens, tau=16)
+    m = btfz.open(str(out))
+    assert m.info["K"] == 2 and m.channels[0]["tau"] == 16
+
+
+def test_same_dictionaries_as_the_command_line(tool, tmp_path):
+    a, b = tmp_path / "py.btfz", tmp_path / "cli.btfz"
+    btfz.train(INPUTS, a, **SMALL)
+    cmd = [tool, "train", "--dicts", "2", "--tau", "16", "--max-points", "8", "--max-iterations", "2",
+           "--max-rounds", "2", "--quiet", "--out", str(b)]
+    for i in INPUTS:
+        cmd += ["--input", i]
+    subprocess.run(cmd, check=True, capture_output=True)
+    assert dict_checksums(str(a)) == dict_checksums(str(b)) and len(dict_checksums(str(a))) == 3
+
+
+def test_ctrl_c_stops_after_the_iteration_and_resumes(tmp_path):
+    ens = tmp_path / "ens.btfz"
+    long = dict(SMALL, max_points=16, max_iterations=4, max_rounds=3, dict_tol=0, binary_tol=0)
+
+    def interrupt(p):
+        if p["channel"] == "Y" and p["iteration"] == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C: lands in this callback as KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt, match="checkpoint") as e:
+        btfz.train(INPUTS, ens, progress=interrupt, **long)
+    ckpt = str(ens) + ".ckpt"
+    assert ckpt in str(e.value) and os.path.exists(ckpt) and not ens.exists()
+    r = btfz.train(INPUTS, ens, resume=ckpt, **long)
+    assert r["finished"] and ens.exists()
+    # The resumed run gives the dictionaries of an uninterrupted one.
+    whole = tmp_path / "whole.btfz"
+    btfz.train(INPUTS, whole, **long)
+    assert dict_checksums(str(ens)) == dict_checksums(str(whole))
+
+
+def test_bad_parameters(tmp_path):
+    out = tmp_path / "e.btfz"
+    with pytest.raises(TypeError, match="tau="):
+        btfz.train(INPUTS, out, dicts=2)
+    with pytest.raises(btfz.ParamError) as e:
+        btfz.train(INPUTS, out, dicts=0, tau=16)
+    assert e.value.param == "dicts"
+    with pytest.raises(btfz.ParamError, match="error_scale"):
+        btfz.train(INPUTS, out, tau=16, error_scale="huge")
+    with pytest.raises(TypeError, match="unexpected keyword argument 'iterations'"):
+        btfz.train(INPUTS, out, tau=16, iterations=3)
+    with pytest.raises(btfz.Error, match="no such file"):
+        btfz.train(["/nonexistent/a.btf"], out, tau=16)
+    assert not out.exists()
