@@ -71,7 +71,8 @@ private:
 // channel; nothing is written and the writer stays usable after either. A failed write or rename
 // is an IoError; the temporary is removed and the writer is then unusable. Destroying the writer
 // without a successful finish() removes the temporary: no file appears at the target.
-// One thread at a time; a moved-from writer may only be destroyed or assigned to.
+// One thread at a time, except encode_tile (see there); a moved-from writer may only be destroyed
+// or assigned to.
 class MaterialStreamWriter {
 public:
     MaterialStreamWriter(const std::string& path, const Material& header, const WriteOptions& opt = {});
@@ -87,7 +88,8 @@ public:
     std::vector<uint32_t> tile_patches(uint32_t tile) const;  // material_tile_patches (std::out_of_range past the last tile)
     uint32_t tile_patch_count(uint32_t tile) const;           // tile_patches(tile).size()
 
-    // Tile `tile` (must be next_tile()), encoded and written: one TileData per channel, in the header's channel order.
+    // Tile `tile` (must be next_tile()), encoded and written: one TileData per channel, in the
+    // header's channel order.
     // For each channel: membership and counts one per patch of the tile in tile_patches(tile)
     // order (each membership < K, each count <= the channel's tau); locations and values
     // sum(counts) entries, patch after patch, each location < m1*m2*nL*nV, values fp16 bits.
