@@ -30,7 +30,7 @@ if(BTFZ_TESTS)
     add_test(NAME "python: examples/python/psnr_vs_budget.py"
              COMMAND ${CMAKE_COMMAND} -E env ${_env}
                      ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/tests/python/run_pytest.py --script
-                     ${PROJECT_SOURCE_DIR}/examples/python/psnr_vs_budget.py --size 32 --budgets 8,16
+                     ${PROJECT_SOURCE_DIR}/examples/python/psnr_vs_budget.py --size 32 --budgets 8,16 --check
                      --out-dir ${CMAKE_CURRENT_BINARY_DIR}/psnr_vs_budget)
     set_tests_properties("python: examples/python/psnr_vs_budget.py" PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600
                          PASS_REGULAR_EXPRESSION "original_vs_decoded.png: light")

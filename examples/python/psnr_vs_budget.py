@@ -71,6 +71,8 @@ def main():
     ap.add_argument("--pair", default="5,20", help="light,view of the image comparison")
     ap.add_argument("--scale", type=int, default=4, help="pixels per texel in the image comparison")
     ap.add_argument("--out-dir", default="psnr_vs_budget_out")
+    ap.add_argument("--pca", action="store_true", help="also the PCA baseline at the same budgets")
+    ap.add_argument("--check", action="store_true", help="check compare's psnr_rgb against numpy on decode_all")
     a = ap.parse_args()
 
     budgets = [float(b) for b in a.budgets.split(",")]
@@ -93,14 +95,23 @@ def main():
         r = btfz.compress(data, out, lights=lights, views=views, budget_latents=b, ensemble=ens, link_ensemble=True)
         tc = time.time() - t
         t = time.time()
-        with btfz.open(out) as m:
-            dec = m.decode_all()
-            decoded_images.append(m.image(light, view))
+        # btfz compare's figures (the same library as the command line), checked against numpy.
+        c = btfz.compare(spec, out)
         td = time.time() - t
-        p = psnr_rgb(data, dec)
-        rows.append((b, r["bytes"], r["bytes"] / (2.0 * a.size * a.size), p, tc, td))
-        print("budget %5g latents: %8d bytes (%.2f latents per texel), psnr_rgb %.2f dB; compress %.1f s, decode %.1f s"
+        with btfz.open(out) as m:
+            decoded_images.append(m.image(light, view))
+            if a.check:
+                assert abs(psnr_rgb(data, m.decode_all()) - c["psnr_rgb"]) < 1e-3
+        rows.append((b, r["bytes"], r["bytes"] / (2.0 * a.size * a.size), c["psnr_rgb"], tc, td))
+        print("budget %5g latents: %8d bytes (%.2f latents per texel), psnr_rgb %.2f dB; compress %.1f s, compare %.1f s"
               % rows[-1])
+    pca = []
+    if a.pca:
+        # The per-channel PCA baseline at the same budgets, from one analysis (btfz compare --baseline pca).
+        t = time.time()
+        c = btfz.compare(spec, out, baseline="pca", baseline_latents=budgets)
+        pca = [(p["budget"] / (2.0 * a.size * a.size), p["psnr_rgb"]) for p in c["baseline_sweep"]]
+        print("PCA baseline (%.1f s): %s" % (time.time() - t, ", ".join("%.2f dB at %g latents" % (p, l) for l, p in pca)))
 
     # Original | decoded at each budget, one exposure for all (99.5th percentile of the original).
     orig = data[view, light]
@@ -121,7 +132,10 @@ def main():
         print("matplotlib is not installed: the PSNR plot is skipped (Debian: python3-matplotlib)")
         return 0
     fig, ax = plt.subplots(1, 2, figsize=(11, 4), gridspec_kw={"width_ratios": [1, 1.6]})
-    ax[0].plot([r[2] for r in rows], [r[3] for r in rows], "o-")
+    ax[0].plot([r[2] for r in rows], [r[3] for r in rows], "o-", label="btfz (ensemble linked)")
+    if pca:
+        ax[0].plot([p[0] for p in pca], [p[1] for p in pca], "s--", label="per-channel PCA, same bytes (its basis counted)")
+    ax[0].legend()
     ax[0].set_xscale("log", base=2)
     ax[0].set_xlabel("fp16 latents per texel (file bytes / 2 W H)")
     ax[0].set_ylabel("psnr_rgb (dB)")

@@ -154,3 +154,4 @@ def test_readme_python_block_runs_as_written(tmp_path, monkeypatch):
     assert scope["allv"].shape == (37, 37, 24, 24, 3)
     assert scope["rgb"].shape == (4, 3) and scope["img"].shape == (24, 24, 3)
     assert btfz.open("fabric.btfz").info["channels"][1]["tau"] == 16
+    assert scope["ens"]["finished"] and scope["q"]["pairs"] == 200
