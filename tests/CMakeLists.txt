@@ -23,3 +23,11 @@ if(BTFZ_VULKAN)
   btfz_test_area(train btfz_engine btfz_io)
   btfz_test_area(quality btfz_engine btfz_io)
 endif()
+# MPI (issue 12): `mpirun -np 1/2/3 btfz train` against the single-process result, a resume under
+# another N, a killed rank, compress-many. Only where the build has MPI (BTFZ_MPI, pipeline/).
+if(BTFZ_VULKAN AND BTFZ_MPI)
+  btfz_test_area(mpi btfz_engine btfz_io btfz_format)
+  if(TARGET test_mpi)
+    target_compile_definitions(test_mpi PRIVATE BTFZ_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  endif()
+endif()

@@ -27,9 +27,11 @@
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/io/sparsebtf_release.hpp"
+#include "btfz/pipeline/distributed.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
+#include "mpi_guard.hpp"
 
 namespace btfz::cmd {
 
@@ -90,11 +92,12 @@ const char* kTrainHelp =
     "from line 11 as written: at 10x10x151x151 total errors are 1e5-1e6 and beta 0.02 makes M binary\n"
     "at once (K - 1 dictionaries never train). carpet07 held-out SNR, K=8 / K=1, 8 iterations\n"
     "(bench/train_published.md): total U 28.6 / 32.4 dB, V 28.9 / 32.6; per-element U 32.7 / 32.4,\n"
-    "V 34.8 / 32.6 (there M was still uniform: reaching the split takes ~15-20 doublings).\n";
+    "V 34.8 / 32.6 (there M was still uniform: reaching the split takes ~15-20 doublings).\n"
+    "Under mpirun (-np N) the training points are split over the ranks in fixed blocks and the\n"
+    "sums are combined in block order: the ensemble is bit-identical for every N (README, Many\n"
+    "machines). Rank 0 reads the statistics, writes the checkpoints and the output.\n";
 
-}  // namespace
-
-int train(const Argv& argv) {
+int train_rank(const Argv& argv) {
     cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
@@ -189,12 +192,16 @@ int train(const Argv& argv) {
                              "  btfz train ... --resume %s\n", r.checkpoint.c_str(), r.checkpoint.c_str());
         return 130;
     }
-    if (!quiet)
+    if (!quiet && pipeline::mpi::world().rank == 0)
         for (const auto& c : r.channels)
             std::fprintf(stderr, "[%c] done: %u rounds, final beta %g, %.1f s\n", c.name, c.rounds, c.beta, c.seconds);
-    std::fprintf(stderr, "wrote %s\n", out.c_str());
+    if (pipeline::mpi::world().rank == 0) std::fprintf(stderr, "wrote %s\n", out.c_str());
     return 0;
 }
+
+}  // namespace
+
+int train(const Argv& argv) { return run_as_rank("train", [&] { return train_rank(argv); }); }
 
 namespace {
 

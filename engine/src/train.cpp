@@ -45,36 +45,66 @@ void check_params(const Shape& s, const TrainParams& p) {
     if (p.max_iterations < 1 || p.max_rounds < 1) throw std::invalid_argument("iteration caps must be >= 1");
 }
 
-// One pass of lines 6-18 over the whole training set, in fixed batches (fixed summation order).
+// One pass of lines 6-18 over the whole training set, in fixed batches and blocks (the summation
+// order of kTrainBlockBatches, whatever the backend, the number of threads or of processes). With
+// a distribution this process computes its own blocks only and combine() makes the total.
 bool accumulate_all(TrainingSet& data, const TrainParams& p, TrainBackend& be, double beta,
                     const Ensemble& e, TrainAccum& acc, const TrainHooks* hooks, const TrainState* st) {
     const uint64_t total = data.count(), N = data.shape().size();
-    acc.reset(e);
+    TrainDistribution* dist = hooks ? hooks->distribution : nullptr;
+    const bool stop_now = hooks && hooks->stop && hooks->stop->load();
+    if (dist ? dist->any(stop_now) : stop_now) return false;
+    const uint64_t blocks = train_block_count(total, p.batch);
+    const std::pair<uint64_t, uint64_t> mine = dist ? dist->blocks(blocks) : std::pair<uint64_t, uint64_t>{0, blocks};
+    if (mine.first > mine.second || mine.second > blocks)
+        throw std::logic_error("training distribution: block range out of bounds");
+    const auto [own_first, own_last] = train_block_points(mine.first, mine.second, total, p.batch);
+    std::vector<TrainAccum> parts(mine.second - mine.first);
     std::vector<float> X(uint64_t(p.batch) * N);
     const auto t0 = std::chrono::steady_clock::now();
-    for (uint64_t first = 0; first < total; first += p.batch) {
-        if (hooks && hooks->stop && hooks->stop->load()) return false;
-        const uint32_t n = uint32_t(std::min<uint64_t>(p.batch, total - first));
-        data.read(first, n, X.data());
-        // Each batch is summed on its own and then added: the same order for every backend and run.
-        TrainAccum part;
-        part.reset(e);
-        be.accumulate(X.data(), n, p, beta, part);
-        acc.add(part);
-        if (hooks && hooks->progress && st) {
-            const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-            TrainProgress pr;
-            pr.round = st->round;
-            pr.iteration = st->iteration + 1;
-            pr.beta = beta;
-            pr.points_done = first + n;
-            pr.points_total = total;
-            pr.mean_error = acc.min_error / (double(acc.points) * N);
-            pr.binary = acc.binary / double(acc.points);
-            pr.points_per_s = el > 0 ? double(first + n) / el : 0;
-            pr.seconds_left = pr.points_per_s > 0 ? double(total - first - n) / pr.points_per_s : 0;
-            hooks->progress(pr);
+    double own_min_error = 0, own_binary = 0;
+    uint64_t own_points = 0;
+    for (uint64_t b = mine.first; b < mine.second; ++b) {
+        TrainAccum& blk = parts[b - mine.first];
+        blk.reset(e);
+        const auto [b_first, b_last] = train_block_points(b, b + 1, total, p.batch);
+        for (uint64_t first = b_first; first < b_last; first += p.batch) {
+            if (!dist && hooks && hooks->stop && hooks->stop->load()) return false;
+            const uint32_t n = uint32_t(std::min<uint64_t>(p.batch, b_last - first));
+            data.read(first, n, X.data());
+            // Each batch is summed on its own and then added: the same order for every backend and run.
+            TrainAccum part;
+            part.reset(e);
+            be.accumulate(X.data(), n, p, beta, part);
+            blk.add(part);
+            own_min_error += part.min_error;
+            own_binary += part.binary;
+            own_points += part.points;
+            if (hooks && hooks->progress && st) {
+                const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                const uint64_t done = first + n - own_first, todo = own_last - own_first;
+                TrainProgress pr;
+                pr.round = st->round;
+                pr.iteration = st->iteration + 1;
+                pr.beta = beta;
+                pr.points_done = done;
+                pr.points_total = todo;
+                pr.mean_error = own_min_error / (double(own_points) * N);
+                pr.binary = own_binary / double(own_points);
+                pr.points_per_s = el > 0 ? double(done) / el : 0;
+                pr.seconds_left = pr.points_per_s > 0 ? double(todo - done) / pr.points_per_s : 0;
+                hooks->progress(pr);
+            }
         }
+    }
+    acc.reset(e);
+    if (dist) {
+        dist->combine(parts, blocks, acc);
+        if (acc.points != total)
+            throw std::runtime_error("training distribution: the combined pass holds " + std::to_string(acc.points) +
+                                     " points, the training set " + std::to_string(total));
+    } else {
+        for (const auto& blk : parts) acc.add(blk);
     }
     return true;
 }
@@ -120,6 +150,16 @@ void perturb_ensemble(Ensemble& e, double a, uint64_t seed, uint32_t round) {
 }
 
 }  // namespace
+
+uint64_t train_block_count(uint64_t points, uint32_t batch) {
+    const uint64_t per = uint64_t(std::max<uint32_t>(batch, 1)) * kTrainBlockBatches;
+    return (points + per - 1) / per;
+}
+
+std::pair<uint64_t, uint64_t> train_block_points(uint64_t b0, uint64_t b1, uint64_t points, uint32_t batch) {
+    const uint64_t per = uint64_t(std::max<uint32_t>(batch, 1)) * kTrainBlockBatches;
+    return {std::min(points, b0 * per), std::min(points, b1 * per)};
+}
 
 uint32_t dictionaries_in_use(const TrainRound& r, uint64_t points) {
     const uint64_t need = std::max<uint64_t>(1, points / 100);

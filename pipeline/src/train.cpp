@@ -12,6 +12,7 @@
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/json_text.hpp"
+#include "btfz/pipeline/distributed.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 #include "training_set.hpp"
 
@@ -69,8 +70,13 @@ std::string TrainParams::canonical_json() const {
 
 TrainReport train(const TrainParams& prm, const std::string& out, const TrainHooks& hooks) {
     prm.validate();
+    // Under MPI (pipeline/distributed.hpp) every rank runs this function; rank 0 alone reads the
+    // source statistics, writes and speaks. The result does not depend on the number of ranks.
+    const mpi::World world = mpi::world();
+    const auto dist = mpi::make_train_distribution();
+    const bool writer = world.rank == 0;
     const auto note = [&](const std::string& s) {
-        if (hooks.note) hooks.note(s);
+        if (hooks.note && writer) hooks.note(s);
     };
     const uint32_t m1 = prm.patch[0], m2 = prm.patch[1];
     io::PreprocessOptions po;
@@ -159,7 +165,8 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
             patches = in[i].coded->material().patch_count();
         } else {
             note("statistics of " + in[i].src->describe() + " ...");
-            in[i].pre = io::compute_statistics(*in[i].src, po);
+            if (writer) in[i].pre = io::compute_statistics(*in[i].src, po);
+            if (dist) mpi::broadcast(in[i].pre);
             in[i].stream = std::make_unique<io::PatchStream>(*in[i].src, in[i].pre, m1, m2);
             patches = in[i].stream->patch_count();
         }
@@ -169,6 +176,15 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     if (prm.max_points > 0 && prm.max_points < all_points.size()) {
         points.clear();
         for (uint64_t i = 0; i < prm.max_points; ++i) points.push_back(all_points[i * all_points.size() / prm.max_points]);
+    }
+
+    // This rank's points: those of its blocks (engine::kTrainBlockBatches batches each).
+    std::pair<uint64_t, uint64_t> own{0, points.size()};
+    if (dist) {
+        const auto [b0, b1] = dist->blocks(engine::train_block_count(points.size(), prm.batch));
+        own = engine::train_block_points(b0, b1, points.size(), prm.batch);
+        note("MPI: " + std::to_string(world.size) + " ranks; rank 0 holds points " + std::to_string(own.first) + ".." +
+             std::to_string(own.second) + " of " + std::to_string(points.size()));
     }
 
     engine::Backend dev(prm.device);
@@ -203,7 +219,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
         engine::TrainParams p = base;
         p.tau = taus[c];
         const int channel = names[c] == 'Y' ? 0 : names[c] == 'U' ? 1 : 2;
-        SourcesTrainingSet data(in, points, shape, channel, prm.cache_mb << 20, dev);
+        SourcesTrainingSet data(in, points, shape, channel, prm.cache_mb << 20, dev, own);
         engine::TrainState st;
         if (c < ck.states.size()) {
             st = ck.states[c];
@@ -211,14 +227,15 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
             st = engine::initial_train_state(shape, p);
             ck.channel_names.push_back(names[c]);
             ck.states.push_back(st);
-            engine::write_train_checkpoint(ckpt_path, ck);
+            if (writer) engine::write_train_checkpoint(ckpt_path, ck);
         }
         engine::TrainHooks eh;
         eh.stop = hooks.stop;
-        if (hooks.progress) eh.progress = [&](const engine::TrainProgress& pr) { hooks.progress(names[c], pr); };
+        eh.distribution = dist.get();
+        if (hooks.progress && writer) eh.progress = [&](const engine::TrainProgress& pr) { hooks.progress(names[c], pr); };
         eh.checkpoint = [&](const engine::TrainState& s) {
             ck.states[c] = s;
-            engine::write_train_checkpoint(ckpt_path, ck);
+            if (writer) engine::write_train_checkpoint(ckpt_path, ck);
         };
         if (!engine::train(data, p, *backend, st, eh)) return report;  // stopped: finished = false
         report.channels.push_back(TrainReport::Channel{names[c], uint32_t(st.rounds.size()), st.beta, st.seconds});
@@ -232,8 +249,10 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     }
     tj << "]}";
     set.training_json = tj.str();
-    write_ensemble(out, set);
-    if (prm.checkpoint.empty()) std::remove(ckpt_path.c_str());
+    if (writer) {
+        write_ensemble(out, set);
+        if (prm.checkpoint.empty()) std::remove(ckpt_path.c_str());
+    }
     report.finished = true;
     (void)g;
     return report;

@@ -1,6 +1,7 @@
 // The training set of pipeline::train: the patches of several sources as one engine::TrainingSet.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -36,24 +37,34 @@ struct TrainingInput {
 class SourcesTrainingSet final : public engine::TrainingSet {
 public:
     using Input = TrainingInput;
+    // cached: the points [first, last) held in memory when they fit cache_bytes (a rank of an MPI
+    // job caches only the points of its own blocks); {0, 0}: all points.
     SourcesTrainingSet(std::vector<Input>& in, std::vector<std::pair<uint32_t, uint32_t>> points, Shape s,
-                       int channel, uint64_t cache_bytes, const engine::Backend& dev)
+                       int channel, uint64_t cache_bytes, const engine::Backend& dev,
+                       std::pair<uint64_t, uint64_t> cached = {0, 0})
         : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
         for (size_t i = 0; i < in_.size(); ++i)
             if (in_[i].coded)
                 rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
                     *find_channel(*in_[i].coded, "YUV"[channel]), s, dev.make_kernels());
-        if (points_.size() * s.size() * 4 <= cache_bytes) {
-            cache_.resize(points_.size() * s.size());
-            fetch(0, uint32_t(points_.size()), cache_.data());
+        if (cached.first == 0 && cached.second == 0) cached = {0, points_.size()};
+        cached.second = std::min<uint64_t>(cached.second, points_.size());
+        cached.first = std::min(cached.first, cached.second);
+        const uint64_t n = cached.second - cached.first;
+        if (n > 0 && n * s.size() * 4 <= cache_bytes) {
+            cache_first_ = cached.first;
+            cache_count_ = n;
+            cache_.resize(n * s.size());
+            fetch(cache_first_, uint32_t(n), cache_.data());
         }
     }
     Shape shape() const override { return shape_; }
     uint64_t count() const override { return points_.size(); }
     void read(uint64_t first, uint32_t n, float* out) override {
         const uint64_t N = shape_.size();
-        if (!cache_.empty()) {
-            std::copy(cache_.begin() + first * N, cache_.begin() + (first + n) * N, out);
+        if (!cache_.empty() && first >= cache_first_ && first + n <= cache_first_ + cache_count_) {
+            const uint64_t o = first - cache_first_;
+            std::copy(cache_.begin() + o * N, cache_.begin() + (o + n) * N, out);
             return;
         }
         fetch(first, n, out);
@@ -79,6 +90,7 @@ private:
     int channel_;
     std::vector<std::unique_ptr<engine::SparseChannelTrainingSet>> rebuilt_;  // per input, coded ones
     std::vector<float> cache_;
+    uint64_t cache_first_ = 0, cache_count_ = 0;
 };
 
 }  // namespace btfz::pipeline

@@ -12,6 +12,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "btfz/model.hpp"
@@ -202,10 +203,45 @@ struct TrainProgress {
     double seconds_left = 0; // for this iteration (the number of iterations is not known ahead)
 };
 
+// Summation order of a pass (lines 6-18), fixed by the data alone: the points are cut into
+// blocks of kTrainBlockBatches batches of TrainParams::batch points (the last block shorter); each
+// batch is summed on its own and added into a fresh accumulator of its block, and the blocks are
+// added in block order into a fresh accumulator for the pass. A run on one process does exactly
+// this, so a run spread over processes (TrainDistribution) gives bit-identical sums, and hence
+// bit-identical dictionaries, whatever the number of processes.
+constexpr uint32_t kTrainBlockBatches = 4;
+uint64_t train_block_count(uint64_t points, uint32_t batch);  // ceil(points / (batch * kTrainBlockBatches))
+// Points [first, last) of blocks [b0, b1).
+std::pair<uint64_t, uint64_t> train_block_points(uint64_t b0, uint64_t b1, uint64_t points, uint32_t batch);
+
+// Splitting a pass over several processes (e.g. MPI ranks, pipeline/distributed.hpp). Every
+// process runs train() on the same training set and parameters; each computes only the blocks
+// `blocks` gives it, and `combine` makes the pass's sum of all blocks, in block order, on every
+// process, so every process takes the same Procrustes update. The engine itself knows nothing of
+// how the processes talk.
+class TrainDistribution {
+public:
+    virtual ~TrainDistribution() = default;
+    // The contiguous range [first, last) of the `total` blocks this process computes. The ranges of
+    // all processes partition [0, total).
+    virtual std::pair<uint64_t, uint64_t> blocks(uint64_t total) const = 0;
+    // Collective. `mine` holds the accumulators of this process's blocks (blocks(total), in order);
+    // `sum` comes in reset (zero, shaped for the ensemble) and goes out as the sum of all `total`
+    // blocks added in block order: sum.add(block 0), sum.add(block 1), ... Identical on every
+    // process. Throws when a process cannot take part.
+    virtual void combine(const std::vector<TrainAccum>& mine, uint64_t total, TrainAccum& sum) = 0;
+    // Collective: true on every process when `flag` is true on any (a stop request).
+    virtual bool any(bool flag) = 0;
+};
+
 struct TrainHooks {
     std::function<void(const TrainProgress&)> progress;          // after every batch
     std::function<void(const TrainState&)> checkpoint;           // after every iteration
-    const std::atomic<bool>* stop = nullptr;  // checked between iterations and batches
+    // Checked between iterations and batches; with a distribution only at the start of a pass
+    // (through distribution->any, so that all processes stop at the same iteration).
+    const std::atomic<bool>* stop = nullptr;
+    // nullptr: this process computes every block. Progress then counts this process's points.
+    TrainDistribution* distribution = nullptr;
 };
 
 // Initial state (line 1: seeded random orthonormal dictionaries; line 2).
