@@ -17,6 +17,8 @@
 #include <map>
 #include <memory>
 
+#include <unistd.h>
+
 #include "array_source.hpp"
 #include "btfz/format.hpp"
 #include "btfz/io/source.hpp"
@@ -214,6 +216,18 @@ bool same_file(const std::string& a, const std::string& b) {
     return !ec1 && !ec2 && ca == cb;
 }
 
+// As the command line does before any work (tools/main.cpp): the output's folder must exist and be writable.
+void check_out_dir(const std::string& out) {
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::path(out).has_parent_path() ? fs::path(out).parent_path() : fs::path(".");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec))
+        raise_error("cannot write " + out + ": folder " + dir.string() + " does not exist", py::none(), BTFZ_ERROR_IO, "", py::none());
+    if (::access(dir.c_str(), W_OK) != 0)
+        raise_error("cannot write " + out + ": folder " + dir.string() + " is not writable", py::none(), BTFZ_ERROR_IO, "", py::none());
+    if (fs::is_directory(out, ec)) raise_error("cannot write " + out + ": it is a folder", py::none(), BTFZ_ERROR_IO, "", py::none());
+}
+
 py::dict progress_dict(const engine::CompressProgress& p) {
     return py::dict("patches_done"_a = p.patches_done, "patch_count"_a = p.patch_count, "seconds"_a = p.seconds, "mean_error"_a = p.mean_error);
 }
@@ -258,6 +272,7 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
         {"reference", [&](py::handle v) { p.reference = as_bool(v, "reference"); }},
     };
     apply("compress", kw, s);
+    check_out_dir(out);
 
     pipeline::CompressHooks hooks;
     Callback note_cb{note}, progress_cb{progress};
@@ -329,6 +344,7 @@ py::object train(py::handle inputs_h, py::handle out_h, py::object note, py::obj
         {"device", [&](py::handle v) { p.device = as_str(v, "device"); }},
     };
     apply("train", kw, s);
+    check_out_dir(out);
     if (!have_tau) throw py::type_error("train() needs tau= (coefficients per data point: one value, or one per channel)");
     for (const auto& in : p.inputs)
         if (same_file(in, out)) throw py::value_error("out " + out + " names the input " + in);

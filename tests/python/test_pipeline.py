@@ -124,6 +124,11 @@ def test_bad_parameters(source, tmp_path):
         btfz.compress(SYNTH, out, patch=(10, 10, 10))
     with pytest.raises(btfz.Error, match="no such file"):
         btfz.compress("/nonexistent/x.btf", out)
+    with pytest.raises(btfz.Error, match="folder /nonexistent/dir does not exist") as e:
+        btfz.compress(SYNTH, "/nonexistent/dir/x.btfz")
+    assert e.value.code_name == "BTFZ_ERROR_IO"
+    with pytest.raises(btfz.Error, match="it is a folder"):
+        btfz.compress(SYNTH, str(tmp_path))
     with pytest.raises(ValueError, match="names the source"):
         btfz.compress(out, out)
     data, lights, views = source
