@@ -17,6 +17,8 @@
 #include <system_error>
 #include <vector>
 
+#include "btfz/json_text.hpp"
+
 namespace btfz::cli {
 
 // Exit codes shared by all subcommands: the same refusal exits the same from every command (the
@@ -215,27 +217,7 @@ inline void check_out(const std::string& out, const std::vector<std::string>& in
     }
 }
 
-// JSON string escaping for the --json outputs.
-inline std::string json_escape(const std::string& s) {
-    std::string o;
-    for (unsigned char c : s) {
-        switch (c) {
-            case '"': o += "\\\""; break;
-            case '\\': o += "\\\\"; break;
-            case '\n': o += "\\n"; break;
-            case '\r': o += "\\r"; break;
-            case '\t': o += "\\t"; break;
-            default:
-                if (c < 0x20) {
-                    char b[8];
-                    std::snprintf(b, sizeof b, "\\u%04x", c);
-                    o += b;
-                } else {
-                    o += char(c);
-                }
-        }
-    }
-    return o;
-}
+// JSON string escaping for the --json outputs (btfz/json_text.hpp).
+inline std::string json_escape(const std::string& s) { return json::escape(s); }
 
 }  // namespace btfz::cli

@@ -1,5 +1,6 @@
 // Seeded random orthonormal ensembles and orthonormality checks.
 #include "btfz/engine/ensemble.hpp"
+#include "orthonormal.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -51,44 +52,14 @@ double Rng::normal() {
     return r * std::cos(6.283185307179586 * v);
 }
 
-namespace {
-// Removes from col its components along the first c columns of U (twice, for stability) and
-// returns the remaining norm.
-double project_out(const double* U, uint32_t n, uint32_t c, double* col) {
-    for (int pass = 0; pass < 2; ++pass)
-        for (uint32_t q = 0; q < c; ++q) {
-            const double* o = U + uint64_t(q) * n;
-            double d = 0;
-            for (uint32_t r = 0; r < n; ++r) d += o[r] * col[r];
-            for (uint32_t r = 0; r < n; ++r) col[r] -= d * o[r];
-        }
-    double norm = 0;
-    for (uint32_t r = 0; r < n; ++r) norm += col[r] * col[r];
-    return std::sqrt(norm);
-}
-}  // namespace
-
 void orthonormalize(double* U, uint32_t n) {
+    std::vector<const double*> placed;
     for (uint32_t c = 0; c < n; ++c) {
         double* col = U + uint64_t(c) * n;
-        double norm = project_out(U, n, c, col);
-        if (norm < 1e-10) {
-            // Degenerate: the unit vector with the largest part outside the earlier columns (one
-            // has at least 1/sqrt(n) of it, since they span fewer than n dimensions).
-            std::vector<double> best(n), trial(n);
-            double best_norm = -1;
-            for (uint32_t e = 0; e < n; ++e) {
-                for (uint32_t r = 0; r < n; ++r) trial[r] = (r == e) ? 1.0 : 0.0;
-                const double t = project_out(U, n, c, trial.data());
-                if (t > best_norm) {
-                    best_norm = t;
-                    best = trial;
-                }
-            }
-            std::copy(best.begin(), best.end(), col);
-            norm = best_norm;
-        }
+        double norm = ortho::project_out(placed, n, col);
+        if (norm < 1e-10) norm = ortho::unspanned_unit(placed, n, col);  // degenerate
         for (uint32_t r = 0; r < n; ++r) col[r] /= norm;
+        placed.push_back(col);
     }
 }
 

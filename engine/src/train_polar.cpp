@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "btfz/engine/train.hpp"
+#include "orthonormal.hpp"
 
 namespace btfz::engine {
 
@@ -86,6 +87,7 @@ bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vecto
     std::vector<double> Q(nn, 0.0);
     auto col = [&](std::vector<double>& M, uint32_t c) { return M.data() + c * uint64_t(n); };
     std::vector<double> q(n);
+    std::vector<const double*> placed;
     for (uint32_t oi = 0; oi < n; ++oi) {
         const uint32_t i = order[oi];
         const double* v = col(V, i);
@@ -97,37 +99,13 @@ bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vecto
             for (uint32_t c = 0; c < n; ++c) s += (weak ? double(fallback[c * uint64_t(n) + r]) : Zs[c * uint64_t(n) + r]) * v[c];
             q[r] = s;
         }
-        // Modified Gram-Schmidt against the columns already placed, twice (also cleans rounding in
-        // the well-conditioned case, where it changes q by rounding only).
-        for (int pass = 0; pass < 2; ++pass)
-            for (uint32_t pj = 0; pj < oi; ++pj) {
-                const double* o = col(Q, order[pj]);
-                double d = 0;
-                for (uint32_t r = 0; r < n; ++r) d += o[r] * q[r];
-                for (uint32_t r = 0; r < n; ++r) q[r] -= d * o[r];
-            }
-        double norm = 0;
-        for (double x : q) norm += x * x;
-        norm = std::sqrt(norm);
-        if (norm < 1e-8) {
-            // Degenerate even so: the first unit vector not yet spanned.
-            for (uint32_t u = 0; u < n && norm < 0.5; ++u) {
-                std::fill(q.begin(), q.end(), 0.0);
-                q[u] = 1;
-                for (int pass = 0; pass < 2; ++pass)
-                    for (uint32_t pj = 0; pj < oi; ++pj) {
-                        const double* o = col(Q, order[pj]);
-                        double d = 0;
-                        for (uint32_t r = 0; r < n; ++r) d += o[r] * q[r];
-                        for (uint32_t r = 0; r < n; ++r) q[r] -= d * o[r];
-                    }
-                norm = 0;
-                for (double x : q) norm += x * x;
-                norm = std::sqrt(norm);
-            }
-        }
+        // Gram-Schmidt against the columns already placed (also cleans rounding in the
+        // well-conditioned case, where it changes q by rounding only).
+        double norm = ortho::project_out(placed, n, q.data());
+        if (norm < 1e-8) norm = ortho::unspanned_unit(placed, n, q.data());  // degenerate even so
         double* dst = col(Q, i);
         for (uint32_t r = 0; r < n; ++r) dst[r] = q[r] / norm;
+        placed.push_back(dst);
     }
     // U = Q V^T: U[r, c] = sum_i Q[r, i] V[c, i].
     for (uint32_t c = 0; c < n; ++c)

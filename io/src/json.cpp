@@ -1,6 +1,8 @@
 // Recursive-descent JSON parser for the image-folder index.
 #include "json.hpp"
 
+#include "btfz/json_text.hpp"
+
 #include <cstdio>
 #include <cstdlib>
 
@@ -133,15 +135,6 @@ Value parse(const std::string& text, const std::string& what) {
     return v;
 }
 
-std::string quote(const std::string& s) {
-    std::string o = "\"";
-    for (unsigned char c : s) {
-        if (c == '"') o += "\\\"";
-        else if (c == '\\') o += "\\\\";
-        else if (c < 0x20) { char b[8]; std::snprintf(b, sizeof b, "\\u%04x", c); o += b; }
-        else o += char(c);
-    }
-    return o + "\"";
-}
+std::string quote(const std::string& s) { return btfz::json::str(s); }
 
 }  // namespace btfz::io::json
