@@ -162,12 +162,15 @@ auto run_released(F&& f) {
     }
 }
 
-// Calls a Python callable from a pipeline thread; checks for Ctrl-C.
+// Calls a Python callable from the pipeline (GIL released around it); checks for Ctrl-C. Holds a
+// pointer to the caller's object, never a reference count: the pipeline copies and destroys its
+// hooks without the GIL.
 struct Callback {
-    py::object fn;
-    void operator()(py::object arg) const {
+    const py::object* fn;
+    template <class MakeArg>
+    void operator()(MakeArg make_arg) const {
         py::gil_scoped_acquire gil;
-        if (!fn.is_none()) fn(arg);
+        if (!fn->is_none()) (*fn)(make_arg());
         if (PyErr_CheckSignals() != 0) throw py::error_already_set();
     }
 };
@@ -275,12 +278,9 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
     check_out_dir(out);
 
     pipeline::CompressHooks hooks;
-    Callback note_cb{note}, progress_cb{progress};
-    hooks.note = [note_cb](const std::string& line) { note_cb(py::str(line)); };
-    hooks.progress = [progress_cb](const engine::CompressProgress& pr) {
-        py::gil_scoped_acquire gil;
-        progress_cb(progress_dict(pr));
-    };
+    const Callback note_cb{&note}, progress_cb{&progress};
+    hooks.note = [note_cb](const std::string& line) { note_cb([&] { return py::str(line); }); };
+    hooks.progress = [progress_cb](const engine::CompressProgress& pr) { progress_cb([&] { return progress_dict(pr); }); };
 
     pipeline::CompressReport r;
     if (py::isinstance<py::array>(src)) {
@@ -355,11 +355,12 @@ py::object train(py::handle inputs_h, py::handle out_h, py::object note, py::obj
     bool interrupted = false;
     pipeline::TrainHooks hooks;
     hooks.stop = &stop;
-    hooks.note = [note](const std::string& line) {
+    // Captured by reference (the objects live in this frame): copies of the hooks hold no reference counts.
+    hooks.note = [&note](const std::string& line) {
         py::gil_scoped_acquire gil;
         if (!note.is_none()) note(py::str(line));
     };
-    hooks.progress = [&, progress](char channel, const engine::TrainProgress& pr) {
+    hooks.progress = [&](char channel, const engine::TrainProgress& pr) {
         py::gil_scoped_acquire gil;
         if (interrupted) return;
         if (!progress.is_none()) try {
@@ -459,7 +460,7 @@ py::object compare(py::handle src, py::handle file_h, py::object note, const py:
         throw pipeline::ParamError("baseline", "pca_transform, baseline_bytes and baseline_latents need baseline='pca'");
     pipeline::Note log;
     if (!note.is_none())
-        log = [note](const std::string& line) {
+        log = [&note](const std::string& line) {
             py::gil_scoped_acquire gil;
             note(py::str(line));
         };
