@@ -52,4 +52,7 @@ int compare(const Argv&);
 // tools/cmd_train.cpp
 int train(const Argv&);
 int bench_train(const Argv&);
+
+// tools/cmd_compress_many.cpp
+int compress_many(const Argv&);
 }  // namespace btfz::cmd

@@ -24,6 +24,7 @@ struct Command {
 
 const Command kCommands[] = {
     {"compress", btfz::cmd::compress, "compress a BTF source into a .btfz material"},
+    {"compress-many", btfz::cmd::compress_many, "compress a list of materials into a folder (MPI work queue under mpirun)"},
     {"train", btfz::cmd::train, "train a dictionary ensemble (Algorithm 1) into an ensemble .btfz"},
     {"info", btfz::cmd::info, "describe a .btfz file (chunks, streams, storage formula)"},
     {"validate", btfz::cmd::validate, "check a .btfz file against the spec"},
