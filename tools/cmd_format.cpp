@@ -7,6 +7,7 @@
 #include "btfz/format.hpp"
 #include "btfz/info.hpp"
 #include "btfz/validate.hpp"
+#include "btfz/pipeline/params.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -44,24 +45,20 @@ Input open_input(const std::string& path) {
 
 // "400x400" -> (400, 400)
 void parse_pair(const std::string& opt, const std::string& s, uint32_t& a, uint32_t& b) {
-    const size_t x = s.find('x');
-    if (x == std::string::npos) throw cli::UsageError("--" + opt + ": expected AxB, got '" + s + "'");
-    const long long va = cli::Args::parse_int(opt, s.substr(0, x)), vb = cli::Args::parse_int(opt, s.substr(x + 1));
-    if (va <= 0 || vb <= 0 || va > 0xFFFFFFFFll || vb > 0xFFFFFFFFll) throw cli::UsageError("--" + opt + ": sizes must be positive");
-    a = uint32_t(va);
-    b = uint32_t(vb);
+    const auto v = pipeline::parse_pair(opt.c_str(), s, 0xFFFFFFFFu);
+    a = v[0];
+    b = v[1];
 }
 
+// Y[,U[,V]]: the storage formula takes tau 0 (a channel with no coefficients) up to the format's
+// two-byte count.
 std::vector<uint32_t> parse_taus(const std::string& s) {
     std::vector<uint32_t> t;
-    size_t start = 0;
-    while (true) {
-        const size_t c = s.find(',', start);
-        const long long v = cli::Args::parse_int("tau", s.substr(start, c == std::string::npos ? std::string::npos : c - start));
-        if (v < 0 || v > 65535) throw cli::UsageError("--tau: each tau must be 0..65535");
+    for (const auto& item : pipeline::split(s, ',')) {
+        const long long v = pipeline::parse_int("tau", item);
+        if (v < 0 || v > pipeline::kTauMax)
+            throw cli::UsageError("--tau: each tau must be 0.." + std::to_string(pipeline::kTauMax));
         t.push_back(uint32_t(v));
-        if (c == std::string::npos) break;
-        start = c + 1;
     }
     if (t.empty() || t.size() > 3) throw cli::UsageError("--tau: one to three values (Y,U,V)");
     return t;
@@ -174,7 +171,7 @@ int plan(const Argv& argv) {
             return cli::kFailed;
         }
         long long ty = (budget - fixed) / per_tau;
-        ty = std::min<long long>({ty, 65535, (long long)s.size()});
+        ty = std::min<long long>({ty, (long long)pipeline::kTauMax, (long long)s.size()});
         tau[0] = uint32_t(ty);
     }
     if (tau.empty()) throw cli::UsageError("give --tau, --budget or --budget-latents");

@@ -35,9 +35,9 @@ void check_encode_params(const Ensemble& e, const EncodeParams& p) {
     if (p.tau > n)
         throw std::invalid_argument("tau = " + std::to_string(p.tau) + " exceeds the data point size " +
                                     std::to_string(n) + " (m1*m2*nL*nV)");
-    if (p.tau > 65535)
-        throw std::invalid_argument("tau = " + std::to_string(p.tau) +
-                                    " exceeds 65535 (counts are stored in 2 bytes)");
+    if (p.tau > layout::kMaxTau)
+        throw std::invalid_argument("tau = " + std::to_string(p.tau) + " exceeds " + std::to_string(layout::kMaxTau) +
+                                    " (counts are stored in 2 bytes)");
     if (!(p.epsilon >= 0) || !std::isfinite(p.epsilon))
         throw std::invalid_argument("epsilon = " + std::to_string(p.epsilon) + " must be finite and >= 0");
 }

@@ -1,5 +1,5 @@
 // Atomic write: temp file + fsync + rename (POSIX rename replaces atomically; std::rename elsewhere).
-#include "atomic_file.hpp"
+#include "btfz/atomic_file.hpp"
 
 #include <atomic>
 #include <cerrno>

@@ -5,7 +5,7 @@
 
 #include <stdexcept>
 
-#include "atomic_file.hpp"
+#include "btfz/atomic_file.hpp"
 #include "chunk_writer.hpp"
 #include "crc32c.hpp"
 #include "material_writer.hpp"

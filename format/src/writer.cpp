@@ -4,7 +4,7 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "atomic_file.hpp"
+#include "btfz/atomic_file.hpp"
 #include "btfz/container.hpp"
 #include "btfz/half.hpp"
 #include "btfz/reader.hpp"

@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 
 #include <unistd.h>
@@ -11,7 +10,7 @@
 #include "btfz/engine/backend.hpp"
 #include "btfz/engine/budget.hpp"
 #include "btfz/engine/ensemble.hpp"
-#include "btfz/io/atomic_file.hpp"
+#include "btfz/atomic_file.hpp"
 #include "btfz/io/default_ensemble.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
@@ -36,17 +35,6 @@ std::string shape_text(const Shape& s) {
 }
 
 double snr(double energy, double error) { return 10 * std::log10(energy / std::max(error, 1e-300)); }
-
-void write_file(const std::string& path, const std::vector<uint8_t>& bytes) {
-    io::AtomicOutput out(path);
-    {
-        std::ofstream f(out.temp_path(), std::ios::binary | std::ios::trunc);
-        f.write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
-        f.close();
-        if (!f) throw IoError(path + ": cannot write the file");
-    }
-    out.commit();
-}
 
 // Removes a scratch file when it goes out of scope.
 struct ScratchFile {
@@ -416,7 +404,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         const Material back = read_material_memory(fit.bytes.data(), fit.bytes.size(), {}, ens_dir);
         quality = engine::decoded_quality(make, back, slots, reader, batch);
         file_bytes = fit.bytes.size();
-        write_file(out_path, fit.bytes);
+        write_file_atomic(out_path, fit.bytes);
         for (size_t c = 0; c < m.channels.size(); ++c) {
             coefficients[c] = m.channels[c].locations.size();
             channel_tau[c] = m.channels[c].tau;

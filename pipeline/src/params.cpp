@@ -71,11 +71,20 @@ void check_K(const char* name, uint64_t K) {
 }
 
 std::array<uint32_t, 2> parse_pair(const char* name, const std::string& v, uint32_t max) {
-    unsigned x = 0, y = 0;
-    char extra;
-    if (std::sscanf(v.c_str(), "%ux%u%c", &x, &y, &extra) != 2 || x == 0 || y == 0 || x > max || y > max)
-        throw ParamError(name, p(name) + " '" + v + "': expected AxB with integers 1.." + std::to_string(max));
-    return {x, y};
+    const auto bad = [&] {
+        return ParamError(name, p(name) + " '" + v + "': expected AxB with integers 1.." + std::to_string(max));
+    };
+    const size_t x = v.find('x');
+    if (x == std::string::npos || x == 0 || x + 1 == v.size()) throw bad();
+    std::array<uint32_t, 2> out{};
+    for (int i = 0; i < 2; ++i) {
+        const std::string part = i == 0 ? v.substr(0, x) : v.substr(x + 1);
+        if (part.find_first_not_of("0123456789") != std::string::npos || part.size() > 10) throw bad();
+        const unsigned long long n = std::strtoull(part.c_str(), nullptr, 10);
+        if (n < 1 || n > max) throw bad();
+        out[i] = uint32_t(n);
+    }
+    return out;
 }
 
 std::vector<std::string> split(const std::string& s, char sep) {

@@ -9,7 +9,9 @@
 
 namespace btfz {
 
-// A temporary `PATH.tmp-PID-N` beside the target, written at any offset, renamed over PATH by
+// The one atomic writer of btfz (format, io, tools): a temporary `PATH.tmp-PID-N` beside the
+// target, written at any offset (or, by libraries that write files by name, through temp_path():
+// open it for writing without removing it), flushed to disk (fsync) and renamed over PATH by
 // commit(). Destroyed without commit() (or after a failed one) it removes the temporary, so an
 // abandoned or failed write never leaves a file at PATH. Every failure is an IoError naming the
 // file and what failed.

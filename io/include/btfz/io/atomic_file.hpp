@@ -4,6 +4,8 @@
 
 #include <string>
 
+#include "btfz/atomic_file.hpp"
+
 namespace btfz::io {
 
 // btfz::remove_stale_temps (btfz/format.hpp), the format writer's rule; commit() calls it.
@@ -16,14 +18,14 @@ public:
     AtomicOutput(const AtomicOutput&) = delete;
     AtomicOutput& operator=(const AtomicOutput&) = delete;
 
-    const std::string& temp_path() const { return temp_; }
+    const std::string& temp_path() const { return file_.temp_path(); }
     const std::string& final_path() const { return final_; }
-    // Renames the temporary onto the final path (throws std::runtime_error naming both on failure).
+    // Flushes the temporary to disk and renames it onto the final path (IoError naming both on failure).
     void commit();
 
 private:
-    std::string final_, temp_;
-    bool done_ = false;
+    std::string final_;
+    btfz::AtomicFile file_;  // temporary, fsync and rename: btfz/atomic_file.hpp
 };
 
 }  // namespace btfz::io
