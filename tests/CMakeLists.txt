@@ -22,6 +22,7 @@ if(BTFZ_VULKAN)
   btfz_test_area(io btfz_io btfz_engine)
   btfz_test_area(train btfz_engine btfz_io)
   btfz_test_area(quality btfz_engine btfz_io)
+  btfz_test_area(pipeline btfz_pipeline)
 endif()
 # MPI (issue 12): `mpirun -np 1/2/3 btfz train` against the single-process result, a resume under
 # another N, a killed rank, compress-many. Only where the build has MPI (BTFZ_MPI, pipeline/).

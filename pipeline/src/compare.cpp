@@ -51,30 +51,53 @@ void CompareParams::validate() const {
     if (engine.threads > 256) throw ParamError("threads", "{threads}: expected 1 to 256 (0: all cores)");
 }
 
+namespace {
+
+// The material file first: its size (and dictionaries when external) is the byte count.
+Material read_counted(const std::string& file, CompareReport& r) {
+    std::error_code ec;
+    r.file_bytes = std::filesystem::file_size(file, ec);
+    if (ec) throw IoError(file + ": " + ec.message());
+    Material m = read_material(file);
+    if (Reader::open_file(file)->has_external_ensemble())
+        for (const auto& c : m.channels) r.external_dictionary_bytes += 2 * c.ensemble.element_count();
+    return m;
+}
+
+void run(io::Source& src, const Material& m, const CompareParams& params, const Note& note, CompareReport& r) {
+    r.source = src.describe();
+    engine::CompareParams p = params.engine;
+    p.bytes = r.file_bytes + r.external_dictionary_bytes;
+    if (note) p.log = note;
+    // A latent is one fp16 value per texel: 2 bytes x texels.
+    for (double l : params.baseline_latents)
+        p.baseline_sweep.push_back(uint64_t(std::llround(l * 2.0 * double(src.width()) * double(src.height()))));
+    r.result = engine::compare(src, m, p);
+}
+
+}  // namespace
+
 CompareReport compare(const std::string& source, const std::string& file, const CompareParams& params,
                       const Note& note) {
     params.validate();
     CompareReport r;
     r.file = file;
     r.seed = params.engine.seed;
-    // The file first: its size (and dictionaries when external) is the byte count of the comparison.
-    std::error_code ec;
-    r.file_bytes = std::filesystem::file_size(file, ec);
-    if (ec) throw IoError(file + ": " + ec.message());
-    const Material m = read_material(file);
-    if (Reader::open_file(file)->has_external_ensemble())
-        for (const auto& c : m.channels) r.external_dictionary_bytes += 2 * c.ensemble.element_count();
+    const Material m = read_counted(file, r);
     if (source.rfind("synth:", 0) != 0 && !std::filesystem::exists(source))
         throw IoError(source + ": no such file or folder");
     auto src = io::open_source(source);
-    r.source = src->describe();
-    engine::CompareParams p = params.engine;
-    p.bytes = r.file_bytes + r.external_dictionary_bytes;
-    if (note) p.log = note;
-    // A latent is one fp16 value per texel: 2 bytes x texels.
-    for (double l : params.baseline_latents)
-        p.baseline_sweep.push_back(uint64_t(std::llround(l * 2.0 * double(src->width()) * double(src->height()))));
-    r.result = engine::compare(*src, m, p);
+    run(*src, m, params, note, r);
+    return r;
+}
+
+CompareReport compare(io::Source& source, const std::string& file, const CompareParams& params, const Note& note) {
+    params.validate();
+    CompareReport r;
+    r.file = file;
+    r.seed = params.engine.seed;
+    const Material m = read_counted(file, r);
+    run(source, m, params, note, r);
     return r;
 }
 

@@ -202,5 +202,7 @@ struct CompareReport {
 // bytes of the comparison), opens `source` and compares. IoError / FormatError name the file.
 CompareReport compare(const std::string& source, const std::string& file, const CompareParams& params,
                       const Note& note = {});
+// The same with an open source (e.g. an in-memory array from the Python module).
+CompareReport compare(io::Source& source, const std::string& file, const CompareParams& params, const Note& note = {});
 
 }  // namespace btfz::pipeline

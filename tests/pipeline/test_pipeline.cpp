@@ -1,0 +1,190 @@
+// The pipelines as a library (issue 10): compress, train and compare called directly, without the
+// command line: reports against the files they describe, parameters named on refusal, streaming.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+
+#include <unistd.h>
+
+#include "btfz/format.hpp"
+#include "btfz/pipeline/pipeline.hpp"
+#include "btfz/validate.hpp"
+
+using namespace btfz;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("btfz_pipeline_" + name + "_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+pipeline::CompressParams small_params() {
+    pipeline::CompressParams p;
+    p.default_ensemble = false;
+    p.dicts = 2;
+    p.tau = std::array<uint32_t, 3>{20, 6, 6};
+    p.tile = {2, 3};  // several tile rows, edge tiles on both sides
+    p.batch = 5;      // batches that straddle tile rows
+    return p;
+}
+
+}  // namespace
+
+TEST_CASE("pipeline compress: the report describes the file it streamed", "[pipeline]") {
+    const auto d = scratch("compress");
+    const std::string out = (d / "m.btfz").string();
+    std::vector<std::string> notes;
+    uint32_t last_done = 0;
+    pipeline::CompressHooks hooks;
+    hooks.note = [&](const std::string& s) { notes.push_back(s); };
+    hooks.progress = [&](const engine::CompressProgress& pr) { last_done = pr.patches_done; };
+    const auto r = pipeline::compress("synth:fabric,size=47,sampling=rings:2", out, small_params(), hooks);
+    CHECK(r.streamed);
+    CHECK(r.bytes == fs::file_size(out));
+    CHECK(r.width == 47);
+    CHECK(r.patches == 25);  // 5 x 5 patches of 10x10
+    CHECK(last_done == 25);
+    CHECK(!notes.empty());
+    REQUIRE(r.channels.size() == 3);
+    const Material m = read_material(out);
+    CHECK(m.patch_count() == 25);
+    for (size_t c = 0; c < 3; ++c) {
+        CHECK(m.channels[c].locations.size() == r.channels[c].coefficients);
+        CHECK(r.channels[c].coefficients == 25ull * (c == 0 ? 20 : 6));  // no early stop at epsilon 1e-5
+        CHECK(r.channels[c].snr_db > 0);
+    }
+    CHECK(validate_file(out).valid());
+    // JSON report: the same numbers.
+    const std::string j = r.json();
+    CHECK(j.find("\"bytes\": " + std::to_string(r.bytes) + ",") != std::string::npos);
+    CHECK(j.find("\"streamed\": true") != std::string::npos);
+}
+
+TEST_CASE("pipeline compress: the other way of counting the dictionaries is exact", "[pipeline]") {
+    // Train a tiny ensemble, compress embedded and linked: each report's figure for the other way
+    // must be the other file's real size (the streamed file's size is computed, not written twice).
+    const auto d = scratch("count");
+    const std::string ens = (d / "e.btfz").string();
+    pipeline::TrainParams tp;
+    tp.inputs = {"synth:leather,size=20,sampling=rings:2"};
+    tp.dicts = 2;
+    tp.tau = {16};
+    tp.max_iterations = 1;
+    tp.max_rounds = 1;
+    tp.patch = {5, 5};
+    const auto tr = pipeline::train(tp, ens);
+    REQUIRE(tr.finished);
+    REQUIRE(tr.channels.size() == 3);
+    CHECK(!fs::exists(ens + ".ckpt"));
+    pipeline::CompressParams p;
+    p.ensemble = ens;
+    p.patch = {5, 5};
+    p.tau = std::array<uint32_t, 3>{12, 4, 4};
+    const auto embedded = pipeline::compress("synth:stone,size=33,sampling=rings:2", (d / "a.btfz").string(), p);
+    p.link_ensemble = true;
+    const auto linked = pipeline::compress("synth:stone,size=33,sampling=rings:2", (d / "b.btfz").string(), p);
+    CHECK(embedded.bytes == fs::file_size(d / "a.btfz"));
+    CHECK(linked.bytes == fs::file_size(d / "b.btfz"));
+    CHECK(embedded.bytes_without_dictionaries == linked.bytes);
+    CHECK(linked.bytes_with_dictionaries == embedded.bytes);
+    CHECK(embedded.ensemble_file_bytes == fs::file_size(ens));
+}
+
+TEST_CASE("pipeline compress: a budget is met and the file is written atomically", "[pipeline]") {
+    const auto d = scratch("budget");
+    auto p = small_params();
+    p.tau.reset();
+    p.budget_latents = 24;
+    const auto r = pipeline::compress("synth:leather,size=30,sampling=rings:2", (d / "m.btfz").string(), p);
+    CHECK(!r.streamed);
+    CHECK(r.budgeted);
+    CHECK(r.bytes <= r.budget_bytes);
+    CHECK(r.budget_bytes == 24u * 2 * 30 * 30);
+    CHECK(r.bytes == fs::file_size(d / "m.btfz"));
+    // Nothing but the output (no temporaries).
+    CHECK(std::distance(fs::directory_iterator(d), fs::directory_iterator()) == 1);
+}
+
+TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pipeline]") {
+    const auto d = scratch("params");
+    const std::string out = (d / "x.btfz").string();
+    struct Case {
+        std::function<void(pipeline::CompressParams&)> set;
+        const char* param;
+        const char* says;      // what() (parameter names)
+        const char* cli_says;  // cli_message() (flags)
+    };
+    const Case cases[] = {
+        {[](auto& p) { p.tau = std::array<uint32_t, 3>{0, 1, 1}; }, "tau", "tau 0 must be 1..65535", "--tau 0 must be"},
+        {[](auto& p) { p.dicts = 257; }, "dicts", "dicts 257 must be 1..256", "--dicts 257"},
+        {[](auto& p) { p.budget_latents = 4; }, "tau", "tau and budget_latents are exclusive",
+         "--tau and --budget-latents are exclusive"},
+        {[](auto& p) { p.budget_weights = std::array<double, 3>{1, 1, 1}; }, "budget_weights",
+         "budget_weights needs budget_latents or budget_bytes", "--budget-weights needs --budget-latents"},
+        {[](auto& p) { p.patch = {0, 4}; }, "patch", "patch 0x4", "--patch 0x4"},
+        {[](auto& p) { p.channels = "Y,Q"; }, "channels", "'Q' is not one of YUV", "--channels: 'Q'"},
+        {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},
+        {[](auto& p) { p.link_ensemble = true; }, "link_ensemble", "link_ensemble needs ensemble",
+         "--link-ensemble needs --ensemble"},
+    };
+    for (const auto& c : cases) {
+        auto p = small_params();
+        c.set(p);
+        try {
+            pipeline::compress("synth:leather,size=8,sampling=small", out, p);
+            FAIL("no ParamError for " << c.param);
+        } catch (const pipeline::ParamError& e) {
+            INFO(e.what() << " | " << e.cli_message());
+            CHECK(e.param() == c.param);
+            CHECK(std::string(e.what()).find(c.says) != std::string::npos);
+            CHECK(e.cli_message().find(c.cli_says) != std::string::npos);
+        }
+        CHECK(!fs::exists(out));
+    }
+    pipeline::TrainParams tp;
+    tp.inputs = {"synth:leather,size=8,sampling=small"};
+    tp.tau = {4};
+    tp.perturb = 1.5;
+    CHECK_THROWS_AS(pipeline::train(tp, out), pipeline::ParamError);
+    tp.perturb = 0.02;
+    tp.tau = {};
+    CHECK_THROWS_WITH(pipeline::train(tp, out), Catch::Contains("tau is required"));
+    CHECK(!fs::exists(out));
+}
+
+TEST_CASE("pipeline: value grammar shared by every front end", "[pipeline]") {
+    CHECK(pipeline::parse_pair("patch", "10x12", 64) == std::array<uint32_t, 2>{10, 12});
+    for (const char* bad : {"10", "x4", "4x", "0x4", "65x4", "4x4x", "-4x4", "4 x4", "99999999999x1"})
+        CHECK_THROWS_AS(pipeline::parse_pair("patch", bad, 64), pipeline::ParamError);
+    CHECK(pipeline::parse_taus("tau", "885,64,64", 3) == std::vector<uint32_t>{885, 64, 64});
+    CHECK(pipeline::parse_taus("tau", "7", 3) == std::vector<uint32_t>{7, 7, 7});
+    CHECK_THROWS_WITH(pipeline::parse_taus("tau", "1,2", 3), Catch::Contains("one per channel (3)"));
+    CHECK_THROWS_WITH(pipeline::parse_taus("tau", "70000", 1), Catch::Contains("1..65535"));
+    CHECK(pipeline::parse_channels("channels", "U,Y") == "UY");
+    CHECK(pipeline::parse_channels("channels", "YUV") == "YUV");
+    CHECK_THROWS_WITH(pipeline::parse_channels("channels", "Y,Y"), Catch::Contains("given twice"));
+    CHECK(pipeline::render_params("{budget_tau_max} and {tau}", true) == "--budget-tau-max and --tau");
+    CHECK(pipeline::render_params("{budget_tau_max} and {tau}", false) == "budget_tau_max and tau");
+}
+
+TEST_CASE("pipeline compare: figures of a file against its source", "[pipeline]") {
+    const auto d = scratch("compare");
+    const std::string out = (d / "m.btfz").string();
+    pipeline::compress("synth:stone,size=20,sampling=rings:2", out, small_params());
+    pipeline::CompareParams cp;
+    cp.engine.pairs = 5;
+    const auto r = pipeline::compare("synth:stone,size=20,sampling=rings:2", out, cp);
+    CHECK(r.file_bytes == fs::file_size(out));
+    CHECK(r.result.pairs.size() == 5);
+    CHECK(r.result.btfz.psnr_rgb > 5);
+    CHECK(r.result.btfz.psnr_rgb < 80);
+    CHECK(r.json().find("\"file_bytes\": " + std::to_string(r.file_bytes)) != std::string::npos);
+    cp.baseline_latents = {4};
+    CHECK_THROWS_AS(pipeline::compare("synth:stone,size=20,sampling=rings:2", out, cp), pipeline::ParamError);
+    CHECK_THROWS_AS(pipeline::compare("synth:stone,size=20,sampling=rings:2", (d / "none.btfz").string(), {}), IoError);
+}
