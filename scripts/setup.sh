@@ -10,7 +10,8 @@ PKGS=(build-essential cmake ninja-build pkg-config
       mesa-vulkan-drivers libvulkan-dev vulkan-tools vulkan-validationlayers glslang-tools
       libglm-dev libopenexr-dev libzstd-dev catch2 python3-jsonschema
       libopenblas-dev libeigen3-dev libpng-dev
-      python3-pybind11 python3-dev python3-numpy python3-pytest)
+      python3-pybind11 python3-dev python3-numpy python3-pytest
+      libopenmpi-dev openmpi-bin)
 missing=()
 for p in "${PKGS[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

@@ -484,10 +484,140 @@ int bench_train_published(const cli::Args& a) {
 
 }  // namespace
 
-int bench_train(const Argv& argv) {
+namespace {
+
+// The MPI part of bench train (issue 12): per-rank throughput, the communication of one iteration
+// of the published setting at this job's size, and a projection over N devices.
+struct MpiBench {
+    int ranks = 1;
+    bool mpi = false;
+    std::vector<double> soft_pps, binary_pps;  // points per second, per rank (native backend)
+    uint64_t blocks = 0, points_per_block = 0, z_doubles = 0, block_bytes = 0;
+    double comm_seconds = 0;       // per iteration, the slowest rank, best of the repeats
+    double merge_seconds = 0;      // rank 0 adding the blocks in order (part of comm_seconds)
+    uint64_t root_received = 0;  // bytes per iteration at rank 0
+    double network_gbs = 1.25;
+    double soft_seconds = 0, binary_seconds = 0;  // rank 0's per-point cost (the projection's)
+};
+
+MpiBench bench_mpi(const Shape& s, const engine::TrainParams& p, const engine::TrainBench& native, double network_gbs,
+                   uint32_t repeats) {
+    if (!(network_gbs > 0)) throw cli::UsageError("--network-gbs must be > 0");
+    if (repeats < 1) throw cli::UsageError("--comm-repeats must be >= 1");
+    const pipeline::mpi::World w = pipeline::mpi::world();
+    MpiBench m;
+    m.ranks = w.size;
+    m.mpi = w.active;
+    m.network_gbs = network_gbs;
+    m.soft_seconds = native.soft_seconds;
+    m.binary_seconds = native.binary_seconds;
+    m.soft_pps = pipeline::mpi::gather(1.0 / native.soft_seconds);
+    m.binary_pps = pipeline::mpi::gather(1.0 / native.binary_seconds);
+    // One iteration of the published setting: 2880 points, batch 16 (btfz train's default).
+    const uint32_t batch = 16;
+    m.blocks = engine::train_block_count(2880, batch);
+    m.points_per_block = uint64_t(batch) * engine::kTrainBlockBatches;
+    const Ensemble e = engine::random_orthonormal_ensemble(p.K, s, 1);
+    engine::TrainAccum proto;
+    proto.reset(e);
+    for (const auto& z : proto.Z) m.z_doubles += z.size();
+    m.block_bytes = 8 * (m.z_doubles + 6 + 3 * uint64_t(p.K));
+    auto dist = pipeline::mpi::make_train_distribution();
+    const auto range = dist ? dist->blocks(m.blocks) : std::pair<uint64_t, uint64_t>{0, m.blocks};
+    std::vector<engine::TrainAccum> mine(range.second - range.first, proto);
+    for (size_t b = 0; b < mine.size(); ++b)
+        for (auto& z : mine[b].Z)
+            for (size_t i = 0; i < z.size(); ++i) z[i] = double((i + b) % 97) * 1e-3;
+    double best = 1e300;
+    for (uint32_t r = 0; r < repeats; ++r) {
+        pipeline::mpi::barrier();
+        const auto t0 = std::chrono::steady_clock::now();
+        engine::TrainAccum sum = proto;
+        if (dist) dist->combine(mine, m.blocks, sum);
+        else
+            for (const auto& b : mine) sum.add(b);
+        const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const auto all = pipeline::mpi::gather(t);
+        double worst = 0;
+        for (double v : all) worst = std::max(worst, v);
+        best = std::min(best, worst);
+    }
+    m.comm_seconds = best;
+    {
+        // Rank 0's share of that: adding the blocks in order (memory-bound, no network).
+        std::vector<engine::TrainAccum> all(size_t(std::min<uint64_t>(m.blocks, 8)), proto);
+        engine::TrainAccum sum = proto;
+        const auto t0 = std::chrono::steady_clock::now();
+        for (const auto& b : all) sum.add(b);
+        m.merge_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() *
+                          double(m.blocks) / double(all.size());
+    }
+    // Rank 0 receives every block but its own (the sum goes back to each other rank).
+    m.root_received = w.size > 1 ? (m.blocks - (range.second - range.first)) * m.block_bytes : 0;
+    return m;
+}
+
+// Projected hours of one published iteration on n devices of the measured per-point cost: the
+// slowest rank's blocks, plus the gather of the other ranks' blocks and the broadcast of the sum
+// over the network at network_gbs, plus rank 0 adding the blocks.
+double projected_hours(const MpiBench& m, double seconds_per_point, uint64_t n) {
+    const uint64_t per_rank = (m.blocks + n - 1) / n;
+    const double compute = double(per_rank * m.points_per_block) * seconds_per_point;
+    const double bytes = n > 1 ? double(m.blocks - m.blocks / n) * m.block_bytes + double(n - 1) * m.block_bytes : 0;
+    return (compute + bytes / (m.network_gbs * 1e9) + m.merge_seconds) / 3600;
+}
+
+void print_mpi(const MpiBench& m, bool json, double pub_hours) {
+    const uint64_t ns[] = {1, 2, 4, 8, 16, 45};
+    const auto list = [](const std::vector<double>& v) {
+        std::string o = "[";
+        for (size_t i = 0; i < v.size(); ++i) o += (i ? ", " : "") + json_num(v[i]);
+        return o + "]";
+    };
+    if (json) {
+        std::printf(", \"mpi\": {\"built\": %s, \"active\": %s, \"ranks\": %d, "
+                    "\"points_per_second_per_rank_soft\": %s, \"points_per_second_per_rank_binary\": %s, "
+                    "\"published_blocks\": %llu, \"points_per_block\": %llu, \"z_doubles_per_channel\": %llu, "
+                    "\"z_bytes_per_channel\": %llu, \"block_message_bytes\": %llu, "
+                    "\"comm_seconds_per_iteration\": %s, \"merge_seconds_per_iteration\": %s, "
+                    "\"root_bytes_received_per_iteration\": %llu, \"network_gbs\": %s, \"projection\": [",
+                    pipeline::mpi::built() ? "true" : "false", m.mpi ? "true" : "false", m.ranks,
+                    list(m.soft_pps).c_str(), list(m.binary_pps).c_str(), (unsigned long long)m.blocks,
+                    (unsigned long long)m.points_per_block, (unsigned long long)m.z_doubles,
+                    (unsigned long long)(8 * m.z_doubles), (unsigned long long)m.block_bytes,
+                    json_num(m.comm_seconds).c_str(), json_num(m.merge_seconds).c_str(),
+                    (unsigned long long)m.root_received, json_num(m.network_gbs).c_str());
+        for (size_t i = 0; i < sizeof ns / sizeof ns[0]; ++i)
+            std::printf("%s{\"devices\": %llu, \"hours_per_iteration_soft\": %s, \"hours_per_iteration_binary\": %s, "
+                        "\"soft_iterations_in_published_hours\": %s}",
+                        i ? ", " : "", (unsigned long long)ns[i], json_num(projected_hours(m, m.soft_seconds, ns[i])).c_str(),
+                        json_num(projected_hours(m, m.binary_seconds, ns[i])).c_str(),
+                        json_num(pub_hours / projected_hours(m, m.soft_seconds, ns[i])).c_str());
+        std::printf("], \"published_hours\": %s, \"projection_note\": \"one iteration of 2880 points of this shape, "
+                    "N devices of the per-point cost measured here (native CPU, rank 0), the block traffic at network_gbs; "
+                    "the published ensembles took 23 to 54 hours per channel\"}",
+                    json_num(pub_hours).c_str());
+        return;
+    }
+    std::printf("MPI               %s, %d rank(s)%s\n", pipeline::mpi::built() ? "built" : "not built", m.ranks,
+                m.mpi ? "" : " (not under mpirun)");
+    for (size_t r = 0; r < m.soft_pps.size(); ++r)
+        std::printf("  rank %zu          %.4g points/s (soft), %.4g (binary)\n", r, m.soft_pps[r], m.binary_pps[r]);
+    std::printf("  per iteration   %llu blocks of %llu points; Z %llu doubles (%.3g MB) per channel; %.4g s communication "
+                "(%.4g s adding the blocks on rank 0)\n",
+                (unsigned long long)m.blocks, (unsigned long long)m.points_per_block, (unsigned long long)m.z_doubles,
+                8e-6 * double(m.z_doubles), m.comm_seconds, m.merge_seconds);
+    for (uint64_t n : ns)
+        std::printf("  %3llu devices     %.3f h per iteration (soft), %.3f h (binary); %.1f soft iterations in the published %.0f h\n",
+                    (unsigned long long)n, projected_hours(m, m.soft_seconds, n), projected_hours(m, m.binary_seconds, n),
+                    pub_hours / projected_hours(m, m.soft_seconds, n), pub_hours);
+}
+
+int bench_train_rank(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-vulkan"});
     a.allow_only({"json", "help", "device", "shape", "dicts", "tau", "points", "published", "channel", "held-out",
-                  "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale", "no-vulkan"});
+                  "max-iterations", "max-rounds", "total-iterations", "seed", "error-scale", "no-vulkan",
+                  "network-gbs", "comm-repeats"});
     if (a.has("published")) {
         if (a.has("help")) {
             std::printf("%s", kPublishedHelp);
@@ -507,6 +637,12 @@ int bench_train(const Argv& argv) {
                     "every dictionary updates from every point, the first rounds' cost; and binary memberships,\n"
                     "the last rounds'), the FLOPs that implies, its ratio to that backend's GEMM ceiling, and the\n"
                     "projected time per iteration for the published setting (2880 points, K = 8).\n"
+                    "Under mpirun -np N every rank measures at once (sharing the machine), and the \"mpi\" part\n"
+                    "reports the points per second of each rank, the communication of one published-setting\n"
+                    "iteration (2880 points in 45 blocks of 4 x 16: the block accumulators gathered to rank 0,\n"
+                    "summed in order, the sum broadcast; best of --comm-repeats 3) and the projected hours per\n"
+                    "iteration over N devices of the measured per-point cost, with the traffic at --network-gbs\n"
+                    "GB/s (default 1.25, 10 GbE). Give --tau 885 for the Y channel's published tau.\n"
                     "btfz bench train --published DIR ...: our training against the published ensemble on\n"
                     "the released carpet07 U/V data (see btfz bench train --published DIR --help).\n");
         return 0;
@@ -540,6 +676,9 @@ int bench_train(const Argv& argv) {
     }
     const double pub_points = 2880, pub_hours = 54;
     const bool json = a.has("json");
+    const MpiBench mb = bench_mpi(s, p, rows[0].b, a.has("network-gbs") ? pipeline::parse_number("network_gbs", a.get("network-gbs")) : 1.25,
+                                  uint32_t(a.get_int("comm-repeats", 3)));
+    if (pipeline::mpi::world().rank != 0) return 0;  // rank 0 prints for the job
     if (json) std::printf("{\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"tau\": %u, \"points\": %u", s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P);
     else std::printf("shape             %ux%ux%ux%u, K = %u, tau = %u, %u point(s)\n", s.m1, s.m2, s.nL, s.nV, p.K, p.tau, P);
     for (size_t i = 0; i < rows.size(); ++i) {
@@ -573,8 +712,13 @@ int bench_train(const Argv& argv) {
         if (json) std::printf(", \"native_speedup_soft\": %.3f, \"native_speedup_binary\": %.3f", sp, bp);
         else std::printf("native vs vulkan  %.1fx faster (soft), %.1fx (binary)\n", sp, bp);
     }
+    print_mpi(mb, json, pub_hours);
     if (json) std::printf("}\n");
     return 0;
 }
+
+}  // namespace
+
+int bench_train(const Argv& argv) { return run_as_rank("bench train", [&] { return bench_train_rank(argv); }); }
 
 }  // namespace btfz::cmd

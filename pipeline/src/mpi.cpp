@@ -38,6 +38,8 @@ void abort_job(const std::string& message, int code) {
 bool any(bool flag) { return flag; }
 void broadcast(Preprocess&) {}
 void broadcast(std::string&) {}
+std::vector<double> gather(double v) { return {v}; }
+void barrier() {}
 std::unique_ptr<engine::TrainDistribution> make_train_distribution() { return nullptr; }
 std::vector<std::string> work_queue(uint64_t n, const std::function<std::string(uint64_t)>& work,
                                     const std::function<void(uint64_t, const std::string&)>& done) {
@@ -264,6 +266,19 @@ void broadcast(std::string& s) {
     check(MPI_Bcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD), "Bcast of a length");
     s.resize(n);
     if (n) check(MPI_Bcast(&s[0], as_int(n, "a text"), MPI_CHAR, 0, MPI_COMM_WORLD), "Bcast of a text");
+}
+
+std::vector<double> gather(double v) {
+    const World w = world();
+    if (!w.active || w.size == 1) return {v};
+    std::vector<double> all(w.rank == 0 ? size_t(w.size) : 0);
+    check(MPI_Gather(&v, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, 0, MPI_COMM_WORLD), "Gather");
+    return w.rank == 0 ? all : std::vector<double>{v};
+}
+
+void barrier() {
+    const World w = world();
+    if (w.active && w.size > 1) check(MPI_Barrier(MPI_COMM_WORLD), "Barrier");
 }
 
 std::unique_ptr<engine::TrainDistribution> make_train_distribution() {

@@ -37,7 +37,7 @@ const char* kNames[3] = {"synth_leather_size=16_sampling=small.btfz", "synth_lea
 
 }  // namespace
 
-TEST_CASE("btfz compress-many on one process and under mpirun -np 1, 2; resume skips valid outputs",
+TEST_CASE("btfz compress-many on one process and under mpirun -np 1 and 2 then a resume skips valid outputs",
           "[mpi][compress-many]") {
     const std::string why = skip_reason();
     if (!why.empty()) {

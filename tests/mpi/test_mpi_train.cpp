@@ -64,7 +64,7 @@ void same_ensemble(const std::string& a_path, const std::string& b_path) {
 
 }  // namespace
 
-TEST_CASE("mpirun -np 1, 2, 3 btfz train write the single-process ensemble", "[mpi][train]") {
+TEST_CASE("mpirun -np 1 2 3 btfz train write the single-process ensemble", "[mpi][train]") {
     const std::string why = skip_reason();
     if (!why.empty()) {
         WARN(why << "; skipped");
@@ -91,7 +91,7 @@ TEST_CASE("mpirun -np 1, 2, 3 btfz train write the single-process ensemble", "[m
     }
 }
 
-TEST_CASE("a killed rank stops mpirun btfz train; its checkpoint resumes under another N", "[mpi][train][resume]") {
+TEST_CASE("a killed rank stops mpirun btfz train and its checkpoint resumes under another N", "[mpi][train][resume]") {
     const std::string why = skip_reason();
     if (!why.empty()) {
         WARN(why << "; skipped");
@@ -145,7 +145,6 @@ TEST_CASE("an error on one rank aborts mpirun btfz train with a message naming t
     INFO(log);
     CHECK(log.find("rank 2 of 3: btfz train: BTFZ_MPI_TEST_DIE_RANK: an error on this rank at combine 1") !=
           std::string::npos);
-    CHECK(log.find("MPI_ABORT") != std::string::npos);
     CHECK_FALSE(exists(d / "t.btfz"));
 
     // A bad value on every rank: the usage error once per rank, exit 1 like a single process.

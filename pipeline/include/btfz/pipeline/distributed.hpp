@@ -47,6 +47,10 @@ bool any(bool flag);
 // Collective: rank 0's values on every rank.
 void broadcast(Preprocess& p);
 void broadcast(std::string& s);
+// Collective: every rank's `v` on rank 0, in rank order (elsewhere: {v}).
+std::vector<double> gather(double v);
+// Collective: waits for every rank.
+void barrier();
 
 // The MPI split of a training pass (see the top of this file); nullptr when the job has one rank.
 // Test hook: BTFZ_MPI_TEST_DIE_RANK=R and BTFZ_MPI_TEST_DIE_ITERATION=I make rank R kill itself
