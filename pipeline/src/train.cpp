@@ -249,6 +249,12 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     }
     tj << "]}";
     set.training_json = tj.str();
+    if (dist) {
+        const mpi::CommStats cs = mpi::comm_stats();
+        note("MPI: " + std::to_string(cs.combines) + " passes combined, " + g(cs.seconds) + " s in communication on rank 0 (" +
+             g(cs.combines ? cs.seconds / double(cs.combines) : 0) + " s per pass), " + std::to_string(cs.bytes_received) +
+             " bytes received");
+    }
     if (writer) {
         write_ensemble(out, set);
         if (prm.checkpoint.empty()) std::remove(ckpt_path.c_str());

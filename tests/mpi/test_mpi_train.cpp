@@ -51,7 +51,8 @@ void same_checkpoint(const std::string& a_path, const std::string& b_path) {
     }
 }
 
-void same_ensemble(const std::string& a_path, const std::string& b_path) {
+// with_json: also the training JSON but its seconds (its device names the thread count).
+void same_ensemble(const std::string& a_path, const std::string& b_path, bool with_json = true) {
     const auto a = btfz::read_ensemble(a_path), b = btfz::read_ensemble(b_path);
     REQUIRE(a.channels.size() == b.channels.size());
     for (size_t c = 0; c < a.channels.size(); ++c) {
@@ -59,7 +60,7 @@ void same_ensemble(const std::string& a_path, const std::string& b_path) {
         CHECK(a.channels[c].tau == b.channels[c].tau);
         for (int j = 0; j < 4; ++j) CHECK(a.channels[c].ensemble.mode[j] == b.channels[c].ensemble.mode[j]);
     }
-    CHECK(without_seconds(a.training_json) == without_seconds(b.training_json));
+    if (with_json) CHECK(without_seconds(a.training_json) == without_seconds(b.training_json));
 }
 
 }  // namespace
@@ -89,6 +90,10 @@ TEST_CASE("mpirun -np 1 2 3 btfz train write the single-process ensemble", "[mpi
         CHECK(log.find("wrote ") == log.rfind("wrote "));
         if (np > 1) CHECK(log.find("MPI: " + n + " ranks") != std::string::npos);
     }
+    // Two threads per rank: the same sums (the native backend adds each dictionary's points in order).
+    REQUIRE(sh(cmd(2, kArgs + " --out " + (d / "t2.btfz") + " --checkpoint " + (d / "t2.ckpt"), "BTFZ_THREADS=2")) == 0);
+    same_checkpoint(d / "p.ckpt", d / "t2.ckpt");
+    same_ensemble(d / "p.btfz", d / "t2.btfz", false);
 }
 
 TEST_CASE("a killed rank stops mpirun btfz train and its checkpoint resumes under another N", "[mpi][train][resume]") {
