@@ -33,7 +33,7 @@ namespace {
 const char* kHelp =
     "btfz compress-many --list materials.txt --out-dir DIR [--ensemble E.btfz] [--budget-latents N |\n"
     "                   --tau Y,U,V] [--link-ensemble] [--patch AxB] [--tile AxB] [--channels Y,U,V]\n"
-    "                   [--device SEL] [--reference] [--json] [--quiet]\n"
+    "                   [--device SEL|local-rank|A,B,..] [--reference] [--json] [--quiet]\n"
     "Compresses every source of the list (one per line, as `btfz compress` takes it: a .btf file, an\n"
     "image folder or synth:PRESET,...; blank lines and lines starting with # are skipped) with the same\n"
     "options into DIR/NAME.btfz, NAME from the source's file name (synth: the preset and parameters;\n"
@@ -42,7 +42,9 @@ const char* kHelp =
     "channel, seconds), rewritten as each material finishes. Outputs that exist and validate are\n"
     "skipped (status skipped; figures kept from the previous summary), so a stopped run resumes.\n"
     "Under mpirun -np N, rank 0 hands out the materials one at a time to ranks 1..N-1 as they free up\n"
-    "(N - 1 workers; rank 0 only dispatches and writes the summary). Exit 4 when a material failed.\n";
+    "(N - 1 workers; rank 0 only dispatches and writes the summary). --device local-rank: the Vulkan\n"
+    "device of this rank's index on its machine; A,B,..: one selector per local rank.\n"
+    "Exit 4 when a material failed.\n";
 
 struct Entry {
     std::string source, name, output;
@@ -324,7 +326,9 @@ int compress_many_rank(const Argv& argv) {
         Row r;
         try {
             pipeline::CompressHooks hooks;  // silent: many ranks share one terminal
-            const pipeline::CompressReport rep = pipeline::compress(e.source, e.output, p, hooks);
+            pipeline::CompressParams q = p;
+            q.device = pipeline::mpi::device_for_rank(p.device);
+            const pipeline::CompressReport rep = pipeline::compress(e.source, e.output, q, hooks);
             r.status = "ok";
             r.bytes = rep.bytes;
             r.snr = rep.snr_db;

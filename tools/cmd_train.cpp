@@ -95,7 +95,8 @@ const char* kTrainHelp =
     "V 34.8 / 32.6 (there M was still uniform: reaching the split takes ~15-20 doublings).\n"
     "Under mpirun (-np N) the training points are split over the ranks in fixed blocks and the\n"
     "sums are combined in block order: the ensemble is bit-identical for every N (README, Many\n"
-    "machines). Rank 0 reads the statistics, writes the checkpoints and the output.\n";
+    "machines). Rank 0 reads the statistics, writes the checkpoints and the output. --device\n"
+    "local-rank gives each rank of a machine its own Vulkan device (A,B,..: one selector per local rank).\n";
 
 int train_rank(const Argv& argv) {
     cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet"});

@@ -10,6 +10,7 @@
 #include <string>
 #include <thread>
 
+#include "btfz/engine/context.hpp"
 #include "btfz/pipeline/distributed.hpp"
 
 #ifdef BTFZ_HAVE_MPI
@@ -25,6 +26,32 @@ CommStats g_stats;
 }  // namespace
 
 CommStats comm_stats() { return g_stats; }
+
+int local_rank() {
+    for (const char* v : {"OMPI_COMM_WORLD_LOCAL_RANK", "MPI_LOCALRANKID", "PMI_LOCAL_RANK", "SLURM_LOCALID"})
+        if (const char* x = std::getenv(v))
+            if (*x) return std::max(0, std::atoi(x));
+    return 0;
+}
+
+std::string device_for_rank(const std::string& selector) {
+    if (selector == "local-rank") {
+        // GPUs only: a CPU rasteriser (lavapipe) is slower than the native backend on the same cores.
+        std::vector<uint32_t> gpus;
+        for (const auto& d : engine::list_devices())
+            if (d.type != "cpu") gpus.push_back(d.index);
+        if (gpus.empty()) return "native";
+        return std::to_string(gpus[size_t(local_rank()) % gpus.size()]);
+    }
+    if (selector.find(',') != std::string::npos) {
+        std::vector<std::string> parts;
+        size_t a = 0;
+        for (size_t b; (b = selector.find(',', a)) != std::string::npos; a = b + 1) parts.push_back(selector.substr(a, b - a));
+        parts.push_back(selector.substr(a));
+        return parts[size_t(local_rank()) % parts.size()];
+    }
+    return selector;
+}
 
 #ifndef BTFZ_HAVE_MPI
 

@@ -187,7 +187,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
              std::to_string(own.second) + " of " + std::to_string(points.size()));
     }
 
-    engine::Backend dev(prm.device);
+    engine::Backend dev(mpi::device_for_rank(prm.device));  // "local-rank": one device per rank of a machine
     auto backend = dev.make_train_backend();
     note("training on " + std::to_string(points.size()) + " patches (" + std::to_string(m1) + "x" + std::to_string(m2) +
          "x" + std::to_string(shape.nL) + "x" + std::to_string(shape.nV) + ") from " + std::to_string(in.size()) +

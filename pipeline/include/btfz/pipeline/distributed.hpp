@@ -42,6 +42,14 @@ World world();
 // ranks do not wait forever for this one. Without MPI: prints and exits with `code`.
 [[noreturn]] void abort_job(const std::string& message, int code);
 
+// The device selector of this rank (engine::Backend syntax). "local-rank": the Vulkan device whose
+// position among the machine's Vulkan GPUs (CPU rasterisers left out) is this rank's rank on its
+// machine (OMPI_COMM_WORLD_LOCAL_RANK, MPI_LOCALRANKID), modulo their number; the native backend
+// where there is none. "A,B,...": entry local-rank
+// modulo the count (one selector per rank of a machine). Anything else: unchanged (all ranks).
+std::string device_for_rank(const std::string& selector);
+int local_rank();
+
 // Collective: true on every rank when any rank passes true.
 bool any(bool flag);
 // Collective: rank 0's values on every rank.
