@@ -19,7 +19,7 @@ bool is_native_selector(const std::string& s) {
 
 Backend::Backend(const std::string& selector_in, uint32_t threads) : threads_(threads) {
     std::string selector = selector_in;
-    std::string how = "selected by --device";
+    std::string how = "selected by the device parameter";
     if (selector.empty()) {
         if (const char* env = std::getenv("BTFZ_DEVICE")) {
             selector = env;
@@ -46,7 +46,7 @@ Backend::Backend(const std::string& selector_in, uint32_t threads) : threads_(th
     }
     reason_ = list.empty() ? "automatic: no Vulkan device"
                            : "automatic: the only Vulkan devices are CPU rasterisers (" + list[0].name +
-                                 "); --device " + std::to_string(list[0].index) + " picks it";
+                                 "); device " + std::to_string(list[0].index) + " picks it";
 }
 
 Backend::~Backend() = default;

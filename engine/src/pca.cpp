@@ -209,7 +209,7 @@ void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits, size_t tr
                                  (over_pairs ? "pairs" : "texels") + " Gram matrix (" + std::to_string(n) + " x " +
                                  std::to_string(n) + " doubles, " + mib(uint64_t(gram_bytes)) +
                                  ", twice that with the eigen-solver) exceeds the memory limit of " +
-                                 mib(limits.memory_limit_bytes) + " (--memory-limit)");
+                                 mib(limits.memory_limit_bytes) + " (memory_limit)");
     // The factors of every (transform, channel) stay in memory (float), with a double copy of the
     // angular bases while projecting; they count against the same limit.
     const uint64_t k = std::min(max_components, n);
@@ -217,7 +217,7 @@ void pca_check_limits(uint64_t T, uint32_t P, const PcaLimits& limits, size_t tr
     if (factor_bytes > double(limits.memory_limit_bytes))
         throw std::runtime_error("PCA baseline: factors of " + std::to_string(k) + " components in " +
                                  std::to_string(3 * transforms) + " channels (" + mib(uint64_t(factor_bytes)) +
-                                 ") exceed the memory limit of " + mib(limits.memory_limit_bytes) + " (--memory-limit)");
+                                 ") exceed the memory limit of " + mib(limits.memory_limit_bytes) + " (memory_limit)");
 }
 
 std::vector<PcaAnalysis> pca_analyse(const PairImages& img, const std::vector<PcaTransform>& transforms,

@@ -41,9 +41,9 @@ std::pair<std::string, std::string> find_coefficients(const std::string& dir, co
 SparseBtfImport import_sparsebtf_release(const std::string& dict_dir, const std::string& coeff_dir,
                                          const std::string& name, const std::string& angles_file) {
     std::error_code ec;
-    if (!fs::is_directory(coeff_dir, ec)) throw std::runtime_error(coeff_dir + ": not a folder (--coefficients)");
-    if (!fs::is_directory(dict_dir, ec)) throw std::runtime_error(dict_dir + ": not a folder (--dictionaries)");
-    if (name.empty() || name.find('/') != std::string::npos) throw std::runtime_error("--material: '" + name + "' is not a material name");
+    if (!fs::is_directory(coeff_dir, ec)) throw std::runtime_error(coeff_dir + ": not a folder (the coefficients folder)");
+    if (!fs::is_directory(dict_dir, ec)) throw std::runtime_error(dict_dir + ": not a folder (the dictionaries folder)");
+    if (name.empty() || name.find('/') != std::string::npos) throw std::runtime_error("material '" + name + "' is not a material name");
 
     SparseBtfImport out;
     Material& m = out.material;

@@ -621,7 +621,8 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
         {"encode", "--shape 4x4x12x12 --dicts 2 --tau 8 --points 2"},
         {"train", "--shape 4x4x6x6 --dicts 2 --tau 4 --points 2 --no-vulkan"},
         {"sources", "--sizes 8,16"},
-        {"decode", "--shape 4x4x12x12 --dicts 2 --size 16 --seconds 0.05 --no-vulkan"}};
+        {"decode", "--shape 4x4x12x12 --dicts 2 --size 16 --seconds 0.05 --no-vulkan"},
+        {"dfmf", "--size 12 --directions 5 --repeats 1"}};
     size_t ran = 0, skipped = 0;
     for (std::string line; std::getline(block, line);) {
         if (line.rfind("btfz ", 0) != 0) continue;
