@@ -43,6 +43,7 @@ extern "C" void on_sigint(int) {
     g_stop = true;
     std::signal(SIGINT, SIG_DFL);  // a second Ctrl-C ends the process at once
 }
+extern "C" void on_sigusr1(int) { g_stop = true; }
 
 
 // --error-scale total|per-element (TrainParams::error_scale).
@@ -185,10 +186,15 @@ int train_rank(const Argv& argv) {
         std::fflush(stderr);
     };
     std::signal(SIGINT, on_sigint);
+    // Under mpirun, Ctrl-C ends the job at once (mpirun kills the ranks; the checkpoint holds the last
+    // iteration); mpirun forwards SIGUSR1 to every rank, which stop together at the next iteration.
+    std::signal(SIGUSR1, on_sigusr1);
     const pipeline::TrainReport r = pipeline::train(p, out, hooks);
     std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGUSR1, SIG_DFL);
     if (tty && !quiet && last_channel) std::fprintf(stderr, "\n");
     if (!r.finished) {
+        if (pipeline::mpi::world().rank != 0) return 130;
         std::fprintf(stderr, "interrupted: checkpoint %s holds the last completed iteration; continue with\n"
                              "  btfz train ... --resume %s\n", r.checkpoint.c_str(), r.checkpoint.c_str());
         return 130;

@@ -158,3 +158,33 @@ TEST_CASE("an error on one rank aborts mpirun btfz train with a message naming t
     CHECK(slurp(d / "u.log").find("rank ") != std::string::npos);
     CHECK_FALSE(exists(d / "u.btfz"));
 }
+
+TEST_CASE("SIGUSR1 to mpirun stops every rank at the same iteration and the run resumes", "[mpi][train][resume]") {
+    const std::string why = skip_reason();
+    if (!why.empty() || std::system("command -v timeout >/dev/null 2>&1") != 0) {
+        WARN(why << " (or timeout(1) missing); skipped");
+        return;
+    }
+    mpi_env();
+    Dir d("usr1");
+    const std::string args = "train --input synth:leather,size=60,sampling=small --patch 5x5 --tau 16 --dicts 2 "
+                             "--channels Y,V --max-iterations 12 --max-rounds 3 --batch 2 --dict-tol 0 --quiet";
+    REQUIRE(sh(cmd(0, args + " --out " + (d / "p.btfz") + " --checkpoint " + (d / "p.ckpt"))) == 0);
+    // mpirun forwards SIGUSR1 to the ranks; they agree (at the start of a pass) to stop.
+    const int rc = sh("timeout --preserve-status -s USR1 1.5 " + cmd(2, args + " --out " + (d / "s.btfz")), d / "s.log");
+    if (rc == 0) {
+        WARN("the run finished before the signal; stop not exercised");
+        return;
+    }
+    const std::string log = slurp(d / "s.log");
+    INFO(log);
+    CHECK(rc == 130);
+    CHECK(log.find("interrupted: checkpoint") != std::string::npos);
+    CHECK(log.find("interrupted: checkpoint") == log.rfind("interrupted: checkpoint"));  // rank 0 only
+    CHECK_FALSE(exists(d / "s.btfz"));
+    REQUIRE(exists(d / "s.btfz.ckpt"));
+    REQUIRE(sh(cmd(3, args + " --out " + (d / "s.btfz") + " --resume " + (d / "s.btfz.ckpt") + " --checkpoint " +
+                          (d / "r.ckpt"))) == 0);
+    same_checkpoint(d / "p.ckpt", d / "r.ckpt");
+    same_ensemble(d / "p.btfz", d / "s.btfz");
+}
