@@ -136,9 +136,7 @@ int compare(const Argv& argv) {
     if (a.has("pca-transform")) {
         if (!p.baseline) throw cli::UsageError("--pca-transform needs --baseline pca");
         p.pca.transforms.clear();
-        std::stringstream ss(a.get("pca-transform"));
-        std::string name;
-        while (std::getline(ss, name, ',')) {
+        for (const std::string& name : pipeline::split(a.get("pca-transform"), ',')) {
             bool found = false;
             for (auto t : {engine::PcaTransform::LinearRgb, engine::PcaTransform::LogYRatioUV,
                            engine::PcaTransform::YuvOfLogRgb})
@@ -158,9 +156,7 @@ int compare(const Argv& argv) {
     for (const char* opt : {"baseline-bytes", "baseline-latents"}) {
         if (!a.has(opt)) continue;
         if (!p.baseline) throw cli::UsageError(std::string("--") + opt + " needs --baseline pca");
-        std::stringstream ss(a.get(opt));
-        std::string item;
-        while (std::getline(ss, item, ',')) {
+        for (const std::string& item : pipeline::split(a.get(opt), ',')) {
             const double v = pipeline::parse_number(opt, item);
             if (!(v > 0) || !std::isfinite(v) || v > 1e15)
                 throw cli::UsageError(std::string("--") + opt + " '" + item + "': expected a positive number");

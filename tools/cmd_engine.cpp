@@ -9,6 +9,7 @@
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/kernels.hpp"
 #include "btfz/engine/native.hpp"
+#include "btfz/pipeline/params.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -16,12 +17,7 @@ namespace btfz::cmd {
 
 namespace {
 
-Shape parse_shape(const std::string& s) {
-    Shape sh;
-    if (std::sscanf(s.c_str(), "%ux%ux%ux%u", &sh.m1, &sh.m2, &sh.nL, &sh.nV) != 4 || sh.size() == 0)
-        throw cli::UsageError("--shape '" + s + "': expected M1xM2xNLxNV, e.g. 10x10x151x151");
-    return sh;
-}
+Shape parse_shape(const std::string& s) { return pipeline::parse_shape("shape", s); }
 
 }  // namespace
 
@@ -57,7 +53,7 @@ int bench_projection_cmd(const Argv& argv) {
     const uint32_t K = uint32_t(a.get_int("dicts", 8));
     const uint32_t P = uint32_t(a.get_int("points", 1));
     const int reps = int(a.get_int("repeats", 2));
-    if (K < 1 || K > 255) throw cli::UsageError("--dicts " + std::to_string(K) + " must be 1..255");
+    pipeline::check_K("dicts", uint64_t(std::max<long long>(K, 0)));
     BenchTargets t = bench_targets(a);
     struct Row {
         std::string device;

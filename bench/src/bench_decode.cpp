@@ -17,6 +17,7 @@
 #include "btfz/engine/decoder.hpp"
 #include "btfz/format.hpp"
 #include "btfz/half.hpp"
+#include "btfz/pipeline/params.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
 
@@ -146,13 +147,11 @@ int bench_decode(const Argv& argv) {
         return 0;
     }
     const std::string shape = a.get("shape", "10x10x151x151");
-    Shape s;
-    if (std::sscanf(shape.c_str(), "%ux%ux%ux%u", &s.m1, &s.m2, &s.nL, &s.nV) != 4 || s.size() == 0 || s.size() > (1u << 24))
-        throw cli::UsageError("--shape '" + shape + "': expected M1xM2xNLxNV with at most 2^24 elements");
+    const Shape s = pipeline::parse_shape("shape", shape);
     const uint32_t K = uint32_t(a.get_int("dicts", 8));
     const uint32_t size = uint32_t(a.get_int("size", 100));
     const double min_s = a.get_double("seconds", 0.3);
-    if (K < 1 || K > 255) throw cli::UsageError("--dicts must be 1..255");
+    pipeline::check_K("dicts", K);
     if (size < 1 || size > 4096) throw cli::UsageError("--size must be 1..4096 texels");
     if (!(min_s > 0 && min_s <= 60)) throw cli::UsageError("--seconds must be in (0, 60]");
     const bool json = a.has("json");

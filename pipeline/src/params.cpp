@@ -87,6 +87,25 @@ std::array<uint32_t, 2> parse_pair(const char* name, const std::string& v, uint3
     return out;
 }
 
+Shape parse_shape(const char* name, const std::string& v) {
+    const auto parts = split(v, 'x');
+    const auto bad = [&](const std::string& why) {
+        return ParamError(name, p(name) + " '" + v + "': expected M1xM2xNLxNV, e.g. 10x10x151x151" + why);
+    };
+    if (parts.size() != 4) throw bad("");
+    uint32_t d[4];
+    for (int i = 0; i < 4; ++i) {
+        if (parts[i].empty() || parts[i].size() > 6 || parts[i].find_first_not_of("0123456789") != std::string::npos)
+            throw bad("");
+        const unsigned long n = std::strtoul(parts[i].c_str(), nullptr, 10);
+        if (n < 1 || n > 65536) throw bad(" (each 1..65536)");
+        d[i] = uint32_t(n);
+    }
+    const Shape s{d[0], d[1], d[2], d[3]};
+    if (s.size() >= kMaxShapeSize) throw bad(" with fewer than 2^24 elements");
+    return s;
+}
+
 std::vector<std::string> split(const std::string& s, char sep) {
     std::vector<std::string> out;
     std::string cur;

@@ -168,6 +168,9 @@ TEST_CASE("pipeline: value grammar shared by every front end", "[pipeline]") {
     CHECK(pipeline::parse_channels("channels", "U,Y") == "UY");
     CHECK(pipeline::parse_channels("channels", "YUV") == "YUV");
     CHECK_THROWS_WITH(pipeline::parse_channels("channels", "Y,Y"), Catch::Contains("given twice"));
+    CHECK(pipeline::parse_shape("shape", "10x10x151x151") == Shape{10, 10, 151, 151});
+    for (const char* bad : {"10x10x151", "10x10x151x0", "4x4x4x4x4", "10x10x10000x10000", "ax1x1x1", "1x1x1x"})
+        CHECK_THROWS_AS(pipeline::parse_shape("shape", bad), pipeline::ParamError);
     CHECK(pipeline::render_params("{budget_tau_max} and {tau}", true) == "--budget-tau-max and --tau");
     CHECK(pipeline::render_params("{budget_tau_max} and {tau}", false) == "budget_tau_max and tau");
 }

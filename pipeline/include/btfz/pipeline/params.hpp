@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "btfz/layout.hpp"
+#include "btfz/model.hpp"
 
 namespace btfz::pipeline {
 
@@ -49,6 +50,8 @@ void check_K(const char* name, uint64_t K);                               // kKM
 // The grammar of values shared by the command line and any other front end.
 // "AxB" with 1 <= A, B <= max.
 std::array<uint32_t, 2> parse_pair(const char* name, const std::string& v, uint32_t max);
+// "M1xM2xNLxNV" (a data point's shape), each 1..65536, m1 m2 nL nV below kMaxShapeSize.
+Shape parse_shape(const char* name, const std::string& v);
 // "a,b,c" split on sep (empty items kept, so "1,,2" is three items).
 std::vector<std::string> split(const std::string& s, char sep);
 // Channel list "Y,U,V" (or "YUV"): distinct letters among `allowed`, in the given order.
