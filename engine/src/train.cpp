@@ -59,13 +59,16 @@ bool accumulate_all(TrainingSet& data, const TrainParams& p, TrainBackend& be, d
     if (mine.first > mine.second || mine.second > blocks)
         throw std::logic_error("training distribution: block range out of bounds");
     const auto [own_first, own_last] = train_block_points(mine.first, mine.second, total, p.batch);
-    std::vector<TrainAccum> parts(mine.second - mine.first);
+    // With a distribution the blocks are kept for combine(); alone, each is added as it completes
+    // (the same order, without holding every block's Z).
+    std::vector<TrainAccum> parts(dist ? mine.second - mine.first : 1);
+    acc.reset(e);
     std::vector<float> X(uint64_t(p.batch) * N);
     const auto t0 = std::chrono::steady_clock::now();
     double own_min_error = 0, own_binary = 0;
     uint64_t own_points = 0;
     for (uint64_t b = mine.first; b < mine.second; ++b) {
-        TrainAccum& blk = parts[b - mine.first];
+        TrainAccum& blk = parts[dist ? b - mine.first : 0];
         blk.reset(e);
         const auto [b_first, b_last] = train_block_points(b, b + 1, total, p.batch);
         for (uint64_t first = b_first; first < b_last; first += p.batch) {
@@ -96,15 +99,13 @@ bool accumulate_all(TrainingSet& data, const TrainParams& p, TrainBackend& be, d
                 hooks->progress(pr);
             }
         }
+        if (!dist) acc.add(blk);
     }
-    acc.reset(e);
     if (dist) {
         dist->combine(parts, blocks, acc);
         if (acc.points != total)
             throw std::runtime_error("training distribution: the combined pass holds " + std::to_string(acc.points) +
                                      " points, the training set " + std::to_string(total));
-    } else {
-        for (const auto& blk : parts) acc.add(blk);
     }
     return true;
 }
