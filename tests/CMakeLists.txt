@@ -24,11 +24,15 @@ if(BTFZ_VULKAN)
   btfz_test_area(quality btfz_engine btfz_io)
   btfz_test_area(pipeline btfz_pipeline)
 endif()
-# MPI (issue 12): `mpirun -np 1/2/3 btfz train` against the single-process result, a resume under
-# another N, a killed rank, compress-many. Only where the build has MPI (BTFZ_MPI, pipeline/).
-if(BTFZ_VULKAN AND BTFZ_MPI)
+# MPI (issue 12): the engine's distribution hook over in-process ranks (always), and, where the
+# build has MPI (BTFZ_MPI, pipeline/), `mpirun -np 1/2/3 btfz train` against the single-process
+# result, resume under another N, a killed rank, compress-many, bench train. Without MPI those
+# skip with a message (BTFZ_MPIEXEC empty).
+if(BTFZ_VULKAN)
   btfz_test_area(mpi btfz_engine btfz_io btfz_format)
-  if(TARGET test_mpi)
+  if(BTFZ_MPI)
     target_compile_definitions(test_mpi PRIVATE BTFZ_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+  else()
+    target_compile_definitions(test_mpi PRIVATE BTFZ_MPIEXEC="")
   endif()
 endif()

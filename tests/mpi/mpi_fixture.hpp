@@ -31,7 +31,8 @@ inline std::string slurp(const std::string& p) {
 inline std::string skip_reason() {
     if (!exists(kBin)) return "btfz binary not built (" + kBin + ")";
     const std::string mpirun = BTFZ_MPIEXEC;
-    if (mpirun.empty() || !exists(mpirun)) return "mpirun not found (" + mpirun + ")";
+    if (mpirun.empty()) return "btfz built without MPI (BTFZ_MPI off)";
+    if (!exists(mpirun)) return "mpirun not found (" + mpirun + ")";
     return "";
 }
 
