@@ -208,6 +208,7 @@ int bench(const Argv& argv) {
     if (argv[0] == "sources") return bench_sources(rest);
     if (argv[0] == "decode") return bench_decode(rest);
     if (argv[0] == "dfmf") return bench_dfmf(rest);
+    if (argv[0] == "ceiling") return bench_ceiling(rest);
     throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources, decode, dfmf)");
 }
 

@@ -45,6 +45,7 @@ int bench_decode(const Argv&);
 
 // tools/cmd_bench_dfmf.cpp
 int bench_dfmf(const Argv&);
+int bench_ceiling(const Argv&);  // bench/src/bench_ceiling.cpp
 
 // tools/cmd_compare.cpp
 int compare(const Argv&);

@@ -1,0 +1,179 @@
+// btfz bench ceiling: the representation ceiling of issue 13 (engine/ceiling.hpp): a single
+// dictionary fitted to the material itself (its own HOSVD, separable 4D or with one joint (l, v)
+// angular mode), coefficients kept globally, in btfz's log working space and in the linear one,
+// beside the PCA baseline of `btfz compare --baseline pca` at the same bytes.
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "btfz/engine/ceiling.hpp"
+#include "btfz/engine/native.hpp"
+#include "btfz/io/source.hpp"
+#include "btfz/json_text.hpp"
+#include "btfz/pipeline/params.hpp"
+#include "cli.hpp"
+#include "commands.hpp"
+
+namespace btfz::cmd {
+
+namespace {
+
+const char* kHelp =
+    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--unweighted] [--no-pca] [--json]\n"
+    "The fitted single-dictionary bound (issue 13): per channel the material's own HOSVD (K = 1, an\n"
+    "orthonormal basis per mode fitted to all its patches), coefficients kept globally by the largest\n"
+    "sqrt(w_c) |s| over all patches and channels (w_c: the channel's mean linear-RGB sensitivity),\n"
+    "values rounded to fp16, decoded and measured in linear RGB exactly as `btfz compare` measures\n"
+    "(peak = 99.9th percentile of the source, both clipped to [0, peak]). Budgets of 2 x texels x L\n"
+    "bytes; the spec's storage formula with K = 1 (section 6.7): 3 bytes per patch and channel\n"
+    "(membership, count) and 5 per coefficient; dictionaries not counted, reported separately.\n"
+    "  representations  A: separable U1, U2, UL, UV;  B: U1, U2 and one joint basis over the nL nV pairs\n"
+    "  working spaces   log (btfz's log, YUV, per-pair normalisation) and linear (YUV, normalisation)\n"
+    "  PCA              compare's baseline at the same bytes (best transform x allocation)\n"
+    "  --latents L,..   fp16 latents per texel (default 8,16,32,64)\n"
+    "  --patch AxB      patch size (default 10x10)\n"
+    "  --unweighted     rank coefficients by |s| in the normalised space (w_c = 1)\n"
+    "  --no-pca         skip the PCA baseline\n"
+    "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n";
+
+}  // namespace
+
+int bench_ceiling(const Argv& argv) {
+    cli::Args a(argv, {"json", "help", "unweighted", "no-pca"});
+    a.allow_only({"json", "help", "unweighted", "no-pca", "latents", "patch", "cache-mb"});
+    if (a.has("help")) {
+        std::printf("%s", kHelp);
+        return 0;
+    }
+    if (a.positional().size() != 1) throw cli::UsageError("expected one source SRC (see --help)");
+    engine::CeilingParams p;
+    if (a.has("latents")) {
+        p.latents.clear();
+        for (const std::string& s : pipeline::split(a.get("latents"), ',')) {
+            const long long v = cli::Args::parse_int("latents", s);
+            if (v < 1 || v > 100000) throw cli::UsageError("--latents: " + s + " is not 1..100000");
+            p.latents.push_back(uint32_t(v));
+        }
+        if (p.latents.empty()) throw cli::UsageError("--latents: no budget given");
+    }
+    if (a.has("patch")) {
+        const std::string s = a.get("patch");
+        const size_t x = s.find('x');
+        if (x == std::string::npos) throw cli::UsageError("--patch " + s + ": expected AxB, e.g. 10x10");
+        const long long m1 = cli::Args::parse_int("patch", s.substr(0, x)),
+                        m2 = cli::Args::parse_int("patch", s.substr(x + 1));
+        if (m1 < 1 || m2 < 1 || m1 > 64 || m2 > 64) throw cli::UsageError("--patch " + s + ": sides must be 1..64");
+        p.m1 = uint32_t(m1);
+        p.m2 = uint32_t(m2);
+    }
+    p.weighted = !a.has("unweighted");
+    p.pca = !a.has("no-pca");
+    const long long cache_mb = a.get_int("cache-mb", 1024);
+    if (cache_mb < 0) throw cli::UsageError("--cache-mb must be >= 0");
+    p.cache_limit_bytes = uint64_t(cache_mb) << 20;
+    const bool json = a.has("json");
+    p.log = [](const std::string& s) { std::fprintf(stderr, "ceiling: %s\n", s.c_str()); };
+
+    const auto src = io::open_source(a.positional()[0]);
+    engine::CeilingResult r;
+    try {
+        r = engine::ceiling(*src, p);
+    } catch (const std::invalid_argument& e) {
+        throw cli::UsageError(e.what());
+    }
+    const std::string machine = engine::native_description();
+    auto find = [&](engine::CeilingRepresentation rep, bool log) -> const engine::CeilingSeries* {
+        for (const auto& s : r.series)
+            if (s.representation == rep && s.log == log) return &s;
+        return nullptr;
+    };
+    if (json) {
+        std::string o = "{\"source\": " + json::str(r.source) + ", \"machine\": " + json::str(machine) +
+                        ", \"width\": " + std::to_string(r.width) + ", \"height\": " + std::to_string(r.height) +
+                        ", \"nL\": " + std::to_string(r.nL) + ", \"nV\": " + std::to_string(r.nV) +
+                        ", \"m1\": " + std::to_string(r.m1) + ", \"m2\": " + std::to_string(r.m2) +
+                        ", \"patches\": " + std::to_string(r.patches) + ", \"peak\": " + json::num(r.peak) +
+                        ", \"overhead_bytes\": " + std::to_string(r.overhead_bytes) +
+                        ", \"weighted\": " + (p.weighted ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
+                        ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";
+        for (size_t i = 0; i < r.pca.size(); ++i) {
+            const auto& q = r.pca[i];
+            o += std::string(i ? ", " : "") + "{\"latents\": " + std::to_string(q.latents) +
+                 ", \"budget\": " + std::to_string(q.budget) + ", \"bytes\": " + std::to_string(q.model.bytes) +
+                 ", \"psnr_rgb\": " + json::num(q.figures.psnr_rgb) +
+                 ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
+                 ", \"allocation\": " + json::str(engine::pca_allocation_name(q.model.allocation)) +
+                 ", \"ranks\": [" + std::to_string(q.model.ranks[0]) + ", " + std::to_string(q.model.ranks[1]) +
+                 ", " + std::to_string(q.model.ranks[2]) + "]}";
+        }
+        o += "], \"series\": [";
+        for (size_t i = 0; i < r.series.size(); ++i) {
+            const auto& s = r.series[i];
+            o += std::string(i ? ", " : "") + "{\"representation\": " +
+                 json::str(engine::ceiling_representation_name(s.representation)) +
+                 ", \"space\": " + json::str(s.log ? "log" : "linear") + ", \"weights\": [" + json::num(s.weights[0]) +
+                 ", " + json::num(s.weights[1]) + ", " + json::num(s.weights[2]) +
+                 "], \"dictionary_bytes_per_channel\": " + std::to_string(s.dictionary_bytes_per_channel) +
+                 ", \"dictionary_bytes\": " + std::to_string(3 * s.dictionary_bytes_per_channel) +
+                 ", \"total_coefficients\": " + std::to_string(s.total_coefficients) +
+                 ", \"fit_seconds\": " + json::num(s.fit_seconds) + ", \"seconds\": " + json::num(s.seconds) +
+                 ", \"points\": [";
+            for (size_t k = 0; k < s.points.size(); ++k) {
+                const auto& pt = s.points[k];
+                o += std::string(k ? ", " : "") + "{\"latents\": " + std::to_string(pt.latents) +
+                     ", \"budget\": " + std::to_string(pt.budget) + ", \"bytes\": " + std::to_string(pt.bytes) +
+                     ", \"coefficients\": " + std::to_string(pt.coefficients) + ", \"per_channel\": [" +
+                     std::to_string(pt.per_channel[0]) + ", " + std::to_string(pt.per_channel[1]) + ", " +
+                     std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) + "}";
+            }
+            o += "]}";
+        }
+        o += "]}";
+        std::printf("%s\n", o.c_str());
+        return cli::kOk;
+    }
+    std::printf("ceiling of %s: %u x %u texels, %u x %u directions, %ux%u patches (%u), peak %.6g; %s\n",
+                r.source.c_str(), r.width, r.height, r.nL, r.nV, r.m1, r.m2, r.patches, r.peak, machine.c_str());
+    std::printf("K = 1 fitted HOSVD, global allocation (%s), bytes = %llu (membership + counts) + 5 per coefficient,"
+                " dictionaries not counted\n",
+                p.weighted ? "weighted by linear-RGB sensitivity" : "unweighted, normalised space",
+                (unsigned long long)r.overhead_bytes);
+    std::printf("%8s %10s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "coeffs", "PCA", "A-log", "A-lin",
+                "B-log", "B-lin");
+    for (size_t i = 0; i < p.latents.size(); ++i) {
+        const uint32_t L = p.latents[i];
+        const uint64_t budget = 2ull * r.width * r.height * L;
+        uint64_t coeffs = 0;
+        std::string cells;
+        char b[32];
+        if (!r.pca.empty()) std::snprintf(b, sizeof b, " %8.2f", r.pca[i].figures.psnr_rgb);
+        else std::snprintf(b, sizeof b, " %8s", "-");
+        cells += b;
+        for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular})
+            for (bool log : {true, false}) {
+                const auto* s = find(rep, log);
+                if (s) {
+                    coeffs = s->points[i].coefficients;
+                    std::snprintf(b, sizeof b, " %8.2f", s->points[i].psnr_rgb);
+                } else {
+                    std::snprintf(b, sizeof b, " %8s", "-");
+                }
+                cells += b;
+            }
+        std::printf("%8u %10llu %10llu%s\n", L, (unsigned long long)budget, (unsigned long long)coeffs, cells.c_str());
+    }
+    for (const auto& s : r.series)
+        std::printf("%s %s: dictionaries %llu bytes per channel (%llu for Y, U, V), weights %.4g %.4g %.4g, %.1f s\n",
+                    engine::ceiling_representation_name(s.representation), s.log ? "log" : "linear",
+                    (unsigned long long)s.dictionary_bytes_per_channel,
+                    (unsigned long long)(3 * s.dictionary_bytes_per_channel), s.weights[0], s.weights[1], s.weights[2],
+                    s.seconds);
+    for (const auto& q : r.pca)
+        std::printf("PCA at %u latents: %s %s, ranks %u,%u,%u, %llu bytes\n", q.latents,
+                    engine::pca_transform_name(q.model.transform), engine::pca_allocation_name(q.model.allocation),
+                    q.model.ranks[0], q.model.ranks[1], q.model.ranks[2], (unsigned long long)q.model.bytes);
+    return cli::kOk;
+}
+
+}  // namespace btfz::cmd

@@ -1,0 +1,107 @@
+// The representation ceiling of issue 13: what a single dictionary fitted to the material itself
+// (its own HOSVD, a perfectly trained K = 1 ensemble) reaches with coefficients chosen globally,
+// beside the PCA baseline of pca.hpp at the same bytes.
+//
+// For one working space (io::PreprocessOptions: btfz's log + YUV + per-pair normalisation, or the
+// same without the log) and one channel, let X_p be the data point of patch p (io::PatchStream,
+// Shape layout) seen as a tensor.
+//   Separable (4D):  U1 (m1 x m1), U2 (m2 x m2), UL (nL x nL), UV (nV x nV), each the eigenvectors
+//                    (descending eigenvalue) of sum_p X_p(k) X_p(k)^T, X_p(k) the mode-k unfolding;
+//                    s_p = X_p x1 U1^T x2 U2^T x3 UL^T x4 UV^T.
+//   Joint angular:   U1, U2 as above, UA (A x A, A = nL nV) the eigenvectors of the Gram of the
+//                    3-mode unfolding over the (l, v) pairs j = l + nL v;
+//                    s_p = X_p x1 U1^T x2 U2^T x3 UA^T.
+// Global allocation: every coefficient of every patch and channel is ranked by sqrt(w_c) |s|, w_c the
+// channel's linear-RGB weight (below), and the n largest are kept, ties broken by the lowest
+// (channel, patch, index); values are rounded to fp16; the rest are zero. Decoding is the exact
+// inverse (the bases are orthonormal), then io::inverse_sample to linear RGB.
+//   w_c = mean over every sample (texel, pair) of sum_i (d rgb_i / d c)^2 over the RGB outputs i
+//         whose source value is below the peak (the same rule as PcaChannelBasis::rgb_weight).
+//         With weighted = false, w_c = 1 (unweighted in the normalised space).
+// Bytes (spec section 6.7, K = 1, dictionaries not counted): per channel P membership + 2 P count
+// bytes, and 5 bytes (3 location + 2 fp16 value) per coefficient: a budget of B bytes keeps
+// n = floor((B - 9 P) / 5) coefficients (capped at all of them). The dictionaries are reported
+// separately: 2 (m1^2 + m2^2 + nL^2 + nV^2) bytes per channel separable, 2 (m1^2 + m2^2 + A^2) joint.
+// PSNR: engine::measure over every pair (compare.hpp's definition, peak = the 99.9th percentile).
+// The PCA points are compare()'s baseline sweep: the best of every transform x allocation of
+// CompareParams::pca at each budget, so they equal `btfz compare --baseline pca --baseline-bytes`.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "btfz/engine/compare.hpp"
+#include "btfz/io/source.hpp"
+
+namespace btfz::engine {
+
+enum class CeilingRepresentation : uint8_t { Separable = 0, JointAngular = 1 };
+const char* ceiling_representation_name(CeilingRepresentation r);  // "separable", "joint"
+
+struct CeilingParams {
+    uint32_t m1 = 10, m2 = 10;
+    std::vector<uint32_t> latents{8, 16, 32, 64};  // budgets: 2 x texels x L bytes each
+    std::vector<uint64_t> counts;  // more points at exactly these coefficient counts (no budget; for tests)
+    bool log_space = true, linear_space = true;
+    bool separable = true, joint = true;
+    bool weighted = true;
+    bool pca = true;               // the PCA baseline at each latent budget
+    PcaParams pca_params;
+    uint64_t cache_limit_bytes = uint64_t(1) << 30;
+    std::function<void(const std::string&)> log;
+};
+
+struct CeilingPoint {
+    uint32_t latents = 0;          // 0 for a `counts` point
+    uint64_t budget = 0;           // bytes allowed (0 for a `counts` point)
+    uint64_t coefficients = 0;     // kept, all channels
+    std::array<uint64_t, 3> per_channel{};
+    uint64_t bytes = 0;            // 9 P + 5 coefficients
+    double psnr_rgb = 0;
+    double mse = 0;
+};
+
+struct CeilingSeries {
+    CeilingRepresentation representation = CeilingRepresentation::Separable;
+    bool log = true;                     // working space: log (btfz's) or linear
+    std::array<double, 3> weights{};     // w_c per channel
+    uint64_t dictionary_bytes_per_channel = 0;
+    uint64_t total_coefficients = 0;     // 3 P m1 m2 nL nV
+    double fit_seconds = 0, seconds = 0;
+    std::vector<CeilingPoint> points;    // latents first (in order), then counts
+};
+
+struct CeilingPcaPoint {
+    uint32_t latents = 0;
+    uint64_t budget = 0;
+    QualityFigures figures;
+    PcaCandidate model;
+};
+
+struct CeilingResult {
+    std::string source;
+    uint32_t width = 0, height = 0, nL = 0, nV = 0, m1 = 0, m2 = 0;
+    uint32_t patches = 0;
+    double peak = 0;
+    uint64_t overhead_bytes = 0;         // 9 P: membership and counts of the three channels
+    std::vector<CeilingSeries> series;
+    std::vector<CeilingPcaPoint> pca;    // one per latent budget
+    double pca_seconds = 0, seconds = 0;
+};
+
+// Throws std::invalid_argument for bad parameters (zero patch size, a budget below 9 P bytes,
+// nothing to compute) and std::runtime_error for a source without positive peak or non-finite values.
+CeilingResult ceiling(const io::Source& src, const CeilingParams& p);
+
+// Pieces, for tests and other front ends.
+
+// Orthonormal eigenvectors (columns, descending eigenvalue) of a symmetric n x n matrix (column-major).
+std::vector<double> ceiling_eigenvectors(const std::vector<double>& gram, uint32_t n);
+
+// Indices (into the concatenation of the keys) of the n largest keys, ties to the lowest index.
+std::vector<uint64_t> ceiling_top(const std::vector<float>& keys, uint64_t n);
+
+}  // namespace btfz::engine

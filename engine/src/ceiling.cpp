@@ -1,0 +1,418 @@
+// The representation ceiling of issue 13 (definitions in btfz/engine/ceiling.hpp).
+#include "btfz/engine/ceiling.hpp"
+
+#include <cblas.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+#include <stdexcept>
+#include <string>
+
+#include "btfz/colour.hpp"
+#include "btfz/half.hpp"
+#include "btfz/io/preprocess.hpp"
+
+namespace btfz::engine {
+
+namespace {
+
+double now() {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// BT.601 YUV -> RGB (the inverse colour.hpp's yuv_to_rgb applies): J[i][k] = d rgb_i / d yuv_k.
+constexpr double kYuvToRgb[3][3] = {{1., 0., 1.13983}, {1., -0.39465, -0.58060}, {1., 2.03211, 0.}};
+
+// A tensor of up to five modes, mode 0 fastest; the last mode is the patch.
+struct Dims {
+    std::array<uint64_t, 5> d{};
+    int modes = 0;
+    uint64_t inner(int k) const {
+        uint64_t n = 1;
+        for (int i = 0; i < k; ++i) n *= d[i];
+        return n;
+    }
+    uint64_t outer(int k) const {
+        uint64_t n = 1;
+        for (int i = k + 1; i < modes; ++i) n *= d[i];
+        return n;
+    }
+    uint64_t size() const { return inner(modes); }
+};
+
+// G (dk x dk, column-major, full) = sum of the mode-k unfolding's X_(k) X_(k)^T.
+std::vector<double> mode_gram(const float* X, const Dims& dm, int k) {
+    const uint64_t in = dm.inner(k), dk = dm.d[k], out = dm.outer(k);
+    std::vector<double> G(dk * dk, 0.0);
+    std::vector<float> t(dk * dk, 0.f);
+    auto flush = [&]() {
+        for (uint64_t c = 0; c < dk; ++c)
+            for (uint64_t r = c; r < dk; ++r) G[r + dk * c] += t[r + dk * c];
+        std::fill(t.begin(), t.end(), 0.f);
+    };
+    if (in == 1) {
+        const uint64_t chunk = 4096;
+        for (uint64_t o = 0; o < out; o += chunk) {
+            const uint64_t n = std::min(chunk, out - o);
+            cblas_ssyrk(CblasColMajor, CblasLower, CblasNoTrans, int(dk), int(n), 1.f, X + o * dk, int(dk), 0.f,
+                        t.data(), int(dk));
+            flush();
+        }
+    } else {
+        const uint64_t per_flush = std::max<uint64_t>(1, 4096 / in);
+        for (uint64_t o = 0; o < out; ++o) {
+            cblas_ssyrk(CblasColMajor, CblasLower, CblasTrans, int(dk), int(in), 1.f, X + o * in * dk, int(in), 1.f,
+                        t.data(), int(dk));
+            if ((o + 1) % per_flush == 0 || o + 1 == out) flush();
+        }
+    }
+    for (uint64_t c = 0; c < dk; ++c)
+        for (uint64_t r = c + 1; r < dk; ++r) G[c + dk * r] = G[r + dk * c];
+    return G;
+}
+
+// out = in x_k M, M (dk x dk, column-major: M[r + dk i] multiplies mode index i into r).
+void mode_product(const float* in_data, float* out_data, const Dims& dm, int k, const float* M) {
+    const uint64_t in = dm.inner(k), dk = dm.d[k], out = dm.outer(k);
+    if (in == 1) {
+        cblas_sgemm(CblasColMajor, CblasNoTrans, CblasNoTrans, int(dk), int(out), int(dk), 1.f, M, int(dk), in_data,
+                    int(dk), 0.f, out_data, int(dk));
+        return;
+    }
+    for (uint64_t o = 0; o < out; ++o)
+        cblas_sgemm(CblasColMajor, CblasNoTrans, CblasTrans, int(in), int(dk), int(dk), 1.f, in_data + o * in * dk,
+                    int(in), M, int(dk), 0.f, out_data + o * in * dk, int(in));
+}
+
+// The bases of one channel: per mode an orthonormal dk x dk matrix U (columns), as float U and U^T.
+struct Basis {
+    std::vector<std::vector<float>> U, Ut;
+};
+
+Basis fit(const float* X, const Dims& dm) {
+    Basis b;
+    for (int k = 0; k + 1 < dm.modes; ++k) {
+        const uint32_t dk = uint32_t(dm.d[k]);
+        const std::vector<double> E = ceiling_eigenvectors(mode_gram(X, dm, k), dk);
+        std::vector<float> U(uint64_t(dk) * dk), Ut(uint64_t(dk) * dk);
+        for (uint64_t j = 0; j < dk; ++j)
+            for (uint64_t i = 0; i < dk; ++i) {
+                U[i + dk * j] = float(E[i + dk * j]);
+                Ut[j + dk * i] = float(E[i + dk * j]);
+            }
+        b.U.push_back(std::move(U));
+        b.Ut.push_back(std::move(Ut));
+    }
+    return b;
+}
+
+void transform(const float* X, float* S, std::vector<float>& tmp, const Dims& dm, const Basis& b, bool inverse) {
+    const uint64_t n = dm.size();
+    tmp.resize(n);
+    const int modes = dm.modes - 1;
+    std::vector<float> cur(X, X + n);
+    for (int k = 0; k < modes; ++k) {
+        mode_product(cur.data(), tmp.data(), dm, k, inverse ? b.U[k].data() : b.Ut[k].data());
+        cur.swap(tmp);
+    }
+    std::copy(cur.begin(), cur.end(), S);
+}
+
+// Inverse of the joint transform from a sparse core: the (l, v) mode first, one column of UA per
+// kept coefficient, then the two spatial modes densely.
+void joint_decode(const std::vector<std::pair<uint64_t, float>>& kept, float* R, const Dims& dm, const Basis& b) {
+    const uint64_t q = dm.d[0] * dm.d[1], A = dm.d[2], P = dm.d[3], D = q * A;
+    std::vector<float> core(P * D, 0.f), tt(A * q);
+    const float* UA = b.U[2].data();
+    size_t i = 0;
+    for (uint64_t p = 0; p < P; ++p) {
+        std::fill(tt.begin(), tt.end(), 0.f);
+        for (; i < kept.size() && kept[i].first / D == p; ++i) {
+            const uint64_t idx = kept[i].first % D, e = idx % q, a = idx / q;
+            cblas_saxpy(int(A), kept[i].second, UA + A * a, 1, tt.data() + A * e, 1);
+        }
+        float* c = core.data() + p * D;
+        for (uint64_t e = 0; e < q; ++e)
+            for (uint64_t a = 0; a < A; ++a) c[e + q * a] = tt[a + A * e];
+    }
+    std::vector<float> tmp(P * D);
+    mode_product(core.data(), tmp.data(), dm, 0, b.U[0].data());
+    mode_product(tmp.data(), R, dm, 1, b.U[1].data());
+}
+
+}  // namespace
+
+const char* ceiling_representation_name(CeilingRepresentation r) {
+    return r == CeilingRepresentation::Separable ? "separable" : "joint";
+}
+
+std::vector<double> ceiling_eigenvectors(const std::vector<double>& gram, uint32_t n) {
+    if (gram.size() != uint64_t(n) * n) throw std::invalid_argument("ceiling_eigenvectors: the matrix is not n x n");
+    Eigen::Map<const Eigen::MatrixXd> G(gram.data(), Eigen::Index(n), Eigen::Index(n));
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(G);
+    if (es.info() != Eigen::Success)
+        throw std::runtime_error("ceiling: eigen-decomposition of a " + std::to_string(n) + " x " + std::to_string(n) +
+                                 " Gram matrix failed");
+    std::vector<double> E(uint64_t(n) * n);
+    for (uint32_t j = 0; j < n; ++j)
+        for (uint32_t i = 0; i < n; ++i) E[i + uint64_t(n) * j] = es.eigenvectors()(i, Eigen::Index(n - 1 - j));
+    return E;
+}
+
+std::vector<uint64_t> ceiling_top(const std::vector<float>& keys, uint64_t n) {
+    n = std::min<uint64_t>(n, keys.size());
+    std::vector<uint64_t> out;
+    if (n == 0) return out;
+    std::vector<float> c(keys);
+    std::nth_element(c.begin(), c.begin() + (n - 1), c.end(), std::greater<float>());
+    const float thr = c[n - 1];
+    std::vector<float>().swap(c);
+    uint64_t greater = 0;
+    for (float k : keys) greater += k > thr;
+    uint64_t equal_left = n - greater;
+    out.reserve(n);
+    for (uint64_t i = 0; i < keys.size(); ++i) {
+        if (keys[i] > thr) {
+            out.push_back(i);
+        } else if (keys[i] == thr && equal_left) {
+            out.push_back(i);
+            --equal_left;
+        }
+    }
+    return out;
+}
+
+CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
+    const double t_all = now();
+    auto log = [&](const std::string& s) {
+        if (p.log) p.log(s);
+    };
+    if (p.m1 == 0 || p.m2 == 0) throw std::invalid_argument("ceiling: the patch size must be at least 1 x 1");
+    if (!p.log_space && !p.linear_space) throw std::invalid_argument("ceiling: no working space chosen");
+    if (!p.separable && !p.joint && !p.pca) throw std::invalid_argument("ceiling: nothing to compute");
+    if (p.latents.empty() && p.counts.empty()) throw std::invalid_argument("ceiling: no budget given");
+    CeilingResult r;
+    r.source = src.describe();
+    r.width = src.width();
+    r.height = src.height();
+    r.nL = uint32_t(src.lights().size());
+    r.nV = uint32_t(src.views().size());
+    r.m1 = p.m1;
+    r.m2 = p.m2;
+    const uint32_t W = r.width, H = r.height, nL = r.nL, nV = r.nV, A = nL * nV;
+    if (W == 0 || H == 0 || A == 0) throw std::invalid_argument(r.source + ": the source is empty");
+    const uint32_t px_count = (W + p.m1 - 1) / p.m1;
+    r.patches = px_count * ((H + p.m2 - 1) / p.m2);
+    const uint64_t P = r.patches, T = uint64_t(W) * H;
+    const uint64_t D = uint64_t(p.m1) * p.m2 * A;
+    r.overhead_bytes = 9 * P;
+    for (uint32_t L : p.latents) {
+        if (L == 0) throw std::invalid_argument("ceiling: a latent budget of 0");
+        if (2 * T * L < r.overhead_bytes)
+            throw std::invalid_argument("ceiling: " + std::to_string(L) + " latents (" + std::to_string(2 * T * L) +
+                                        " bytes) do not hold the " + std::to_string(r.overhead_bytes) +
+                                        " bytes of membership and counts");
+    }
+    const uint64_t comp = 2 * (T + A);
+    if (p.pca)
+        for (uint32_t L : p.latents)
+            if (2 * T * L < comp)
+                throw std::invalid_argument("ceiling: " + std::to_string(L) +
+                                            " latents do not hold one PCA component (" + std::to_string(comp) +
+                                            " bytes)");
+
+    PairImages img(src, p.cache_limit_bytes);
+    const std::vector<uint32_t> pairs = choose_pairs(img.pairs(), 0, 1);
+    r.peak = source_percentile(img, pairs, 99.9);
+    if (!(r.peak > 0))
+        throw std::runtime_error(r.source + ": the 99.9th percentile of the source is " + std::to_string(r.peak) +
+                                 " (a black source has no PSNR)");
+    log("peak " + std::to_string(r.peak));
+
+    for (int space = 0; space < 2; ++space) {
+        const bool is_log = space == 0;
+        if (is_log ? !p.log_space : !p.linear_space) continue;
+        if (!p.separable && !p.joint) continue;
+        const double t_space = now();
+        io::PreprocessOptions opt;
+        opt.log = is_log;
+        const Preprocess pre = io::compute_statistics(src, opt);
+        io::PatchStream ps(src, pre, p.m1, p.m2);
+        std::array<std::vector<float>, 3> X;
+        for (auto& x : X) x.resize(P * D);
+        const uint32_t batch = 16;
+        for (uint32_t q = 0; q < P; q += batch) {
+            const uint32_t k = std::min<uint32_t>(batch, uint32_t(P) - q);
+            ps.read(q, k, X[0].data() + q * D, X[1].data() + q * D, X[2].data() + q * D);
+        }
+        for (int c = 0; c < 3; ++c)
+            for (uint64_t i = 0; i < P * D; ++i)
+                if (!std::isfinite(X[c][i]))
+                    throw std::runtime_error(r.source + ": a non-finite value in the " +
+                                             std::string(is_log ? "log" : "linear") + " working space (patch " +
+                                             std::to_string(i / D) + ", channel " + std::to_string(c) +
+                                             "): negative or zero reflectance?");
+        // w_c: mean over the samples of sum_i (d rgb_i / d c)^2, outputs at or above the peak skipped.
+        std::array<double, 3> w{1, 1, 1};
+        if (p.weighted) {
+            w = {0, 0, 0};
+            std::vector<float> im(3 * T);
+            for (uint32_t j = 0; j < A; ++j) {
+                img.image(j, im.data());
+                const double sd = pre.normalize ? pre.stddev[j] : 1.0;
+                for (uint64_t t = 0; t < T; ++t)
+                    for (int i = 0; i < 3; ++i) {
+                        const double v = im[i * T + t];
+                        if (!(v < r.peak)) continue;
+                        const double g = sd * (is_log ? std::max(v, 0.0) + pre.log_epsilon : 1.0);
+                        for (int k = 0; k < 3; ++k) {
+                            const double J = g * (pre.yuv ? kYuvToRgb[i][k] : double(i == k));
+                            w[k] += J * J;
+                        }
+                    }
+            }
+            for (double& x : w) x /= double(T) * A;
+        }
+        log(std::string(is_log ? "log" : "linear") + " space read, weights " + std::to_string(w[0]) + ", " +
+            std::to_string(w[1]) + ", " + std::to_string(w[2]));
+
+        for (int rep = 0; rep < 2; ++rep) {
+            const CeilingRepresentation R = rep == 0 ? CeilingRepresentation::Separable : CeilingRepresentation::JointAngular;
+            if (rep == 0 ? !p.separable : !p.joint) continue;
+            const double t0 = now();
+            CeilingSeries s;
+            s.representation = R;
+            s.log = is_log;
+            s.weights = w;
+            s.total_coefficients = 3 * P * D;
+            Dims dm;
+            if (rep == 0) {
+                dm.d = {p.m1, p.m2, nL, nV, P};
+                dm.modes = 5;
+                s.dictionary_bytes_per_channel =
+                    2 * (uint64_t(p.m1) * p.m1 + uint64_t(p.m2) * p.m2 + uint64_t(nL) * nL + uint64_t(nV) * nV);
+            } else {
+                dm.d = {p.m1, p.m2, A, P, 0};
+                dm.modes = 4;
+                s.dictionary_bytes_per_channel =
+                    2 * (uint64_t(p.m1) * p.m1 + uint64_t(p.m2) * p.m2 + uint64_t(A) * A);
+            }
+            std::array<Basis, 3> basis;
+            std::array<std::vector<float>, 3> S;
+            std::vector<float> tmp;
+            for (int c = 0; c < 3; ++c) {
+                basis[c] = fit(X[c].data(), dm);
+                S[c].resize(P * D);
+                transform(X[c].data(), S[c].data(), tmp, dm, basis[c], false);
+            }
+            std::vector<float>().swap(tmp);
+            std::vector<float> keys(3 * P * D);
+            for (int c = 0; c < 3; ++c) {
+                const float sw = float(std::sqrt(w[c]));
+                for (uint64_t i = 0; i < P * D; ++i) keys[c * P * D + i] = sw * std::fabs(S[c][i]);
+            }
+            s.fit_seconds = now() - t0;
+            log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + ": fitted in " +
+                std::to_string(s.fit_seconds) + " s");
+
+            std::vector<std::pair<uint32_t, uint64_t>> targets;  // latents (0: a count), coefficients
+            for (uint32_t L : p.latents) targets.push_back({L, (2 * T * L - r.overhead_bytes) / 5});
+            for (uint64_t n : p.counts) targets.push_back({0, n});
+            std::array<std::vector<float>, 3> Rc;
+            for (auto& x : Rc) x.resize(P * D);
+            for (const auto& tg : targets) {
+                CeilingPoint pt;
+                pt.latents = tg.first;
+                pt.budget = tg.first ? 2 * T * tg.first : 0;
+                const std::vector<uint64_t> top = ceiling_top(keys, tg.second);
+                pt.coefficients = top.size();
+                pt.bytes = r.overhead_bytes + 5 * pt.coefficients;
+                std::array<std::vector<std::pair<uint64_t, float>>, 3> kept;
+                for (uint64_t i : top) {
+                    const int c = int(i / (P * D));
+                    const uint64_t local = i % (P * D);
+                    kept[c].push_back({local, half_to_float(float_to_half(S[c][local]))});
+                }
+                for (int c = 0; c < 3; ++c) {
+                    pt.per_channel[c] = kept[c].size();
+                    if (rep == 0) {
+                        std::vector<float> core(P * D, 0.f), t2;
+                        for (const auto& kv : kept[c]) core[kv.first] = kv.second;
+                        transform(core.data(), Rc[c].data(), t2, dm, basis[c], true);
+                    } else {
+                        joint_decode(kept[c], Rc[c].data(), dm, basis[c]);
+                    }
+                }
+                const QualityFigures f = measure(
+                    img, pairs, r.peak, p.m1, p.m2, pt.bytes, [&](uint32_t j, const float*, float* out) {
+                        for (uint32_t y = 0; y < H; ++y)
+                            for (uint32_t x = 0; x < W; ++x) {
+                                const uint64_t patch = x / p.m1 + uint64_t(px_count) * (y / p.m2);
+                                const uint64_t idx =
+                                    patch * D + (x % p.m1) + uint64_t(p.m1) * ((y % p.m2) + uint64_t(p.m2) * j);
+                                const float cv[3] = {Rc[0][idx], Rc[1][idx], Rc[2][idx]};
+                                float rgb[3];
+                                io::inverse_sample(pre, j, cv, rgb);
+                                const uint64_t t = uint64_t(y) * W + x;
+                                for (int i = 0; i < 3; ++i) out[i * T + t] = rgb[i];
+                            }
+                    });
+                pt.psnr_rgb = f.psnr_rgb;
+                pt.mse = f.mse;
+                log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + " " +
+                    std::to_string(pt.coefficients) + " coefficients: PSNR " + std::to_string(pt.psnr_rgb) + " dB");
+                s.points.push_back(pt);
+            }
+            s.seconds = now() - t0;
+            r.series.push_back(std::move(s));
+        }
+        log(std::string(is_log ? "log" : "linear") + " space done in " + std::to_string(now() - t_space) + " s");
+    }
+
+    if (p.pca && !p.latents.empty()) {
+        const double t0 = now();
+        uint64_t max_budget = 0;
+        for (uint32_t L : p.latents) max_budget = std::max<uint64_t>(max_budget, 2 * T * L);
+        pca_check_limits(T, A, p.pca_params.limits, p.pca_params.transforms.size(), max_budget / comp);
+        const auto analyses = pca_analyse(img, p.pca_params.transforms,
+                                          uint32_t(std::min<uint64_t>(max_budget / comp, 1u << 30)), r.peak,
+                                          p.pca_params.limits);
+        // compare()'s baseline sweep: every transform x allocation at the budget, the best by psnr_rgb.
+        for (uint32_t L : p.latents) {
+            CeilingPcaPoint pt;
+            pt.latents = L;
+            pt.budget = 2 * T * L;
+            bool have = false;
+            for (const PcaAnalysis& a : analyses) {
+                std::set<std::array<uint32_t, 3>> tried;
+                for (PcaAllocation rule : p.pca_params.allocations) {
+                    const auto ranks = pca_allocate(a, pt.budget, rule);
+                    if (!tried.insert(ranks).second) continue;
+                    const PcaModel model = pca_model(a, ranks, p.pca_params.fp16);
+                    const QualityFigures f =
+                        measure(img, pairs, r.peak, p.m1, p.m2, model.bytes(),
+                                [&](uint32_t j, const float*, float* out) { model.rgb_image(j, out); });
+                    if (!have || f.psnr_rgb > pt.figures.psnr_rgb) {
+                        have = true;
+                        pt.figures = f;
+                        pt.model.transform = a.transform;
+                        pt.model.allocation = rule;
+                        pt.model.ranks = ranks;
+                        pt.model.bytes = model.bytes();
+                        pt.model.psnr_rgb = f.psnr_rgb;
+                    }
+                }
+            }
+            log("PCA at " + std::to_string(pt.budget) + " bytes: PSNR " + std::to_string(pt.figures.psnr_rgb) + " dB");
+            r.pca.push_back(pt);
+        }
+        r.pca_seconds = now() - t0;
+    }
+    r.seconds = now() - t_all;
+    return r;
+}
+
+}  // namespace btfz::engine

@@ -1,0 +1,327 @@
+// The ceiling benchmark of issue 13 (engine/ceiling.hpp) against a direct computation: a tiny
+// material (4 x 2 texels, 2 x 2 patches, 3 x 3 directions) whose HOSVD (by Jacobi rotations here),
+// coefficients, global top-n selection, fp16 rounding, decoding and PSNR are done by hand in double.
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "btfz/engine/ceiling.hpp"
+#include "btfz/half.hpp"
+#include "btfz/io/preprocess.hpp"
+#include "btfz/io/source.hpp"
+
+using namespace btfz;
+
+namespace {
+
+// W x H texels, nL = nV = 3, positive values with some structure (a lobe over pairs, texture).
+class TinySource : public io::Source {
+public:
+    TinySource(uint32_t w, uint32_t h) : w_(w), h_(h) {
+        for (int i = 0; i < 3; ++i) {
+            lights_.push_back(Direction{0.2f + 0.3f * i, 0.5f * i});
+            views_.push_back(Direction{0.1f + 0.35f * i, -0.7f * i});
+        }
+    }
+    uint32_t width() const override { return w_; }
+    uint32_t height() const override { return h_; }
+    const std::vector<Direction>& lights() const override { return lights_; }
+    const std::vector<Direction>& views() const override { return views_; }
+    std::string describe() const override { return "tiny"; }
+    static float value(uint32_t x, uint32_t y, uint32_t l, uint32_t v, int c) {
+        uint32_t h = x * 73856093u ^ y * 19349663u ^ l * 83492791u ^ v * 2654435761u ^ uint32_t(c) * 40503u;
+        h ^= h >> 13;
+        h *= 0x5bd1e995u;
+        h ^= h >> 15;
+        const double u = (h & 0xffffu) / 65536.0;
+        const double lobe = std::exp(-double((int(l) - int(v)) * (int(l) - int(v))));
+        return float(0.05 + 0.1 * (c + 1) * (1 + x % 3) * 0.3 + 0.6 * lobe * (0.5 + 0.5 * u) + 0.1 * u);
+    }
+    void read_rgb(int64_t x0, int64_t y0, uint32_t w, uint32_t h, float* out) const override {
+        for (int c = 0; c < 3; ++c)
+            for (uint32_t v = 0; v < 3; ++v)
+                for (uint32_t l = 0; l < 3; ++l)
+                    for (uint32_t ty = 0; ty < h; ++ty)
+                        for (uint32_t tx = 0; tx < w; ++tx) {
+                            const int64_t x = std::clamp<int64_t>(x0 + tx, 0, w_ - 1),
+                                          y = std::clamp<int64_t>(y0 + ty, 0, h_ - 1);
+                            out[(((c * 3 + v) * 3 + l) * h + ty) * w + tx] = value(uint32_t(x), uint32_t(y), l, v, c);
+                        }
+    }
+
+private:
+    uint32_t w_, h_;
+    std::vector<Direction> lights_, views_;
+};
+
+// Eigenvectors (columns, descending eigenvalues) of a symmetric n x n matrix by cyclic Jacobi.
+std::vector<double> jacobi(std::vector<double> a, int n) {
+    std::vector<double> V(n * n, 0.0);
+    for (int i = 0; i < n; ++i) V[i + n * i] = 1;
+    for (int sweep = 0; sweep < 100; ++sweep) {
+        double off = 0;
+        for (int p = 0; p < n; ++p)
+            for (int q = p + 1; q < n; ++q) off += a[p + n * q] * a[p + n * q];
+        if (off < 1e-30) break;
+        for (int p = 0; p < n; ++p)
+            for (int q = p + 1; q < n; ++q) {
+                const double apq = a[p + n * q];
+                if (std::fabs(apq) < 1e-300) continue;
+                const double theta = (a[q + n * q] - a[p + n * p]) / (2 * apq);
+                const double t = (theta >= 0 ? 1 : -1) / (std::fabs(theta) + std::sqrt(theta * theta + 1));
+                const double c = 1 / std::sqrt(t * t + 1), s = t * c;
+                for (int k = 0; k < n; ++k) {  // columns p, q
+                    const double akp = a[k + n * p], akq = a[k + n * q];
+                    a[k + n * p] = c * akp - s * akq;
+                    a[k + n * q] = s * akp + c * akq;
+                }
+                for (int k = 0; k < n; ++k) {  // rows p, q
+                    const double apk = a[p + n * k], aqk = a[q + n * k];
+                    a[p + n * k] = c * apk - s * aqk;
+                    a[q + n * k] = s * apk + c * aqk;
+                }
+                for (int k = 0; k < n; ++k) {
+                    const double vkp = V[k + n * p], vkq = V[k + n * q];
+                    V[k + n * p] = c * vkp - s * vkq;
+                    V[k + n * q] = s * vkp + c * vkq;
+                }
+            }
+    }
+    std::vector<int> order(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::sort(order.begin(), order.end(), [&](int i, int j) { return a[i + n * i] > a[j + n * j]; });
+    std::vector<double> E(n * n);
+    for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) E[i + n * j] = V[i + n * order[j]];
+    return E;
+}
+
+// The direct computation: PSNR of the ceiling with n coefficients, for the separable (joint = false)
+// or joint representation, working space log or linear.
+double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n) {
+    const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
+    const int px = W / m1, P = px * (H / m2), D = m1 * m2 * A;
+    io::PreprocessOptions opt;
+    opt.log = log_space;
+    const Preprocess pre = io::compute_statistics(src, opt);
+    auto rgb_at = [&](int x, int y, int j, float rgb[3]) {
+        for (int c = 0; c < 3; ++c) rgb[c] = TinySource::value(x, y, j % nL, j / nL, c);
+    };
+    // X[c][p][i1 + m1 (i2 + m2 j)]
+    std::vector<double> X(3 * P * D);
+    auto at = [&](int c, int p, int i) -> double& { return X[(c * P + p) * D + i]; };
+    for (int p = 0; p < P; ++p)
+        for (int j = 0; j < A; ++j)
+            for (int i2 = 0; i2 < m2; ++i2)
+                for (int i1 = 0; i1 < m1; ++i1) {
+                    float rgb[3], cv[3];
+                    rgb_at((p % px) * m1 + i1, (p / px) * m2 + i2, j, rgb);
+                    io::forward_sample(pre, j, rgb, cv);
+                    for (int c = 0; c < 3; ++c) at(c, p, i1 + m1 * (i2 + m2 * j)) = cv[c];
+                }
+    // Mode of a flat index: separable (i1, i2, l, v), joint (i1, i2, j).
+    const std::vector<int> dims = joint ? std::vector<int>{m1, m2, A} : std::vector<int>{m1, m2, nL, nV};
+    auto split = [&](int i) {
+        std::vector<int> k(dims.size());
+        for (size_t d = 0; d < dims.size(); ++d) {
+            k[d] = i % dims[d];
+            i /= dims[d];
+        }
+        return k;
+    };
+    auto join = [&](const std::vector<int>& k) {
+        int i = 0;
+        for (size_t d = dims.size(); d-- > 0;) i = i * dims[d] + k[d];
+        return i;
+    };
+    // Weights w_c (the header's definition).
+    std::vector<float> all;
+    for (int j = 0; j < A; ++j)
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                float rgb[3];
+                rgb_at(x, y, j, rgb);
+                for (float v : rgb) all.push_back(v);
+            }
+    std::vector<float> sorted = all;
+    std::sort(sorted.begin(), sorted.end());
+    const double peak = sorted[size_t(std::ceil(0.999 * sorted.size() - 1e-9)) - 1];
+    const double M[3][3] = {{1., 0., 1.13983}, {1., -0.39465, -0.58060}, {1., 2.03211, 0.}};
+    std::array<double, 3> w{0, 0, 0};
+    for (int j = 0; j < A; ++j)
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+                float rgb[3];
+                rgb_at(x, y, j, rgb);
+                for (int i = 0; i < 3; ++i) {
+                    if (!(rgb[i] < peak)) continue;
+                    const double g = pre.stddev[j] * (log_space ? double(rgb[i]) + 1e-5 : 1.0);
+                    for (int k = 0; k < 3; ++k) w[k] += g * M[i][k] * g * M[i][k];
+                }
+            }
+    for (double& x : w) x /= double(W) * H * A;
+
+    std::vector<double> S(3 * P * D);
+    std::array<std::vector<std::vector<double>>, 3> U;
+    for (int c = 0; c < 3; ++c) {
+        for (size_t d = 0; d < dims.size(); ++d) {
+            const int n_d = dims[d];
+            std::vector<double> G(n_d * n_d, 0.0);
+            for (int p = 0; p < P; ++p)
+                for (int i = 0; i < D; ++i)
+                    for (int a = 0; a < n_d; ++a) {
+                        auto k = split(i);
+                        const int b = k[d];
+                        k[d] = a;
+                        G[a + n_d * b] += at(c, p, join(k)) * at(c, p, i);
+                    }
+            U[c].push_back(jacobi(G, n_d));
+        }
+        for (int p = 0; p < P; ++p)
+            for (int o = 0; o < D; ++o) {  // s[o] = sum_i prod_d U_d[k_d(i), k_d(o)] X[i]
+                const auto ko = split(o);
+                double s = 0;
+                for (int i = 0; i < D; ++i) {
+                    const auto ki = split(i);
+                    double f = at(c, p, i);
+                    for (size_t d = 0; d < dims.size(); ++d) f *= U[c][d][ki[d] + dims[d] * ko[d]];
+                    s += f;
+                }
+                S[(c * P + p) * D + o] = s;
+            }
+    }
+    // Global top n by sqrt(w_c) |s|, ties to the lowest index.
+    std::vector<int> idx(3 * P * D);
+    std::iota(idx.begin(), idx.end(), 0);
+    auto key = [&](int i) { return std::sqrt(w[i / (P * D)]) * std::fabs(S[i]); };
+    std::stable_sort(idx.begin(), idx.end(), [&](int a, int b) { return key(a) > key(b); });
+    std::vector<double> core(3 * P * D, 0.0);
+    for (uint64_t k = 0; k < std::min<uint64_t>(n, idx.size()); ++k)
+        core[idx[k]] = half_to_float(float_to_half(float(S[idx[k]])));
+    // Decode and measure.
+    double se = 0;
+    uint64_t count = 0;
+    for (int p = 0; p < P; ++p)
+        for (int i = 0; i < D; ++i) {
+            const auto ki = split(i);
+            float cv[3];
+            for (int c = 0; c < 3; ++c) {
+                double r = 0;
+                for (int o = 0; o < D; ++o) {
+                    const double s = core[(c * P + p) * D + o];
+                    if (s == 0) continue;
+                    const auto ko = split(o);
+                    double f = s;
+                    for (size_t d = 0; d < dims.size(); ++d) f *= U[c][d][ki[d] + dims[d] * ko[d]];
+                    r += f;
+                }
+                cv[c] = float(r);
+            }
+            const int i1 = i % m1, i2 = (i / m1) % m2, j = i / (m1 * m2);
+            float rgb[3], src_rgb[3];
+            io::inverse_sample(pre, uint32_t(j), cv, rgb);
+            rgb_at((p % px) * m1 + i1, (p / px) * m2 + i2, j, src_rgb);
+            for (int c = 0; c < 3; ++c) {
+                const double a = std::clamp(double(src_rgb[c]), 0.0, peak), b = std::clamp(double(rgb[c]), 0.0, peak);
+                se += (a - b) * (a - b);
+                ++count;
+            }
+        }
+    return 10 * std::log10(peak * peak / (se / double(count)));
+}
+
+const engine::CeilingSeries& series(const engine::CeilingResult& r, engine::CeilingRepresentation rep, bool log) {
+    for (const auto& s : r.series)
+        if (s.representation == rep && s.log == log) return s;
+    FAIL("series missing");
+    return r.series.front();
+}
+
+}  // namespace
+
+TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.latents.clear();
+    p.counts = {5, 20, 60, 150};
+    p.pca = false;
+    const engine::CeilingResult r = engine::ceiling(src, p);
+    REQUIRE(r.patches == 2);
+    REQUIRE(r.overhead_bytes == 18);
+    REQUIRE(r.series.size() == 4);
+    for (bool log : {true, false})
+        for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular}) {
+            const auto& s = series(r, rep, log);
+            CHECK(s.total_coefficients == 3 * 2 * 36);
+            CHECK(s.dictionary_bytes_per_channel ==
+                  (rep == engine::CeilingRepresentation::Separable ? 2u * (4 + 4 + 9 + 9) : 2u * (4 + 4 + 81)));
+            REQUIRE(s.points.size() == 4);
+            for (size_t i = 0; i < 4; ++i) {
+                INFO((log ? "log " : "linear ") << engine::ceiling_representation_name(rep) << " n " << p.counts[i]);
+                CHECK(s.points[i].coefficients == p.counts[i]);
+                CHECK(s.points[i].bytes == 18 + 5 * p.counts[i]);
+                const double direct =
+                    direct_psnr(src, log, rep == engine::CeilingRepresentation::JointAngular, p.counts[i]);
+                CHECK(s.points[i].psnr_rgb == Approx(direct).margin(0.01));
+            }
+        }
+    // Every coefficient kept: only fp16 rounding is left.
+    p.counts = {216};
+    const engine::CeilingResult all = engine::ceiling(src, p);
+    for (const auto& s : all.series) CHECK(s.points[0].psnr_rgb > 60);
+}
+
+TEST_CASE("ceiling: the joint mode holds the separable one; more latents never lower PSNR", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.latents.clear();
+    p.counts = {10, 20, 40, 80, 120};
+    p.pca = false;
+    const engine::CeilingResult r = engine::ceiling(src, p);
+    for (bool log : {true, false}) {
+        const auto& a = series(r, engine::CeilingRepresentation::Separable, log);
+        const auto& b = series(r, engine::CeilingRepresentation::JointAngular, log);
+        for (size_t i = 0; i < p.counts.size(); ++i) {
+            INFO((log ? "log" : "linear") << " n " << p.counts[i]);
+            CHECK(b.points[i].psnr_rgb >= a.points[i].psnr_rgb - 1e-9);
+            if (i) {
+                CHECK(a.points[i].psnr_rgb >= a.points[i - 1].psnr_rgb);
+                CHECK(b.points[i].psnr_rgb >= b.points[i - 1].psnr_rgb);
+            }
+        }
+    }
+    // Latent budgets on a synthetic preset, with the PCA baseline.
+    const auto syn = io::open_source("synth:leather,size=20,sampling=small,seed=7");
+    engine::CeilingParams q;
+    q.latents = {2, 4, 8};
+    const engine::CeilingResult s = engine::ceiling(*syn, q);
+    REQUIRE(s.pca.size() == 3);
+    for (size_t i = 1; i < 3; ++i) {
+        CHECK(s.pca[i].figures.psnr_rgb >= s.pca[i - 1].figures.psnr_rgb);
+        for (const auto& ser : s.series) {
+            CHECK(ser.points[i].psnr_rgb >= ser.points[i - 1].psnr_rgb);
+            CHECK(ser.points[i].bytes <= ser.points[i].budget);
+            CHECK(ser.points[i].bytes + 5 > ser.points[i].budget);
+        }
+    }
+    for (const auto& q2 : s.pca) CHECK(q2.model.bytes <= q2.budget);
+}
+
+TEST_CASE("ceiling: bad parameters are refused naming what", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = 0;
+    CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("patch size"));
+    p.m1 = 2;
+    p.m2 = 2;
+    p.latents = {1};
+    p.pca = false;
+    // 2 x 8 x 1 = 16 bytes < 18 bytes of membership and counts.
+    CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("membership and counts"));
+}
