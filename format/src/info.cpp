@@ -9,6 +9,7 @@
 #include "btfz/layout.hpp"
 #include "btfz/reader.hpp"
 #include "json.hpp"
+#include "json_valid.hpp"
 
 namespace btfz {
 namespace {
@@ -158,11 +159,11 @@ std::string json_of(const Reader& r) {
         o += r.has_external_ensemble() ? "  \"ensemble\": {\"embedded\": false, \"hash\": \"" + hash_hex(r.external_ensemble_hash()) +
                                              "\", \"name\": " + json::str(r.external_ensemble_name()) + "},\n"
                                        : std::string("  \"ensemble\": {\"embedded\": true, \"hash\": null, \"name\": null},\n");
-        o += "  \"writer\": " + json::str(m.writer) + ", \"settings\": " + json::str(m.settings) + ",\n";
+        o += "  \"writer\": " + json::str(m.writer) + ", \"settings\": " + json::value_or_string(m.settings) + ",\n";
     } else {
         const Ensemble& e = r.ensemble().channels[0].ensemble;
         o += fmt("  \"shape\": [%u, %u, %u, %u], \"K\": %u, \"hash\": \"%s\", \"training_json\": %s,\n", e.shape.m1, e.shape.m2, e.shape.nL,
-                 e.shape.nV, e.K, hash_hex(r.ensemble_hash()).c_str(), json::str(r.ensemble().training_json).c_str());
+                 e.shape.nV, e.K, hash_hex(r.ensemble_hash()).c_str(), json::value_or_string(r.ensemble().training_json).c_str());
     }
     o += "  \"channels\": [";
     for (size_t i = 0; i < s.ch.size(); ++i) {

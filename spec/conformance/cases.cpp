@@ -147,6 +147,16 @@ EnsembleSet make_ensemble(const Base& b) {
     EnsembleSet e;
     for (const auto& ch : m.channels) e.channels.push_back(EnsembleChannel{ch.name, ch.tau, ch.epsilon, ch.ensemble});
     e.training_json = "{\"base\": \"" + b.name + "\", \"patches\": 0}";
+    // training=long: metadata of the size `btfz train` writes (about 3 KB, nested objects, escapes,
+    // non-ASCII), longer than any fixed buffer a report might use.
+    if (str_param(b, "training", "short") == "long") {
+        std::string t = "{\"base\": \"" + b.name + "\", \"patches\": 0, \"note\": \"line\\nbreak, \\\"quoted\\\", caf\\u00e9 \xC3\xA9\",\n"
+                        " \"params\": {\"tau\": 3, \"epsilon\": 1e-05, \"dicts\": 2, \"seed\": null, \"log\": true},\n \"per_round\": [";
+        for (int i = 0; i < 40; ++i)
+            t += std::string(i ? ",\n  " : "\n  ") + "{\"round\": " + std::to_string(i + 1) + ", \"iterations\": " + std::to_string(10 + i % 7) +
+                 ", \"error\": 0." + std::to_string(900 - 20 * i) + ", \"members\": [" + std::to_string(i) + ", " + std::to_string(40 - i) + "]}";
+        e.training_json = t + "\n ]\n}\n";
+    }
     return e;
 }
 
