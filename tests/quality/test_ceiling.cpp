@@ -13,6 +13,7 @@
 #include "btfz/half.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
+#include "quality_fixture.hpp"
 
 using namespace btfz;
 
@@ -297,7 +298,7 @@ TEST_CASE("ceiling: the joint mode holds the separable one; more latents never l
         }
     }
     // Latent budgets on a synthetic preset, with the PCA baseline.
-    const auto syn = io::open_source("synth:leather,size=20,sampling=small,seed=7");
+    const auto syn = io::open_source("synth:leather,size=30,sampling=small,seed=7");
     engine::CeilingParams q;
     q.latents = {2, 4, 8};
     const engine::CeilingResult s = engine::ceiling(*syn, q);
@@ -324,4 +325,30 @@ TEST_CASE("ceiling: bad parameters are refused naming what", "[ceiling]") {
     p.pca = false;
     // 2 x 8 x 1 = 16 bytes < 18 bytes of membership and counts.
     CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("membership and counts"));
+}
+
+TEST_CASE("ceiling: the PCA points are compare's baseline sweep", "[ceiling]") {
+    const TinySource src(4, 2);
+    std::vector<std::vector<float>> rgb(9, std::vector<float>(3 * 8));
+    for (uint32_t j = 0; j < 9; ++j) src.read_image(j % 3, j / 3, rgb[j].data());
+    const Material m = btfz_quality::identity_material(4, 2, 2, 2, src.lights(), src.views(), rgb);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.latents = {3, 5, 8};  // 48, 80, 128 bytes: 1, 2 and 3 components of 34 bytes
+    p.separable = p.joint = false;
+    const engine::CeilingResult r = engine::ceiling(src, p);
+    engine::CompareParams cp;
+    cp.baseline = true;
+    cp.baseline_sweep = {48, 80, 128};
+    const engine::CompareResult c = engine::compare(src, m, cp);
+    REQUIRE(r.pca.size() == 3);
+    REQUIRE(c.sweep.size() == 3);
+    CHECK(r.peak == c.peak);
+    for (size_t i = 0; i < 3; ++i) {
+        CHECK(r.pca[i].budget == c.sweep[i].budget);
+        CHECK(r.pca[i].figures.psnr_rgb == c.sweep[i].figures.psnr_rgb);
+        CHECK(r.pca[i].model.bytes == c.sweep[i].model.bytes);
+        CHECK(r.pca[i].model.ranks == c.sweep[i].model.ranks);
+    }
+    CHECK(r.pca[0].model.bytes == 34);
 }
