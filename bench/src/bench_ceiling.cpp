@@ -3,12 +3,14 @@
 // angular mode), coefficients kept globally, in btfz's log working space and in the linear one,
 // beside the PCA baseline of `btfz compare --baseline pca` at the same bytes.
 #include <cstdio>
+#include <filesystem>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "btfz/engine/ceiling.hpp"
 #include "btfz/engine/native.hpp"
+#include "btfz/format.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/json_text.hpp"
 #include "btfz/pipeline/params.hpp"
@@ -75,7 +77,9 @@ int bench_ceiling(const Argv& argv) {
     const bool json = a.has("json");
     p.log = [](const std::string& s) { std::fprintf(stderr, "ceiling: %s\n", s.c_str()); };
 
-    const auto src = io::open_source(a.positional()[0]);
+    const std::string spec = a.positional()[0];
+    if (spec.rfind("synth:", 0) != 0 && !std::filesystem::exists(spec)) throw IoError(spec + ": no such file or folder");
+    const auto src = io::open_source(spec);
     engine::CeilingResult r;
     try {
         r = engine::ceiling(*src, p);
