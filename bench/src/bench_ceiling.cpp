@@ -22,10 +22,11 @@ namespace btfz::cmd {
 namespace {
 
 const char* kHelp =
-    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--unweighted] [--no-pca] [--json]\n"
+    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--weighting coefficient|channel|none] [--no-pca] [--json]\n"
     "The fitted single-dictionary bound (issue 13): per channel the material's own HOSVD (K = 1, an\n"
     "orthonormal basis per mode fitted to all its patches), coefficients kept globally by the largest\n"
-    "sqrt(w_c) |s| over all patches and channels (w_c: the channel's mean linear-RGB sensitivity),\n"
+    "sqrt(w) |s| over all patches and channels (w: the channel's mean linear-RGB sensitivity, or each\n"
+    "coefficient's linearised linear-RGB energy with --weighting coefficient),\n"
     "values rounded to fp16, decoded and measured in linear RGB exactly as `btfz compare` measures\n"
     "(peak = 99.9th percentile of the source, both clipped to [0, peak]). Budgets of 2 x texels x L\n"
     "bytes; the spec's storage formula with K = 1 (section 6.7): 3 bytes per patch and channel\n"
@@ -35,15 +36,17 @@ const char* kHelp =
     "  PCA              compare's baseline at the same bytes (best transform x allocation)\n"
     "  --latents L,..   fp16 latents per texel (default 8,16,32,64)\n"
     "  --patch AxB      patch size (default 10x10)\n"
-    "  --unweighted     rank coefficients by |s| in the normalised space (w_c = 1)\n"
+    "  --weighting W    channel (default): w = the channel's mean |d rgb / d c|^2; coefficient: w = the\n"
+    "                   sum over the patch's samples of |d rgb / d c|^2 times the basis function squared;\n"
+    "                   none: w = 1 (|s| in the normalised working space)\n"
     "  --no-pca         skip the PCA baseline\n"
     "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n";
 
 }  // namespace
 
 int bench_ceiling(const Argv& argv) {
-    cli::Args a(argv, {"json", "help", "unweighted", "no-pca"});
-    a.allow_only({"json", "help", "unweighted", "no-pca", "latents", "patch", "cache-mb"});
+    cli::Args a(argv, {"json", "help", "no-pca"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "latents", "patch", "cache-mb"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -69,7 +72,11 @@ int bench_ceiling(const Argv& argv) {
         p.m1 = uint32_t(m1);
         p.m2 = uint32_t(m2);
     }
-    p.weighted = !a.has("unweighted");
+    const std::string wt = a.get("weighting", "channel");
+    if (wt == "coefficient") p.weighting = engine::CeilingWeighting::Coefficient;
+    else if (wt == "channel") p.weighting = engine::CeilingWeighting::Channel;
+    else if (wt == "none") p.weighting = engine::CeilingWeighting::None;
+    else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
     p.pca = !a.has("no-pca");
     const long long cache_mb = a.get_int("cache-mb", 1024);
     if (cache_mb < 0) throw cli::UsageError("--cache-mb must be >= 0");
@@ -99,7 +106,7 @@ int bench_ceiling(const Argv& argv) {
                         ", \"m1\": " + std::to_string(r.m1) + ", \"m2\": " + std::to_string(r.m2) +
                         ", \"patches\": " + std::to_string(r.patches) + ", \"peak\": " + json::num(r.peak) +
                         ", \"overhead_bytes\": " + std::to_string(r.overhead_bytes) +
-                        ", \"weighted\": " + (p.weighted ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
+                        ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) + ", \"seconds\": " + json::num(r.seconds) +
                         ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";
         for (size_t i = 0; i < r.pca.size(); ++i) {
             const auto& q = r.pca[i];
@@ -141,7 +148,9 @@ int bench_ceiling(const Argv& argv) {
                 r.source.c_str(), r.width, r.height, r.nL, r.nV, r.m1, r.m2, r.patches, r.peak, machine.c_str());
     std::printf("K = 1 fitted HOSVD, global allocation (%s), bytes = %llu (membership + counts) + 5 per coefficient,"
                 " dictionaries not counted\n",
-                p.weighted ? "weighted by linear-RGB sensitivity" : "unweighted, normalised space",
+                p.weighting == engine::CeilingWeighting::Coefficient ? "weighted by each coefficient's linear-RGB energy"
+                : p.weighting == engine::CeilingWeighting::Channel ? "weighted by the channel's linear-RGB sensitivity"
+                                                                    : "unweighted, normalised space",
                 (unsigned long long)r.overhead_bytes);
     std::printf("%8s %10s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "coeffs", "PCA", "A-log", "A-lin",
                 "B-log", "B-lin");

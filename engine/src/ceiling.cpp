@@ -109,16 +109,20 @@ Basis fit(const float* X, const Dims& dm) {
     return b;
 }
 
-void transform(const float* X, float* S, std::vector<float>& tmp, const Dims& dm, const Basis& b, bool inverse) {
+void transform_with(const float* X, float* S, std::vector<float>& tmp, const Dims& dm,
+                    const std::vector<std::vector<float>>& M) {
     const uint64_t n = dm.size();
     tmp.resize(n);
     const int modes = dm.modes - 1;
     std::vector<float> cur(X, X + n);
     for (int k = 0; k < modes; ++k) {
-        mode_product(cur.data(), tmp.data(), dm, k, inverse ? b.U[k].data() : b.Ut[k].data());
+        mode_product(cur.data(), tmp.data(), dm, k, M[k].data());
         cur.swap(tmp);
     }
     std::copy(cur.begin(), cur.end(), S);
+}
+void transform(const float* X, float* S, std::vector<float>& tmp, const Dims& dm, const Basis& b, bool inverse) {
+    transform_with(X, S, tmp, dm, inverse ? b.U : b.Ut);
 }
 
 // Inverse of the joint transform from a sparse core: the (l, v) mode first, one column of UA per
@@ -144,6 +148,10 @@ void joint_decode(const std::vector<std::pair<uint64_t, float>>& kept, float* R,
 }
 
 }  // namespace
+
+const char* ceiling_weighting_name(CeilingWeighting w) {
+    return w == CeilingWeighting::None ? "none" : w == CeilingWeighting::Channel ? "channel" : "coefficient";
+}
 
 const char* ceiling_representation_name(CeilingRepresentation r) {
     return r == CeilingRepresentation::Separable ? "separable" : "joint";
@@ -256,23 +264,36 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                                              std::to_string(i / D) + ", channel " + std::to_string(c) +
                                              "): negative or zero reflectance?");
         // w_c: mean over the samples of sum_i (d rgb_i / d c)^2, outputs at or above the peak skipped.
-        std::array<double, 3> w{1, 1, 1};
-        if (p.weighted) {
-            w = {0, 0, 0};
+        // J2[c] (per coefficient weighting): the same sum per sample, in the patches' layout (0 for
+        // texels outside the image, which edge patches repeat).
+        std::array<double, 3> w{0, 0, 0};
+        std::array<std::vector<float>, 3> J2;
+        if (p.weighting == CeilingWeighting::Coefficient)
+            for (auto& x : J2) x.assign(P * D, 0.f);
+        {
             std::vector<float> im(3 * T);
             for (uint32_t j = 0; j < A; ++j) {
                 img.image(j, im.data());
                 const double sd = pre.normalize ? pre.stddev[j] : 1.0;
-                for (uint64_t t = 0; t < T; ++t)
+                for (uint64_t t = 0; t < T; ++t) {
+                    double js[3] = {0, 0, 0};
                     for (int i = 0; i < 3; ++i) {
                         const double v = im[i * T + t];
                         if (!(v < r.peak)) continue;
                         const double g = sd * (is_log ? std::max(v, 0.0) + pre.log_epsilon : 1.0);
                         for (int k = 0; k < 3; ++k) {
                             const double J = g * (pre.yuv ? kYuvToRgb[i][k] : double(i == k));
-                            w[k] += J * J;
+                            js[k] += J * J;
                         }
                     }
+                    for (int k = 0; k < 3; ++k) w[k] += js[k];
+                    if (p.weighting == CeilingWeighting::Coefficient) {
+                        const uint32_t x = uint32_t(t % W), y = uint32_t(t / W);
+                        const uint64_t idx = (x / p.m1 + uint64_t(px_count) * (y / p.m2)) * D + (x % p.m1) +
+                                             uint64_t(p.m1) * ((y % p.m2) + uint64_t(p.m2) * j);
+                        for (int k = 0; k < 3; ++k) J2[k][idx] = float(js[k]);
+                    }
+                }
             }
             for (double& x : w) x /= double(T) * A;
         }
@@ -287,6 +308,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
             s.representation = R;
             s.log = is_log;
             s.weights = w;
+            s.weighting = p.weighting;
             s.total_coefficients = 3 * P * D;
             Dims dm;
             if (rep == 0) {
@@ -308,12 +330,26 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 S[c].resize(P * D);
                 transform(X[c].data(), S[c].data(), tmp, dm, basis[c], false);
             }
-            std::vector<float>().swap(tmp);
             std::vector<float> keys(3 * P * D);
-            for (int c = 0; c < 3; ++c) {
-                const float sw = float(std::sqrt(w[c]));
-                for (uint64_t i = 0; i < P * D; ++i) keys[c * P * D + i] = sw * std::fabs(S[c][i]);
+            if (p.weighting == CeilingWeighting::Coefficient) {
+                // Per coefficient: sum over the samples of J2 (x) b_o(x)^2, b_o = the product of the
+                // modes' columns, i.e. J2 transformed by the elementwise squares of U^T.
+                std::vector<float> wc(P * D);
+                for (int c = 0; c < 3; ++c) {
+                    std::vector<std::vector<float>> sq = basis[c].Ut;
+                    for (auto& m : sq)
+                        for (float& x : m) x *= x;
+                    transform_with(J2[c].data(), wc.data(), tmp, dm, sq);
+                    for (uint64_t i = 0; i < P * D; ++i)
+                        keys[c * P * D + i] = std::sqrt(std::max(wc[i], 0.f)) * std::fabs(S[c][i]);
+                }
+            } else {
+                for (int c = 0; c < 3; ++c) {
+                    const float sw = float(std::sqrt(p.weighting == CeilingWeighting::Channel ? w[c] : 1.0));
+                    for (uint64_t i = 0; i < P * D; ++i) keys[c * P * D + i] = sw * std::fabs(S[c][i]);
+                }
             }
+            std::vector<float>().swap(tmp);
             s.fit_seconds = now() - t0;
             log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + ": fitted in " +
                 std::to_string(s.fit_seconds) + " s");

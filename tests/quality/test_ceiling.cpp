@@ -103,7 +103,8 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 
 // The direct computation: PSNR of the ceiling with n coefficients, for the separable (joint = false)
 // or joint representation, working space log or linear.
-double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n) {
+double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
+                   engine::CeilingWeighting wt = engine::CeilingWeighting::Channel) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
     const int px = W / m1, P = px * (H / m2), D = m1 * m2 * A;
     io::PreprocessOptions opt;
@@ -153,15 +154,20 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
     const double peak = sorted[size_t(std::ceil(0.999 * sorted.size() - 1e-9)) - 1];
     const double M[3][3] = {{1., 0., 1.13983}, {1., -0.39465, -0.58060}, {1., 2.03211, 0.}};
     std::array<double, 3> w{0, 0, 0};
+    std::vector<double> J2(3 * P * D, 0.0);  // per sample, the patches' layout
     for (int j = 0; j < A; ++j)
         for (int y = 0; y < H; ++y)
             for (int x = 0; x < W; ++x) {
                 float rgb[3];
                 rgb_at(x, y, j, rgb);
-                for (int i = 0; i < 3; ++i) {
-                    if (!(rgb[i] < peak)) continue;
-                    const double g = pre.stddev[j] * (log_space ? double(rgb[i]) + 1e-5 : 1.0);
-                    for (int k = 0; k < 3; ++k) w[k] += g * M[i][k] * g * M[i][k];
+                const int p = x / m1 + px * (y / m2), i = x % m1 + m1 * (y % m2 + m2 * j);
+                for (int i_out = 0; i_out < 3; ++i_out) {
+                    if (!(rgb[i_out] < peak)) continue;
+                    const double g = pre.stddev[j] * (log_space ? double(rgb[i_out]) + 1e-5 : 1.0);
+                    for (int k = 0; k < 3; ++k) {
+                        w[k] += g * M[i_out][k] * g * M[i_out][k];
+                        J2[(k * P + p) * D + i] += g * M[i_out][k] * g * M[i_out][k];
+                    }
                 }
             }
     for (double& x : w) x /= double(W) * H * A;
@@ -198,7 +204,25 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
     // Global top n by sqrt(w_c) |s|, ties to the lowest index.
     std::vector<int> idx(3 * P * D);
     std::iota(idx.begin(), idx.end(), 0);
-    auto key = [&](int i) { return std::sqrt(w[i / (P * D)]) * std::fabs(S[i]); };
+    std::vector<double> keys(3 * P * D);
+    for (int c = 0; c < 3; ++c)
+        for (int p = 0; p < P; ++p)
+            for (int o = 0; o < D; ++o) {
+                const int q = (c * P + p) * D + o;
+                double wo = wt == engine::CeilingWeighting::Channel ? w[c] : 1.0;
+                if (wt == engine::CeilingWeighting::Coefficient) {  // sum_x J2(x) b_o(x)^2
+                    wo = 0;
+                    const auto ko = split(o);
+                    for (int i = 0; i < D; ++i) {
+                        const auto ki = split(i);
+                        double b = 1;
+                        for (size_t d = 0; d < dims.size(); ++d) b *= U[c][d][ki[d] + dims[d] * ko[d]];
+                        wo += J2[(c * P + p) * D + i] * b * b;
+                    }
+                }
+                keys[q] = std::sqrt(wo) * std::fabs(S[q]);
+            }
+    auto key = [&](int i) { return keys[i]; };
     std::stable_sort(idx.begin(), idx.end(), [&](int a, int b) { return key(a) > key(b); });
     std::vector<double> core(3 * P * D, 0.0);
     for (uint64_t k = 0; k < std::min<uint64_t>(n, idx.size()); ++k)
@@ -271,6 +295,23 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
                 CHECK(s.points[i].psnr_rgb == Approx(direct).margin(0.01));
             }
         }
+    // The other two rankings.
+    for (auto wt : {engine::CeilingWeighting::None, engine::CeilingWeighting::Coefficient}) {
+        p.weighting = wt;
+        const engine::CeilingResult rw = engine::ceiling(src, p);
+        for (const auto& s : rw.series)
+            for (size_t i = 0; i < 4; ++i) {
+                INFO(engine::ceiling_weighting_name(wt) << (s.log ? " log " : " linear ")
+                                                        << engine::ceiling_representation_name(s.representation)
+                                                        << " n " << p.counts[i]);
+                CHECK(s.weighting == wt);
+                CHECK(s.points[i].psnr_rgb ==
+                      Approx(direct_psnr(src, s.log, s.representation == engine::CeilingRepresentation::JointAngular,
+                                         p.counts[i], wt))
+                          .margin(0.01));
+            }
+    }
+    p.weighting = engine::CeilingWeighting::Channel;
     // Every coefficient kept: only fp16 rounding is left.
     p.counts = {216};
     const engine::CeilingResult all = engine::ceiling(src, p);

@@ -11,13 +11,12 @@
 //   Joint angular:   U1, U2 as above, UA (A x A, A = nL nV) the eigenvectors of the Gram of the
 //                    3-mode unfolding over the (l, v) pairs j = l + nL v;
 //                    s_p = X_p x1 U1^T x2 U2^T x3 UA^T.
-// Global allocation: every coefficient of every patch and channel is ranked by sqrt(w_c) |s|, w_c the
-// channel's linear-RGB weight (below), and the n largest are kept, ties broken by the lowest
+// Global allocation: every coefficient of every patch and channel is ranked by sqrt(w) |s|, w its
+// linear-RGB weight (CeilingWeighting), and the n largest are kept, ties broken by the lowest
 // (channel, patch, index); values are rounded to fp16; the rest are zero. Decoding is the exact
 // inverse (the bases are orthonormal), then io::inverse_sample to linear RGB.
 //   w_c = mean over every sample (texel, pair) of sum_i (d rgb_i / d c)^2 over the RGB outputs i
 //         whose source value is below the peak (the same rule as PcaChannelBasis::rgb_weight).
-//         With weighted = false, w_c = 1 (unweighted in the normalised space).
 // Bytes (spec section 6.7, K = 1, dictionaries not counted): per channel P membership + 2 P count
 // bytes, and 5 bytes (3 location + 2 fp16 value) per coefficient: a budget of B bytes keeps
 // n = floor((B - 9 P) / 5) coefficients (capped at all of them). The dictionaries are reported
@@ -41,13 +40,25 @@ namespace btfz::engine {
 enum class CeilingRepresentation : uint8_t { Separable = 0, JointAngular = 1 };
 const char* ceiling_representation_name(CeilingRepresentation r);  // "separable", "joint"
 
+// How coefficients are ranked for the global allocation (the key is sqrt(weight) |s|).
+enum class CeilingWeighting : uint8_t {
+    None = 0,         // |s| in the normalised working space
+    Channel = 1,      // w_c, the channel's mean linear-RGB sensitivity (below)
+    Coefficient = 2,  // the linearised linear-RGB energy of the coefficient's own basis function:
+                      // sum over its patch's samples x of J2_c(x) b_o(x)^2, J2_c(x) the sample's
+                      // sum_i (d rgb_i / d c)^2 (outputs at or above the peak and texels outside the
+                      // image: 0); b_o(x)^2 factors over the modes, so this is J2 transformed by the
+                      // elementwise squares of the U^T
+};
+const char* ceiling_weighting_name(CeilingWeighting w);  // "none", "channel", "coefficient"
+
 struct CeilingParams {
     uint32_t m1 = 10, m2 = 10;
     std::vector<uint32_t> latents{8, 16, 32, 64};  // budgets: 2 x texels x L bytes each
     std::vector<uint64_t> counts;  // more points at exactly these coefficient counts (no budget; for tests)
     bool log_space = true, linear_space = true;
     bool separable = true, joint = true;
-    bool weighted = true;
+    CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
     PcaParams pca_params;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;
@@ -67,7 +78,8 @@ struct CeilingPoint {
 struct CeilingSeries {
     CeilingRepresentation representation = CeilingRepresentation::Separable;
     bool log = true;                     // working space: log (btfz's) or linear
-    std::array<double, 3> weights{};     // w_c per channel
+    CeilingWeighting weighting = CeilingWeighting::Coefficient;
+    std::array<double, 3> weights{};     // w_c per channel (computed whatever the weighting)
     uint64_t dictionary_bytes_per_channel = 0;
     uint64_t total_coefficients = 0;     // 3 P m1 m2 nL nV
     double fit_seconds = 0, seconds = 0;
