@@ -1,5 +1,6 @@
-// btfz render: decode a .btfz image on the device (sampled or arbitrary directions, Eq. 1) to EXR,
-// optionally beside its source with an error map and SNR.
+// btfz render: decode a .btfz image on the device (sampled or arbitrary directions, Eq. 1, or a lit
+// shape) to EXR or PNG, optionally beside its source, rendered by the same renderer (the source
+// evaluated with the same interpolation), with an error map and SNR/PSNR.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -25,9 +26,12 @@ const char* kHelp =
     "  --light-dir/--view-dir  any directions, theta,phi in degrees (Eq. 1 angular interpolation)\n"
     "  --out X.png (or --png) a tone-mapped 8-bit sRGB PNG: linear RGB times the exposure, clipped\n"
     "                        to 1; default exposure maps the 99.5th percentile to 1. Else a float EXR.\n"
-    "  --compare SRC         also read the source at the same sampled pair: prints SNR, PSNR (peak =\n"
-    "                        the source image's largest value) and RMSE; checked before anything is\n"
-    "                        written. --error-map writes |decoded - source| (EXR, or a PNG heatmap)\n"
+    "  --compare SRC         also render the source the same way (at the sampled pair, or at any\n"
+    "                        directions and on a shape with the same interpolation, spec 8.3, on the\n"
+    "                        source's own direction tables; at most 1 GiB of its images held): prints\n"
+    "                        SNR, PSNR (peak = the source's largest value) and RMSE over the pixels\n"
+    "                        that show the surface; checked before anything is written. --error-map\n"
+    "                        writes |decoded - source| (EXR, or a PNG heatmap)\n"
     "  --side-by-side        --out PNG = original | decoded | error heatmap (black, red, yellow, white\n"
     "                        at the printed error scale) with its colour bar\n"
     "  --shape plane|sphere|cylinder [--size 256x256]  an orthographic camera along -view-dir at a\n"
@@ -75,12 +79,10 @@ int render(const Argv& argv) {
     const bool sampled = a.has("light") || a.has("view");
     if (sampled == (a.has("light-dir") || a.has("view-dir")))
         throw cli::UsageError("give either --light and --view, or --light-dir and --view-dir");
-    if (a.has("compare") && !sampled) throw cli::UsageError("--compare needs sampled --light and --view");
     const std::string shape = a.get("shape");
     if (a.has("shape") && shape != "plane" && shape != "sphere" && shape != "cylinder")
         throw cli::UsageError("--shape '" + shape + "': plane, sphere or cylinder");
-    if (a.has("shape") && (sampled || a.has("compare")))
-        throw cli::UsageError("--shape takes --light-dir and --view-dir (world frame, z up) and no --compare");
+    if (a.has("shape") && sampled) throw cli::UsageError("--shape takes --light-dir and --view-dir (world frame, z up)");
     if (a.has("size") && !a.has("shape")) throw cli::UsageError("--size goes with --shape");
     uint32_t out_w = 256, out_h = 256;
     if (a.has("size")) {
@@ -121,8 +123,9 @@ int render(const Argv& argv) {
     const bool shaped = a.has("shape");
     const uint32_t img_w = shaped ? out_w : m.width, img_h = shaped ? out_h : m.height;
     const uint64_t texels = uint64_t(img_w) * img_h;
-    std::vector<float> ref;  // planar R, G, B of the source at the same pair
+    std::vector<float> ref;  // planar R, G, B of the source, rendered as the material is
     std::string ref_name;
+    uint64_t ref_pairs = 0;
     if (a.has("compare")) {
         if (const std::string why = cli::unreadable_source(compare); !why.empty()) throw IoError(why);
         auto src = io::open_source(compare);
@@ -132,17 +135,21 @@ int render(const Argv& argv) {
                                   std::to_string(src->lights().size()) + " x " + std::to_string(src->views().size()) +
                                   " directions; " + file + " has " + std::to_string(m.width) + "x" + std::to_string(m.height) +
                                   ", " + std::to_string(m.lights.size()) + " x " + std::to_string(m.views.size()));
-        ref.resize(texels * 3);
-        src->read_image(rp.light, rp.view, ref.data());
+        // The same renderer on the source: the sampled image, or each pixel's directions
+        // interpolated over the source's own tables (too many images to hold: refused here).
+        pipeline::RenderResult sr = pipeline::render_source(*src, m.pre, rp);
+        ref = std::move(sr.rgb);
+        ref_pairs = sr.source_pairs;
         ref_name = src->describe();
     }
     io::ExrImage img;
     img.width = img_w;
     img.height = img_h;
     img.channels = {"R", "G", "B"};
-    img.data = pipeline::render(m, rp).rgb;
+    pipeline::RenderResult rr = pipeline::render(m, rp);
+    img.data = std::move(rr.rgb);
     float err_scale = 0;
-    const pipeline::ImageFigures fig = ref.empty() ? pipeline::ImageFigures{} : pipeline::image_figures(img.data, ref);
+    const pipeline::ImageFigures fig = ref.empty() ? pipeline::ImageFigures{} : pipeline::image_figures(img.data, ref, &rr.covered);
     const double snr = fig.snr_db, psnr = fig.psnr_db, rmse = fig.rmse;
     // The original sets the exposure of every panel so they compare like for like.
     const float exposure = a.has("exposure") ? float(exposure_opt)
@@ -150,10 +157,10 @@ int render(const Argv& argv) {
     if (side) {
         // original | decoded | |decoded - original| heatmap with its colour bar; each panel scaled up
         // to at least 256 pixels high so small materials can be seen.
-        const uint32_t k = std::max<uint32_t>(1, std::min<uint32_t>(16, (256 + m.height - 1) / m.height));
-        const Picture orig = upscale(tone_map(ref.data(), m.width, m.height, exposure), k);
-        const Picture dec = upscale(tone_map(img.data.data(), m.width, m.height, exposure), k);
-        const Picture heat = upscale(error_heatmap(img.data.data(), ref.data(), m.width, m.height, err_scale), k);
+        const uint32_t k = std::max<uint32_t>(1, std::min<uint32_t>(16, (256 + img_h - 1) / img_h));
+        const Picture orig = upscale(tone_map(ref.data(), img_w, img_h, exposure), k);
+        const Picture dec = upscale(tone_map(img.data.data(), img_w, img_h, exposure), k);
+        const Picture heat = upscale(error_heatmap(img.data.data(), ref.data(), img_w, img_h, err_scale), k);
         const uint32_t gap = 4, bar_w = std::max<uint32_t>(8, orig.width / 16);
         Picture sheet(3 * orig.width + bar_w + 3 * gap, orig.height, 64);
         sheet.paste(orig, 0, 0);
@@ -171,7 +178,7 @@ int render(const Argv& argv) {
         for (uint64_t i = 0; i < texels * 3; ++i) e.data[i] = std::fabs(img.data[i] - ref[i]);
         if (is_png_path(error_map)) {
             float s = err_scale;
-            write_png(error_map, error_heatmap(img.data.data(), ref.data(), m.width, m.height, s));
+            write_png(error_map, error_heatmap(img.data.data(), ref.data(), img_w, img_h, s));
             err_scale = s;
         } else {
             io::write_exr(error_map, e);
@@ -186,14 +193,18 @@ int render(const Argv& argv) {
         if (shaped) std::printf(", \"shape\": \"%s\"", shape.c_str());
         if (sampled) std::printf(", \"light\": %u, \"view\": %u", rp.light, rp.view);
         if (png) std::printf(", \"exposure\": %.6g", exposure);
-        if (!ref.empty()) std::printf(", \"snr_db\": %.4f, \"psnr_db\": %.4f, \"rmse\": %.6g", snr, psnr, rmse);
+        if (!ref.empty())
+            std::printf(", \"snr_db\": %.4f, \"psnr_db\": %.4f, \"rmse\": %.6g, \"source_pairs\": %llu", snr, psnr, rmse,
+                        (unsigned long long)ref_pairs);
         if (err_scale > 0) std::printf(", \"error_scale\": %.6g", err_scale);
         std::printf("}\n");
     } else if (!quiet) {
         std::printf("%s: %u x %u, %s%s\n", out.c_str(), img_w, img_h, pair.c_str(),
                     side ? " (original | decoded | error)" : "");
         if (!ref.empty())
-            std::printf("compared with %s: SNR %.2f dB, PSNR %.2f dB, RMSE %.4g (linear RGB)\n", ref_name.c_str(), snr, psnr, rmse);
+            std::printf("compared with %s (rendered the same way, %llu of its light/view images): SNR %.2f dB, PSNR %.2f dB, "
+                        "RMSE %.4g (linear RGB)\n",
+                        ref_name.c_str(), (unsigned long long)ref_pairs, snr, psnr, rmse);
         if (err_scale > 0)
             std::printf("error heatmap: black 0, red, yellow, white at |R|+|G|+|B| error %.4g or more (the colour bar)\n", err_scale);
     }

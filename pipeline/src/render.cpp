@@ -3,12 +3,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <limits>
 #include <memory>
 
 #include "btfz/engine/backend.hpp"
 #include "btfz/engine/context.hpp"
 #include "btfz/engine/decoder.hpp"
 #include "btfz/evaluate.hpp"
+#include "btfz/interp.hpp"
+#include "btfz/io/source.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 
 namespace btfz::pipeline {
@@ -78,6 +82,46 @@ Direction local(Vec3 w, Vec3 t, Vec3 b, Vec3 n) {
     if (phi < 0) phi += 2 * M_PI;
     return Direction{float(std::acos(z)), float(phi)};
 }
+
+// One pixel that sees the lit surface: its texel of a tex_w x tex_h texture and the light and view
+// in the surface's local frame.
+struct PixelQuery {
+    uint32_t x, y;
+    Direction light, view;
+    uint64_t pixel;
+};
+std::vector<PixelQuery> shape_queries(const RenderParams& p, uint32_t tex_w, uint32_t tex_h) {
+    const uint32_t img_w = p.width, img_h = p.height;
+    const Vec3 L = world(p.light_dir), V = world(p.view_dir);
+    const Vec3 up = std::fabs(V.z) > 0.999 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
+    const Vec3 right = normalized(cross(up, V)), cam_up = cross(V, right);
+    const double half = 1.5, aspect = double(img_w) / img_h;  // the unit shapes fit in [-1.5, 1.5]
+    std::vector<PixelQuery> q;
+    for (uint32_t py = 0; py < img_h; ++py)
+        for (uint32_t px = 0; px < img_w; ++px) {
+            const double sx = ((px + 0.5) / img_w * 2 - 1) * half * std::max(1.0, aspect);
+            const double sy = (1 - (py + 0.5) / img_h * 2) * half * std::max(1.0, 1 / aspect);
+            const Vec3 o = (sx * right) + (sy * cam_up) + (10.0 * V);
+            double u, v;
+            Vec3 t, b, n;
+            if (!hit(p.shape, o, -1.0 * V, u, v, t, b, n) || dot(L, n) <= 0 || dot(V, n) <= 0) continue;
+            PixelQuery e;
+            e.x = std::min(tex_w - 1, uint32_t(std::max(0.0, u * tex_w)));
+            e.y = std::min(tex_h - 1, uint32_t(std::max(0.0, v * tex_h)));
+            e.light = local(L, t, b, n);
+            e.view = local(V, t, b, n);
+            e.pixel = uint64_t(py) * img_w + px;
+            q.push_back(e);
+        }
+    return q;
+}
+
+std::string mib(uint64_t bytes) {
+    if (bytes < (1 << 20)) return std::to_string(bytes) + " bytes";
+    char b[32];
+    std::snprintf(b, sizeof b, "%.1f MiB", double(bytes) / (1 << 20));
+    return b;
+}
 }  // namespace
 
 void RenderParams::validate() const {
@@ -123,30 +167,21 @@ RenderResult render(const Material& m, const RenderParams& p) {
     // The CPU evaluator with cpu or where the backend is the native one (no Vulkan GPU).
     std::unique_ptr<engine::Backend> dev;
     if (!p.cpu) dev = std::make_unique<engine::Backend>(p.device);
+    res.covered.assign(texels, shaped ? 0 : 1);
     if (shaped) {
         // One query per pixel that sees the lit surface; the rest stay black.
-        const Vec3 L = world(base.light_dir), V = world(base.view_dir);
-        const Vec3 up = std::fabs(V.z) > 0.999 ? Vec3{0, 1, 0} : Vec3{0, 0, 1};
-        const Vec3 right = normalized(cross(up, V)), cam_up = cross(V, right);
-        const double half = 1.5, aspect = double(img_w) / img_h;  // the unit shapes fit in [-1.5, 1.5]
         std::vector<engine::TexelQuery> q;
         std::vector<uint64_t> pixel;
-        for (uint32_t py = 0; py < img_h; ++py)
-            for (uint32_t px = 0; px < img_w; ++px) {
-                const double sx = ((px + 0.5) / img_w * 2 - 1) * half * std::max(1.0, aspect);
-                const double sy = (1 - (py + 0.5) / img_h * 2) * half * std::max(1.0, 1 / aspect);
-                const Vec3 o = (sx * right) + (sy * cam_up) + (10.0 * V);
-                double u, v;
-                Vec3 t, b, n;
-                if (!hit(p.shape, o, -1.0 * V, u, v, t, b, n) || dot(L, n) <= 0 || dot(V, n) <= 0) continue;
-                engine::TexelQuery e;
-                e.x = std::min(m.width - 1, uint32_t(std::max(0.0, u * m.width)));
-                e.y = std::min(m.height - 1, uint32_t(std::max(0.0, v * m.height)));
-                e.light_dir = local(L, t, b, n);
-                e.view_dir = local(V, t, b, n);
-                q.push_back(e);
-                pixel.push_back(uint64_t(py) * img_w + px);
-            }
+        for (const PixelQuery& s : shape_queries(p, m.width, m.height)) {
+            engine::TexelQuery e;
+            e.x = s.x;
+            e.y = s.y;
+            e.light_dir = s.light;
+            e.view_dir = s.view;
+            q.push_back(e);
+            pixel.push_back(s.pixel);
+            res.covered[s.pixel] = 1;
+        }
         if (!dev || dev->is_native()) {
             for (size_t i = 0; i < q.size(); ++i) ev.rgb_at(q[i].x, q[i].y, q[i].light_dir, q[i].view_dir, &rgb[3 * pixel[i]]);
         } else {
@@ -189,17 +224,132 @@ RenderResult render(const Material& m, const RenderParams& p) {
     return res;
 }
 
-ImageFigures image_figures(const std::vector<float>& decoded, const std::vector<float>& reference) {
+SourceEvaluator::SourceEvaluator(const io::Source& src, const Preprocess& pre, uint64_t max_cache_bytes)
+    : src_(src), log_(pre.log), eps_(pre.log_epsilon), max_bytes_(max_cache_bytes), w_(src.width()), h_(src.height()),
+      nL_(uint32_t(src.lights().size())), lvec_(direction_vectors(src.lights())), vvec_(direction_vectors(src.views())) {
+    if (!src.has_rgb()) throw InputError(src.describe() + ": no RGB to render (channels U and V only)");
+    if (lvec_.empty() || vvec_.empty()) throw InputError(src.describe() + ": no light or view directions");
+}
+
+const float* SourceEvaluator::image(uint32_t l, uint32_t v) {
+    const uint64_t key = l + uint64_t(nL_) * v;
+    auto it = cache_.find(key);
+    if (it != cache_.end()) return it->second.data();
+    if ((cache_.size() + 1) * image_bytes() > max_bytes_)
+        throw InputError(src_.describe() + ": evaluating the source needs more than " + std::to_string(cache_.size()) + " light/view images of " +
+                         std::to_string(w_) + "x" + std::to_string(h_) + " texels (" + mib(image_bytes()) + " each) in memory, above the limit of " +
+                         mib(max_bytes_));
+    std::vector<float> img(size_t(3) * w_ * h_);
+    src_.read_image(l, v, img.data());
+    return cache_.emplace(key, std::move(img)).first->second.data();
+}
+
+void SourceEvaluator::rgb(uint32_t x, uint32_t y, uint32_t l, uint32_t v, float out[3]) {
+    if (x >= w_ || y >= h_) throw std::out_of_range("btfz: texel index");
+    if (l >= nL_ || v >= vvec_.size()) throw std::out_of_range("btfz: light or view index");
+    const float* img = image(l, v);
+    for (int c = 0; c < 3; ++c) out[c] = img[(uint64_t(c) * h_ + y) * w_ + x];
+}
+
+std::vector<std::pair<uint32_t, uint32_t>> SourceEvaluator::pairs_at(Direction light, Direction view) const {
+    const AngularPair pl = nearest_two(lvec_, light), pv = nearest_two(vvec_, view);
+    std::vector<std::pair<uint32_t, uint32_t>> out;
+    for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+            const std::pair<uint32_t, uint32_t> lv{pl.index[a], pv.index[b]};
+            if (pl.weight[a] * pv.weight[b] != 0.f && std::find(out.begin(), out.end(), lv) == out.end()) out.push_back(lv);
+        }
+    return out;
+}
+
+void SourceEvaluator::rgb_at(uint32_t x, uint32_t y, Direction light, Direction view, float out[3]) {
+    if (x >= w_ || y >= h_) throw std::out_of_range("btfz: texel index");
+    const AngularPair pl = nearest_two(lvec_, light), pv = nearest_two(vvec_, view);
+    float c[3] = {0, 0, 0};
+    const uint64_t plane = uint64_t(w_) * h_, at = uint64_t(y) * w_ + x;
+    for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2; ++b) {
+            const float w = pl.weight[a] * pv.weight[b];
+            if (w == 0.f) continue;
+            const float* img = image(pl.index[a], pv.index[b]);
+            for (int k = 0; k < 3; ++k) {
+                const float t = img[k * plane + at];
+                // log(rgb + epsilon), as the compressor's pre-processing; a value at or below
+                // -epsilon (none in a reflectance) is held at the smallest float instead of NaN.
+                c[k] += w * (log_ ? std::log(std::max(t + eps_, std::numeric_limits<float>::min())) : t);
+            }
+        }
+    for (int k = 0; k < 3; ++k) out[k] = log_ ? std::exp(c[k]) - eps_ : c[k];
+}
+
+RenderResult render_source(const io::Source& src, const Preprocess& pre, const RenderParams& p) {
+    p.validate();
+    SourceEvaluator ev(src, pre, p.source_cache_bytes);
+    const bool shaped = !p.shape.empty();
+    RenderResult res;
+    res.width = shaped ? p.width : src.width();
+    res.height = shaped ? p.height : src.height();
+    const uint64_t texels = uint64_t(res.width) * res.height;
+    res.rgb.assign(texels * 3, 0.f);
+    res.covered.assign(texels, shaped ? 0 : 1);
+    if (p.sampled) {
+        if (p.light >= src.lights().size())
+            throw ParamError("light", "{light} " + std::to_string(p.light) + " outside 0.." + std::to_string(src.lights().size() - 1));
+        if (p.view >= src.views().size())
+            throw ParamError("view", "{view} " + std::to_string(p.view) + " outside 0.." + std::to_string(src.views().size() - 1));
+        src.read_image(p.light, p.view, res.rgb.data());
+        res.source_pairs = 1;
+        return res;
+    }
+    std::vector<PixelQuery> q;
+    if (shaped) {
+        q = shape_queries(p, src.width(), src.height());
+    } else {
+        q.reserve(texels);
+        for (uint32_t y = 0; y < src.height(); ++y)
+            for (uint32_t x = 0; x < src.width(); ++x) q.push_back(PixelQuery{x, y, p.light_dir, p.view_dir, uint64_t(y) * src.width() + x});
+    }
+    // Every pair the render reads, counted before any is read: refused at once when they do not fit.
+    std::vector<uint64_t> keys;
+    Direction last_l{-1, -1}, last_v{-1, -1};
+    for (const PixelQuery& e : q) {
+        if (e.light.theta == last_l.theta && e.light.phi == last_l.phi && e.view.theta == last_v.theta && e.view.phi == last_v.phi) continue;
+        last_l = e.light;
+        last_v = e.view;
+        for (const auto& lv : ev.pairs_at(e.light, e.view)) keys.push_back(lv.first + uint64_t(src.lights().size()) * lv.second);
+    }
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    if (uint64_t(keys.size()) * ev.image_bytes() > p.source_cache_bytes)
+        throw InputError(src.describe() + ": this render reads " + std::to_string(keys.size()) + " light/view images of " +
+                         std::to_string(src.width()) + "x" + std::to_string(src.height()) + " texels (" + mib(keys.size() * ev.image_bytes()) +
+                         "), above the limit of " + mib(p.source_cache_bytes) + " for the source (fewer directions: a plane, or a smaller source)");
+    for (const PixelQuery& e : q) {
+        float c[3];
+        ev.rgb_at(e.x, e.y, e.light, e.view, c);
+        for (int k = 0; k < 3; ++k) res.rgb[k * texels + e.pixel] = c[k];
+        res.covered[e.pixel] = 1;
+    }
+    res.source_pairs = ev.cached_pairs();
+    return res;
+}
+
+ImageFigures image_figures(const std::vector<float>& decoded, const std::vector<float>& reference, const std::vector<uint8_t>* covered) {
     ImageFigures f;
     double sig = 0, err = 0, peak = 0;
-    const size_t n = std::min(decoded.size(), reference.size());
+    size_t n = std::min(decoded.size(), reference.size()), counted = 0;
+    const size_t plane = n / 3;
+    if (covered && covered->size() != plane) covered = nullptr;
     for (size_t i = 0; i < n; ++i) {
+        if (covered && !(*covered)[i % plane]) continue;
+        ++counted;
         const double r = reference[i], d = decoded[i];
         sig += r * r;
         err += (d - r) * (d - r);
         peak = std::max(peak, std::fabs(r));
     }
     f.snr_db = 10 * std::log10(sig / std::max(err, 1e-300));
+    n = counted;
     const double mse = err / double(std::max<size_t>(n, 1));
     f.rmse = std::sqrt(mse);
     f.psnr_db = 10 * std::log10(peak * peak / std::max(mse, 1e-300));
