@@ -90,10 +90,19 @@ bool launched() {
     return false;
 }
 
+void wait_idle(MPI_Request& r, const char* what);
+
 void finalize_at_exit() {
     int fin = 0;
     MPI_Finalized(&fin);
-    if (!fin) MPI_Finalize();
+    if (fin) return;
+    // Ranks that finish first wait here without holding a core (MPI_Finalize alone may spin).
+    try {
+        MPI_Request req;
+        if (MPI_Ibarrier(MPI_COMM_WORLD, &req) == MPI_SUCCESS) wait_idle(req, "the final barrier");
+    } catch (const std::exception&) {
+    }
+    MPI_Finalize();
 }
 
 World init_world() {
@@ -122,11 +131,29 @@ void check(int rc, const char* what) {
     throw std::runtime_error(std::string("MPI ") + what + " failed: " + std::string(msg, size_t(len)));
 }
 
+// Waits for a non-blocking operation by polling with short sleeps: a rank waiting for another
+// (rank 0 reading the statistics, a slower rank's blocks) then leaves its core to the ranks that
+// work, where a blocking MPI call would spin on it (ranks share cores; mpirun --oversubscribe).
+void wait_idle(MPI_Request& r, const char* what) {
+    for (;;) {
+        int done = 0;
+        check(MPI_Test(&r, &done, MPI_STATUS_IGNORE), what);
+        if (done) return;
+        std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+}
+
 int as_int(uint64_t v, const char* what) {
     if (v > uint64_t(INT_MAX))
         throw std::runtime_error(std::string("MPI: ") + what + " of " + std::to_string(v) +
                                  " values exceeds one message (2^31 - 1)");
     return int(v);
+}
+
+void bcast(void* data, int count, MPI_Datatype type, const char* what) {
+    MPI_Request req;
+    check(MPI_Ibcast(data, count, type, 0, MPI_COMM_WORLD, &req), what);
+    wait_idle(req, what);
 }
 
 // TrainAccum as doubles: Z (4 modes), 6 scalars, mass, hard, confident (counts exact below 2^53).
@@ -208,9 +235,11 @@ public:
             }
             recv.resize(as_int(total * per, "the block gather"));
         }
-        check(MPI_Gatherv(send.data(), as_int(send.size(), "a rank's blocks"), MPI_DOUBLE, recv.data(),
-                          counts.data(), displs.data(), MPI_DOUBLE, 0, MPI_COMM_WORLD),
+        MPI_Request req;
+        check(MPI_Igatherv(send.data(), as_int(send.size(), "a rank's blocks"), MPI_DOUBLE, recv.data(),
+                           counts.data(), displs.data(), MPI_DOUBLE, 0, MPI_COMM_WORLD, &req),
               "Gatherv of the block accumulators");
+        wait_idle(req, "Gatherv of the block accumulators");
         std::vector<double> merged(per);
         if (w_.rank == 0) {
             // The blocks in block order, exactly as one process adds them (engine/train.cpp).
@@ -221,8 +250,7 @@ public:
             }
             pack(sum, merged.data());
         }
-        check(MPI_Bcast(merged.data(), as_int(per, "the pass sum"), MPI_DOUBLE, 0, MPI_COMM_WORLD),
-              "Bcast of the pass sum");
+        bcast(merged.data(), as_int(per, "the pass sum"), MPI_DOUBLE, "Bcast of the pass sum");
         if (w_.rank != 0) unpack(merged.data(), sum);
         g_stats.combines += 1;
         g_stats.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -263,7 +291,9 @@ bool any(bool flag) {
     const World w = world();
     if (!w.active || w.size == 1) return flag;
     int in = flag ? 1 : 0, out = 0;
-    check(MPI_Allreduce(&in, &out, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD), "Allreduce of a flag");
+    MPI_Request req;
+    check(MPI_Iallreduce(&in, &out, 1, MPI_INT, MPI_LOR, MPI_COMM_WORLD, &req), "Allreduce of a flag");
+    wait_idle(req, "Allreduce of a flag");
     return out != 0;
 }
 
@@ -271,7 +301,7 @@ void broadcast(Preprocess& p) {
     const World w = world();
     if (!w.active || w.size == 1) return;
     double head[5] = {double(p.log), double(p.log_epsilon), double(p.yuv), double(p.normalize), double(p.mean.size())};
-    check(MPI_Bcast(head, 5, MPI_DOUBLE, 0, MPI_COMM_WORLD), "Bcast of the statistics");
+    bcast(head, 5, MPI_DOUBLE, "Bcast of the statistics");
     p.log = head[0] != 0;
     p.log_epsilon = float(head[1]);
     p.yuv = head[2] != 0;
@@ -280,9 +310,8 @@ void broadcast(Preprocess& p) {
     p.mean.resize(n);
     p.stddev.resize(n);
     if (n) {
-        check(MPI_Bcast(p.mean.data(), as_int(n, "the statistics"), MPI_FLOAT, 0, MPI_COMM_WORLD), "Bcast of the means");
-        check(MPI_Bcast(p.stddev.data(), as_int(n, "the statistics"), MPI_FLOAT, 0, MPI_COMM_WORLD),
-              "Bcast of the deviations");
+        bcast(p.mean.data(), as_int(n, "the statistics"), MPI_FLOAT, "Bcast of the means");
+        bcast(p.stddev.data(), as_int(n, "the statistics"), MPI_FLOAT, "Bcast of the deviations");
     }
 }
 
@@ -290,22 +319,27 @@ void broadcast(std::string& s) {
     const World w = world();
     if (!w.active || w.size == 1) return;
     uint64_t n = s.size();
-    check(MPI_Bcast(&n, 1, MPI_UINT64_T, 0, MPI_COMM_WORLD), "Bcast of a length");
+    bcast(&n, 1, MPI_UINT64_T, "Bcast of a length");
     s.resize(n);
-    if (n) check(MPI_Bcast(&s[0], as_int(n, "a text"), MPI_CHAR, 0, MPI_COMM_WORLD), "Bcast of a text");
+    if (n) bcast(&s[0], as_int(n, "a text"), MPI_CHAR, "Bcast of a text");
 }
 
 std::vector<double> gather(double v) {
     const World w = world();
     if (!w.active || w.size == 1) return {v};
     std::vector<double> all(w.rank == 0 ? size_t(w.size) : 0);
-    check(MPI_Gather(&v, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, 0, MPI_COMM_WORLD), "Gather");
+    MPI_Request req;
+    check(MPI_Igather(&v, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, 0, MPI_COMM_WORLD, &req), "Gather");
+    wait_idle(req, "Gather");
     return w.rank == 0 ? all : std::vector<double>{v};
 }
 
 void barrier() {
     const World w = world();
-    if (w.active && w.size > 1) check(MPI_Barrier(MPI_COMM_WORLD), "Barrier");
+    if (!w.active || w.size == 1) return;
+    MPI_Request req;
+    check(MPI_Ibarrier(MPI_COMM_WORLD, &req), "Barrier");
+    wait_idle(req, "Barrier");
 }
 
 std::unique_ptr<engine::TrainDistribution> make_train_distribution() {
