@@ -40,13 +40,15 @@ const char* kHelp =
     "                   sum over the patch's samples of |d rgb / d c|^2 times the basis function squared;\n"
     "                   none: w = 1 (|s| in the normalised working space)\n"
     "  --no-pca         skip the PCA baseline\n"
+    "  --no-dictionaries  skip the second table (all bytes counted: each basis truncated to the columns\n"
+    "                   the kept coefficients use, fp16, counted in the budget)\n"
     "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n";
 
 }  // namespace
 
 int bench_ceiling(const Argv& argv) {
-    cli::Args a(argv, {"json", "help", "no-pca"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "latents", "patch", "cache-mb"});
+    cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -78,6 +80,7 @@ int bench_ceiling(const Argv& argv) {
     else if (wt == "none") p.weighting = engine::CeilingWeighting::None;
     else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
     p.pca = !a.has("no-pca");
+    p.count_dictionaries = !a.has("no-dictionaries");
     const long long cache_mb = a.get_int("cache-mb", 1024);
     if (cache_mb < 0) throw cli::UsageError("--cache-mb must be >= 0");
     p.cache_limit_bytes = uint64_t(cache_mb) << 20;
@@ -130,14 +133,27 @@ int bench_ceiling(const Argv& argv) {
                  ", \"total_coefficients\": " + std::to_string(s.total_coefficients) +
                  ", \"fit_seconds\": " + json::num(s.fit_seconds) + ", \"seconds\": " + json::num(s.seconds) +
                  ", \"points\": [";
-            for (size_t k = 0; k < s.points.size(); ++k) {
-                const auto& pt = s.points[k];
-                o += std::string(k ? ", " : "") + "{\"latents\": " + std::to_string(pt.latents) +
-                     ", \"budget\": " + std::to_string(pt.budget) + ", \"bytes\": " + std::to_string(pt.bytes) +
-                     ", \"coefficients\": " + std::to_string(pt.coefficients) + ", \"per_channel\": [" +
-                     std::to_string(pt.per_channel[0]) + ", " + std::to_string(pt.per_channel[1]) + ", " +
-                     std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) + "}";
-            }
+            auto points = [&](const std::vector<engine::CeilingPoint>& pts) {
+                for (size_t k = 0; k < pts.size(); ++k) {
+                    const auto& pt = pts[k];
+                    o += std::string(k ? ", " : "") + "{\"latents\": " + std::to_string(pt.latents) +
+                         ", \"budget\": " + std::to_string(pt.budget) + ", \"bytes\": " + std::to_string(pt.bytes) +
+                         ", \"coefficients\": " + std::to_string(pt.coefficients) + ", \"per_channel\": [" +
+                         std::to_string(pt.per_channel[0]) + ", " + std::to_string(pt.per_channel[1]) + ", " +
+                         std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) +
+                         ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
+                         ", \"truncated_dictionary_bytes\": " + std::to_string(pt.truncated_dictionary_bytes) +
+                         ", \"used_columns\": [";
+                    for (int c = 0; c < 3; ++c)
+                        o += std::string(c ? ", " : "") + "[" + std::to_string(pt.used_columns[c][0]) + ", " +
+                             std::to_string(pt.used_columns[c][1]) + ", " + std::to_string(pt.used_columns[c][2]) +
+                             ", " + std::to_string(pt.used_columns[c][3]) + "]";
+                    o += "]}";
+                }
+            };
+            points(s.points);
+            o += "], \"counted_points\": [";
+            points(s.counted_points);
             o += "]}";
         }
         o += "]}";
@@ -176,12 +192,44 @@ int bench_ceiling(const Argv& argv) {
             }
         std::printf("%8u %10llu %10llu%s\n", L, (unsigned long long)budget, (unsigned long long)coeffs, cells.c_str());
     }
+    bool any_counted = false;
+    for (const auto& s : r.series) any_counted |= !s.counted_points.empty();
+    if (any_counted) {
+        std::printf("all bytes counted: the same with each basis truncated to the columns the kept coefficients use\n");
+        std::printf("%8s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "PCA", "A-log", "A-lin", "B-log", "B-lin");
+        for (size_t i = 0; i < p.latents.size(); ++i) {
+            std::string cells;
+            char b[32];
+            if (!r.pca.empty()) std::snprintf(b, sizeof b, " %8.2f", r.pca[i].figures.psnr_rgb);
+            else std::snprintf(b, sizeof b, " %8s", "-");
+            cells += b;
+            for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular})
+                for (bool log : {true, false}) {
+                    const auto* s = find(rep, log);
+                    if (s && i < s->counted_points.size()) std::snprintf(b, sizeof b, " %8.2f", s->counted_points[i].psnr_rgb);
+                    else std::snprintf(b, sizeof b, " %8s", "-");
+                    cells += b;
+                }
+            std::printf("%8u %10llu%s\n", p.latents[i], 2ull * r.width * r.height * p.latents[i], cells.c_str());
+        }
+    }
     for (const auto& s : r.series)
         std::printf("%s %s: dictionaries %llu bytes per channel (%llu for Y, U, V), weights %.4g %.4g %.4g, %.1f s\n",
                     engine::ceiling_representation_name(s.representation), s.log ? "log" : "linear",
                     (unsigned long long)s.dictionary_bytes_per_channel,
                     (unsigned long long)(3 * s.dictionary_bytes_per_channel), s.weights[0], s.weights[1], s.weights[2],
                     s.seconds);
+    for (const auto& s : r.series)
+        for (const auto* pts : {&s.points, &s.counted_points})
+            for (const auto& pt : *pts)
+            std::printf("%s %s %llu coefficients%s: columns used Y %u,%u,%u,%u U %u,%u,%u,%u V %u,%u,%u,%u; "
+                        "dictionaries truncated to them %llu bytes\n",
+                        engine::ceiling_representation_name(s.representation), s.log ? "log" : "linear",
+                        (unsigned long long)pt.coefficients, pt.dictionary_counted ? " (dictionaries counted)" : "",
+                        pt.used_columns[0][0], pt.used_columns[0][1],
+                        pt.used_columns[0][2], pt.used_columns[0][3], pt.used_columns[1][0], pt.used_columns[1][1],
+                        pt.used_columns[1][2], pt.used_columns[1][3], pt.used_columns[2][0], pt.used_columns[2][1],
+                        pt.used_columns[2][2], pt.used_columns[2][3], (unsigned long long)pt.truncated_dictionary_bytes);
     for (const auto& q : r.pca)
         std::printf("PCA at %u latents: %s %s, ranks %u,%u,%u, %llu bytes\n", q.latents,
                     engine::pca_transform_name(q.model.transform), engine::pca_allocation_name(q.model.allocation),

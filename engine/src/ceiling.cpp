@@ -359,13 +359,69 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
             for (uint64_t n : p.counts) targets.push_back({0, n});
             std::array<std::vector<float>, 3> Rc;
             for (auto& x : Rc) x.resize(P * D);
-            for (const auto& tg : targets) {
+            // The columns the coefficients `top` use, per channel and mode, and the bases' bytes at them.
+            auto columns = [&](const std::vector<uint64_t>& top, CeilingPoint& pt) {
+                pt.used_columns = {};
+                pt.truncated_dictionary_bytes = 0;
+                for (uint64_t i : top) {
+                    const int c = int(i / (P * D));
+                    uint64_t idx = (i % (P * D)) % D;
+                    for (int k = 0; k + 1 < dm.modes; ++k) {
+                        pt.used_columns[c][k] = std::max(pt.used_columns[c][k], uint32_t(idx % dm.d[k]) + 1);
+                        idx /= dm.d[k];
+                    }
+                }
+                for (int c = 0; c < 3; ++c)
+                    for (int k = 0; k + 1 < dm.modes; ++k)
+                        pt.truncated_dictionary_bytes += 2 * dm.d[k] * pt.used_columns[c][k];
+            };
+            struct Target {
+                uint32_t latents;
+                uint64_t n;
+                bool counted;
+            };
+            std::vector<Target> all_targets;
+            for (const auto& tg : targets) all_targets.push_back({tg.first, tg.second, false});
+            if (p.count_dictionaries)
+                for (uint32_t L : p.latents) all_targets.push_back({L, (2 * T * L - r.overhead_bytes) / 5, true});
+            // The coefficients in ranking order (key descending, ties to the lowest index), as many as
+            // the largest target keeps: every target's selection is a prefix of it.
+            uint64_t n_max = 0;
+            for (const auto& tg : all_targets) n_max = std::max(n_max, tg.n);
+            std::vector<uint64_t> order = ceiling_top(keys, n_max);
+            std::stable_sort(order.begin(), order.end(), [&](uint64_t a, uint64_t b) { return keys[a] > keys[b]; });
+            for (const auto& tg : all_targets) {
                 CeilingPoint pt;
-                pt.latents = tg.first;
-                pt.budget = tg.first ? 2 * T * tg.first : 0;
-                const std::vector<uint64_t> top = ceiling_top(keys, tg.second);
+                pt.latents = tg.latents;
+                pt.budget = tg.latents ? 2 * T * tg.latents : 0;
+                pt.dictionary_counted = tg.counted;
+                uint64_t n = std::min<uint64_t>(tg.n, order.size());
+                if (tg.counted) {
+                    // The largest n whose coefficients and truncated bases fit the budget: the bases'
+                    // bytes only grow along the order, so scan it once.
+                    std::array<std::array<uint32_t, 4>, 3> used{};
+                    uint64_t dict = 0, best = 0;
+                    for (uint64_t k = 0; k < n; ++k) {
+                        const uint64_t i = order[k];
+                        const int c = int(i / (P * D));
+                        uint64_t idx = (i % (P * D)) % D;
+                        for (int m = 0; m + 1 < dm.modes; ++m) {
+                            const uint32_t col = uint32_t(idx % dm.d[m]) + 1;
+                            if (col > used[c][m]) {
+                                dict += 2 * dm.d[m] * (col - used[c][m]);
+                                used[c][m] = col;
+                            }
+                            idx /= dm.d[m];
+                        }
+                        if (r.overhead_bytes + 5 * (k + 1) + dict <= pt.budget) best = k + 1;
+                    }
+                    n = best;
+                }
+                std::vector<uint64_t> top(order.begin(), order.begin() + n);
+                std::sort(top.begin(), top.end());
+                columns(top, pt);
                 pt.coefficients = top.size();
-                pt.bytes = r.overhead_bytes + 5 * pt.coefficients;
+                pt.bytes = r.overhead_bytes + 5 * pt.coefficients + (tg.counted ? pt.truncated_dictionary_bytes : 0);
                 std::array<std::vector<std::pair<uint64_t, float>>, 3> kept;
                 for (uint64_t i : top) {
                     const int c = int(i / (P * D));
@@ -399,8 +455,8 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 pt.psnr_rgb = f.psnr_rgb;
                 pt.mse = f.mse;
                 log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + " " +
-                    std::to_string(pt.coefficients) + " coefficients: PSNR " + std::to_string(pt.psnr_rgb) + " dB");
-                s.points.push_back(pt);
+                    std::to_string(pt.coefficients) + " coefficients" + (tg.counted ? " (dictionaries counted)" : "") + ": PSNR " + std::to_string(pt.psnr_rgb) + " dB");
+                (tg.counted ? s.counted_points : s.points).push_back(pt);
             }
             s.seconds = now() - t0;
             r.series.push_back(std::move(s));

@@ -353,6 +353,28 @@ TEST_CASE("ceiling: the joint mode holds the separable one; more latents never l
         }
     }
     for (const auto& q2 : s.pca) CHECK(q2.model.bytes <= q2.budget);
+    // All bytes counted: coefficients, membership and counts, and the bases truncated to the columns used.
+    for (const auto& ser : s.series) {
+        REQUIRE(ser.counted_points.size() == 3);
+        const bool joint = ser.representation == engine::CeilingRepresentation::JointAngular;
+        const std::array<uint64_t, 4> d = joint ? std::array<uint64_t, 4>{10, 10, 625, 0}
+                                                : std::array<uint64_t, 4>{10, 10, 25, 25};
+        for (size_t i = 0; i < 3; ++i) {
+            const auto& pt = ser.counted_points[i];
+            uint64_t dict = 0;
+            for (int c = 0; c < 3; ++c)
+                for (int k = 0; k < 4; ++k) {
+                    CHECK(pt.used_columns[c][k] <= d[k]);
+                    dict += 2 * d[k] * pt.used_columns[c][k];
+                }
+            CHECK(pt.dictionary_counted);
+            CHECK(pt.truncated_dictionary_bytes == dict);
+            CHECK(pt.bytes == s.overhead_bytes + 5 * pt.coefficients + dict);
+            CHECK(pt.bytes <= pt.budget);
+            CHECK(pt.coefficients <= ser.points[i].coefficients);
+            CHECK(pt.truncated_dictionary_bytes <= ser.points[i].truncated_dictionary_bytes);
+        }
+    }
 }
 
 TEST_CASE("ceiling: bad parameters are refused naming what", "[ceiling]") {

@@ -60,6 +60,7 @@ struct CeilingParams {
     bool separable = true, joint = true;
     CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
+    bool count_dictionaries = true;  // also the points with the truncated bases' bytes counted
     PcaParams pca_params;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;
     std::function<void(const std::string&)> log;
@@ -71,6 +72,12 @@ struct CeilingPoint {
     uint64_t coefficients = 0;     // kept, all channels
     std::array<uint64_t, 3> per_channel{};
     uint64_t bytes = 0;            // 9 P + 5 coefficients
+    // Columns of each mode's basis the kept coefficients use (1 + the largest index kept; the bases
+    // are ordered by eigenvalue): modes m1, m2, nL, nV (separable) or m1, m2, A, - (joint), per channel,
+    // and the fp16 bytes of the bases truncated to them (sum over channels and modes of 2 d_k r_k).
+    std::array<std::array<uint32_t, 4>, 3> used_columns{};
+    uint64_t truncated_dictionary_bytes = 0;
+    bool dictionary_counted = false;  // bytes include truncated_dictionary_bytes (counted_points)
     double psnr_rgb = 0;
     double mse = 0;
 };
@@ -84,6 +91,9 @@ struct CeilingSeries {
     uint64_t total_coefficients = 0;     // 3 P m1 m2 nL nV
     double fit_seconds = 0, seconds = 0;
     std::vector<CeilingPoint> points;    // latents first (in order), then counts
+    // One per latent budget (count_dictionaries): the largest n with 9 P + 5 n + the bases truncated
+    // to the columns those n use within the budget.
+    std::vector<CeilingPoint> counted_points;
 };
 
 struct CeilingPcaPoint {
