@@ -197,7 +197,7 @@ int devices(const Argv& argv) {
 
 int bench(const Argv& argv) {
     if (argv.empty() || argv[0] == "--help") {
-        std::printf("btfz bench projection|encode|train|sources|decode|dfmf [options] [--json]\n"
+        std::printf("btfz bench projection|encode|train|sources|decode|dfmf|ceiling [options] [--json]\n"
                     "btfz bench NAME --help shows a benchmark's options.\n");
         return argv.empty() ? cli::kUsage : 0;
     }
@@ -209,7 +209,7 @@ int bench(const Argv& argv) {
     if (argv[0] == "decode") return bench_decode(rest);
     if (argv[0] == "dfmf") return bench_dfmf(rest);
     if (argv[0] == "ceiling") return bench_ceiling(rest);
-    throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources, decode, dfmf)");
+    throw cli::UsageError("unknown benchmark '" + argv[0] + "' (projection, encode, train, sources, decode, dfmf, ceiling)");
 }
 
 }  // namespace btfz::cmd
