@@ -30,6 +30,12 @@ std::string g(double v) {
 
 }  // namespace
 
+engine::ErrorScale parse_error_scale(const char* name, const std::string& v) {
+    if (v == "total") return engine::ErrorScale::total;
+    if (v == "per-element" || v == "per_element") return engine::ErrorScale::per_element;
+    throw ParamError(name, std::string("{") + name + "} '" + v + "': expected total or per-element");
+}
+
 void TrainParams::validate() const {
     if (inputs.empty()) throw ParamError("inputs", "no {inputs} given (at least one source is needed)");
     check_K("dicts", dicts);

@@ -174,6 +174,9 @@ struct InputError : std::invalid_argument {
 
 TrainReport train(const TrainParams& params, const std::string& out, const TrainHooks& hooks = {});
 
+// "total" or "per-element" (also "per_element"): TrainParams::error_scale.
+engine::ErrorScale parse_error_scale(const char* name, const std::string& v);
+
 }  // namespace btfz::pipeline
 
 // ---------------------------------------------------------------------------------------------
