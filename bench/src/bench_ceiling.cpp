@@ -116,7 +116,7 @@ int bench_ceiling(const Argv& argv) {
             o += std::string(i ? ", " : "") + "{\"latents\": " + std::to_string(q.latents) +
                  ", \"budget\": " + std::to_string(q.budget) + ", \"bytes\": " + std::to_string(q.model.bytes) +
                  ", \"psnr_rgb\": " + json::num(q.figures.psnr_rgb) +
-                 ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
+                 ", \"psnr_log\": " + json::num(q.figures.psnr_log) + ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
                  ", \"allocation\": " + json::str(engine::pca_allocation_name(q.model.allocation)) +
                  ", \"ranks\": [" + std::to_string(q.model.ranks[0]) + ", " + std::to_string(q.model.ranks[1]) +
                  ", " + std::to_string(q.model.ranks[2]) + "]}";
@@ -141,7 +141,7 @@ int bench_ceiling(const Argv& argv) {
                          ", \"coefficients\": " + std::to_string(pt.coefficients) + ", \"per_channel\": [" +
                          std::to_string(pt.per_channel[0]) + ", " + std::to_string(pt.per_channel[1]) + ", " +
                          std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) +
-                         ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
+                         ", \"psnr_log\": " + json::num(pt.psnr_log) + ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
                          ", \"truncated_dictionary_bytes\": " + std::to_string(pt.truncated_dictionary_bytes) +
                          ", \"used_columns\": [";
                     for (int c = 0; c < 3; ++c)

@@ -453,6 +453,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                             }
                     });
                 pt.psnr_rgb = f.psnr_rgb;
+                pt.psnr_log = f.psnr_log;
                 pt.mse = f.mse;
                 log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + " " +
                     std::to_string(pt.coefficients) + " coefficients" + (tg.counted ? " (dictionaries counted)" : "") + ": PSNR " + std::to_string(pt.psnr_rgb) + " dB");

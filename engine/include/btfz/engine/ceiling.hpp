@@ -79,6 +79,7 @@ struct CeilingPoint {
     uint64_t truncated_dictionary_bytes = 0;
     bool dictionary_counted = false;  // bytes include truncated_dictionary_bytes (counted_points)
     double psnr_rgb = 0;
+    double psnr_log = 0;           // compare.hpp's psnr_log (the error of ln(clip(x) + 1e-3 peak))
     double mse = 0;
 };
 
