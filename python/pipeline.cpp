@@ -296,14 +296,22 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
     return json_loads(r.json());
 }
 
-py::object train(py::handle inputs_h, py::handle out_h, py::object note, py::object progress, const py::kwargs& kw) {
+py::object train(py::handle inputs_h, py::handle out_h, py::handle lights, py::handle views, py::object note,
+                 py::object progress, const py::kwargs& kw) {
     const std::string out = path_arg(out_h, "out");
     pipeline::TrainParams p;
-    if (py::isinstance<py::str>(inputs_h) || py::hasattr(inputs_h, "__fspath__")) {
-        p.inputs.push_back(path_arg(inputs_h, "inputs"));
+    // Paths, synth: strings and numpy arrays (the decode_all layout, with lights= and views=).
+    const auto add = [&](py::handle x) {
+        if (py::isinstance<py::array>(x)) p.sources.push_back(std::shared_ptr<io::Source>(array_source(x, lights, views)));
+        else p.inputs.push_back(path_arg(x, "inputs"));
+    };
+    if (py::isinstance<py::str>(inputs_h) || py::hasattr(inputs_h, "__fspath__") || py::isinstance<py::array>(inputs_h)) {
+        add(inputs_h);
     } else {
-        for (auto& x : as_seq(inputs_h)) p.inputs.push_back(path_arg(x, "inputs"));
+        for (auto& x : as_seq(inputs_h)) add(x);
     }
+    if (p.sources.empty() && (!lights.is_none() || !views.is_none()))
+        throw py::type_error("lights= and views= go with array inputs only");
     bool have_tau = false;
     std::map<std::string, Setter> s = {
         {"dicts", [&](py::handle v) { p.dicts = uint32_t(as_count(v, "dicts", 0, 1u << 30)); }},
@@ -394,12 +402,17 @@ py::object train(py::handle inputs_h, py::handle out_h, py::object note, py::obj
     return py::dict("file"_a = out, "finished"_a = r.finished, "points"_a = r.points, "device"_a = r.device, "channels"_a = chans);
 }
 
-py::object compare(py::handle src, py::handle file_h, py::object note, const py::kwargs& kw) {
+py::object compare(py::handle src, py::handle file_h, py::handle lights, py::handle views, py::object note,
+                   const py::kwargs& kw) {
     const std::string file = path_arg(file_h, "file");
-    if (py::isinstance<py::array>(src))
-        throw py::type_error("compare() takes the source as a path or synth: string; btfz_pipeline's compare has no in-memory "
-                             "source (compress an array and compare its decode_all() with numpy instead)");
-    const std::string spec = path_arg(src, "src");
+    std::unique_ptr<ArraySource> array;
+    std::string spec;
+    if (py::isinstance<py::array>(src)) {
+        array = array_source(src, lights, views);
+    } else {
+        if (!lights.is_none() || !views.is_none()) throw py::type_error("lights= and views= go with an array source only");
+        spec = path_arg(src, "src");
+    }
     pipeline::CompareParams cp;
     engine::CompareParams& p = cp.engine;
     bool baseline_extra = false;
@@ -464,7 +477,9 @@ py::object compare(py::handle src, py::handle file_h, py::object note, const py:
             py::gil_scoped_acquire gil;
             note(py::str(line));
         };
-    const pipeline::CompareReport rep = run_released([&] { return pipeline::compare(spec, file, cp, log); });
+    const pipeline::CompareReport rep = run_released([&] {
+        return array ? pipeline::compare(*array, file, cp, log) : pipeline::compare(spec, file, cp, log);
+    });
     py::dict out = json_loads(rep.json());
     if (p.heatmap) {
         auto image = [&](const std::vector<float>& h) {
@@ -553,15 +568,18 @@ void register_pipeline(py::module_& m) {
           "Reads a source (compress's path or synth: syntax) into memory: (data, lights, views), data view x light "
           "x height x width x 3 float32 linear RGB, the tables n x 2 (theta, phi) in radians: what compress takes "
           "as an array source. Refused (ValueError naming the size) over max_bytes (default 1 GiB).");
-    m.def("compare", &compare, "src"_a, "file"_a, py::kw_only(), "note"_a = py::none(),
-          "Measures file (a .btfz) against src (a path or synth: string), as `btfz compare SRC FILE --json` does "
+    m.def("compare", &compare, "src"_a, "file"_a, py::kw_only(), "lights"_a = py::none(), "views"_a = py::none(),
+          "note"_a = py::none(),
+          "Measures file (a .btfz) against src (a path, a synth: string, or a numpy array in decode_all's layout "
+          "with lights= and views=), as `btfz compare SRC FILE --json` does "
           "(btfz_pipeline): psnr_rgb, psnr_log, mre, snr, seam_score, colour_error, bytes (engine/compare.hpp "
           "defines each). Keywords: pairs ('all' or N), seed, baseline ('pca'), pca_transform, baseline_bytes, "
           "baseline_latents, memory_limit (MiB), cache_mb, threads, heatmap (True: the per-texel mean error as "
           "height x width arrays 'heatmap' and 'heatmap_baseline'). Returns the --json report as a dict.");
-    m.def("train", &train, "inputs"_a, "out"_a, py::kw_only(), "note"_a = py::none(), "progress"_a = py::none(),
+    m.def("train", &train, "inputs"_a, "out"_a, py::kw_only(), "lights"_a = py::none(), "views"_a = py::none(),
+          "note"_a = py::none(), "progress"_a = py::none(),
           "Trains an ensemble .btfz from the patches of inputs (one source or a list; compress's path or synth: "
-          "syntax), as `btfz train --input ... --out OUT` does (btfz_pipeline). tau= is required (one value, or "
+          "syntax, or numpy arrays in decode_all's layout sharing lights= and views=), as `btfz train --input ... --out OUT` does (btfz_pipeline). tau= is required (one value, or "
           "one per channel). Keywords are TrainParams' fields: dicts, tau, epsilon, channels, seed, max_points, "
           "patch, batch, max_iterations, max_rounds, dict_tol, binary_tol, error_scale ('per_element' or "
           "'total'), beta_start, beta_scale, perturb, log, yuv, normalize, cache_mb, checkpoint, resume, device. "

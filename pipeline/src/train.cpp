@@ -37,7 +37,9 @@ engine::ErrorScale parse_error_scale(const char* name, const std::string& v) {
 }
 
 void TrainParams::validate() const {
-    if (inputs.empty()) throw ParamError("inputs", "no {inputs} given (at least one source is needed)");
+    if (inputs.empty() && sources.empty()) throw ParamError("inputs", "no {inputs} given (at least one source is needed)");
+    for (const auto& src : sources)
+        if (!src) throw ParamError("inputs", "{inputs}: a null source");
     check_K("dicts", dicts);
     if (tau.empty()) throw ParamError("tau", "{tau} is required (one value, or one per channel)");
     for (uint32_t t : tau) check_tau("tau", t);
@@ -63,6 +65,7 @@ std::string TrainParams::canonical_json() const {
     std::ostringstream pj;
     pj << "{\"inputs\":[";
     for (size_t i = 0; i < inputs.size(); ++i) pj << (i ? "," : "") << json::str(inputs[i]);
+    for (size_t i = 0; i < sources.size(); ++i) pj << (i || !inputs.empty() ? "," : "") << json::str(sources[i]->describe());
     pj << "],\"dicts\":" << dicts << ",\"tau\":[";
     for (size_t i = 0; i < tau.size(); ++i) pj << (i ? "," : "") << tau[i];
     pj << "],\"epsilon\":" << float(epsilon) << ",\"channels\":\"" << channels << "\",\"seed\":" << seed
@@ -93,19 +96,25 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     // Sources: all must share the light and view samples (one data point shape).
     std::vector<TrainingInput> in;
     Shape shape;
-    for (size_t i = 0; i < prm.inputs.size(); ++i) {
+    std::vector<std::string> input_names = prm.inputs;  // for messages: the spec, or the source's description
+    for (const auto& src : prm.sources) input_names.push_back(src->describe());
+    for (size_t i = 0; i < input_names.size(); ++i) {
         TrainingInput x;
-        try {
-            x.src = io::open_source(prm.inputs[i]);
-        } catch (const std::exception& e) {
-            throw IoError("input " + prm.inputs[i] + ": " + e.what());
+        if (i >= prm.inputs.size()) {
+            x.src = prm.sources[i - prm.inputs.size()];
+        } else {
+            try {
+                x.src = io::open_source(prm.inputs[i]);
+            } catch (const std::exception& e) {
+                throw IoError("input " + prm.inputs[i] + ": " + e.what());
+            }
         }
         if (!x.src->has_rgb()) {
             x.coded = dynamic_cast<const io::BtfzSource*>(x.src.get());
-            if (!x.coded) throw InputError("input " + prm.inputs[i] + ": has no RGB values to train on");
+            if (!x.coded) throw InputError("input " + input_names[i] + ": has no RGB values to train on");
             const auto& cm = x.coded->material();
             if (cm.m1 != m1 || cm.m2 != m2)
-                throw InputError("input " + prm.inputs[i] + ": holds coefficients of " + std::to_string(cm.m1) + "x" +
+                throw InputError("input " + input_names[i] + ": holds coefficients of " + std::to_string(cm.m1) + "x" +
                                  std::to_string(cm.m2) + " patches (no RGB to cut " + std::to_string(m1) + "x" +
                                  std::to_string(m2) + " patches from); use patch " + std::to_string(cm.m1) + "x" +
                                  std::to_string(cm.m2));
@@ -113,8 +122,8 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
         const Shape s{m1, m2, uint32_t(x.src->lights().size()), uint32_t(x.src->views().size())};
         if (i == 0) shape = s;
         if (s != shape)
-            throw InputError("input " + prm.inputs[i] + ": " + std::to_string(s.nL) + " lights x " +
-                             std::to_string(s.nV) + " views, but " + prm.inputs[0] + " has " + std::to_string(shape.nL) +
+            throw InputError("input " + input_names[i] + ": " + std::to_string(s.nL) + " lights x " +
+                             std::to_string(s.nV) + " views, but " + input_names[0] + " has " + std::to_string(shape.nL) +
                              " x " + std::to_string(shape.nV));
         in.push_back(std::move(x));
     }
@@ -131,7 +140,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     for (char c : names)
         for (size_t i = 0; i < in.size(); ++i)
             if (in[i].coded && !find_channel(*in[i].coded, c))
-                throw InputError("input " + prm.inputs[i] + ": has no RGB and stores channel(s) " +
+                throw InputError("input " + input_names[i] + ": has no RGB and stores channel(s) " +
                                  in[i].coded->channel_list() + " only; channel " + std::string(1, c) +
                                  " cannot be trained from it");
     std::vector<uint32_t> taus = prm.tau;

@@ -22,7 +22,7 @@ inline const SparseChannel* find_channel(const io::BtfzSource& b, char name) {
 }
 
 struct TrainingInput {
-    std::unique_ptr<io::Source> src;
+    std::shared_ptr<io::Source> src;
     Preprocess pre;
     std::unique_ptr<io::PatchStream> stream;  // RGB sources
     const io::BtfzSource* coded = nullptr;    // sources with coefficients only (no RGB)

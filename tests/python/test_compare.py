@@ -58,9 +58,19 @@ def test_bad_parameters(material):
         btfz.compare(SYNTH, material, baseline_latents=[8])
     with pytest.raises(btfz.ParamError, match="unknown transform"):
         btfz.compare(SYNTH, material, baseline="pca", pca_transform="xyz")
-    with pytest.raises(TypeError, match="path or synth"):
+    with pytest.raises(TypeError, match="needs lights="):  # an array source without its direction tables
         btfz.compare(np.zeros((1, 1, 1, 1, 3), np.float32), material)
     with pytest.raises(btfz.Error):
         btfz.compare(SYNTH, "/nonexistent.btfz")
     with pytest.raises(ValueError, match="16 x 16 texels, the .btfz 20 x 20"):
         btfz.compare("synth:leather,size=16,sampling=rings:4", material)  # another size
+
+
+def test_array_source_gives_the_same_figures(material):
+    data, lights, views = btfz.read_source(SYNTH)
+    a = btfz.compare(SYNTH, material, pairs=50, seed=2)
+    b = btfz.compare(data, material, lights=lights, views=views, pairs=50, seed=2)
+    for k in ("psnr_rgb", "psnr_log", "mre", "peak", "bytes", "seam_score", "colour_error"):
+        assert b[k] == pytest.approx(a[k], rel=1e-6, abs=1e-7), k
+    with pytest.raises(TypeError):
+        btfz.compare(SYNTH, material, lights=lights, views=views)

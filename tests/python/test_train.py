@@ -79,3 +79,17 @@ def test_bad_parameters(tmp_path):
     with pytest.raises(btfz.Error, match="no such file"):
         btfz.train(["/nonexistent/a.btf"], out, tau=16)
     assert not out.exists()
+
+
+def test_arrays_train_as_their_synthetic_sources(tmp_path):
+    # The same materials as numpy arrays (read_source: the decode_all layout) train to the same
+    # dictionaries as their synth: strings.
+    arrays = [btfz.read_source(i) for i in INPUTS]
+    lights, views = arrays[0][1], arrays[0][2]
+    a, b = tmp_path / "strings.btfz", tmp_path / "arrays.btfz"
+    btfz.train(INPUTS, a, **SMALL)
+    r = btfz.train([x[0] for x in arrays], b, lights=lights, views=views, **SMALL)
+    assert r["finished"] and r["points"] == 8
+    assert dict_checksums(str(a)) == dict_checksums(str(b))
+    with pytest.raises(TypeError):
+        btfz.train(INPUTS, tmp_path / "c.btfz", lights=lights, views=views, **SMALL)

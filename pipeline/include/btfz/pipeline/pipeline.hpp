@@ -120,7 +120,10 @@ CompressReport compress(io::Source& source, const std::string& out, const Compre
 // train: an ensemble .btfz from the patches of several sources (Algorithm 1, engine/train.hpp).
 
 struct TrainParams {
-    std::vector<std::string> inputs;  // io::open_source syntax; at least one
+    std::vector<std::string> inputs;  // io::open_source syntax
+    // Open sources trained on after `inputs` (e.g. numpy arrays from the Python module); each is
+    // named by its describe() text in the canonical JSON. inputs and sources: at least one in all.
+    std::vector<std::shared_ptr<io::Source>> sources;
     uint32_t dicts = 8;               // K, kKMin..kKMax
     std::vector<uint32_t> tau;        // one value for all channels or one per channel (required)
     double epsilon = 1e-5;
