@@ -60,7 +60,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
-    "           [--no-log] [--no-yuv] [--no-normalize] [--quiet]\n"
+    "           [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -89,12 +89,12 @@ const char* kTrainHelp =
     "local-rank gives each rank of a machine its own Vulkan device (A,B,..: one selector per local rank).\n";
 
 int train_rank(const Argv& argv) {
-    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet"});
+    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet", "json"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
                   "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "no-log",
-                  "no-yuv", "no-normalize", "quiet"});
-    const bool quiet = a.has("quiet");
+                  "no-yuv", "no-normalize", "quiet", "json"});
+    const bool json = a.has("json"), quiet = a.has("quiet") || json;
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
         return 0;
@@ -184,6 +184,7 @@ int train_rank(const Argv& argv) {
     if (tty && !quiet && last_channel) std::fprintf(stderr, "\n");
     if (!r.finished) {
         if (pipeline::mpi::world().rank != 0) return 130;
+        if (json) std::fputs(r.json().c_str(), stdout);
         std::fprintf(stderr, "interrupted: checkpoint %s holds the last completed iteration; continue with\n"
                              "  btfz train ... --resume %s\n", r.checkpoint.c_str(), r.checkpoint.c_str());
         return 130;
@@ -191,7 +192,10 @@ int train_rank(const Argv& argv) {
     if (!quiet && pipeline::mpi::world().rank == 0)
         for (const auto& c : r.channels)
             std::fprintf(stderr, "[%c] done: %u rounds, final beta %g, %.1f s\n", c.name, c.rounds, c.beta, c.seconds);
-    if (pipeline::mpi::world().rank == 0) std::fprintf(stderr, "wrote %s\n", out.c_str());
+    if (pipeline::mpi::world().rank == 0) {
+        if (json) std::fputs(r.json().c_str(), stdout);
+        std::fprintf(stderr, "wrote %s\n", out.c_str());
+    }
     return 0;
 }
 

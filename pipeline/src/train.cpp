@@ -36,6 +36,18 @@ engine::ErrorScale parse_error_scale(const char* name, const std::string& v) {
     throw ParamError(name, std::string("{") + name + "} '" + v + "': expected total or per-element");
 }
 
+std::string TrainReport::json() const {
+    std::ostringstream o;
+    o << "{\n  \"file\": " << json::str(file) << ",\n  \"finished\": " << (finished ? "true" : "false")
+      << ",\n  \"checkpoint\": " << json::str(checkpoint) << ",\n  \"points\": " << points
+      << ",\n  \"device\": " << json::str(device) << ",\n  \"channels\": [";
+    for (size_t i = 0; i < channels.size(); ++i)
+        o << (i ? ",\n" : "\n") << "    {\"name\": \"" << channels[i].name << "\", \"rounds\": " << channels[i].rounds
+          << ", \"final_beta\": " << json::num(channels[i].beta) << ", \"seconds\": " << json::num(channels[i].seconds) << "}";
+    o << "\n  ]\n}\n";
+    return o.str();
+}
+
 void TrainParams::validate() const {
     if (inputs.empty() && sources.empty()) throw ParamError("inputs", "no {inputs} given (at least one source is needed)");
     for (const auto& src : sources)
@@ -275,6 +287,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
         if (prm.checkpoint.empty()) std::remove(ckpt_path.c_str());
     }
     report.finished = true;
+    report.file = out;
     (void)g;
     return report;
 }

@@ -6,6 +6,8 @@
 #include <unistd.h>
 
 #include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include "btfz/format.hpp"
@@ -81,4 +83,24 @@ TEST_CASE("btfz train interrupted by SIGINT resumes to the uninterrupted result"
     for (size_t c = 0; c < a.channels.size(); ++c)
         for (int j = 0; j < 4; ++j) CHECK(a.channels[c].ensemble.mode[j] == b.channels[c].ensemble.mode[j]);
     std::system(("rm -rf " + dir).c_str());
+}
+
+TEST_CASE("train --json prints only the report on stdout", "[train][cli]") {
+    if (!exists(kBin)) {
+        WARN("btfz binary not built (" << kBin << "); skipped");
+        return;
+    }
+    const std::string dir = std::string(BTFZ_BINARY_DIR) + "/test_train_json_" + std::to_string(getpid());
+    ::mkdir(dir.c_str(), 0755);
+    const std::string out = dir + "/e.btfz", json = dir + "/r.json";
+    REQUIRE(run("train --input synth:leather,size=10,sampling=small --patch 2x2 --tau 4 --dicts 2 --channels U "
+                "--max-iterations 1 --max-rounds 1 --json --out " + out + " > " + json) == 0);
+    std::ifstream f(json);
+    const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    INFO(text);
+    CHECK(text.rfind("{", 0) == 0);
+    CHECK(text.find("\"finished\": true") != std::string::npos);
+    CHECK(text.find("\"file\": \"" + out + "\"") != std::string::npos);
+    CHECK(text.find("{\"name\": \"U\", \"rounds\": 1") != std::string::npos);
+    CHECK(text.find("wrote") == std::string::npos);  // the status line goes to stderr
 }

@@ -167,6 +167,8 @@ struct TrainReport {
         double beta = 0, seconds = 0;
     };
     std::vector<Channel> channels;
+    std::string file;             // the ensemble written (when finished)
+    std::string json() const;     // the `btfz train --json` report
 };
 
 // Thrown by train() when an input cannot be used (no RGB, other shape, missing channel); names
