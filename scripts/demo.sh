@@ -23,4 +23,6 @@ $B render demo/leather.btfz --compare "$SRC" --light 0 --view 0 --out demo/leath
 $B render demo/leather.btfz --light-dir 45,30 --view-dir 20,200 --out demo/leather_interp.exr
 $B render demo/leather.btfz --compare "$SRC" --light 0 --view 0 --side-by-side --out demo/leather_side_by_side.png
 $B export demo/leather.btfz --contact-sheet --grid 5 --out demo/leather_sheet.png
+# The figures over every texel and sampled pair: PSNR, seam score, colour error (btfz compare).
+$B compare "$SRC" demo/leather.btfz
 echo "demo: outputs in demo/"
