@@ -44,8 +44,9 @@ for i, L in enumerate(latents):
     lines.append("|---|---|" + "---|" * len(cols) + "---|")
     for key, label in names:
         run = runs[key]
-        cells = ["%.2f" % run["pca"][i]["psnr_rgb"]]
         best = max([run["pca"][i]["psnr_rgb"]] + [series(run, r, s)["points"][i]["psnr_rgb"] for r, s, _ in cols])
+        pca = run["pca"][i]["psnr_rgb"]
+        cells = [("**%.2f**" if pca == best else "%.2f") % pca]
         for r, s, _ in cols:
             ser = series(run, r, s)
             v = ser["points"][i]["psnr_rgb"]
@@ -58,6 +59,21 @@ for i, L in enumerate(latents):
             cells.append(txt)
         n = series(run, "separable", "log")["points"][i]["coefficients"]
         lines.append("| %s | %s | %d |" % (label, " | ".join(cells), n))
+    lines.append("")
+
+if "psnr_log" in first["pca"][0]:
+    lines.append("**The log-domain PSNR** (compare's psnr_log: error of ln(clip(x) + 1e-3 peak)) of the same "
+                 "selections, dictionaries not counted; PCA is the candidate that is best in linear RGB. "
+                 "Latents " + " / ".join(str(L) for L in latents) + ":")
+    lines.append("")
+    lines.append("| material | PCA | " + " | ".join(c[2] for c in cols) + " |")
+    lines.append("|---|---|" + "---|" * len(cols))
+    for key, label in names:
+        run = runs[key]
+        cells = [" / ".join("%.1f" % q["psnr_log"] for q in run["pca"])]
+        for r, s_, _ in cols:
+            cells.append(" / ".join("%.1f" % q["psnr_log"] for q in series(run, r, s_)["points"]))
+        lines.append("| %s | %s |" % (label, " | ".join(cells)))
     lines.append("")
 
 lines.append("**Dictionary bytes** (fp16, three channels). Full bases: separable %d, joint %d. Truncated to the "
