@@ -318,7 +318,7 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
     for (const auto& s : all.series) CHECK(s.points[0].psnr_rgb > 60);
 }
 
-TEST_CASE("ceiling: the joint mode holds the separable one; more latents never lower PSNR", "[ceiling]") {
+TEST_CASE("ceiling: the joint mode holds the separable one and more latents never lower PSNR", "[ceiling]") {
     const TinySource src(4, 2);
     engine::CeilingParams p;
     p.m1 = p.m2 = 2;
@@ -390,7 +390,7 @@ TEST_CASE("ceiling: bad parameters are refused naming what", "[ceiling]") {
     CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("membership and counts"));
 }
 
-TEST_CASE("ceiling: the PCA points are compare's baseline sweep", "[ceiling]") {
+TEST_CASE("ceiling: the PCA points are the baseline sweep of compare", "[ceiling]") {
     const TinySource src(4, 2);
     std::vector<std::vector<float>> rgb(9, std::vector<float>(3 * 8));
     for (uint32_t j = 0; j < 9; ++j) src.read_image(j % 3, j / 3, rgb[j].data());
