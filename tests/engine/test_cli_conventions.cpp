@@ -622,7 +622,8 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
         {"train", "--shape 4x4x6x6 --dicts 2 --tau 4 --points 2 --no-vulkan"},
         {"sources", "--sizes 8,16"},
         {"decode", "--shape 4x4x12x12 --dicts 2 --size 16 --seconds 0.05 --no-vulkan"},
-        {"dfmf", "--size 12 --directions 5 --repeats 1"}};
+        {"dfmf", "--size 12 --directions 5 --repeats 1"},
+        {"ceiling", "synth:leather,size=12,sampling=small --latents 8"}};
     size_t ran = 0, skipped = 0;
     for (std::string line; std::getline(block, line);) {
         if (line.rfind("btfz ", 0) != 0) continue;
