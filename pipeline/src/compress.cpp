@@ -326,18 +326,10 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
 
     // The same material with no coefficients: the least any budget must allow, and (written the
     // other way, dictionaries embedded or named) the difference between the two ways of counting.
-    Material empty = m;
-    for (const auto& cp : plan) {
-        SparseChannel s;
-        s.name = cp.name;
-        s.tau = cp.params.tau;
-        s.epsilon = cp.params.epsilon;
-        s.error_model = cp.params.error_model;
-        s.encoded_with_fp16 = cp.ensemble_is_fp16;
-        s.ensemble = cp.ensemble;
+    Material empty = with_channel_records(m, plan);
+    for (auto& s : empty.channels) {
         s.membership.assign(P, 0);
         s.counts.assign(P, 0);
-        empty.channels.push_back(std::move(s));
     }
 
     uint32_t tau_max = 0;

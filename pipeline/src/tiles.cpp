@@ -5,9 +5,7 @@
 
 namespace btfz::pipeline {
 
-namespace {
-
-Material with_records(Material m, const std::vector<engine::ChannelPlan>& plan) {
+Material with_channel_records(Material m, const std::vector<engine::ChannelPlan>& plan) {
     m.channels.clear();
     for (const auto& cp : plan) {
         SparseChannel s;
@@ -22,11 +20,9 @@ Material with_records(Material m, const std::vector<engine::ChannelPlan>& plan) 
     return m;
 }
 
-}  // namespace
-
 TileStreamer::TileStreamer(const std::string& path, Material header, const std::vector<engine::ChannelPlan>& plan,
                            const WriteOptions& opt)
-    : header_(with_records(std::move(header), plan)), opt_(opt), writer_(path, header_, opt) {
+    : header_(with_channel_records(std::move(header), plan)), opt_(opt), writer_(path, header_, opt) {
     patches_x_ = header_.patches_x();
     row_patches_ = patches_x_ * opt.tile_patches_y;
     total_ = header_.patch_count();

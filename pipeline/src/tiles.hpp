@@ -12,6 +12,10 @@
 
 namespace btfz::pipeline {
 
+// `m` with one channel per plan entry: the records (name, tau, epsilon, error model, fp16 flag,
+// ensemble) and no streams.
+Material with_channel_records(Material m, const std::vector<engine::ChannelPlan>& plan);
+
 class TileStreamer {
 public:
     // `header`: the material without channels; its channels come from the plan's records.
