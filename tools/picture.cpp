@@ -13,6 +13,7 @@
 
 #include "btfz/format.hpp"
 #include "btfz/io/atomic_file.hpp"
+#include "btfz/io/source.hpp"
 
 namespace btfz::cmd {
 
@@ -154,6 +155,72 @@ void write_png_grey(const std::string& path, uint32_t w, uint32_t h, const std::
     ok = (std::fclose(f) == 0) && ok;
     if (!ok) throw std::runtime_error(path + ": writing the PNG failed");
     out.commit();
+}
+
+namespace {
+
+// Box-filter shrink of a planar RGB image by an integer factor (the contact sheet's thumbnails).
+std::vector<float> shrink(const std::vector<float>& in, uint32_t W, uint32_t H, uint32_t f, uint32_t& w, uint32_t& h) {
+    w = std::max<uint32_t>(1, W / f);
+    h = std::max<uint32_t>(1, H / f);
+    std::vector<float> o(size_t(3) * w * h, 0.f);
+    const size_t plane = size_t(W) * H, oplane = size_t(w) * h;
+    for (int c = 0; c < 3; ++c)
+        for (uint32_t y = 0; y < h; ++y)
+            for (uint32_t x = 0; x < w; ++x) {
+                double s = 0;
+                uint32_t n = 0;
+                for (uint32_t dy = 0; dy < f && y * f + dy < H; ++dy)
+                    for (uint32_t dx = 0; dx < f && x * f + dx < W; ++dx, ++n) s += in[c * plane + size_t(y * f + dy) * W + x * f + dx];
+                o[c * oplane + size_t(y) * w + x] = n ? float(s / n) : 0.f;
+            }
+    return o;
+}
+
+// n indices spread evenly over 0..count-1 (all of them when count <= n).
+std::vector<uint32_t> spread(size_t count, uint32_t n) {
+    std::vector<uint32_t> r;
+    if (count <= n) {
+        for (uint32_t i = 0; i < count; ++i) r.push_back(i);
+    } else {
+        for (uint32_t i = 0; i < n; ++i) r.push_back(uint32_t(n == 1 ? 0 : (uint64_t(i) * (count - 1)) / (n - 1)));
+    }
+    return r;
+}
+
+}  // namespace
+
+// A grid of light/view pairs, one tone-mapped thumbnail per pair: rows are lights, columns views,
+// both spread evenly over the tables; one exposure for the whole sheet, so brightness compares.
+Picture contact_sheet(const io::Source& src, uint32_t grid, uint32_t thumb, std::vector<uint32_t>& ls, std::vector<uint32_t>& vs) {
+    const uint32_t W = src.width(), H = src.height();
+    ls = spread(src.lights().size(), grid);
+    vs = spread(src.views().size(), grid);
+    const uint32_t f = std::max<uint32_t>(1, (std::max(W, H) + thumb - 1) / thumb);
+    std::vector<float> img(size_t(3) * W * H);
+    std::vector<std::vector<float>> small;
+    uint32_t w = 0, h = 0;
+    for (uint32_t l : ls)
+        for (uint32_t v : vs) {
+            src.read_image(l, v, img.data());
+            small.push_back(shrink(img, W, H, f, w, h));
+        }
+    // Exposure over every thumbnail: concatenate the planes channel by channel.
+    const size_t plane = size_t(w) * h;
+    std::vector<float> all(3 * plane * small.size());
+    for (size_t i = 0; i < small.size(); ++i)
+        for (int c = 0; c < 3; ++c)
+            std::copy(small[i].begin() + c * plane, small[i].begin() + (c + 1) * plane, all.begin() + c * plane * small.size() + i * plane);
+    const float exposure = auto_exposure(all.data(), plane * small.size());
+    // Small materials are scaled up (whole pixels) to about the thumbnail size.
+    const uint32_t k = std::max<uint32_t>(1, thumb / std::max(w, h));
+    const uint32_t tw = w * k, th = h * k, gap = 2;
+    Picture sheet(uint32_t(vs.size()) * (tw + gap) + gap, uint32_t(ls.size()) * (th + gap) + gap, 64);
+    for (size_t i = 0; i < ls.size(); ++i)
+        for (size_t j = 0; j < vs.size(); ++j)
+            sheet.paste(upscale(tone_map(small[i * vs.size() + j].data(), w, h, exposure), k), gap + uint32_t(j) * (tw + gap),
+                        gap + uint32_t(i) * (th + gap));
+    return sheet;
 }
 
 }  // namespace btfz::cmd

@@ -6,6 +6,10 @@
 #include <string>
 #include <vector>
 
+namespace btfz::io {
+class Source;
+}
+
 namespace btfz::cmd {
 
 // 8-bit RGB picture, rows top to bottom, pixel (x, y) at 3 (y w + x).
@@ -45,5 +49,11 @@ Picture error_heatmap(const float* a, const float* b, uint32_t w, uint32_t h, fl
 
 // A vertical colour bar of the heatmap ramp, bottom 0, top the scale.
 Picture colour_bar(uint32_t w, uint32_t h);
+
+// A grid of light/view pairs of `src`, one tone-mapped thumbnail (about `thumb` pixels) per pair:
+// rows are lights, columns views, `grid` of each spread evenly over the tables (ls, vs: the pairs
+// chosen); one exposure for the whole sheet, so brightness compares.
+Picture contact_sheet(const io::Source& src, uint32_t grid, uint32_t thumb, std::vector<uint32_t>& ls,
+                      std::vector<uint32_t>& vs);
 
 }  // namespace btfz::cmd
