@@ -7,6 +7,9 @@
 #include <pybind11/stl.h>
 
 #include "btfz/btfz.h"
+#ifdef BTFZ_PYTHON_PIPELINE
+#include "btfz/pipeline/distributed.hpp"
+#endif
 
 #ifdef BTFZ_PYTHON_PIPELINE
 #include <algorithm>
@@ -552,6 +555,9 @@ void register_pipeline(py::module_& m) {
         }
     });
     m.attr("has_pipeline") = true;
+    // btfz_pipeline built with MPI: under mpirun, btfz.train splits the points over the ranks as
+    // `btfz train` does (README "Many machines (MPI)").
+    m.attr("has_mpi") = pipeline::mpi::built();
     m.def("compress", &compress, "src"_a, "out"_a, py::kw_only(), "lights"_a = py::none(), "views"_a = py::none(), "note"_a = py::none(),
           "progress"_a = py::none(),
           "Compresses src into the material file out, as `btfz compress SRC --out OUT` does (the same library, "
@@ -588,6 +594,7 @@ void register_pipeline(py::module_& m) {
           "{file, finished, points, device, channels: [{name, rounds, beta, seconds}]}.");
 #else
     m.attr("has_pipeline") = false;
+    m.attr("has_mpi") = false;
     // Built without btfz_pipeline (no Vulkan engine): the names exist and say why they cannot run.
     for (const char* name : {"compress", "train", "compare", "read_source"})
         m.def(name, [name](py::args, py::kwargs) {

@@ -1,5 +1,7 @@
 """btfz.train: the command line's training pipeline from Python."""
 import os
+import shutil
+import sys
 import signal
 import subprocess
 import threading
@@ -93,3 +95,24 @@ def test_arrays_train_as_their_synthetic_sources(tmp_path):
     assert dict_checksums(str(a)) == dict_checksums(str(b))
     with pytest.raises(TypeError):
         btfz.train(INPUTS, tmp_path / "c.btfz", lights=lights, views=views, **SMALL)
+
+
+@pytest.mark.skipif(not getattr(btfz, "has_mpi", False) or shutil.which("mpirun") is None,
+                    reason="module built without MPI, or no mpirun")
+def test_train_under_mpirun_gives_the_single_process_dictionaries(tmp_path):
+    # btfz.train under `mpirun -np 2 python3 ...` splits the points over the ranks (rank 0 notes it)
+    # and writes the same dictionaries as one process (the fixed block order, README "Many machines").
+    one = tmp_path / "one.btfz"
+    btfz.train(INPUTS, one, **SMALL)
+    two = tmp_path / "two.btfz"
+    script = tmp_path / "train.py"
+    script.write_text(
+        "import sys, btfz\n"
+        f"btfz.train({INPUTS!r}, {str(two)!r}, note=lambda s: print(s, flush=True), **{SMALL!r})\n")
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", BTFZ_THREADS="1",
+               PYTHONPATH=os.path.dirname(os.path.abspath(btfz.__file__)) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    r = subprocess.run(["mpirun", "--oversubscribe", "-np", "2", sys.executable, str(script)], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "MPI: 2 ranks" in r.stdout
+    assert dict_checksums(str(two)) == dict_checksums(str(one))
