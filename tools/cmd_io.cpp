@@ -169,16 +169,39 @@ int export_image(const Argv& argv) {
 
 int import_sparsebtf(const Argv& argv) {
     cli::Args a(argv, {"help", "quiet", "json"});
-    a.allow_only({"help", "dictionaries", "coefficients", "material", "angles", "out", "quiet", "json"});
+    a.allow_only({"help", "dictionaries", "coefficients", "material", "angles", "out", "ensemble-out", "quiet", "json"});
     if (a.has("help")) {
         std::printf("btfz import-sparsebtf --dictionaries DIR --coefficients DIR --material NAME --angles FILE\n"
                     "                      --out FILE.btfz [--json] [--quiet]\n"
+                    "btfz import-sparsebtf --dictionaries DIR --ensemble-out ENSEMBLE.btfz [--json] [--quiet]\n"
                     "Converts the SparseBTF reference release (DictEnsOrth4D{Y,U,V}.bin, Coeffs_BTF_NAME_EPS_{Y,U,V}.bin,\n"
                     "NAME_mean_std.bin, bonn_angles.bin) into a .btfz material with exactly the published\n"
-                    "coefficients and memberships. Channels without a coefficient file are absent from the output.\n");
+                    "coefficients and memberships. Channels without a coefficient file are absent from the output.\n"
+                    "--ensemble-out: the published dictionaries alone as an ensemble file (taus 885,64,64, epsilon\n"
+                    "1e-5, pre-processing log + YUV + per-angle normalisation recorded), for btfz compress --ensemble\n"
+                    "on UBO2014 sources (10x10x151x151 data points).\n");
         return 0;
     }
     if (!a.positional().empty()) throw cli::UsageError("import-sparsebtf takes no positional arguments");
+    if (a.has("ensemble-out")) {
+        for (const char* f : {"coefficients", "material", "angles", "out"})
+            if (a.has(f)) throw cli::UsageError(std::string("--ensemble-out writes the dictionaries alone; --") + f + " does not apply");
+        const std::string out = a.get("ensemble-out");
+        cli::check_out(out, {}, "--ensemble-out");
+        const EnsembleSet e = io::import_sparsebtf_dictionaries(a.need("dictionaries"));
+        write_ensemble(out, e);
+        std::string chans;
+        for (const auto& c : e.channels) chans += c.name;
+        if (a.has("json"))
+            std::printf("{\"ensemble_out\": \"%s\", \"channels\": \"%s\", \"K\": %u, \"bytes\": %llu}\n",
+                        cli::json_escape(out).c_str(), chans.c_str(), e.channels[0].ensemble.K,
+                        (unsigned long long)std::filesystem::file_size(out));
+        else if (!a.has("quiet"))
+            std::printf("wrote %s: ensemble of channels %s, K = %u, shape %ux%ux%ux%u\n", out.c_str(), chans.c_str(),
+                        e.channels[0].ensemble.K, e.channels[0].ensemble.shape.m1, e.channels[0].ensemble.shape.m2,
+                        e.channels[0].ensemble.shape.nL, e.channels[0].ensemble.shape.nV);
+        return cli::kOk;
+    }
     const std::string out = a.need("out");
     cli::check_out(out, {a.get("angles")});
     const bool json = a.has("json"), quiet = a.has("quiet") || json;

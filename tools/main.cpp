@@ -55,8 +55,9 @@ void check_outputs(const char* command, const btfz::cmd::Argv& args) {
     for (size_t i = 0; i < args.size(); ++i) {
         const std::string& a = args[i];
         if (a == "--") break;
-        if (a == "--out" && i + 1 < args.size()) outs.push_back(args[++i]);
+        if ((a == "--out" || a == "--ensemble-out") && i + 1 < args.size()) outs.push_back(args[++i]);
         else if (a.rfind("--out=", 0) == 0) outs.push_back(a.substr(6));
+        else if (a.rfind("--ensemble-out=", 0) == 0) outs.push_back(a.substr(15));
         else if (a.rfind("--", 0) == 0 && a.find('=') != std::string::npos) words.push_back(a.substr(a.find('=') + 1));
         else words.push_back(a);
     }

@@ -132,4 +132,28 @@ SparseBtfImport import_sparsebtf_release(const std::string& dict_dir, const std:
     return out;
 }
 
+EnsembleSet import_sparsebtf_dictionaries(const std::string& dict_dir) {
+    std::error_code ec;
+    if (!fs::is_directory(dict_dir, ec)) throw std::runtime_error(dict_dir + ": not a folder (the dictionaries folder)");
+    EnsembleSet set;
+    const char names[3] = {'Y', 'U', 'V'};
+    const uint32_t taus[3] = {885, 64, 64};  // the published "SparseBTF (32)" setting
+    for (int c = 0; c < 3; ++c) {
+        const std::string path = (fs::path(dict_dir) / (std::string("DictEnsOrth4D") + names[c] + ".bin")).string();
+        if (!fs::exists(path, ec)) continue;
+        EnsembleChannel ch;
+        ch.name = names[c];
+        ch.tau = taus[c];
+        ch.epsilon = 1e-5f;
+        ch.ensemble = read_release_dictionaries(path, kK);
+        set.channels.push_back(std::move(ch));
+    }
+    if (set.channels.empty())
+        throw std::runtime_error(dict_dir + ": holds none of DictEnsOrth4DY.bin, DictEnsOrth4DU.bin, DictEnsOrth4DV.bin");
+    set.training_json = "{\"writer\": \"btfz import-sparsebtf\", \"source\": \"SparseBTF reference release "
+                        "dictionaries (fp16, K = 8), trained on UBO2014 materials\", \"parameters\": {\"log\": 1, "
+                        "\"yuv\": 1, \"normalize\": 1}}";
+    return set;
+}
+
 }  // namespace btfz::io

@@ -12,6 +12,7 @@
 #include "btfz/colour.hpp"
 #include "btfz/evaluate.hpp"
 #include "btfz/format.hpp"
+#include "btfz/io/default_ensemble.hpp"
 #include "btfz/io/exr.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
@@ -179,4 +180,35 @@ TEST_CASE("cli: bench sources --compress: peak memory does not grow with the mat
     const double ratio = std::stod(r.out.substr(at + 25));
     CHECK(ratio < 1.15);  // 9x the texels and coefficients
     CHECK(r.out.find("\"bytes\": 0,") == std::string::npos);
+}
+
+// The published dictionaries as an ensemble file (data/ensembles/README.md: the UBO2014 route):
+// every channel, the release's shape, the published pre-processing recorded so compress follows it.
+TEST_CASE("cli: import-sparsebtf --ensemble-out writes the published dictionaries as an ensemble", "[io][cli][import]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    if (!btfz_test::have_shared()) { WARN("skipped: " << BTFZ_SHARED_DIR << " not present"); return; }
+    const auto dir = btfz_test::scratch("cli_import_ensemble");
+    const std::string out = (dir / "published.btfz").string();
+    Run r = btfz_run("import-sparsebtf --dictionaries " + btfz_test::shared_data("dictionaries") + " --ensemble-out " +
+                         out + " --json", dir);
+    INFO(r.out);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("\"channels\": \"YUV\"") != std::string::npos);
+    const EnsembleSet e = read_ensemble(out);
+    REQUIRE(e.channels.size() == 3);
+    CHECK(e.channels[0].ensemble.shape == Shape{10, 10, 151, 151});
+    CHECK(e.channels[0].ensemble.K == 8);
+    CHECK(e.channels[0].tau == 885);
+    CHECK(e.channels[1].tau == 64);
+    const auto pre = io::ensemble_preprocess(e.training_json);
+    REQUIRE(pre.has_value());
+    CHECK(pre->log);
+    CHECK(pre->yuv);
+    CHECK(pre->normalize);
+    // Misuse: material options beside it, and a folder without dictionaries; no file either way.
+    const std::string bad = (dir / "bad.btfz").string();
+    CHECK(btfz_run("import-sparsebtf --dictionaries " + btfz_test::shared_data("dictionaries") + " --ensemble-out " + bad +
+                       " --material carpet07", dir).rc == 1);
+    CHECK(btfz_run("import-sparsebtf --dictionaries " + dir.string() + " --ensemble-out " + bad, dir).rc != 0);
+    CHECK(!fs::exists(bad));
 }
