@@ -24,10 +24,10 @@ struct BenchTargets {
 };
 BenchTargets bench_targets(const cli::Args& a);
 
-// tools/cmd_engine.cpp
+// tools/cmd_engine.cpp (compress: tools/cmd_compress.cpp, render: tools/cmd_render.cpp)
 int devices(const Argv&);
 int compress(const Argv&);
-int bench(const Argv&);  // dispatches: projection, encode, train, sources, decode, dfmf
+int bench(const Argv&);  // dispatches: projection, encode, train, sources, decode, dfmf, ceiling
 int render(const Argv&);
 
 // tools/cmd_format.cpp
@@ -38,22 +38,21 @@ int plan(const Argv&);
 // tools/cmd_io.cpp
 int export_image(const Argv&);
 int import_sparsebtf(const Argv&);
-int bench_sources(const Argv&);
-
-// tools/cmd_bench_decode.cpp
-int bench_decode(const Argv&);
-
-// tools/cmd_bench_dfmf.cpp
-int bench_dfmf(const Argv&);
-int bench_ceiling(const Argv&);  // bench/src/bench_ceiling.cpp
 
 // tools/cmd_compare.cpp
 int compare(const Argv&);
 
 // tools/cmd_train.cpp
 int train(const Argv&);
-int bench_train(const Argv&);
 
 // tools/cmd_compress_many.cpp
 int compress_many(const Argv&);
+
+// The benchmarks, bench/src/: bench_sources.cpp, bench_decode.cpp, bench_dfmf.cpp, bench_ceiling.cpp,
+// bench_train.cpp (projection and encode: tools/cmd_engine.cpp).
+int bench_sources(const Argv&);
+int bench_decode(const Argv&);
+int bench_dfmf(const Argv&);
+int bench_ceiling(const Argv&);
+int bench_train(const Argv&);
 }  // namespace btfz::cmd
