@@ -17,7 +17,7 @@ namespace btfz::cmd {
 using Argv = std::vector<std::string>;
 
 // What a benchmark compares: the native backend always, plus a Vulkan device unless --no-vulkan or
-// --device native (default device 0). tools/cmd_engine.cpp.
+// --device native (default device 0). bench/src/bench_engine.cpp.
 struct BenchTargets {
     std::unique_ptr<engine::Context> vulkan;
     std::string why_no_vulkan;
@@ -48,8 +48,10 @@ int train(const Argv&);
 // tools/cmd_compress_many.cpp
 int compress_many(const Argv&);
 
-// The benchmarks, bench/src/: bench_sources.cpp, bench_decode.cpp, bench_dfmf.cpp, bench_ceiling.cpp,
-// bench_train.cpp (projection and encode: tools/cmd_engine.cpp).
+// The benchmarks, bench/src/: bench_engine.cpp (projection, encode, and the targets they share),
+// bench_sources.cpp, bench_decode.cpp, bench_dfmf.cpp, bench_ceiling.cpp, bench_train.cpp.
+int bench_projection(const Argv&);
+int bench_encode(const Argv&);
 int bench_sources(const Argv&);
 int bench_decode(const Argv&);
 int bench_dfmf(const Argv&);
