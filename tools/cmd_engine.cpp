@@ -1,4 +1,4 @@
-// btfz devices | bench projection|encode (train, sources routed to their owners)
+// btfz devices, and the dispatch of btfz bench to the benchmarks in bench/src/.
 #include <chrono>
 #include <cstdlib>
 #include <cstdio>
