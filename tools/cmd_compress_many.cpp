@@ -33,13 +33,14 @@ namespace {
 const char* kHelp =
     "btfz compress-many --list materials.txt --out-dir DIR [--ensemble E.btfz] [--budget-latents N |\n"
     "                   --tau Y,U,V] [--link-ensemble] [--patch AxB] [--tile AxB] [--channels Y,U,V]\n"
-    "                   [--device SEL|local-rank|A,B,..] [--reference] [--json] [--quiet]\n"
+    "                   [--device SEL|local-rank|A,B,..] [--reference] [--psnr-pairs 100] [--json] [--quiet]\n"
     "Compresses every source of the list (one per line, as `btfz compress` takes it: a .btf file, an\n"
     "image folder or synth:PRESET,...; blank lines and lines starting with # are skipped) with the same\n"
     "options into DIR/NAME.btfz, NAME from the source's file name (synth: the preset and parameters;\n"
     "a name met twice gets _LINE appended). Writes DIR/summary.csv and DIR/summary.json (material,\n"
     "output, status, bytes, SNR of the compress report in the normalised space, overall and per\n"
-    "channel, seconds), rewritten as each material finishes. Outputs that exist and validate are\n"
+    "channel, seconds, and the linear-RGB PSNR of the decoded file against its source as btfz compare\n"
+    "measures it over --psnr-pairs random pairs, 0: none), rewritten as each material finishes. Outputs that exist and validate are\n"
     "skipped (status skipped; figures kept from the previous summary), so a stopped run resumes.\n"
     "Under mpirun -np N, rank 0 hands out the materials one at a time to ranks 1..N-1 as they free up\n"
     "(N - 1 workers; rank 0 only dispatches and writes the summary). --device local-rank: the Vulkan\n"
@@ -53,7 +54,7 @@ std::array<uint32_t, 2> pair_opt(const cli::Args& a, const char* flag, std::arra
 int compress_many_rank(const Argv& argv) {
     cli::Args a(argv, {"help", "json", "quiet", "link-ensemble", "reference"});
     a.allow_only({"help", "json", "quiet", "list", "out-dir", "ensemble", "budget-latents", "tau", "link-ensemble",
-                  "patch", "tile", "channels", "device", "reference"});
+                  "patch", "tile", "channels", "device", "reference", "psnr-pairs"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -78,7 +79,9 @@ int compress_many_rank(const Argv& argv) {
 
     pipeline::Note note;
     if (!quiet) note = [](const std::string& s) { std::fprintf(stderr, "compress-many: %s\n", s.c_str()); };
-    const pipeline::ManyReport r = pipeline::compress_many(list_path, dir, p, note);
+    const long long psnr_pairs = a.has("psnr-pairs") ? pipeline::parse_int("psnr_pairs", a.get("psnr-pairs")) : 100;
+    if (psnr_pairs < 0) throw cli::UsageError("--psnr-pairs must be >= 0 (0: no PSNR)");
+    const pipeline::ManyReport r = pipeline::compress_many(list_path, dir, p, note, uint64_t(psnr_pairs));
     if (!r.root) return 0;
     const std::string& summary = r.summary_json;
     const uint64_t failed = r.failed;

@@ -32,6 +32,7 @@ struct Row {
     uint64_t bytes = 0;
     double snr = NAN, snr_ch[3] = {NAN, NAN, NAN};  // Y, U, V
     double seconds = 0;
+    double psnr = NAN;  // linear-RGB PSNR of the decoded file against its source (btfz compare)
     std::string message;
 };
 
@@ -91,7 +92,8 @@ std::string encode(const Row& r) {
         if (c == '\t' || c == '\n') c = ' ';
     std::ostringstream o;
     o << r.status << '\t' << r.bytes << '\t' << fmt(r.snr, "%.17g") << '\t' << fmt(r.snr_ch[0], "%.17g") << '\t'
-      << fmt(r.snr_ch[1], "%.17g") << '\t' << fmt(r.snr_ch[2], "%.17g") << '\t' << fmt(r.seconds, "%.17g") << '\t' << m;
+      << fmt(r.snr_ch[1], "%.17g") << '\t' << fmt(r.snr_ch[2], "%.17g") << '\t' << fmt(r.seconds, "%.17g") << '\t'
+      << fmt(r.psnr, "%.17g") << '\t' << m;
     return o.str();
 }
 
@@ -100,7 +102,7 @@ double num_or_nan(const std::string& s) { return s.empty() ? NAN : std::strtod(s
 Row decode(const std::string& s) {
     std::vector<std::string> f;
     size_t a = 0;
-    for (int i = 0; i < 7; ++i) {
+    for (int i = 0; i < 8; ++i) {
         const size_t b = s.find('\t', a);
         if (b == std::string::npos) throw std::runtime_error("compress-many: malformed result from a rank");
         f.push_back(s.substr(a, b - a));
@@ -112,6 +114,7 @@ Row decode(const std::string& s) {
     r.snr = num_or_nan(f[2]);
     for (int c = 0; c < 3; ++c) r.snr_ch[c] = num_or_nan(f[3 + c]);
     r.seconds = num_or_nan(f[6]);
+    r.psnr = num_or_nan(f[7]);
     r.message = s.substr(a);
     return r;
 }
@@ -148,14 +151,15 @@ std::map<std::string, Row> read_summary_csv(const std::string& path) {
             else cur += c;
         }
         v.push_back(cur);
-        if (v.size() < 10) continue;
+        if (v.size() < 11) continue;
         Row r;
         r.status = v[2];
         r.bytes = std::strtoull(v[3].c_str(), nullptr, 10);
         r.snr = num_or_nan(v[4]);
         for (int c = 0; c < 3; ++c) r.snr_ch[c] = num_or_nan(v[5 + c]);
         r.seconds = num_or_nan(v[8]);
-        r.message = v[9];
+        r.psnr = num_or_nan(v[9]);
+        r.message = v[10];
         out[v[0]] = r;
     }
     return out;
@@ -166,15 +170,15 @@ void write_atomic(const std::string& path, const std::string& text) {
 }
 
 std::string write_summary(const std::string& dir, const std::vector<Entry>& list, const std::vector<Row>& rows,
-                   const std::string& ensemble, double seconds) {
+                   const std::string& ensemble, double seconds, uint64_t psnr_pairs) {
     std::ostringstream c;
-    c << "material,output,status,bytes,snr_db,snr_y_db,snr_u_db,snr_v_db,seconds,message\n";
+    c << "material,output,status,bytes,snr_db,snr_y_db,snr_u_db,snr_v_db,seconds,psnr_db,message\n";
     for (size_t i = 0; i < list.size(); ++i) {
         const Row& r = rows[i];
         if (r.status.empty()) continue;  // not done yet
         c << csv_field(list[i].source) << ',' << csv_field(list[i].name + ".btfz") << ',' << r.status << ',' << r.bytes << ','
           << fmt(r.snr) << ',' << fmt(r.snr_ch[0]) << ',' << fmt(r.snr_ch[1]) << ',' << fmt(r.snr_ch[2]) << ','
-          << fmt(r.seconds, "%.3f") << ',' << csv_field(r.message) << '\n';
+          << fmt(r.seconds, "%.3f") << ',' << fmt(r.psnr) << ',' << csv_field(r.message) << '\n';
     }
     write_atomic(dir + "/summary.csv", c.str());
     const auto jn = [](double v) { return std::isfinite(v) ? fmt(v) : std::string("null"); };
@@ -193,20 +197,22 @@ std::string write_summary(const std::string& dir, const std::vector<Entry>& list
           << ", \"output\": " << json::str(list[i].name + ".btfz") << ", \"line\": " << list[i].line
           << ", \"status\": \"" << r.status << "\", \"bytes\": " << r.bytes << ", \"snr_db\": " << jn(r.snr)
           << ", \"snr_y_db\": " << jn(r.snr_ch[0]) << ", \"snr_u_db\": " << jn(r.snr_ch[1])
-          << ", \"snr_v_db\": " << jn(r.snr_ch[2]) << ", \"seconds\": " << jn(r.seconds)
+          << ", \"snr_v_db\": " << jn(r.snr_ch[2]) << ", \"seconds\": " << jn(r.seconds) << ", \"psnr_db\": " << jn(r.psnr)
           << ", \"message\": " << json::str(r.message) << "}";
         first = false;
     }
     j << "\n  ],\n  \"compressed\": " << done << ", \"skipped\": " << skipped << ", \"failed\": " << failed
       << ", \"pending\": " << list.size() - done - skipped - failed << ", \"bytes\": " << bytes
-      << ", \"seconds\": " << fmt(seconds, "%.3f") << ",\n  \"snr\": \"10 log10(energy / error) of the compress report, normalised space\"\n}\n";
+      << ", \"seconds\": " << fmt(seconds, "%.3f") << ",\n  \"snr\": \"10 log10(energy / error) of the compress report, normalised space\", \"psnr\": \"linear-RGB PSNR of the decoded file against its source (btfz compare, "
+      << psnr_pairs << " random pairs, seed 1; empty where the source has no RGB or 0 pairs)\"\n}\n";
     write_atomic(dir + "/summary.json", j.str());
     return j.str();
 }
 
 }  // namespace
 
-ManyReport compress_many(const std::string& list_path, const std::string& dir, const CompressParams& p, const Note& note) {
+ManyReport compress_many(const std::string& list_path, const std::string& dir, const CompressParams& p, const Note& note,
+                         uint64_t psnr_pairs) {
     p.validate();
     const pipeline::mpi::World world = pipeline::mpi::world();
     const bool root = world.rank == 0;
@@ -278,6 +284,18 @@ ManyReport compress_many(const std::string& list_path, const std::string& dir, c
             r.bytes = rep.bytes;
             r.snr = rep.snr_db;
             for (const auto& c : rep.channels) r.snr_ch[c.name == 'Y' ? 0 : c.name == 'U' ? 1 : 2] = c.snr_db;
+            if (psnr_pairs > 0) {
+                // PSNR where the source can give linear RGB (btfz compare over psnr_pairs random pairs);
+                // a source without RGB (coefficients only) leaves it empty.
+                try {
+                    CompareParams cp;
+                    cp.engine.pairs = psnr_pairs;
+                    cp.engine.threads = 1;  // ranks share the machine
+                    r.psnr = compare(e.source, e.output, cp).result.btfz.psnr_rgb;
+                } catch (const std::exception& ex) {
+                    r.message = std::string("no PSNR: ") + ex.what();
+                }
+            }
         } catch (const pipeline::ParamError& ex) {
             r.status = "failed";
             r.message = ex.what();
@@ -292,14 +310,14 @@ ManyReport compress_many(const std::string& list_path, const std::string& dir, c
     };
     const auto done = [&](uint64_t k, const std::string& res) {
         rows[todo[k]] = decode(res);
-        write_summary(dir, list, rows, p.ensemble, since());
+        write_summary(dir, list, rows, p.ensemble, since(), psnr_pairs);
     };
     pipeline::mpi::work_queue(todo.size(), work, done);
     ManyReport rep;
     rep.root = root;
     rep.materials = list.size();
     if (!root) return rep;
-    rep.summary_json = write_summary(dir, list, rows, p.ensemble, since());
+    rep.summary_json = write_summary(dir, list, rows, p.ensemble, since(), psnr_pairs);
     for (const auto& r : rows) rep.failed += r.status == "failed";
     return rep;
 }

@@ -60,6 +60,7 @@ TEST_CASE("btfz compress-many on one process and under mpirun -np 1 and 2 then a
     REQUIRE(ref.size() == 4);
     CHECK(ref[0][0] == "material");
     CHECK(ref[0][4] == "snr_db");
+    CHECK(ref[0][9] == "psnr_db");
     CHECK(ref[1][0] == "synth:leather,size=16,sampling=small");
     CHECK(ref[2][0] == "synth:leather,size=16,sampling=small,seed=2");
     for (int i = 0; i < 3; ++i) {
@@ -69,6 +70,9 @@ TEST_CASE("btfz compress-many on one process and under mpirun -np 1 and 2 then a
         const double snr = std::stod(ref[1 + i][4]);
         CHECK(snr > 5);  // tau 16 of 10000 values: a coarse but real approximation
         CHECK(snr < 40);
+        const double psnr = std::stod(ref[1 + i][9]);  // btfz compare's linear-RGB PSNR
+        CHECK(psnr > 5);
+        CHECK(psnr < 60);
     }
     const std::string pj = slurp(d / "p/summary.json");
     CHECK(pj.find("\"compressed\": 3, \"skipped\": 0, \"failed\": 0, \"pending\": 0") != std::string::npos);
@@ -116,6 +120,6 @@ TEST_CASE("btfz compress-many on one process and under mpirun -np 1 and 2 then a
     const auto bad = csv(d / "b/summary.csv");
     REQUIRE(bad.size() == 3);
     CHECK(bad[1][2] == "failed");
-    CHECK(bad[1][9].find("missing.btf") != std::string::npos);
+    CHECK(bad[1][10].find("missing.btf") != std::string::npos);
     CHECK(bad[2][2] == "ok");
 }

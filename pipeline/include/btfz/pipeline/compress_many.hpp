@@ -20,8 +20,10 @@ struct ManyReport {
 // Outputs go to out_dir/NAME.btfz (NAME from the file name, or the synth: preset and parameters;
 // a name met twice gets _LINE appended); out_dir/summary.csv and summary.json are rewritten
 // atomically as each material finishes. Outputs that exist and validate are skipped. A failed
-// material is recorded with its message (ManyReport::failed), not thrown.
+// material is recorded with its message (ManyReport::failed), not thrown. Each row has the compress
+// report's SNR and, with psnr_pairs > 0, the linear-RGB PSNR of the decoded file against its source
+// (pipeline::compare over psnr_pairs random pairs, seed 1; empty where the source has no RGB).
 ManyReport compress_many(const std::string& list_path, const std::string& out_dir, const CompressParams& params,
-                         const Note& note = {});
+                         const Note& note = {}, uint64_t psnr_pairs = 100);
 
 }  // namespace btfz::pipeline
