@@ -288,7 +288,6 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     }
     report.finished = true;
     report.file = out;
-    (void)g;
     return report;
 }
 
