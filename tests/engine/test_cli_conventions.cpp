@@ -16,6 +16,7 @@
 #include <map>
 #include <sstream>
 
+#include "cli_run.hpp"
 #include "btfz/format.hpp"
 #include "btfz/io/exr.hpp"
 #include "btfz/io/source.hpp"
@@ -24,38 +25,17 @@ using namespace btfz;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+
+using btfz_cli::kBtfz;
+using btfz_cli::Run;
+using btfz_cli::slurp;
 const char* kCommands[] = {"compress", "train", "info",   "validate",         "plan",    "export",
                            "render",   "compare", "import-sparsebtf", "devices", "bench"};
 
-struct Run {
-    int rc;
-    std::string out, err;  // stdout and stderr apart: --json must keep stdout pure
-};
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
-// Runs `btfz ARGS` in folder `dir` (relative paths and a stray file named '-' land there); `stdin_from`
-// feeds stdin. `timeout` keeps a blocking open from hanging the suite (exit 124 then).
 Run run_in(const fs::path& dir, const std::string& args, const std::string& stdin_from = "/dev/null") {
-    const fs::path o = dir / "stdout.log", e = dir / "stderr.log";
-    const std::string cmd = "cd '" + dir.string() + "' && timeout 60 " + kBtfz + " " + args + " < " + stdin_from + " > '" +
-                            o.string() + "' 2> '" + e.string() + "'";
-    const int st = std::system(cmd.c_str());
-    Run r{WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), slurp(e)};
-    fs::remove(o);
-    fs::remove(e);
-    return r;
+    return btfz_cli::run_in(dir, args, stdin_from, 60);
 }
-fs::path scratch(const char* name) {
-    const fs::path d = fs::temp_directory_path() / ("btfz_conv_" + std::string(name) + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+fs::path scratch(const char* name) { return btfz_cli::scratch("btfz_conv_", name); }
 
 // A strict JSON reader that only says whether the text is one JSON value (RFC 8259) and nothing else.
 struct Json {

@@ -10,34 +10,20 @@
 #include <fstream>
 #include <sstream>
 
+#include "cli_run.hpp"
 #include "btfz/format.hpp"
 
 using namespace btfz;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
 
-struct Run {
-    int rc;
-    std::string out;
-};
-Run run(const std::string& args) {
-    // One log per process: ctest runs the test cases of this file in parallel.
-    const std::string log =
-        (fs::temp_directory_path() / ("btfz_cli_engine." + std::to_string(::getpid()) + ".log")).string();
-    const int st = std::system((kBtfz + " " + args + " > '" + log + "' 2>&1").c_str());
-    std::ifstream f(log);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
-}
-fs::path scratch(const char* name) {
-    const fs::path d = fs::temp_directory_path() / ("btfz_cli_" + std::string(name) + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+using btfz_cli::kBtfz;
+using btfz_cli::Run;
+using btfz_cli::slurp;
+
+Run run(const std::string& args) { return btfz_cli::run_merged("cli_engine", args); }
+fs::path scratch(const char* name) { return btfz_cli::scratch("btfz_cli_", name); }
 size_t files_in(const fs::path& d) {
     size_t n = 0;
     for (const auto& e : fs::directory_iterator(d)) n += e.is_regular_file();

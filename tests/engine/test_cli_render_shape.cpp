@@ -13,6 +13,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "cli_run.hpp"
 #include "btfz/io/exr.hpp"
 #include "btfz/io/source.hpp"
 
@@ -20,36 +21,15 @@ using namespace btfz;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
+
+using btfz_cli::kBtfz;
+using btfz_cli::Run;
+using btfz_cli::slurp;
 // 16 x 16 texels, 7 lights x 7 views (a pole and a ring of 6).
 const std::string kSrc = "synth:leather,size=16,sampling=rings:2";
 
-struct Run {
-    int rc;
-    std::string out, err;
-};
-std::string slurp(const fs::path& p) {
-    std::ifstream f(p, std::ios::binary);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return ss.str();
-}
-Run run_in(const fs::path& dir, const std::string& args) {
-    const fs::path o = dir / "stdout.log", e = dir / "stderr.log";
-    const std::string cmd = "cd '" + dir.string() + "' && timeout 120 " + kBtfz + " " + args + " < /dev/null > '" + o.string() + "' 2> '" +
-                            e.string() + "'";
-    const int st = std::system(cmd.c_str());
-    Run r{WIFEXITED(st) ? WEXITSTATUS(st) : -1, slurp(o), slurp(e)};
-    fs::remove(o);
-    fs::remove(e);
-    return r;
-}
-fs::path scratch(const char* name) {
-    const fs::path d = fs::temp_directory_path() / ("btfz_rshape_" + std::string(name) + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+Run run_in(const fs::path& dir, const std::string& args) { return btfz_cli::run_in(dir, args, "/dev/null", 120); }
+fs::path scratch(const char* name) { return btfz_cli::scratch("btfz_rshape_", name); }
 // A number of a flat JSON report; NaN when absent.
 double json_number(const std::string& j, const std::string& key) {
     const size_t at = j.find("\"" + key + "\": ");

@@ -12,6 +12,7 @@
 #include <iterator>
 #include <sstream>
 
+#include "cli_run.hpp"
 #include "btfz/format.hpp"
 #include "btfz/io/source.hpp"
 #include "quality/quality_fixture.hpp"
@@ -20,27 +21,13 @@ using namespace btfz;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kBtfz = std::string(BTFZ_BINARY_DIR) + "/tools/btfz";
 
-struct Run {
-    int rc;
-    std::string out;
-};
-Run run(const std::string& args) {
-    const std::string log =
-        (fs::temp_directory_path() / ("btfz_cli_compare." + std::to_string(::getpid()) + ".log")).string();
-    const int st = std::system((kBtfz + " " + args + " > '" + log + "' 2>&1").c_str());
-    std::ifstream f(log);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
-}
-fs::path scratch(const char* name) {
-    const fs::path d = fs::temp_directory_path() / ("btfz_cli_" + std::string(name) + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d;
-}
+using btfz_cli::kBtfz;
+using btfz_cli::Run;
+using btfz_cli::slurp;
+
+Run run(const std::string& args) { return btfz_cli::run_merged("cli_compare", args); }
+fs::path scratch(const char* name) { return btfz_cli::scratch("btfz_cli_", name); }
 // The source itself as an identity material (patch 2 x 2), every value rounded to fp16.
 void write_copy(const std::string& spec, const std::string& path) {
     auto src = io::open_source(spec);
