@@ -32,15 +32,15 @@ TileStreamer::TileStreamer(const std::string& path, Material header, const std::
 void TileStreamer::add(uint32_t first, uint32_t n, std::vector<SparseChannel>& coded) {
     if (first != next_ || coded.size() != rows_.size())
         throw std::logic_error("tile streamer: patches out of order");
-    // Coefficient offsets of each patch within the batch.
+    // Per channel, the offset of patch i's first coefficient within the batch's streams.
+    std::vector<uint64_t> offset(rows_.size(), 0);
     for (uint32_t i = 0; i < n;) {
         const uint32_t row_end = std::min(total_, row_first_ + row_patches_);
         const uint32_t take = std::min(n - i, row_end - (first + i));
         for (size_t c = 0; c < rows_.size(); ++c) {
             const SparseChannel& s = coded[c];
             Row& r = rows_[c];
-            uint64_t off = 0;
-            for (uint32_t k = 0; k < i; ++k) off += s.counts[k];
+            uint64_t& off = offset[c];
             for (uint32_t k = i; k < i + take; ++k) {
                 r.membership.push_back(s.membership[k]);
                 r.counts.push_back(s.counts[k]);
