@@ -168,12 +168,9 @@ int bench_ceiling(const Argv& argv) {
                 : p.weighting == engine::CeilingWeighting::Channel ? "weighted by the channel's linear-RGB sensitivity"
                                                                     : "unweighted, normalised space",
                 (unsigned long long)r.overhead_bytes);
-    std::printf("%8s %10s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "coeffs", "PCA", "A-log", "A-lin",
-                "B-log", "B-lin");
-    for (size_t i = 0; i < p.latents.size(); ++i) {
-        const uint32_t L = p.latents[i];
-        const uint64_t budget = 2ull * r.width * r.height * L;
-        uint64_t coeffs = 0;
+    // One row per budget: PCA, then A-log, A-lin, B-log, B-lin from `points_of` (uncounted or counted).
+    using Points = std::vector<engine::CeilingPoint>;
+    const auto cells_of = [&](size_t i, const Points engine::CeilingSeries::*points_of, uint64_t* coeffs) {
         std::string cells;
         char b[32];
         if (!r.pca.empty()) std::snprintf(b, sizeof b, " %8.2f", r.pca[i].figures.psnr_rgb);
@@ -182,36 +179,33 @@ int bench_ceiling(const Argv& argv) {
         for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular})
             for (bool log : {true, false}) {
                 const auto* s = find(rep, log);
-                if (s) {
-                    coeffs = s->points[i].coefficients;
-                    std::snprintf(b, sizeof b, " %8.2f", s->points[i].psnr_rgb);
+                const Points* pts = s ? &(s->*points_of) : nullptr;
+                if (pts && i < pts->size()) {
+                    if (coeffs) *coeffs = (*pts)[i].coefficients;
+                    std::snprintf(b, sizeof b, " %8.2f", (*pts)[i].psnr_rgb);
                 } else {
                     std::snprintf(b, sizeof b, " %8s", "-");
                 }
                 cells += b;
             }
-        std::printf("%8u %10llu %10llu%s\n", L, (unsigned long long)budget, (unsigned long long)coeffs, cells.c_str());
+        return cells;
+    };
+    std::printf("%8s %10s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "coeffs", "PCA", "A-log", "A-lin",
+                "B-log", "B-lin");
+    for (size_t i = 0; i < p.latents.size(); ++i) {
+        uint64_t coeffs = 0;
+        const std::string cells = cells_of(i, &engine::CeilingSeries::points, &coeffs);
+        std::printf("%8u %10llu %10llu%s\n", p.latents[i], 2ull * r.width * r.height * p.latents[i],
+                    (unsigned long long)coeffs, cells.c_str());
     }
     bool any_counted = false;
     for (const auto& s : r.series) any_counted |= !s.counted_points.empty();
     if (any_counted) {
         std::printf("all bytes counted: the same with each basis truncated to the columns the kept coefficients use\n");
         std::printf("%8s %10s %8s %8s %8s %8s %8s\n", "latents", "budget B", "PCA", "A-log", "A-lin", "B-log", "B-lin");
-        for (size_t i = 0; i < p.latents.size(); ++i) {
-            std::string cells;
-            char b[32];
-            if (!r.pca.empty()) std::snprintf(b, sizeof b, " %8.2f", r.pca[i].figures.psnr_rgb);
-            else std::snprintf(b, sizeof b, " %8s", "-");
-            cells += b;
-            for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular})
-                for (bool log : {true, false}) {
-                    const auto* s = find(rep, log);
-                    if (s && i < s->counted_points.size()) std::snprintf(b, sizeof b, " %8.2f", s->counted_points[i].psnr_rgb);
-                    else std::snprintf(b, sizeof b, " %8s", "-");
-                    cells += b;
-                }
-            std::printf("%8u %10llu%s\n", p.latents[i], 2ull * r.width * r.height * p.latents[i], cells.c_str());
-        }
+        for (size_t i = 0; i < p.latents.size(); ++i)
+            std::printf("%8u %10llu%s\n", p.latents[i], 2ull * r.width * r.height * p.latents[i],
+                        cells_of(i, &engine::CeilingSeries::counted_points, nullptr).c_str());
     }
     for (const auto& s : r.series)
         std::printf("%s %s: dictionaries %llu bytes per channel (%llu for Y, U, V), weights %.4g %.4g %.4g, %.1f s\n",
