@@ -1,4 +1,4 @@
-// Bonn DFMF .btf reader (REFERENCE.md section 5, btflib semantics). The layout is parsed and checked
+// Bonn DFMF .btf reader (btflib semantics). The layout is parsed and checked
 // against the exact file length first; U factors are loaded, SxV is read per region. Regions are
 // reconstructed per channel as one float matrix product through OpenBLAS (cblas_sgemm).
 #include "btfz/io/bonn_btf.hpp"

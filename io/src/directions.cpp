@@ -1,4 +1,4 @@
-// Direction tables (REFERENCE.md section 3) and their validation.
+// Direction tables (UBO2014, Bonn angle files) and their validation.
 #include "btfz/io/directions.hpp"
 
 #include <cmath>

@@ -1,4 +1,4 @@
-// Pre-processing of the reference implementation (REFERENCE.md section 2): log, RGB -> YUV, per-angle
+// Pre-processing of the reference implementation (SparseBTF supplement; spec section 8.2): log, RGB -> YUV, per-angle
 // normalisation with statistics from one streaming pass, and the patch stream built on it.
 #include "btfz/io/preprocess.hpp"
 

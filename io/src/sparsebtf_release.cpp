@@ -1,4 +1,4 @@
-// Readers for the SparseBTF reference release files (REFERENCE.md section 4). The release stores no
+// Readers for the SparseBTF reference release files. The release stores no
 // headers beyond the coefficient dims, so every size is cross-checked before anything is trusted.
 #include "btfz/io/sparsebtf_release.hpp"
 

@@ -25,7 +25,7 @@ bool have_data() {
     return bool(f);
 }
 
-// Direct evaluation of REFERENCE.md section 1 from the release arrays, independent of our model:
+// Direct evaluation of the reconstruction (spec section 8.1) from the release arrays, independent of our model:
 // X[i1,i2,l,v] = sum s * U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4], U(j,k)[r,a] = bin[off_j + k n n + a n + r].
 double direct_texel(const std::vector<uint16_t>& dict_bin, const io::ReleaseCoefficients& c,
                     const std::vector<uint64_t>& first, uint32_t patch, uint32_t i1, uint32_t i2, uint32_t l,
@@ -138,7 +138,7 @@ TEST_CASE("published carpet07 U: re-encoding reconstructed patches recovers memb
         for (uint32_t l : out[i].locations) found += pub.count(l);
         total += pub.size();
         // The Gram model keeps the error honest on non-orthonormal fp16 dictionaries: it stays >= 0,
-        // where the energy shortcut goes negative (REFERENCE.md section 6).
+        // where the energy shortcut goes negative (measured in tests/io/test_sparsebtf_release.cpp).
         // Float rounding of the device's per-coefficient terms stays far below epsilon.
         for (double e : out[i].dict_error) CHECK(e >= -0.01 * prm.epsilon);
     }

@@ -8,7 +8,7 @@
 using namespace btfz;
 
 namespace {
-// Dense patch reconstruction by four successive mode products (REFERENCE.md section 1).
+// Dense patch reconstruction by four successive mode products (SparseBTF supplement, spec section 8.1).
 std::vector<double> dense_patch(const Material& m, size_t c, uint32_t p) {
     const SparseChannel& ch = m.channels[c];
     const Shape s = m.shape();

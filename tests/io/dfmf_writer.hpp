@@ -1,4 +1,4 @@
-// A test-only writer of Bonn DFMF .btf files that follows REFERENCE.md section 5 field by field,
+// A test-only writer of Bonn DFMF .btf files that follows Bonn's DFMF layout (btflib) field by field,
 // independent of the reader in io/src/bonn_btf.cpp.
 #pragma once
 

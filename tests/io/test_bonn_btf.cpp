@@ -44,7 +44,7 @@ DfmfFile small_file(int32_t model, uint8_t s0, uint8_t s1, uint8_t s2) {
     return f;
 }
 
-// REFERENCE.md section 5, written out again independently of the reader.
+// Bonn's DFMF layout (btflib), written out again independently of the reader.
 void expected_rgb(const DfmfFile& f, uint32_t x, uint32_t y, uint32_t l, uint32_t v, double rgb[3]) {
     double c[3];
     for (int i = 0; i < 3; ++i) c[i] = f.channel_value(i, x, y, l, v);

@@ -21,7 +21,7 @@ using btfz_test::have_shared;
 using btfz_test::shared_data;
 
 namespace {
-// X[i1,i2,l,v] = sum over kept s of s * U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (REFERENCE.md section 1),
+// X[i1,i2,l,v] = sum over kept s of s * U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (SparseBTF supplement, spec section 8.1),
 // straight from the release files in their stored order.
 double formula(const Ensemble& e, const ReleaseCoefficients& rc, uint32_t x, uint32_t y, uint32_t l, uint32_t v) {
     const uint32_t p = x / 10 + 40 * (y / 10), i1 = x % 10, i2 = y % 10;

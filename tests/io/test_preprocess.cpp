@@ -1,4 +1,4 @@
-// Pre-processing (REFERENCE.md section 2): statistics of the streaming pass against a direct
+// Pre-processing (SparseBTF supplement; spec section 8.2): statistics of the streaming pass against a direct
 // computation, forward/inverse agreement, the patch stream's layout.
 #include <catch2/catch.hpp>
 

@@ -20,7 +20,7 @@ TEST_CASE("release dictionaries: shape inferred, near-orthonormal", "[io][releas
     const Ensemble e = read_release_dictionaries(shared_data("dictionaries/DictEnsOrth4DU.bin"));
     CHECK(e.K == 8);
     CHECK(e.shape == Shape{10, 10, 151, 151});
-    // REFERENCE.md section 6: fp16 dictionaries deviate from orthonormality by up to 6e-4.
+    // Measured on the published release: fp16 dictionaries deviate from orthonormality by up to 6e-4.
     double worst = 0;
     for (int j = 0; j < 4; ++j) {
         const uint32_t n = e.shape.dim(j);

@@ -1,4 +1,4 @@
-// Bonn BTF files, DFMF variant (REFERENCE.md section 5): per colour channel a factorisation
+// Bonn BTF files, DFMF variant (Bonn's btflib layout): per colour channel a factorisation
 // value(x, y, l, v) = sum_k U[v * nL + l, k] * SxV[y * width + x, k]. The small U factors are held in
 // memory; SxV rows are read from the file for each requested region, so memory does not grow with the
 // texel count. The file's colour model and cosine flag are undone, giving linear RGB.

@@ -1,4 +1,4 @@
-// Pre-processing of the reference implementation (REFERENCE.md section 2) and the patch stream
+// Pre-processing of the reference implementation (SparseBTF supplement; spec section 8.2) and the patch stream
 // that turns a Source into data points for the engine.
 #pragma once
 

@@ -43,7 +43,7 @@ public:
 // Throws std::runtime_error naming the path/key and what is wrong.
 std::unique_ptr<Source> open_source(const std::string& spec);
 
-// The UBO2014 direction set (151 directions, REFERENCE.md section 3), phi in (-pi, pi].
+// The UBO2014 direction set (151 directions), phi in (-pi, pi].
 std::vector<Direction> ubo2014_directions();
 
 }  // namespace btfz::io

@@ -1,4 +1,4 @@
-// Conversion of the SparseBTF reference release (REFERENCE.md section 4) into a btfz Material,
+// Conversion of the published SparseBTF reference release into a btfz Material,
 // keeping exactly the published coefficients and memberships.
 #pragma once
 

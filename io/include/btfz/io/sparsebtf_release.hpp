@@ -1,4 +1,4 @@
-// Readers for the files of the SparseBTF reference implementation's release (REFERENCE.md section 4):
+// Readers for the files of the SparseBTF reference implementation's published release:
 // dictionary ensembles, per-channel coefficient files, per-angle mean/std, and the Bonn angles.
 // Each reader validates sizes and index ranges and throws std::runtime_error naming the file.
 #pragma once
