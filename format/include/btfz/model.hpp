@@ -28,22 +28,43 @@ struct Direction {
     float theta = 0, phi = 0;
 };
 
-// An ensemble of K 4D dictionaries for one channel. Dictionary k is four orthonormal square matrices
-// U(j,k) of size n_j x n_j (n = m1, m2, nL, nV). Storage per mode j, column-major per k:
-//   U(j,k)[row r, atom a] = mode[j][k * n_j * n_j + a * n_j + r]
+// An ensemble of K dictionaries for one channel, of one of two kinds (spec sections 6.3, 6.9):
+//
+// - separable (joint_rank == 0): dictionary k is four orthonormal square matrices U(j,k) of size
+//   n_j x n_j (n = m1, m2, nL, nV); a core tensor is m1 x m2 x nL x nV.
+// - joint angular (joint_rank = r > 0): dictionary k is three matrices: U(0,k) m1 x m1, U(1,k)
+//   m2 x m2, and U(2,k) of A x r with orthonormal columns over the A = nL nV (light, view) pairs,
+//   row j = l + nL v; mode[3] is empty. A core tensor is m1 x m2 x r, location l1 + m1 (l2 + m2 l3).
+//
+// Storage per mode j, column-major per k, rows(j) x atoms(j) per matrix:
+//   U(j,k)[row r, atom a] = mode[j][k * rows(j) * atoms(j) + a * rows(j) + r]
 struct Ensemble {
     uint32_t K = 0;
-    Shape shape;
+    Shape shape;              // the data shape (m1, m2, nL, nV) of the material, for both kinds
+    uint32_t joint_rank = 0;  // 0: separable kind; r > 0: joint angular kind with r atoms, r <= nL nV
     std::array<std::vector<float>, 4> mode;
 
-    float at(int j, uint32_t k, uint32_t r, uint32_t a) const {
-        const uint64_t n = shape.dim(j);
-        return mode[j][k * n * n + a * n + r];
+    bool joint() const { return joint_rank != 0; }
+    int mode_count() const { return joint() ? 3 : 4; }
+    // Rows of mode j's matrices (the data dimension) and their columns (atoms).
+    uint32_t rows(int j) const {
+        return joint() && j == 2 ? shape.nL * shape.nV : joint() && j == 3 ? 0 : shape.dim(j);
     }
-    // Number of fp16 elements the file stores for this ensemble: K * (m1^2 + m2^2 + nL^2 + nV^2).
+    uint32_t atoms(int j) const { return joint() && j == 2 ? joint_rank : joint() && j == 3 ? 0 : shape.dim(j); }
+    // Elements of one core tensor; every location is < core_size().
+    uint64_t core_size() const {
+        return joint() ? uint64_t(shape.m1) * shape.m2 * joint_rank : shape.size();
+    }
+
+    float at(int j, uint32_t k, uint32_t r, uint32_t a) const {
+        const uint64_t n = rows(j), c = atoms(j);
+        return mode[j][k * n * c + a * n + r];
+    }
+    // Number of fp16 elements the file stores for this ensemble:
+    // K (m1^2 + m2^2 + nL^2 + nV^2) separable, K (m1^2 + m2^2 + nL nV r) joint.
     uint64_t element_count() const {
         uint64_t s = 0;
-        for (int j = 0; j < 4; ++j) s += uint64_t(shape.dim(j)) * shape.dim(j);
+        for (int j = 0; j < mode_count(); ++j) s += uint64_t(rows(j)) * atoms(j);
         return s * K;
     }
 };
@@ -65,7 +86,7 @@ struct SparseChannel {
     Ensemble ensemble;           // values as decoded from fp16 when read from a file
     std::vector<uint8_t> membership;  // one per patch, < K
     std::vector<uint16_t> counts;     // one per patch, <= tau
-    std::vector<uint32_t> locations;  // sum(counts) entries, each < shape.size() < 2^24
+    std::vector<uint32_t> locations;  // sum(counts) entries, each < ensemble.core_size() < 2^24
     std::vector<uint16_t> values;     // sum(counts) entries, IEEE binary16 bits
 };
 
