@@ -92,10 +92,12 @@ bool btfz_has(uint slot) { return BTFZ_WORD(BTFZ_GPU_CHANNEL_BASE + BTFZ_GPU_CHA
 
 // Where the coefficients of texel (x, y)'s patch in one channel slot live (spec 8.4), and the
 // constants their loop needs.
+// A joint channel (rank > 0, spec 6.9): o3 is the offset of J(k), A x rank, A = nL nV; o4 unused.
 struct BtfzPatch {
-    uint dict, o1, o2, o3, o4;  // half-element offsets of dictionary k's four matrices (DICT order)
+    uint dict, o1, o2, o3, o4;  // half-element offsets of dictionary k's matrices (DICT / DICJ order)
     uint first, last, locs, vals;
     uint m1, m2, nL, nV, i1, i2;
+    uint rank, A;
     float inv1, inv2, invL;
 };
 BtfzPatch btfz_patch(uint slot, uint x, uint y) {
@@ -113,8 +115,15 @@ BtfzPatch btfz_patch(uint slot, uint x, uint y) {
     p.dict = BTFZ_WORD(ch + BTFZ_GPU_CH_DICT);
     p.o1 = k * p.m1 * p.m1;
     p.o2 = K * p.m1 * p.m1 + k * p.m2 * p.m2;
-    p.o3 = K * (p.m1 * p.m1 + p.m2 * p.m2) + k * p.nL * p.nL;
-    p.o4 = K * (p.m1 * p.m1 + p.m2 * p.m2 + p.nL * p.nL) + k * p.nV * p.nV;
+    p.rank = BTFZ_WORD(ch + BTFZ_GPU_CH_JOINT_RANK);
+    p.A = p.nL * p.nV;
+    if (p.rank != 0u) {
+        p.o3 = K * (p.m1 * p.m1 + p.m2 * p.m2) + k * p.A * p.rank;
+        p.o4 = 0u;
+    } else {
+        p.o3 = K * (p.m1 * p.m1 + p.m2 * p.m2) + k * p.nL * p.nL;
+        p.o4 = K * (p.m1 * p.m1 + p.m2 * p.m2 + p.nL * p.nL) + k * p.nV * p.nV;
+    }
     p.first = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt);
     p.last = BTFZ_WORD(BTFZ_WORD(ch + BTFZ_GPU_CH_OFFSETS) + pt + 1u);
     p.locs = BTFZ_WORD(ch + BTFZ_GPU_CH_LOCATIONS);
@@ -125,11 +134,33 @@ BtfzPatch btfz_patch(uint slot, uint x, uint y) {
     return p;
 }
 
+// A joint channel: sum of s * U1[i1,l1] * U2[i2,l2] * sum_{a,b} wl[a] wv[b] sc[a][b] J[l_a + nL v_b, l3]
+// (spec 6.9, location l1 + m1 (l2 + m2 l3)).
+float btfz_eval_joint(BtfzPatch p, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv, mat2 sc) {
+    float sum = 0.0;
+    // Column l3 of J(k) starts at o3 + l3 A; rows j = l + nL v of the four pairs.
+    uint j00 = ls.x + p.nL * vs.x, j01 = ls.x + p.nL * vs.y, j10 = ls.y + p.nL * vs.x, j11 = ls.y + p.nL * vs.y;
+    vec4 w = vec4(wl.x * wv.x * sc[0][0], wl.x * wv.y * sc[0][1], wl.y * wv.x * sc[1][0], wl.y * wv.y * sc[1][1]);
+    for (uint q = p.first; q < p.last; ++q) {
+        uint l1, l2;
+        uint loc = btfz_divmod(btfz_location(p.locs, q), p.m1, p.inv1, l1);
+        uint l3 = btfz_divmod(loc, p.m2, p.inv2, l2);
+        float u12 = btfz_half(p.dict, p.o1 + l1 * p.m1 + p.i1) * btfz_half(p.dict, p.o2 + l2 * p.m2 + p.i2);
+        uint c3 = p.o3 + l3 * p.A;
+        float ang = w.x * btfz_half(p.dict, c3 + j00) + w.y * btfz_half(p.dict, c3 + j01) +
+                    w.z * btfz_half(p.dict, c3 + j10) + w.w * btfz_half(p.dict, c3 + j11);
+        sum += btfz_half(p.vals, q) * u12 * ang;
+    }
+    return sum;
+}
+
 // Coefficient-space evaluation of one channel: sum over the patch's coefficients of
 // s * U1[i1,l1] * U2[i2,l2] * sum_{a,b} wl[a] wv[b] sc[a][b] U3[l_a,l3] U4[v_b,l4] (spec 8.1 with
-// two lights and two views: Eq. 1 of the SparseBTF supplement, spec 8.3).
+// two lights and two views: Eq. 1 of the SparseBTF supplement, spec 8.3); joint channels through
+// btfz_eval_joint above.
 float btfz_eval(uint slot, uint x, uint y, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv, mat2 sc) {
     BtfzPatch p = btfz_patch(slot, x, y);
+    if (p.rank != 0u) return btfz_eval_joint(p, ls, wl, vs, wv, sc);
     float sum = 0.0;
     for (uint q = p.first; q < p.last; ++q) {
         uint l1, l2, l3;
@@ -151,6 +182,18 @@ float btfz_eval(uint slot, uint x, uint y, uvec2 ls, vec2 wl, uvec2 vs, vec2 wv,
 float btfz_value(uint slot, uint x, uint y, uint l, uint v) {
     BtfzPatch p = btfz_patch(slot, x, y);
     float sum = 0.0;
+    if (p.rank != 0u) {
+        // Joint channel (spec 6.9): three lookups per coefficient, J[l + nL v, l3].
+        uint j = p.o3 + l + p.nL * v;
+        for (uint q = p.first; q < p.last; ++q) {
+            uint l1, l2;
+            uint loc = btfz_divmod(btfz_location(p.locs, q), p.m1, p.inv1, l1);
+            uint l3 = btfz_divmod(loc, p.m2, p.inv2, l2);
+            sum += btfz_half(p.vals, q) * btfz_half(p.dict, p.o1 + l1 * p.m1 + p.i1) *
+                   btfz_half(p.dict, p.o2 + l2 * p.m2 + p.i2) * btfz_half(p.dict, j + l3 * p.A);
+        }
+        return sum;
+    }
     for (uint q = p.first; q < p.last; ++q) {
         uint l1, l2, l3;
         uint loc = btfz_divmod(btfz_location(p.locs, q), p.m1, p.inv1, l1);

@@ -374,6 +374,13 @@ int btfz_get_channel(const btfz_file* f, uint32_t channel, btfz_channel_info* in
     return BTFZ_OK;
 }
 
+int btfz_get_joint_rank(const btfz_file* f, uint32_t* joint_rank) {
+    if (!f || !joint_rank) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
+    // One rank per material (META joint_rank, spec 6.9): every channel's ensemble has it.
+    *joint_rank = f->m.channels.empty() ? 0u : f->m.channels[0].ensemble.joint_rank;
+    return BTFZ_OK;
+}
+
 int btfz_eval_sampled(const btfz_file* f, uint32_t x, uint32_t y, uint32_t l, uint32_t v, float rgb[3]) {
     if (!f || !rgb) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
     if (bad_texel(f, x, y) || l >= f->info.light_count || v >= f->info.view_count) return fail(BTFZ_ERROR_ARGUMENT, "index out of range");
@@ -515,9 +522,11 @@ int btfz_load_tile(btfz_file* f, uint32_t tile, uint32_t max_coefficients) {
                 q += d.counts[i];
                 tc.first[i + 1] = uint32_t(tc.locations.size());
             }
-            if (btfz::terms_fit(f->m.shape()) && !tc.locations.empty()) {
+            const uint32_t rank = f->m.channels[c].ensemble.joint_rank;
+            if (btfz::terms_fit(f->m.shape(), rank) && !tc.locations.empty()) {
                 tc.terms.resize(tc.locations.size());
-                btfz::decode_terms(f->m.shape(), tc.locations.data(), tc.values.data(), tc.terms.size(), tc.terms.data());
+                btfz::decode_terms(f->m.shape(), tc.locations.data(), tc.values.data(), tc.terms.size(), tc.terms.data(),
+                                   rank);
             }
             slot.bytes += 3 * uint64_t(tc.membership.size()) + 5 * uint64_t(tc.locations.size());
             slot.ch.push_back(std::move(tc));

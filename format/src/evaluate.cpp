@@ -1,5 +1,5 @@
 // Texel reconstruction X[i1,i2,l,v] = sum_z s_z U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (spec
-// section 8.1) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
+// section 8.1; a joint angular channel, spec 6.9: sum_z s_z U1[i1,l1] U2[i2,l2] J[l + nL v, l3]) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
 #include "btfz/evaluate.hpp"
 
 #include <stdexcept>
@@ -11,20 +11,22 @@
 
 namespace btfz {
 
-bool terms_fit(const Shape& s) {
-    return uint64_t(s.m1) * s.m1 <= 65536 && uint64_t(s.m2) * s.m2 <= 65536 && s.nL <= 65536 && s.nV <= 65536;
+bool terms_fit(const Shape& s, uint32_t joint_rank) {
+    return uint64_t(s.m1) * s.m1 <= 65536 && uint64_t(s.m2) * s.m2 <= 65536 &&
+           (joint_rank ? joint_rank <= 65536 : s.nL <= 65536 && s.nV <= 65536);
 }
 
-void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out) {
+void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out,
+                  uint32_t joint_rank) {
     for (size_t q = 0; q < count; ++q) {
-        uint32_t idx = locations[q];  // i1 + m1 (i2 + m2 (l + nL v))
+        uint32_t idx = locations[q];  // i1 + m1 (i2 + m2 (l + nL v)), joint: i1 + m1 (i2 + m2 l3)
         const uint32_t l1 = idx % s.m1; idx /= s.m1;
         const uint32_t l2 = idx % s.m2; idx /= s.m2;
         out[q].s = half_to_float(values[q]);
         out[q].o1 = uint16_t(l1 * s.m1);
         out[q].o2 = uint16_t(l2 * s.m2);
-        out[q].l3 = uint16_t(idx % s.nL);
-        out[q].l4 = uint16_t(idx / s.nL);
+        out[q].l3 = uint16_t(joint_rank ? idx : idx % s.nL);
+        out[q].l4 = uint16_t(joint_rank ? 0 : idx / s.nL);
     }
 }
 
@@ -35,18 +37,20 @@ Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
         for (size_t p = 0; p < counts.size(); ++p) first_[c][p + 1] = first_[c][p] + counts[p];
     }
     init();
-    if (terms_fit(m.shape()))
-        for (const SparseChannel& ch : m.channels) {
-            // Only well-formed channels (as every file the reader accepts); others keep the plain path.
-            bool ok = ch.locations.size() == ch.values.size();
-            for (uint32_t x : ch.locations) ok = ok && x < m.shape().size();
-            std::vector<Term> t;
-            if (ok) {
-                t.resize(ch.locations.size());
-                decode_terms(m.shape(), ch.locations.data(), ch.values.data(), t.size(), t.data());
-            }
-            terms_.push_back(std::move(t));
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const SparseChannel& ch = m.channels[c];
+        // Only well-formed channels (as every file the reader accepts); others keep the plain path.
+        const uint32_t r = rank_[c];
+        const uint64_t bound = r ? uint64_t(m.m1) * m.m2 * r : m.shape().size();
+        bool ok = terms_fit(m.shape(), r) && ch.locations.size() == ch.values.size();
+        for (uint32_t x : ch.locations) ok = ok && x < bound;
+        std::vector<Term> t;
+        if (ok) {
+            t.resize(ch.locations.size());
+            decode_terms(m.shape(), ch.locations.data(), ch.values.data(), t.size(), t.data(), r);
         }
+        terms_.push_back(std::move(t));
+    }
 }
 
 Evaluator::Evaluator(const Material& m, PatchLookup lookup) : m_(m), lookup_(std::move(lookup)) { init(); }
@@ -65,6 +69,19 @@ void Evaluator::init() {
     const uint64_t nL = m_.lights.size(), nV = m_.views.size();
     for (const SparseChannel& ch : m_.channels) {
         const Ensemble& e = ch.ensemble;
+        rank_.push_back(e.joint_rank);
+        if (e.joint()) {
+            // J(k)[j, a] = mode[2][k A r + a A + j] (model.hpp), stored as rows: a query's pair j is
+            // r contiguous floats.
+            const uint64_t A = nL * nV, r = e.joint_rank;
+            std::vector<float> a(e.mode[2].size());
+            for (uint64_t k = 0; k < e.K && (k + 1) * A * r <= a.size(); ++k)
+                for (uint64_t at = 0; at < r; ++at)
+                    for (uint64_t j = 0; j < A; ++j) a[(k * A + j) * r + at] = e.mode[2][(k * r + at) * A + j];
+            t3_.push_back(std::move(a));
+            t4_.emplace_back();
+            continue;
+        }
         std::vector<float> a(e.mode[2].size()), b(e.mode[3].size());
         for (uint64_t k = 0; k < e.K && (k + 1) * nL * nL <= a.size(); ++k)
             for (uint64_t r = 0; r < nL; ++r)
@@ -114,6 +131,7 @@ float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v)
     const uint32_t k = pv.k;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
+    if (rank_[c]) return joint_value(c, pv, U1 + i1, U2 + i2, l + nL * v);
     // Row l of U(3,k) and row v of U(4,k), contiguous (t3_, t4_).
     const float* U3l = &t3_[c][(size_t(k) * nL + l) * nL];
     const float* U4v = &t4_[c][(size_t(k) * nV + v) * nV];
@@ -148,6 +166,11 @@ void Evaluator::values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], c
     const uint32_t k = pv.k;
     const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
     const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
+    if (rank_[c]) {
+        const uint32_t j[2][2] = {{l[0] + nL * v[0], l[0] + nL * v[1]}, {l[1] + nL * v[0], l[1] + nL * v[1]}};
+        joint_values4(c, pv, U1 + i1, U2 + i2, j, out);
+        return;
+    }
     const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];
     const float* U3b = &t3_[c][(size_t(k) * nL + l[1]) * nL];
     const float* U4a = &t4_[c][(size_t(k) * nV + v[0]) * nV];
@@ -182,6 +205,65 @@ void Evaluator::values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], c
         s01 += a0 * U4b[l4];
         s10 += a1 * U4a[l4];
         s11 += a1 * U4b[l4];
+    }
+    out[0][0] = s00;
+    out[0][1] = s01;
+    out[1][0] = s10;
+    out[1][1] = s11;
+}
+
+// Joint angular channel (spec 6.9): X = sum s U1[i1, l1] U2[i2, l2] J[l + nL v, l3]. V1 = U1 + i1,
+// V2 = U2 + i2 (column starts are the terms' o1, o2); the products are formed in the order of the
+// separable path's first three factors, so values4 and value agree bit for bit.
+float Evaluator::joint_value(size_t c, const PatchView& pv, const float* V1, const float* V2, uint32_t j) const {
+    const uint32_t m1 = m_.m1, m2 = m_.m2, r = rank_[c];
+    const uint64_t A = uint64_t(m_.lights.size()) * m_.views.size();
+    const float* Jj = &t3_[c][(uint64_t(pv.k) * A + j) * r];  // row j of J(k), r floats
+    float sum = 0;
+    if (pv.terms) {
+        for (uint32_t q = 0; q < pv.count; ++q) {
+            const Term& t = pv.terms[q];
+            sum += t.s * V1[t.o1] * V2[t.o2] * Jj[t.l3];
+        }
+        return sum;
+    }
+    for (uint32_t q = 0; q < pv.count; ++q) {
+        const uint32_t idx = pv.locations[q];  // l1 + m1 (l2 + m2 l3)
+        const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
+        const uint32_t l3 = div_m2_.quot(r1), l2 = r1 - l3 * m2;
+        sum += half_to_float(pv.values[q]) * V1[l1 * m1] * V2[l2 * m2] * Jj[l3];
+    }
+    return sum;
+}
+
+void Evaluator::joint_values4(size_t c, const PatchView& pv, const float* V1, const float* V2, const uint32_t j[2][2],
+                              float out[2][2]) const {
+    const uint32_t m1 = m_.m1, m2 = m_.m2, r = rank_[c];
+    const uint64_t A = uint64_t(m_.lights.size()) * m_.views.size();
+    const float* J = &t3_[c][uint64_t(pv.k) * A * r];
+    const float *J00 = J + uint64_t(j[0][0]) * r, *J01 = J + uint64_t(j[0][1]) * r;
+    const float *J10 = J + uint64_t(j[1][0]) * r, *J11 = J + uint64_t(j[1][1]) * r;
+    float s00 = 0, s01 = 0, s10 = 0, s11 = 0;
+    if (pv.terms) {
+        for (uint32_t q = 0; q < pv.count; ++q) {
+            const Term& t = pv.terms[q];
+            const float b = t.s * V1[t.o1] * V2[t.o2];
+            s00 += b * J00[t.l3];
+            s01 += b * J01[t.l3];
+            s10 += b * J10[t.l3];
+            s11 += b * J11[t.l3];
+        }
+    } else {
+        for (uint32_t q = 0; q < pv.count; ++q) {
+            const uint32_t idx = pv.locations[q];
+            const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
+            const uint32_t l3 = div_m2_.quot(r1), l2 = r1 - l3 * m2;
+            const float b = half_to_float(pv.values[q]) * V1[l1 * m1] * V2[l2 * m2];
+            s00 += b * J00[l3];
+            s01 += b * J01[l3];
+            s10 += b * J10[l3];
+            s11 += b * J11[l3];
+        }
     }
     out[0][0] = s00;
     out[0][1] = s01;

@@ -81,11 +81,26 @@ std::vector<uint32_t> pack_gpu_material(const Material& m) {
         const uint32_t base = kGpuChannelBase + BTFZ_GPU_CHANNEL_STRIDE * slot_of(c.name);
         if (c.membership.size() != P || c.counts.size() != P)
             throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " has wrong patch count");
+        // DICT (modes 1..4) or, for a joint channel, DICJ (modes 1, 2 and J of (nL nV) x r; mode[3]
+        // is empty): the chunk's payload order (spec 6.3, 6.9).
+        const Ensemble& e = c.ensemble;
+        const uint64_t r = e.joint_rank, A = J;
+        const uint64_t elems[4] = {uint64_t(s.m1) * s.m1, uint64_t(s.m2) * s.m2, r ? A * r : uint64_t(s.nL) * s.nL,
+                                   r ? 0 : uint64_t(s.nV) * s.nV};
+        if (r > A)
+            throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " joint rank " +
+                                        std::to_string(r) + " exceeds nL nV = " + std::to_string(A));
+        for (int j = 0; j < 4; ++j)
+            if (e.mode[j].size() != uint64_t(m.K) * elems[j])
+                throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " mode " +
+                                            std::to_string(j + 1) + " holds " + std::to_string(e.mode[j].size()) +
+                                            " values, expected K x " + std::to_string(elems[j]));
         std::vector<uint16_t> dict;
         for (int j = 0; j < 4; ++j)
-            for (float f : c.ensemble.mode[j]) dict.push_back(float_to_half(f));
+            for (float f : e.mode[j]) dict.push_back(float_to_half(f));
         w[base + kChPresent] = 1;
         w[base + kChTau] = c.tau;
+        w[base + kChJointRank] = e.joint_rank;
         w[base + kChDict] = push_halves(dict);
         w[base + kChOffsets] = uint32_t(w.size());
         uint32_t acc = 0;

@@ -32,7 +32,7 @@
 #define BTFZ_FORMAT_VERSION_MAJOR 1
 #define BTFZ_FORMAT_VERSION_MINOR 0
 /* Version of this C API; grows when functions are added. */
-#define BTFZ_C_API_VERSION 2
+#define BTFZ_C_API_VERSION 3
 /* Version of the btfz release this header belongs to; the build reads the project version from
  * here (CMakeLists.txt). btfz_version() reports the library actually linked, at run time. */
 #define BTFZ_VERSION_MAJOR 0
@@ -112,6 +112,10 @@ typedef struct btfz_info {
 } btfz_info;
 /* Fills *info. Preconditions: file and info not NULL. */
 BTFZ_API int btfz_get_info(const btfz_file* file, btfz_info* info);
+/* The dictionary kind (spec 6.9; C API version 3): *joint_rank receives 0 for separable 4D
+ * dictionaries (U1, U2, U3, U4 per dictionary), r > 0 for the joint angular kind (U1, U2 and one
+ * (nL nV) x r basis J over the light-view pairs). The same for every channel of a file. */
+BTFZ_API int btfz_get_joint_rank(const btfz_file* file, uint32_t* joint_rank);
 
 /* Direction `index` of the light table (`table` = 0, index < light_count) or the view table
  * (`table` = 1, index < view_count), in radians: theta from +z, phi = atan2(y, x). */
@@ -150,7 +154,9 @@ enum {
 /* *data receives the stream, *bytes its size in bytes. */
 BTFZ_API int btfz_get_stream(const btfz_file* file, uint32_t channel, int stream, const void** data, uint64_t* bytes);
 /* The channel's dictionaries as fp16 bit patterns in the layout of spec 6.3 (all mode-1 matrices,
- * then mode 2, 3, 4; column-major): *count receives K (m1^2 + m2^2 + nL^2 + nV^2). */
+ * then mode 2, 3, 4; column-major): *count receives K (m1^2 + m2^2 + nL^2 + nV^2). Joint angular
+ * kind (btfz_get_joint_rank r > 0): the DICJ layout of spec 6.9, modes 1 and 2, then K matrices J of
+ * (nL nV) x r, column-major: *count = K (m1^2 + m2^2 + nL nV r). */
 BTFZ_API int btfz_get_dictionary(const btfz_file* file, uint32_t channel, const uint16_t** data, uint64_t* count);
 /* Per-angle mean and standard deviation, j = l + nL v, *count = nL nV; both NULL and *count = 0 when
  * the material is not normalised. */

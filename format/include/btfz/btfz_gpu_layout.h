@@ -33,13 +33,20 @@
  * absent channel has all eight words 0. */
 #define BTFZ_GPU_CH_PRESENT 0u    /* 1 when the channel exists */
 #define BTFZ_GPU_CH_DICT 1u       /* offset of the fp16 dictionaries, two per word (low half first): the
-                                     DICT layout of spec 6.3 (modes 1..4, K n^2 each, column-major) */
+                                     DICT layout of spec 6.3 (modes 1..4, K n^2 each, column-major), or
+                                     for a joint channel the DICJ layout of spec 6.9 (modes 1, 2, then K
+                                     matrices J of A x r, A = nL nV, column-major) */
 #define BTFZ_GPU_CH_OFFSETS 2u    /* offset of patches + 1 words: first coefficient of each patch */
 #define BTFZ_GPU_CH_MEMBERSHIP 3u /* offset of one byte per patch, four per word (low byte first) */
 #define BTFZ_GPU_CH_LOCATIONS 4u  /* offset of 3 bytes per coefficient (u24, spec 6.6), packed as bytes */
 #define BTFZ_GPU_CH_VALUES 5u     /* offset of fp16 values, two per word (low half first) */
 #define BTFZ_GPU_CH_TAU 6u
+#define BTFZ_GPU_CH_JOINT_RANK 7u /* 0: separable; r > 0: joint angular kind with r atoms (spec 6.9) */
 
+/* Half-element offsets inside a channel's dictionary block of dictionary k (K per channel):
+ *   mode 1: k m1^2                     mode 2: K m1^2 + k m2^2
+ *   separable: mode 3: K (m1^2 + m2^2) + k nL^2,  mode 4: K (m1^2 + m2^2 + nL^2) + k nV^2
+ *   joint:     J:      K (m1^2 + m2^2) + k A r,   J(k)[j, a] at that offset + a A + j, j = l + nL v */
 /* BTFZ_GPU_FLAGS bits: 0 log, 1 YUV, 2 per-angle normalisation (as META, spec 6.1), 3 all three
  * colour channels present. */
 #define BTFZ_GPU_FLAG_LOG 1u

@@ -13,17 +13,22 @@
 
 namespace btfz {
 
-// One coefficient decoded for evaluation: the value as float and the location's four indices
-// (spec 6.6) as the offsets the formula reads: o1 = l1 m1, o2 = l2 m2 (column starts in U(1), U(2)),
-// l3, l4. 12 bytes, where the file stores 5: the decode then costs nothing per evaluation.
+// One coefficient decoded for evaluation: the value as float and the location's indices (spec 6.6)
+// as the offsets the formula reads: o1 = l1 m1, o2 = l2 m2 (column starts in U(1), U(2)), then
+// l3, l4 for a separable channel; for a joint angular channel (spec 6.9) l3 is the atom of the
+// (nL nV) x r basis J and l4 is 0. 12 bytes, where the file stores 5: the decode then costs
+// nothing per evaluation.
 struct Term {
     float s;
     uint16_t o1, o2, l3, l4;
 };
-// Whether a shape's indices fit Term (m1^2, m2^2, nL, nV at most 65536).
-bool terms_fit(const Shape& s);
-// Terms of `count` coefficients of a channel of shape s (terms_fit(s) must hold).
-void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out);
+// Whether a shape's indices fit Term (m1^2, m2^2 at most 65536; nL, nV, or the joint rank r when
+// joint_rank > 0, at most 65536).
+bool terms_fit(const Shape& s, uint32_t joint_rank = 0);
+// Terms of `count` coefficients of a channel of shape s (terms_fit(s, joint_rank) must hold):
+// locations l1 + m1 (l2 + m2 (l3 + nL l4)) when joint_rank is 0, l1 + m1 (l2 + m2 l3) otherwise.
+void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* values, size_t count, Term* out,
+                  uint32_t joint_rank = 0);
 
 // The coefficients of one patch of one channel: membership k and `count` (location, fp16 value)
 // pairs, by decreasing |value| (spec 6.6); `terms`, when not null, the same coefficients decoded.
@@ -90,6 +95,10 @@ private:
     // X at (l[a], v[b]) for a, b in {0, 1}, one pass over the coefficients; each sum is formed exactly
     // as value() forms it.
     void values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], const uint32_t v[2], float out[2][2]) const;
+    // The joint angular kind (spec 6.9): V1 = U(1,k) + i1, V2 = U(2,k) + i2; j = l + nL v the pair(s).
+    float joint_value(size_t c, const PatchView& pv, const float* V1, const float* V2, uint32_t j) const;
+    void joint_values4(size_t c, const PatchView& pv, const float* V1, const float* V2, const uint32_t j[2][2],
+                       float out[2][2]) const;
     float log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const;
     float log_value_pairs(size_t c, uint32_t x, uint32_t y, const AngularPair& pl, const AngularPair& pv) const;
     const Material& m_;
@@ -101,8 +110,11 @@ private:
     std::vector<std::array<float, 3>> light_vec_, view_vec_;  // unit vectors of the direction tables
     // Per channel, modes 3 and 4 transposed: t3_[c][k nL^2 + l nL + l3] = U(3,k)[l, l3]. A query
     // fixes l and v, so its terms read one contiguous row (a few cache lines) instead of one line
-    // per atom l3 spread over the whole matrix; the values are the same floats.
+    // per atom l3 spread over the whole matrix; the values are the same floats. A joint channel
+    // (spec 6.9): t3_[c][(k A + j) r + a] = J(k)[j, a] with A = nL nV, j = l + nL v (the query's row
+    // of J, r contiguous floats), t4_[c] empty.
     std::vector<std::vector<float>> t3_, t4_;
+    std::vector<uint32_t> rank_;  // per channel: its ensemble's joint rank (0 separable)
     std::vector<std::vector<Term>> terms_;  // whole materials: per channel, in patch order (first_)
 };
 

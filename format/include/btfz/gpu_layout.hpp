@@ -42,6 +42,7 @@ enum GpuChannel : uint32_t {
     kChLocations = BTFZ_GPU_CH_LOCATIONS,
     kChValues = BTFZ_GPU_CH_VALUES,
     kChTau = BTFZ_GPU_CH_TAU,
+    kChJointRank = BTFZ_GPU_CH_JOINT_RANK,
 };
 
 constexpr uint32_t kGpuMagicValue = BTFZ_GPU_MAGIC_VALUE;
