@@ -94,3 +94,89 @@ TEST_CASE("GPU decode of patches with more coefficients than one lavapipe invoca
         for (int c = 0; c < 3; ++c) CHECK(rgb[3 * i + c] == Approx(r[c]).epsilon(1e-3).margin(1e-6));
     }
 }
+
+// The joint angular kind (spec 6.9): btfz_decode.glsl reads J(k)[l + nL v, l3] from the DICJ block.
+#include "format/joint_support.hpp"
+
+TEST_CASE("GPU decode of joint angular materials equals the CPU evaluator: sampled values, sampled RGB, Eq. 1 RGB") {
+    std::random_device rd;
+    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
+    INFO("seed " << seed);
+    struct Case { uint32_t w, h, m1, m2, nL, nV, K, tau, r; const char* names; };
+    const Case cases[] = {{13, 7, 4, 3, 5, 6, 3, 20, 11, "YUV"}, {20, 20, 10, 10, 9, 7, 2, 40, 63, "YUV"},
+                          {5, 9, 2, 5, 1, 3, 1, 8, 2, "YV"}, {12, 8, 4, 4, 6, 6, 2, 60, 36, "Y"}};
+    uint32_t i = 0;
+    double worst[3] = {0, 0, 0};  // largest relative difference: values, sampled RGB, Eq. 1 RGB
+    double largest = 0;           // largest |CPU value|: the comparison is not of zeros
+    for (const Case& c : cases) {
+        Material m = test::random_material(c.w, c.h, c.m1, c.m2, c.nL, c.nV, c.K, c.tau, seed + i++, c.names);
+        test::make_joint(m, c.r, seed + 100 + i);
+        const Evaluator ev(m);
+        engine::GpuDecoder dec(test::context(), m);
+        engine::Rng rng(seed ^ (i * 7919));
+        std::vector<engine::TexelQuery> q(200);
+        for (auto& t : q) {
+            t.x = uint32_t(rng.next() % c.w);
+            t.y = uint32_t(rng.next() % c.h);
+            t.light = uint32_t(rng.next() % c.nL);
+            t.view = uint32_t(rng.next() % c.nV);
+            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+        }
+        const auto vals = dec.values(q);
+        const auto rgbs = dec.rgb_sampled(q);
+        const auto rgbd = dec.rgb(q);
+        auto rel = [](double got, double want) { return std::fabs(got - want) / std::max(1e-3, std::fabs(want)); };
+        const char* slots = m.pre.yuv ? "YUV" : "RGB";
+        for (size_t n = 0; n < q.size(); ++n) {
+            const auto& t = q[n];
+            for (size_t s = 0; s < 3; ++s) {
+                size_t ch = m.channels.size();
+                for (size_t k = 0; k < m.channels.size(); ++k)
+                    if (m.channels[k].name == slots[s]) ch = k;
+                const float r = ch < m.channels.size() ? ev.value(ch, t.x, t.y, t.light, t.view) : 0.f;
+                CHECK(vals[3 * n + s] == Approx(r).epsilon(1e-4).margin(1e-4));
+                worst[0] = std::max(worst[0], rel(vals[3 * n + s], r));
+                largest = std::max(largest, std::fabs(double(r)));
+            }
+            float a[3], b[3];
+            ev.rgb(t.x, t.y, t.light, t.view, a);
+            ev.rgb_at(t.x, t.y, t.light_dir, t.view_dir, b);
+            for (int ch = 0; ch < 3; ++ch) {
+                CHECK(rgbs[3 * n + ch] == Approx(a[ch]).epsilon(1e-4).margin(1e-6));
+                CHECK(rgbd[3 * n + ch] == Approx(b[ch]).epsilon(1e-3).margin(1e-6));
+                worst[1] = std::max(worst[1], rel(rgbs[3 * n + ch], a[ch]));
+                worst[2] = std::max(worst[2], rel(rgbd[3 * n + ch], b[ch]));
+            }
+        }
+    }
+    WARN("joint GPU vs CPU, largest relative difference (|d| / max(1e-3, |cpu|)): values " << worst[0] << ", sampled RGB "
+                                                                                       << worst[1] << ", Eq. 1 RGB " << worst[2]
+                                                                                       << " (largest |value| " << largest << ")");
+    CHECK(largest > 1.0);
+    CHECK(test::context().validation_errors() == 0);
+}
+
+TEST_CASE("GPU decode: a joint slot beside separable slots decodes each by its own kind") {
+    // Slots are independent: a joint Y next to separable U and V (not a file the spec allows, but the
+    // word layout carries the rank per slot) decodes each slot by its own kind.
+    Material m = test::random_material(10, 10, 5, 5, 4, 3, 2, 30, 77);
+    Material j = m;
+    test::make_joint(j, 5, 78);
+    m.channels[0] = j.channels[0];
+    const Evaluator ev(m);
+    engine::GpuDecoder dec(test::context(), m);
+    std::vector<engine::TexelQuery> q;
+    for (uint32_t n = 0; n < 40; ++n) {
+        engine::TexelQuery t;
+        t.x = n % 10;
+        t.y = (3 * n) % 10;
+        t.light = n % 4;
+        t.view = n % 3;
+        q.push_back(t);
+    }
+    const auto v = dec.values(q);
+    for (size_t n = 0; n < q.size(); ++n)
+        for (size_t c = 0; c < 3; ++c)
+            CHECK(v[3 * n + c] == Approx(ev.value(c, q[n].x, q[n].y, q[n].light, q[n].view)).epsilon(1e-4).margin(1e-4));
+}
