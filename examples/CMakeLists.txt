@@ -8,6 +8,13 @@ if(BTFZ_TESTS)
                    ${CMAKE_CURRENT_BINARY_DIR}/evaluate.pfm 40 30 10 200)
   set_tests_properties("examples: evaluate a conformance file through the C API" PROPERTIES
                        PASS_REGULAR_EXPRESSION "linear RGB at light")
+  if(EXISTS ${PROJECT_SOURCE_DIR}/spec/conformance/files/valid_joint.btfz)
+    add_test(NAME "examples: evaluate a joint angular conformance file through the C API"
+             COMMAND btfz_example_evaluate ${PROJECT_SOURCE_DIR}/spec/conformance/files/valid_joint.btfz
+                     ${CMAKE_CURRENT_BINARY_DIR}/evaluate_joint.pfm 40 30 10 200)
+    set_tests_properties("examples: evaluate a joint angular conformance file through the C API" PROPERTIES
+                         PASS_REGULAR_EXPRESSION "joint angular, rank [1-9][0-9]*.*linear RGB at light")
+  endif()
 endif()
 
 # vulkan_decode: the C API + btfz_decode.glsl in a minimal Vulkan compute program (C99), run on the
@@ -26,7 +33,14 @@ if(BTFZ_VULKAN)
   set_target_properties(btfz_example_vulkan_decode PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
   add_dependencies(btfz_example_vulkan_decode btfz_example_vulkan_decode_spv)
   if(BTFZ_TESTS)
-    foreach(_f valid_tiled_zstd valid_rgb_unnormalised valid_sparse_edge_tiles)
+    set(_files valid_tiled_zstd valid_rgb_unnormalised valid_sparse_edge_tiles)
+    # Joint angular dictionaries (spec 6.9): the suite's joint cases, where this tree has them.
+    foreach(_j valid_joint valid_joint_layered valid_joint_external)
+      if(EXISTS ${PROJECT_SOURCE_DIR}/spec/conformance/files/${_j}.btfz)
+        list(APPEND _files ${_j})
+      endif()
+    endforeach()
+    foreach(_f ${_files})
       add_test(NAME "examples: vulkan_decode ${_f} on the GPU equals the CPU evaluator"
                COMMAND btfz_example_vulkan_decode ${PROJECT_SOURCE_DIR}/spec/conformance/files/${_f}.btfz ${_spv})
       # 3: no Vulkan device (or driver failure) is not this example's fault; skip.

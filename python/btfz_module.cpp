@@ -166,6 +166,13 @@ public:
     uint32_t height() const { return info_.height; }
     uint32_t light_count() const { return info_.light_count; }
     uint32_t view_count() const { return info_.view_count; }
+    // The dictionary kind (spec 6.9): 0 separable, r > 0 joint angular with r atoms.
+    uint32_t joint_rank() const {
+        uint32_t r = 0;
+        btfz_get_joint_rank(file(), &r);
+        return r;
+    }
+    std::string dictionary_kind() const { return joint_rank() ? "joint" : "separable"; }
     const std::string& path() const { return path_; }
 
     py::list channels() const {
@@ -572,6 +579,10 @@ PYBIND11_MODULE(btfz, m) {
         .def_property_readonly("height", &Material::height)
         .def_property_readonly("light_count", &Material::light_count)
         .def_property_readonly("view_count", &Material::view_count)
+        .def_property_readonly("joint_rank", &Material::joint_rank,
+                               "0 for separable dictionaries; r > 0 for the joint angular kind (spec 6.9): one "
+                               "(light_count view_count) x r basis over the light-view pairs instead of U3, U4")
+        .def_property_readonly("dictionary_kind", &Material::dictionary_kind, "'separable' or 'joint' (spec 6.9)")
         .def_property_readonly("channels", &Material::channels, "[{name, tau, epsilon, coefficients}] per channel")
         .def("directions", &Material::directions, "spherical"_a = false,
              "(light, view) direction tables: unit vectors (n x 3, float32), or with spherical=True the stored "

@@ -358,8 +358,11 @@ int main(int argc, char** argv) {
             else if (d > worst[mode]) worst[mode] = d;
         }
     }
-    printf("%u texels x 2 queries on the GPU: largest relative difference to the CPU evaluator %.3g (sampled), %.3g (Eq. 1)\n",
-           texels, worst[0], worst[1]);
+    uint32_t rank = 0;
+    btfz_get_joint_rank(f, &rank);
+    printf("%u texels x 2 queries on the GPU (%s dictionaries", texels, rank ? "joint angular" : "separable");
+    if (rank) printf(", rank %u", rank);
+    printf("): largest relative difference to the CPU evaluator %.3g (sampled), %.3g (Eq. 1)\n", worst[0], worst[1]);
 
     vkDestroyFence(g.device, fence, NULL);
     vkDestroyCommandPool(g.device, cmd_pool, NULL);

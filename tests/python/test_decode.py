@@ -279,3 +279,15 @@ def test_streaming_tile_defects_raise_with_issue_id(name):
         except btfz.Error as e:
             issues.append(e.issue)
     assert issues == [expected]
+
+
+@pytest.mark.parametrize("name", valid_materials())
+def test_dictionary_kind(name):
+    """joint_rank / dictionary_kind: the C API's btfz_get_joint_rank (spec 6.9)."""
+    m = btfz.open(conformance_file(name))
+    if name.startswith("valid_joint"):
+        assert m.dictionary_kind == "joint"
+        assert 1 <= m.joint_rank <= m.light_count * m.view_count
+    else:
+        assert m.dictionary_kind == "separable"
+        assert m.joint_rank == 0
