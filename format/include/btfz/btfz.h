@@ -8,6 +8,9 @@
  * then loaded and dropped on demand (spec 6.5), and evaluating a texel of a tile that is not
  * loaded returns BTFZ_ERROR_NOT_RESIDENT. A whole handle holds about 23 bytes per coefficient
  * (the streams as stored, the decoded model, the evaluator's 12-byte terms), a loaded tile about 18.
+ * Dictionaries: 6 bytes per element (decoded floats, the fp16 of btfz_get_dictionary); the joint
+ * angular kind's (nL nV) x r bases 4 more (a float copy stored by pair, which the evaluator reads;
+ * spec 6.9).
  * Threads: a handle may be used from several threads at once for the const (get/eval) functions;
  * btfz_load_tile, btfz_drop_tile, btfz_get_gpu_words and (on streaming handles) btfz_get_stream
  * must not run at the same time as any other call on the same handle.

@@ -112,7 +112,9 @@ private:
     // fixes l and v, so its terms read one contiguous row (a few cache lines) instead of one line
     // per atom l3 spread over the whole matrix; the values are the same floats. A joint channel
     // (spec 6.9): t3_[c][(k A + j) r + a] = J(k)[j, a] with A = nL nV, j = l + nL v (the query's row
-    // of J, r contiguous floats), t4_[c] empty.
+    // of J, r contiguous floats), t4_[c] empty. That copy costs 4 K A r bytes per channel; reading the
+    // column-major J in place (stride A per atom) measured 2 to 6 times slower per evaluation at
+    // 10 x 10 x 151 x 151, r 64 and 256.
     std::vector<std::vector<float>> t3_, t4_;
     std::vector<uint32_t> rank_;  // per channel: its ensemble's joint rank (0 separable)
     std::vector<std::vector<Term>> terms_;  // whole materials: per channel, in patch order (first_)
