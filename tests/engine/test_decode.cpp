@@ -96,7 +96,7 @@ TEST_CASE("GPU decode of patches with more coefficients than one lavapipe invoca
 }
 
 // The joint angular kind (spec 6.9): btfz_decode.glsl reads J(k)[l + nL v, l3] from the DICJ block.
-#include "format/joint_support.hpp"
+#include "format/joint_decode_support.hpp"
 
 TEST_CASE("GPU decode of joint angular materials equals the CPU evaluator: sampled values, sampled RGB, Eq. 1 RGB") {
     std::random_device rd;

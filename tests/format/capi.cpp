@@ -10,7 +10,7 @@
 #include "btfz/gpu_layout.hpp"
 #include "btfz/half.hpp"
 #include "btfz/layout.hpp"
-#include "joint_support.hpp"
+#include "joint_decode_support.hpp"
 #include "support.hpp"
 
 namespace {

@@ -5,7 +5,7 @@
 #include "btfz/colour.hpp"
 #include "btfz/evaluate.hpp"
 #include "btfz/interp.hpp"
-#include "joint_support.hpp"
+#include "joint_decode_support.hpp"
 #include "support.hpp"
 
 using namespace btfz;

@@ -1,4 +1,4 @@
-// Test helpers for the joint angular dictionary kind (spec 6.9): turn any in-memory material into a
+// Decoder-side test helpers for the joint angular dictionary kind (spec 6.9): turn any in-memory material into a
 // joint one, and the direct sum the spec defines, written independently of the evaluator. Only
 // model.hpp and half.hpp, so the engine's tests use it too.
 #pragma once
@@ -16,7 +16,7 @@ namespace btfz::test {
 
 // K matrices of rows x r with orthonormal columns (Gram-Schmidt in double), column-major, rounded to
 // fp16 as a file stores them.
-inline std::vector<float> orthonormal_columns(uint32_t rows, uint32_t r, uint32_t K, std::mt19937_64& rng) {
+inline std::vector<float> random_joint_bases(uint32_t rows, uint32_t r, uint32_t K, std::mt19937_64& rng) {
     std::normal_distribution<double> g;
     std::vector<float> out;
     for (uint32_t k = 0; k < K; ++k) {
@@ -53,7 +53,7 @@ inline void make_joint(Material& m, uint32_t r, uint64_t seed) {
         Ensemble& e = ch.ensemble;
         e.shape = s;
         e.joint_rank = r;
-        e.mode[2] = orthonormal_columns(A, r, e.K, rng);
+        e.mode[2] = random_joint_bases(A, r, e.K, rng);
         e.mode[3].clear();
         ch.tau = std::min(ch.tau, core);
         std::vector<uint32_t> locs;
