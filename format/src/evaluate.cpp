@@ -1,5 +1,6 @@
 // Texel reconstruction X[i1,i2,l,v] = sum_z s_z U1[i1,l1] U2[i2,l2] U3[l,l3] U4[v,l4] (spec
-// section 8.1; a joint angular channel, spec 6.9: sum_z s_z U1[i1,l1] U2[i2,l2] J[l + nL v, l3]) and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
+// section 8.1; a joint angular channel, spec 6.9: sum_z s_z U1[i1,l1] U2[i2,l2] J[l + nL v, l3])
+// and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
 #include "btfz/evaluate.hpp"
 
 #include <stdexcept>

@@ -112,6 +112,20 @@ std::vector<uint32_t> pack_gpu_material(const Material& m) {
         if (acc != c.locations.size() || acc != c.values.size())
             throw std::invalid_argument(std::string("GPU layout: channel ") + c.name +
                                         " counts do not sum to the coefficient count");
+        // What the shader indexes with: the membership picks a dictionary, a location a core element
+        // (m1 m2 nL nV separable, m1 m2 r joint: spec 6.6, 6.9). Files the reader accepts hold
+        // nothing else; an in-memory material might.
+        const uint64_t core = r ? uint64_t(s.m1) * s.m2 * r : s.size();
+        for (uint32_t p = 0; p < P; ++p)
+            if (c.membership[p] >= m.K)
+                throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " patch " + std::to_string(p) +
+                                            " names dictionary " + std::to_string(c.membership[p]) + " of " +
+                                            std::to_string(m.K));
+        for (size_t i = 0; i < c.locations.size(); ++i)
+            if (c.locations[i] >= core)
+                throw std::invalid_argument(std::string("GPU layout: channel ") + c.name + " coefficient " +
+                                            std::to_string(i) + " location " + std::to_string(c.locations[i]) +
+                                            " outside the core of " + std::to_string(core) + " elements");
         w[base + kChMembership] = push_bytes(c.membership);
         std::vector<uint8_t> loc(c.locations.size() * 3);
         for (size_t i = 0; i < c.locations.size(); ++i) {

@@ -172,6 +172,10 @@ TEST_CASE("GPU words of a joint material: joint rank word, DICJ dictionary block
     btfz::Material bad = m;
     bad.channels[1].ensemble.mode[2].resize(bad.channels[1].ensemble.mode[2].size() - 1);
     CHECK_THROWS_WITH(btfz::pack_gpu_material(bad), Catch::Contains("channel U mode 3"));
+    // A location of the separable core is outside the joint core m1 m2 r = 84.
+    btfz::Material far = m;
+    far.channels[2].locations[0] = 84;
+    CHECK_THROWS_WITH(btfz::pack_gpu_material(far), Catch::Contains("location 84 outside the core of 84 elements"));
 }
 
 TEST_CASE("C API on joint files: rank, dictionary, single and batch evaluation bit for bit, GPU words") {
