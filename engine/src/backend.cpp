@@ -17,7 +17,7 @@ bool is_native_selector(const std::string& s) {
     return l == "native" || l == "cpu";
 }
 
-Backend::Backend(const std::string& selector_in, uint32_t threads) : threads_(threads) {
+Backend::Backend(const std::string& selector_in, uint32_t threads, bool joint_work) : threads_(threads) {
     std::string selector = selector_in;
     std::string how = "selected by the device parameter";
     if (selector.empty()) {
@@ -33,6 +33,10 @@ Backend::Backend(const std::string& selector_in, uint32_t threads) : threads_(th
         }
         ctx_ = std::make_unique<Context>(selector);
         reason_ = how;
+        return;
+    }
+    if (joint_work) {
+        reason_ = "automatic: joint angular dictionaries run on the native backend (the Vulkan kernels are separable only)";
         return;
     }
     const auto list = list_devices();

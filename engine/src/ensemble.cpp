@@ -52,9 +52,11 @@ double Rng::normal() {
     return r * std::cos(6.283185307179586 * v);
 }
 
-void orthonormalize(double* U, uint32_t n) {
+void orthonormalize(double* U, uint32_t n) { orthonormalize(U, n, n); }
+
+void orthonormalize(double* U, uint32_t n, uint32_t cols) {
     std::vector<const double*> placed;
-    for (uint32_t c = 0; c < n; ++c) {
+    for (uint32_t c = 0; c < cols; ++c) {
         double* col = U + uint64_t(c) * n;
         double norm = ortho::project_out(placed, n, col);
         if (norm < 1e-10) norm = ortho::unspanned_unit(placed, n, col);  // degenerate
@@ -63,19 +65,20 @@ void orthonormalize(double* U, uint32_t n) {
     }
 }
 
-Ensemble random_orthonormal_ensemble(uint32_t K, const Shape& shape, uint64_t seed) {
+Ensemble random_orthonormal_ensemble(uint32_t K, const Shape& shape, uint64_t seed, uint32_t joint_rank) {
     Ensemble e;
     e.K = K;
     e.shape = shape;
+    e.joint_rank = joint_rank;
     Rng rng(seed);
-    for (int j = 0; j < 4; ++j) {
-        const uint32_t n = shape.dim(j);
-        e.mode[j].resize(uint64_t(K) * n * n);
-        std::vector<double> U(uint64_t(n) * n);
+    for (int j = 0; j < e.mode_count(); ++j) {
+        const uint32_t n = e.rows(j), c = e.atoms(j);
+        e.mode[j].resize(uint64_t(K) * n * c);
+        std::vector<double> U(uint64_t(n) * c);
         for (uint32_t k = 0; k < K; ++k) {
             for (auto& v : U) v = rng.normal();
-            orthonormalize(U.data(), n);
-            for (uint64_t i = 0; i < U.size(); ++i) e.mode[j][uint64_t(k) * n * n + i] = float(U[i]);
+            orthonormalize(U.data(), n, c);
+            for (uint64_t i = 0; i < U.size(); ++i) e.mode[j][uint64_t(k) * n * c + i] = float(U[i]);
         }
     }
     return e;
@@ -84,8 +87,8 @@ Ensemble random_orthonormal_ensemble(uint32_t K, const Shape& shape, uint64_t se
 double orthonormality_error(const Ensemble& e) {
     const auto g = gram_matrices(e);
     double worst = 0;
-    for (int j = 0; j < 4; ++j) {
-        const uint64_t n = e.shape.dim(j);
+    for (int j = 0; j < e.mode_count(); ++j) {
+        const uint64_t n = e.atoms(j);
         for (uint32_t k = 0; k < e.K; ++k)
             for (uint64_t a = 0; a < n; ++a)
                 for (uint64_t b = 0; b < n; ++b)

@@ -73,24 +73,24 @@ public:
     }
 
     void project(const float* X, uint32_t count, float* S) override {
-        const uint64_t N = prep_.e.shape.size();
+        const uint64_t N = prep_.e.shape.size(), C = prep_.e.core_size();
         const uint32_t K = prep_.e.K;
-        scratch(N);
+        scratch(N, C);
         native::parallel_for(count * K, threads_, [&](uint32_t t, uint32_t w) {
             const uint32_t p = t / K, k = t % K;
-            native::transform(prep_, k, X + uint64_t(p) * N, S + uint64_t(t) * N, tmp_[w].data(), native::kAllModes,
+            native::transform(prep_, k, X + uint64_t(p) * N, S + uint64_t(t) * C, tmp_[w].data(), native::kAllModes,
                               false);
         });
     }
 
     void reconstruct(const float* S, const uint8_t* dict, uint32_t count, float* X) override {
-        const uint64_t N = prep_.e.shape.size();
+        const uint64_t N = prep_.e.shape.size(), C = prep_.e.core_size();
         for (uint32_t p = 0; p < count; ++p)
             if (dict[p] >= prep_.e.K)
                 throw std::invalid_argument("reconstruct: dictionary " + std::to_string(dict[p]) + " >= K");
-        scratch(N);
+        scratch(N, C);
         native::parallel_for(count, threads_, [&](uint32_t p, uint32_t w) {
-            native::transform(prep_, dict[p], S + uint64_t(p) * N, X + uint64_t(p) * N, tmp_[w].data(),
+            native::transform(prep_, dict[p], S + uint64_t(p) * C, X + uint64_t(p) * N, tmp_[w].data(),
                               native::kAllModes, true);
         });
     }
@@ -98,7 +98,7 @@ public:
     void encode(const float* X, uint32_t count, const EncodeParams& prm, PointCode* out) override {
         const Ensemble& e = prep_.e;
         check_encode_params(e, prm);
-        const uint64_t N = e.shape.size();
+        const uint64_t N = e.shape.size(), C = e.core_size();
         const uint32_t K = e.K;
         check_finite(X, N, count);
         std::vector<double> norm2(count);
@@ -108,14 +108,14 @@ public:
             for (uint64_t i = 0; i < N; ++i) s += double(x[i]) * x[i];
             norm2[p] = s;
         });
-        scratch(N);
+        scratch(N, C);
         std::vector<TaskResult> res(uint64_t(count) * K);
         native::parallel_for(count * K, threads_, [&](uint32_t t, uint32_t w) {
             const uint32_t p = t / K, k = t % K;
             float* S = s_[w].data();
             native::transform(prep_, k, X + uint64_t(p) * N, S, tmp_[w].data(), native::kAllModes, false);
             TaskResult& r = res[t];
-            native::select_top(S, N, prm.tau, sel_[w], r.order);
+            native::select_top(S, C, prm.tau, sel_[w], r.order);
             r.n = native::error_walk(prep_, k, r.order, S, norm2[p], prm, r.err, r.reached);
             r.order.resize(r.n);
             r.values.resize(r.n);
@@ -148,15 +148,15 @@ public:
     }
 
 private:
-    void scratch(uint64_t N) {
+    void scratch(uint64_t N, uint64_t C) {
         if (tmp_.size() != threads_) {
             tmp_.resize(threads_);
             s_.resize(threads_);
             sel_.resize(threads_);
         }
         for (uint32_t w = 0; w < threads_; ++w) {
-            if (tmp_[w].size() < N) tmp_[w].resize(N);
-            if (s_[w].size() < N) s_[w].resize(N);
+            if (tmp_[w].size() < 2 * N) tmp_[w].resize(2 * N);
+            if (s_[w].size() < C) s_[w].resize(C);
         }
     }
 

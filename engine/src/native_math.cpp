@@ -49,6 +49,7 @@ void set_blas_threads(int n) { openblas_set_num_threads(std::max(1, n)); }
 
 void Prepared::set(const Ensemble& ens, bool with_gram) {
     e = ens;
+    d = mode_dims(e);
     const uint32_t m1 = e.shape.m1, m2 = e.shape.m2, M = m1 * m2;
     fused12 = M <= 256;
     kron.clear();
@@ -71,51 +72,68 @@ void Prepared::set(const Ensemble& ens, bool with_gram) {
 
 namespace {
 
-// out[a, i, b] = sum_j in[a, j, b] W(j, i) over a tensor viewed as A x n x B (a fastest), with
-// W = U (U[j + n i], projection: U^T applied) or U^T (inverse). Column-major GEMMs.
-void mode_product(const float* in, float* out, uint64_t A, uint32_t n, uint64_t B, const float* U, bool inverse) {
-    const int in_ = int(n);
+// out[a, i, b] = sum_j in[a, j, b] W(j, i), input A x n_in x B, output A x n_out x B (a fastest),
+// U rows x atoms column-major: projection W = U (n_in = rows, n_out = atoms: U^T applied) or, inverse,
+// W = U^T (n_in = atoms, n_out = rows). Column-major GEMMs.
+void mode_product(const float* in, float* out, uint64_t A, uint32_t n_in, uint32_t n_out, uint64_t B, const float* U,
+                  bool inverse) {
+    const int rows = int(inverse ? n_out : n_in);
     if (A == 1) {
-        // Out (n x B) = W^T In (n x B).
-        cblas_sgemm(CblasColMajor, inverse ? CblasNoTrans : CblasTrans, CblasNoTrans, in_, int(B), in_, 1.f, U, in_,
-                    in, in_, 0.f, out, in_);
+        // Out (n_out x B) = W^T In (n_in x B).
+        cblas_sgemm(CblasColMajor, inverse ? CblasNoTrans : CblasTrans, CblasNoTrans, int(n_out), int(B), int(n_in),
+                    1.f, U, rows, in, int(n_in), 0.f, out, int(n_out));
         return;
     }
-    const uint64_t slab = A * n;
+    const uint64_t slab_in = A * n_in, slab_out = A * n_out;
     for (uint64_t b = 0; b < B; ++b)
-        cblas_sgemm(CblasColMajor, CblasNoTrans, inverse ? CblasTrans : CblasNoTrans, int(A), in_, in_, 1.f,
-                    in + slab * b, int(A), U, in_, 0.f, out + slab * b, int(A));
+        cblas_sgemm(CblasColMajor, CblasNoTrans, inverse ? CblasTrans : CblasNoTrans, int(A), int(n_out), int(n_in), 1.f,
+                    in + slab_in * b, int(A), U, rows, 0.f, out + slab_out * b, int(A));
 }
 
 }  // namespace
 
-void transform(const Prepared& p, uint32_t k, const float* in, float* out, float* tmp, uint32_t modes, bool inverse) {
+void transform(const Prepared& p, uint32_t k, const float* in, float* out, float* tmp, uint32_t modes, bool inverse,
+               uint32_t in_atoms) {
+    const ModeDims& d = p.d;
     const Shape& s = p.e.shape;
-    const uint64_t N = s.size();
+    if (in_atoms == kAuto) in_atoms = inverse ? kAllModes : 0u;
+    uint64_t cur[4];
+    for (int j = 0; j < 4; ++j) cur[j] = (in_atoms >> j) & 1u ? d.atoms[j] : d.rows[j];
     struct Step {
-        uint64_t A;
-        uint32_t n;
+        uint64_t A, B;
+        uint32_t n_in, n_out;
         const float* U;
     };
     Step steps[4];
     int count = 0;
     const uint64_t M = uint64_t(s.m1) * s.m2;
+    auto add = [&](int j) {
+        const uint32_t n_out = inverse ? d.rows[j] : d.atoms[j];
+        if (d.rows[j] == 1 && d.atoms[j] == 1) return;  // the joint kind's identity mode 4
+        uint64_t A = 1, B = 1;
+        for (int m = 0; m < j; ++m) A *= cur[m];
+        for (int m = j + 1; m < 4; ++m) B *= cur[m];
+        steps[count++] = {A, B, uint32_t(cur[j]), n_out, mode_matrix(p.e, j, k)};
+        cur[j] = n_out;
+    };
     if (p.fused12 && (modes & kMode1) && (modes & kMode2)) {
-        steps[count++] = {1, uint32_t(M), p.kron.data() + k * M * M};
+        // Modes 1 and 2 are square: one product with U2 (x) U1 over the first M elements.
+        steps[count++] = {1, cur[2] * cur[3], uint32_t(M), uint32_t(M), p.kron.data() + k * M * M};
     } else {
-        if (modes & kMode1) steps[count++] = {1, s.m1, p.e.mode[0].data() + uint64_t(k) * s.m1 * s.m1};
-        if (modes & kMode2) steps[count++] = {s.m1, s.m2, p.e.mode[1].data() + uint64_t(k) * s.m2 * s.m2};
+        if (modes & kMode1) add(0);
+        if (modes & kMode2) add(1);
     }
-    if (modes & kMode3) steps[count++] = {M, s.nL, p.e.mode[2].data() + uint64_t(k) * s.nL * s.nL};
-    if (modes & kMode4) steps[count++] = {M * s.nL, s.nV, p.e.mode[3].data() + uint64_t(k) * s.nV * s.nV};
+    if (modes & kMode3) add(2);
+    if (modes & kMode4) add(3);
     if (count == 0) {
-        std::memcpy(out, in, N * 4);
+        std::memcpy(out, in, cur[0] * cur[1] * cur[2] * cur[3] * 4);
         return;
     }
+    const uint64_t N = s.size();
     const float* src = in;
     for (int i = 0; i < count; ++i) {
-        float* dst = ((count - 1 - i) % 2 == 0) ? out : tmp;  // the last step writes `out`
-        mode_product(src, dst, steps[i].A, steps[i].n, N / (steps[i].A * steps[i].n), steps[i].U, inverse);
+        float* dst = i == count - 1 ? out : tmp + (i % 2) * N;  // the last step writes `out`
+        mode_product(src, dst, steps[i].A, steps[i].n_in, steps[i].n_out, steps[i].B, steps[i].U, inverse);
         src = dst;
     }
 }
@@ -171,7 +189,7 @@ uint32_t error_walk(const Prepared& p, uint32_t k, const std::vector<uint32_t>& 
     } else {
         // Exact ||X - D s||^2 through the Kronecker Gram matrices: adding coefficient z changes the
         // error by s_z^2 (G_zz - 2) + 2 s_z sum_{q<z} s_q G_qz (same order of sums as the reference).
-        const uint32_t dim[4] = {s.m1, s.m2, s.nL, s.nV};
+        const uint32_t dim[4] = {p.d.atoms[0], p.d.atoms[1], p.d.atoms[2], p.d.atoms[3]};
         const double* G[4];
         for (int j = 0; j < 4; ++j) G[j] = p.gram[j].data() + uint64_t(k) * dim[j] * dim[j];
         std::vector<uint32_t> idx(uint64_t(tau) * 4);

@@ -24,6 +24,7 @@ void set_blas_threads(int n);
 // thin ones (more flops, but at BLAS speed).
 struct Prepared {
     Ensemble e;
+    ModeDims d;                              // mode_dims(e): rows and atoms per mode (both kinds)
     bool fused12 = false;
     std::vector<float> kron;                 // per k: (m1 m2)^2, kron[k][X + M*Y] = U1[x1,y1] U2[x2,y2]
     std::array<std::vector<double>, 4> gram; // gram_matrices(e), for the Gram error model
@@ -32,9 +33,14 @@ struct Prepared {
 
 enum : uint32_t { kMode1 = 1, kMode2 = 2, kMode3 = 4, kMode4 = 8, kAllModes = 15 };
 
-// out = in x_j U(j,k)^T for the modes in `modes` (projection) or x_j U(j,k) (inverse: reconstruction).
-// tmp: scratch of N floats. in, out and tmp must not overlap.
-void transform(const Prepared& p, uint32_t k, const float* in, float* out, float* tmp, uint32_t modes, bool inverse);
+// out = in x_j U(j,k)^T for the modes in `modes` (projection) or x_j U(j,k) (inverse: reconstruction),
+// with rectangular modes (ModeDims: the joint kind's mode 3 is (nL nV) x r, its mode 4 the identity).
+// in_atoms: the modes of `in` already in atom (core) space; kAuto = none for a projection, all for
+// a reconstruction. tmp: scratch of 2 N floats (N = shape.size() >= every intermediate size).
+// in, out and tmp must not overlap.
+constexpr uint32_t kAuto = ~0u;
+void transform(const Prepared& p, uint32_t k, const float* in, float* out, float* tmp, uint32_t modes, bool inverse,
+               uint32_t in_atoms = kAuto);
 
 // Reusable buffers of select_top.
 struct SelectScratch {

@@ -42,7 +42,7 @@ public:
 private:
     void run(const float* X, uint32_t P, const TrainParams& prm, double beta, TrainAccum& acc) {
         const Shape& s = prep_.e.shape;
-        const uint64_t N = s.size();
+        const uint64_t N = s.size(), C = prep_.e.core_size();
         const uint32_t K = prep_.e.K, T = P * K;
         const EncodeParams ep = training_encode_params(prm);
         if (b34_.size() < uint64_t(T) * N) {
@@ -65,18 +65,19 @@ private:
         std::vector<double> err(T);
         native::parallel_for(T, threads_, [&](uint32_t t, uint32_t w) {
             const uint32_t p = t / K, k = t % K;
-            if (tmp_[w].size() < N) {
-                tmp_[w].resize(N);
-                sbuf_[w].resize(N);
+            if (tmp_[w].size() < 2 * N) {
+                tmp_[w].resize(2 * N);
+                sbuf_[w].resize(C);
             }
             const float* x = X + uint64_t(p) * N;
             float* b34 = b34_.data() + uint64_t(t) * N;
             float* a12 = a12_.data() + uint64_t(t) * N;
             float* S = sbuf_[w].data();
             native::transform(prep_, k, x, b34, tmp_[w].data(), native::kMode3 | native::kMode4, false);
-            native::transform(prep_, k, b34, S, tmp_[w].data(), native::kMode1 | native::kMode2, false);
+            native::transform(prep_, k, b34, S, tmp_[w].data(), native::kMode1 | native::kMode2, false,
+                              native::kMode3 | native::kMode4);
             native::transform(prep_, k, x, a12, tmp_[w].data(), native::kMode1 | native::kMode2, false);
-            native::select_top(S, N, ep.tau, sel_[w], loc[t]);
+            native::select_top(S, C, ep.tau, sel_[w], loc[t]);
             bool reached;
             native::error_walk(prep_, k, loc[t], S, norm2[p], ep, err[t], reached);
             val[t].resize(ep.tau);
@@ -102,22 +103,25 @@ private:
         for (uint32_t k = 0; k < K; ++k) acc.pairs += pairs[k];
     }
 
+    // Both kinds through the ModeDims view: for the joint kind mode 3 is the (nL nV) x r basis J (its
+    // Z is (nL nV) x r, P_3 = A12 since mode 4 is the identity) and mode 4 has no Z.
     void z_fibres(uint32_t k, const float* b34, const float* a12, const std::vector<uint32_t>& loc,
                   const std::vector<float>& val, double m, TrainAccum& acc) const {
-        const Shape& s = prep_.e.shape;
-        const uint32_t m1 = s.m1, m2 = s.m2, nL = s.nL, nV = s.nV;
+        const ModeDims& d = prep_.d;
+        const uint32_t m1 = d.rows[0], m2 = d.rows[1], R3 = d.rows[2], R4 = d.rows[3], A3 = d.atoms[2];
         const uint64_t M12 = uint64_t(m1) * m2;
+        const bool has4 = !prep_.e.joint();
         const float* U[4];
-        for (int j = 0; j < 4; ++j) U[j] = prep_.e.mode[j].data() + uint64_t(k) * s.dim(j) * s.dim(j);
+        for (int j = 0; j < 4; ++j) U[j] = mode_matrix(prep_.e, j, k);
         double* Z[4];
-        for (int j = 0; j < 4; ++j) Z[j] = acc.Z[j].data() + uint64_t(k) * s.dim(j) * s.dim(j);
-        std::vector<double> f(std::max(std::max(m1, m2), std::max(nL, nV)));
+        for (int j = 0; j < 4; ++j)
+            Z[j] = j == 3 && !has4 ? nullptr : acc.Z[j].data() + uint64_t(k) * d.rows[j] * d.atoms[j];
+        std::vector<double> f(std::max(std::max(m1, m2), std::max(R3, R4)));
         for (size_t c = 0; c < loc.size(); ++c) {
             const uint32_t L = loc[c];
-            const uint32_t l1 = L % m1, l2 = (L / m1) % m2, l3 = uint32_t((L / M12) % nL),
-                           l4 = uint32_t(L / (M12 * nL));
+            const uint32_t l1 = L % m1, l2 = (L / m1) % m2;
             const double w = m * double(val[c]);
-            const uint64_t o34 = M12 * (l3 + uint64_t(nL) * l4);  // offset of (., ., l3, l4)
+            const uint64_t o34 = M12 * (L / M12);  // offset of (., ., l3, l4) in B34 (atoms of modes 3, 4)
             // P_1[r, l2, l3, l4] = sum_j B34[r, j, l3, l4] U2[j, l2]
             std::fill(f.begin(), f.begin() + m1, 0.0);
             for (uint32_t j = 0; j < m2; ++j) {
@@ -134,37 +138,38 @@ private:
                 Z[1][uint64_t(l2) * m2 + r] += w * v;
             }
         }
-        // Modes 3 and 4 read the slice A12[l1, l2, ., .] (nL x nV, stride m1 m2): gathered once per
+        // Modes 3 and 4 read the slice A12[l1, l2, ., .] (R3 x R4, stride m1 m2): gathered once per
         // (l1, l2) into a contiguous buffer, coefficients taken grouped by (l1, l2).
         std::vector<uint32_t> by12(loc.size());
         for (size_t c = 0; c < loc.size(); ++c) by12[c] = uint32_t(c);
         std::stable_sort(by12.begin(), by12.end(), [&](uint32_t a, uint32_t b) { return loc[a] % M12 < loc[b] % M12; });
-        std::vector<float> slice(uint64_t(nL) * nV);
+        std::vector<float> slice(uint64_t(R3) * R4);
         uint64_t have = ~uint64_t(0);
         for (uint32_t c : by12) {
             const uint32_t L = loc[c];
             const uint64_t o12 = L % M12;
-            const uint32_t l3 = uint32_t((L / M12) % nL), l4 = uint32_t(L / (M12 * nL));
+            const uint32_t l3 = uint32_t((L / M12) % A3), l4 = uint32_t(L / (M12 * A3));
             const double w = m * double(val[c]);
             if (o12 != have) {
-                for (uint64_t q = 0; q < uint64_t(nL) * nV; ++q) slice[q] = a12[o12 + M12 * q];
+                for (uint64_t q = 0; q < uint64_t(R3) * R4; ++q) slice[q] = a12[o12 + M12 * q];
                 have = o12;
             }
             // P_3[l1, l2, r, l4] = sum_j A12[l1, l2, r, j] U4[j, l4]
-            std::fill(f.begin(), f.begin() + nL, 0.0);
-            for (uint32_t j = 0; j < nV; ++j) {
-                const double u = U[3][j + uint64_t(nV) * l4];
-                const float* src = slice.data() + uint64_t(nL) * j;
-                for (uint32_t r = 0; r < nL; ++r) f[r] += u * src[r];
+            std::fill(f.begin(), f.begin() + R3, 0.0);
+            for (uint32_t j = 0; j < R4; ++j) {
+                const double u = U[3][j + uint64_t(R4) * l4];
+                const float* src = slice.data() + uint64_t(R3) * j;
+                for (uint32_t r = 0; r < R3; ++r) f[r] += u * src[r];
             }
-            for (uint32_t r = 0; r < nL; ++r) Z[2][uint64_t(l3) * nL + r] += w * f[r];
+            for (uint32_t r = 0; r < R3; ++r) Z[2][uint64_t(l3) * R3 + r] += w * f[r];
+            if (!has4) continue;
             // P_4[l1, l2, l3, r] = sum_j A12[l1, l2, j, r] U3[j, l3]
-            const float* u3 = U[2] + uint64_t(nL) * l3;
-            for (uint32_t r = 0; r < nV; ++r) {
-                const float* src = slice.data() + uint64_t(nL) * r;
+            const float* u3 = U[2] + uint64_t(R3) * l3;
+            for (uint32_t r = 0; r < R4; ++r) {
+                const float* src = slice.data() + uint64_t(R3) * r;
                 double v = 0;
-                for (uint32_t j = 0; j < nL; ++j) v += double(u3[j]) * src[j];
-                Z[3][uint64_t(l4) * nV + r] += w * v;
+                for (uint32_t j = 0; j < R3; ++j) v += double(u3[j]) * src[j];
+                Z[3][uint64_t(l4) * R4 + r] += w * v;
             }
         }
     }

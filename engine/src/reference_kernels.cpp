@@ -9,35 +9,42 @@
 
 namespace btfz::engine {
 
-void ref_mode_product(const double* in, double* out, uint64_t A, uint64_t n, uint64_t B, const float* U,
-                      bool transpose) {
-    // out[a, i, b] = sum_j in[a, j, b] * M(j, i); M(j, i) = U[j, i] (projection) or U[i, j].
+void ref_mode_product(const double* in, double* out, uint64_t A, uint64_t n_in, uint64_t n_out, uint64_t B,
+                      const float* U, bool transpose) {
+    // out[a, i, b] = sum_j in[a, j, b] * M(j, i); M(j, i) = U[j + rows i] (projection) or U[i + rows j].
+    const uint64_t rows = transpose ? n_out : n_in;
     std::vector<double> acc(A);
     for (uint64_t b = 0; b < B; ++b)
-        for (uint64_t i = 0; i < n; ++i) {
+        for (uint64_t i = 0; i < n_out; ++i) {
             std::fill(acc.begin(), acc.end(), 0.0);
-            for (uint64_t j = 0; j < n; ++j) {
-                const double w = transpose ? U[i + n * j] : U[j + n * i];
-                const double* src = in + A * (j + n * b);
+            for (uint64_t j = 0; j < n_in; ++j) {
+                const double w = transpose ? U[i + rows * j] : U[j + rows * i];
+                const double* src = in + A * (j + n_in * b);
                 for (uint64_t a = 0; a < A; ++a) acc[a] += w * src[a];
             }
-            std::copy(acc.begin(), acc.end(), out + A * (i + n * b));
+            std::copy(acc.begin(), acc.end(), out + A * (i + n_out * b));
         }
 }
 
 void ref_transform(const Ensemble& e, uint32_t k, const double* in, double* out, bool inverse) {
-    const Shape& s = e.shape;
-    const uint64_t N = s.size();
-    std::vector<double> tmp(in, in + N), nxt(N);
-    uint64_t A = 1;
+    const ModeDims d = mode_dims(e);
+    const uint64_t N = d.data_size(), C = d.core_size();
+    const uint64_t n_first = inverse ? C : N;
+    std::vector<double> tmp(std::max(N, C)), nxt(std::max(N, C));
+    std::copy(in, in + n_first, tmp.begin());
+    // Dimensions of the tensor as it goes: modes before j already transformed.
+    uint64_t cur[4];
+    for (int j = 0; j < 4; ++j) cur[j] = inverse ? d.atoms[j] : d.rows[j];
     for (int j = 0; j < 4; ++j) {
-        const uint64_t n = s.dim(j);
-        const uint64_t B = N / (A * n);
-        ref_mode_product(tmp.data(), nxt.data(), A, n, B, e.mode[j].data() + k * n * n, inverse);
+        const uint64_t n_in = cur[j], n_out = inverse ? d.rows[j] : d.atoms[j];
+        uint64_t A = 1, B = 1;
+        for (int m = 0; m < j; ++m) A *= cur[m];
+        for (int m = j + 1; m < 4; ++m) B *= cur[m];
+        ref_mode_product(tmp.data(), nxt.data(), A, n_in, n_out, B, mode_matrix(e, j, k), inverse);
         tmp.swap(nxt);
-        A *= n;
+        cur[j] = n_out;
     }
-    std::copy(tmp.begin(), tmp.end(), out);
+    std::copy(tmp.begin(), tmp.begin() + (inverse ? N : C), out);
 }
 
 void ref_select_order(const float* S, uint64_t N, uint32_t tau, std::vector<uint32_t>& order) {
@@ -52,12 +59,13 @@ void ref_select_order(const float* S, uint64_t N, uint32_t tau, std::vector<uint
     order.resize(tau);
 }
 
-double gram_entry(const std::array<std::vector<double>, 4>& G, const Shape& s, uint32_t k, uint32_t p,
+double gram_entry(const std::array<std::vector<double>, 4>& G, const Ensemble& e, uint32_t k, uint32_t p,
                   uint32_t q) {
+    const ModeDims d = mode_dims(e);
     double g = 1;
     uint32_t lp = p, lq = q;
     for (int j = 0; j < 4; ++j) {
-        const uint32_t n = s.dim(j);
+        const uint32_t n = d.atoms[j];
         const uint32_t a = lp % n, b = lq % n;
         lp /= n;
         lq /= n;
@@ -79,24 +87,24 @@ public:
     }
 
     void project(const float* X, uint32_t count, float* S) override {
-        const uint64_t N = e_.shape.size();
-        std::vector<double> in(N), out(N);
+        const uint64_t N = e_.shape.size(), C = e_.core_size();
+        std::vector<double> in(N), out(C);
         for (uint32_t p = 0; p < count; ++p) {
             std::copy(X + p * N, X + (p + 1) * N, in.begin());
             for (uint32_t k = 0; k < e_.K; ++k) {
                 ref_transform(e_, k, in.data(), out.data(), false);
-                std::copy(out.begin(), out.end(), S + (uint64_t(p) * e_.K + k) * N);
+                std::copy(out.begin(), out.end(), S + (uint64_t(p) * e_.K + k) * C);
             }
         }
     }
 
     void reconstruct(const float* S, const uint8_t* dict, uint32_t count, float* X) override {
-        const uint64_t N = e_.shape.size();
-        std::vector<double> in(N), out(N);
+        const uint64_t N = e_.shape.size(), C = e_.core_size();
+        std::vector<double> in(C), out(N);
         for (uint32_t p = 0; p < count; ++p) {
             if (dict[p] >= e_.K)
                 throw std::invalid_argument("reconstruct: dictionary " + std::to_string(dict[p]) + " >= K");
-            std::copy(S + p * N, S + (p + 1) * N, in.begin());
+            std::copy(S + p * C, S + (p + 1) * C, in.begin());
             ref_transform(e_, dict[p], in.data(), out.data(), true);
             std::copy(out.begin(), out.end(), X + p * N);
         }
@@ -104,9 +112,9 @@ public:
 
     void encode(const float* X, uint32_t count, const EncodeParams& prm, PointCode* out) override {
         check_encode_params(e_, prm);
-        const uint64_t N = e_.shape.size();
+        const uint64_t N = e_.shape.size(), C = e_.core_size();
         check_finite(X, N, count);
-        std::vector<float> S(e_.K * N);
+        std::vector<float> S(e_.K * C);
         std::vector<uint32_t> order;
         for (uint32_t p = 0; p < count; ++p) {
             const float* x = X + p * N;
@@ -120,8 +128,8 @@ public:
             std::vector<uint8_t> reached(e_.K, 0);
             std::vector<std::vector<uint32_t>> orders(e_.K);
             for (uint32_t k = 0; k < e_.K; ++k) {
-                const float* s = S.data() + k * N;
-                ref_select_order(s, N, prm.tau, order);
+                const float* s = S.data() + k * C;
+                ref_select_order(s, C, prm.tau, order);
                 double err = norm2;
                 uint32_t n = 0;
                 for (uint32_t z = 0; z < prm.tau; ++z) {
@@ -132,8 +140,8 @@ public:
                     } else {
                         double cross = 0;
                         for (uint32_t q = 0; q < z; ++q)
-                            cross += double(s[order[q]]) * gram_entry(gram_, e_.shape, k, order[q], order[z]);
-                        delta = sz * sz * (gram_entry(gram_, e_.shape, k, order[z], order[z]) - 2.0) +
+                            cross += double(s[order[q]]) * gram_entry(gram_, e_, k, order[q], order[z]);
+                        delta = sz * sz * (gram_entry(gram_, e_, k, order[z], order[z]) - 2.0) +
                                 2.0 * sz * cross;
                     }
                     err += delta;
@@ -156,7 +164,7 @@ public:
             for (uint32_t k = 0; k < e_.K; ++k) {
                 if (!prm.keep_all && k != a) continue;
                 std::vector<float> vals;
-                for (uint32_t loc : orders[k]) vals.push_back(S[k * N + loc]);
+                for (uint32_t loc : orders[k]) vals.push_back(S[k * C + loc]);
                 if (k == a) {
                     pc.locations = orders[k];
                     pc.values = vals;

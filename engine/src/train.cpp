@@ -30,9 +30,14 @@ namespace {
 void check_params(const Shape& s, const TrainParams& p) {
     if (p.K < 1 || p.K > layout::kMaxK)
         throw std::invalid_argument("K = " + std::to_string(p.K) + " must be in 1.." + std::to_string(layout::kMaxK));
-    if (p.tau < 1 || p.tau > s.size())
-        throw std::invalid_argument("tau = " + std::to_string(p.tau) + " must be in 1.." +
-                                    std::to_string(s.size()) + " (the data point size)");
+    const uint64_t pairs = uint64_t(s.nL) * s.nV;
+    if (p.joint_rank > pairs)
+        throw std::invalid_argument("joint rank = " + std::to_string(p.joint_rank) + " must be in 1.." +
+                                    std::to_string(pairs) + " (nL*nV light-view pairs), or 0 for separable");
+    const uint64_t core = p.joint_rank ? uint64_t(s.m1) * s.m2 * p.joint_rank : s.size();
+    if (p.tau < 1 || p.tau > core)
+        throw std::invalid_argument("tau = " + std::to_string(p.tau) + " must be in 1.." + std::to_string(core) +
+                                    (p.joint_rank ? " (the core size m1*m2*r)" : " (the data point size)"));
     if (!(p.epsilon >= 0) || !std::isfinite(p.epsilon))
         throw std::invalid_argument("epsilon must be a finite number >= 0");
     if (!(p.beta_start >= 0) || !std::isfinite(p.beta_start))
@@ -114,19 +119,20 @@ bool accumulate_all(TrainingSet& data, const TrainParams& p, TrainBackend& be, d
 double procrustes_update(const TrainAccum& acc, Ensemble& e) {
     double change = 0;
     std::vector<double> U;
-    for (int j = 0; j < 4; ++j) {
-        const uint32_t n = e.shape.dim(j);
-        const uint64_t nn = uint64_t(n) * n;
+    for (int j = 0; j < e.mode_count(); ++j) {
+        // Square n x n, or the joint kind's (nL nV) x r: the change is per column (atom) either way.
+        const uint32_t n = e.rows(j), c = e.atoms(j);
+        const uint64_t nn = uint64_t(n) * c;
         for (uint32_t k = 0; k < e.K; ++k) {
             float* cur = e.mode[j].data() + k * nn;
-            polar_factor(acc.Z[j].data() + k * nn, n, cur, U);
+            polar_factor(acc.Z[j].data() + k * nn, n, c, cur, U);
             double d = 0;
             for (uint64_t i = 0; i < nn; ++i) {
                 const float u = float(U[i]);
                 d += (double(u) - cur[i]) * (double(u) - cur[i]);
                 cur[i] = u;
             }
-            change = std::max(change, std::sqrt(d / n));
+            change = std::max(change, std::sqrt(d / c));
         }
     }
     return change;
@@ -136,15 +142,15 @@ double procrustes_update(const TrainAccum& acc, Ensemble& e) {
 void perturb_ensemble(Ensemble& e, double a, uint64_t seed, uint32_t round) {
     Rng rng(seed * 0x9E3779B97F4A7C15ull + round);
     std::vector<double> U;
-    for (int j = 0; j < 4; ++j) {
-        const uint32_t n = e.shape.dim(j);
-        const uint64_t nn = uint64_t(n) * n;
+    for (int j = 0; j < e.mode_count(); ++j) {
+        const uint32_t n = e.rows(j), c = e.atoms(j);
+        const uint64_t nn = uint64_t(n) * c;
         const double sd = a / std::sqrt(double(n));
         for (uint32_t k = 0; k < e.K; ++k) {
             float* cur = e.mode[j].data() + k * nn;
             U.assign(cur, cur + nn);
             for (auto& u : U) u += sd * rng.normal();
-            orthonormalize(U.data(), n);
+            orthonormalize(U.data(), n, c);
             for (uint64_t i = 0; i < nn; ++i) cur[i] = float(U[i]);
         }
     }
@@ -172,11 +178,22 @@ uint32_t dictionaries_in_use(const TrainRound& r, uint64_t points) {
 TrainState initial_train_state(const Shape& s, const TrainParams& p) {
     check_params(s, p);
     TrainState st;
-    st.ensemble = random_orthonormal_ensemble(p.K, s, p.seed);  // line 1
+    st.ensemble = random_orthonormal_ensemble(p.K, s, p.seed, p.joint_rank);  // line 1
     st.round = 1;
     st.beta = p.beta_start;  // line 2 (0.01) then line 4 (x2) of the first round
     st.rounds.emplace_back();
     st.rounds.back().beta = st.beta;
+    return st;
+}
+
+TrainState initial_train_state(TrainingSet& data, const TrainParams& p) {
+    TrainState st = initial_train_state(data.shape(), p);
+    if (p.joint_rank > 0) {
+        if (data.count() == 0) throw std::invalid_argument("training set is empty");
+        const std::vector<float> J = pair_mode_basis(data, p.joint_rank, p.seed);
+        auto& m = st.ensemble.mode[2];
+        for (uint32_t k = 0; k < p.K; ++k) std::copy(J.begin(), J.end(), m.begin() + uint64_t(k) * J.size());
+    }
     return st;
 }
 
@@ -194,6 +211,9 @@ bool train(TrainingSet& data, const TrainParams& p, TrainBackend& be, TrainState
     check_params(data.shape(), p);
     if (st.ensemble.shape != data.shape() || st.ensemble.K != p.K)
         throw std::invalid_argument("training state does not match the data shape or K");
+    if (st.ensemble.joint_rank != p.joint_rank)
+        throw std::invalid_argument("training state has joint rank " + std::to_string(st.ensemble.joint_rank) +
+                                    ", the parameters " + std::to_string(p.joint_rank));
     if (data.count() == 0) throw std::invalid_argument("training set is empty");
     const uint64_t N = data.shape().size();
     if (st.beta == 0) {
@@ -266,7 +286,8 @@ std::string arr(const std::vector<T>& v) {
 std::string train_state_json(const TrainParams& p, const TrainState& s) {
     std::ostringstream o;
     o << "{\"algorithm\":\"SparseBTF Algorithm 1 (deterministic annealing, Procrustes update)\""
-      << ",\"K\":" << p.K << ",\"tau\":" << p.tau << ",\"epsilon\":" << num(p.epsilon) << ",\"seed\":" << p.seed
+      << ",\"K\":" << p.K << ",\"joint_rank\":" << p.joint_rank
+      << ",\"kind\":\"" << (p.joint_rank ? "joint" : "separable") << "\",\"tau\":" << p.tau << ",\"epsilon\":" << num(p.epsilon) << ",\"seed\":" << p.seed
       << ",\"beta_start\":" << num(s.rounds.empty() ? p.beta_start : s.rounds[0].beta)
       << ",\"beta_start_from_data\":" << (p.beta_start == 0 ? "true" : "false") << ",\"beta_scale\":" << num(p.beta_scale)
       << ",\"perturb\":" << num(p.perturb) << ",\"error_scale\":\"" << error_scale_name(p.error_scale)

@@ -15,7 +15,7 @@ namespace btfz::engine {
 namespace {
 
 const char kMagic[8] = {'B', 'T', 'F', 'Z', 'T', 'R', 'C', 'K'};
-constexpr uint32_t kVersion = 2;  // 2: per-round entropy and confident counts, point count
+constexpr uint32_t kVersion = 3;  // 2: per-round entropy and confident counts, point count; 3: joint rank
 
 struct Out {
     std::string b;
@@ -75,6 +75,7 @@ void write_train_checkpoint(const std::string& path, const TrainCheckpoint& c) {
         o.pod(c.channel_names.at(i));
         o.pod(s.ensemble.K);
         o.pod(s.ensemble.shape);
+        o.pod(s.ensemble.joint_rank);
         for (int j = 0; j < 4; ++j) o.vec(s.ensemble.mode[j]);
         o.pod(s.round);
         o.pod(s.iteration);
@@ -133,10 +134,12 @@ TrainCheckpoint read_train_checkpoint(const std::string& path) {
         c.channel_names.push_back(in.pod<char>());
         s.ensemble.K = in.pod<uint32_t>();
         s.ensemble.shape = in.pod<Shape>();
+        if (version >= 3) s.ensemble.joint_rank = in.pod<uint32_t>();
+        if (s.ensemble.joint_rank > uint64_t(s.ensemble.shape.nL) * s.ensemble.shape.nV)
+            throw std::runtime_error(path + ": corrupt training checkpoint (joint rank)");
         for (int j = 0; j < 4; ++j) {
             s.ensemble.mode[j] = in.vec<float>();
-            const uint64_t nj = s.ensemble.shape.dim(j);
-            if (s.ensemble.mode[j].size() != uint64_t(s.ensemble.K) * nj * nj)
+            if (s.ensemble.mode[j].size() != uint64_t(s.ensemble.K) * s.ensemble.rows(j) * s.ensemble.atoms(j))
                 throw std::runtime_error(path + ": corrupt training checkpoint (dictionary size)");
         }
         s.round = in.pod<uint32_t>();

@@ -8,6 +8,7 @@
 // that no point used), where Newton-Schulz in float converges slowly or not to an orthonormal U.
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 #include "btfz/engine/train.hpp"
 #include "orthonormal.hpp"
@@ -59,60 +60,67 @@ void jacobi_eigen(std::vector<double>& A, uint32_t n, std::vector<double>& w, st
 }  // namespace
 
 bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vector<double>& U) {
-    const uint64_t nn = uint64_t(n) * n;
-    U.assign(nn, 0.0);
+    return polar_factor(Z, n, n, fallback, U);
+}
+
+bool polar_factor(const double* Z, uint32_t n, uint32_t c_count, const float* fallback, std::vector<double>& U) {
+    // Z is n x c (n rows, c <= n columns, the joint kind's (nL nV) x r mode; square otherwise).
+    const uint32_t c = c_count;
+    if (c > n) throw std::invalid_argument("polar factor: more columns than rows");
+    const uint64_t nc = uint64_t(n) * c, cc = uint64_t(c) * c;
+    U.assign(nc, 0.0);
     double zmax = 0;
-    for (uint64_t i = 0; i < nn; ++i) zmax = std::max(zmax, std::fabs(Z[i]));
+    for (uint64_t i = 0; i < nc; ++i) zmax = std::max(zmax, std::fabs(Z[i]));
     if (zmax == 0) {
-        for (uint64_t i = 0; i < nn; ++i) U[i] = fallback[i];
+        for (uint64_t i = 0; i < nc; ++i) U[i] = fallback[i];
         return false;
     }
-    // A = Z^T Z (scaled by 1/zmax^2 to keep its range away from under/overflow; U is scale-free).
-    std::vector<double> Zs(Z, Z + nn), A(nn, 0.0), w, V;
+    // A = Z^T Z (c x c, scaled by 1/zmax^2 to keep its range away from under/overflow; U is scale-free).
+    std::vector<double> Zs(Z, Z + nc), A(cc, 0.0), w, V;
     for (auto& z : Zs) z /= zmax;
-    for (uint32_t c = 0; c < n; ++c)
-        for (uint32_t r = 0; r <= c; ++r) {
+    for (uint32_t b = 0; b < c; ++b)
+        for (uint32_t a = 0; a <= b; ++a) {
             double s = 0;
-            for (uint32_t i = 0; i < n; ++i) s += Zs[r * uint64_t(n) + i] * Zs[c * uint64_t(n) + i];
-            A[c * uint64_t(n) + r] = A[r * uint64_t(n) + c] = s;
+            for (uint32_t i = 0; i < n; ++i) s += Zs[a * uint64_t(n) + i] * Zs[b * uint64_t(n) + i];
+            A[b * uint64_t(c) + a] = A[a * uint64_t(c) + b] = s;
         }
-    jacobi_eigen(A, n, w, V);
-    // Q's columns: q_i = Z v_i / sqrt(w_i) (orthonormal for w_i > 0). Then U = Q V^T, because
+    jacobi_eigen(A, c, w, V);
+    // Q's columns (n rows): q_i = Z v_i / sqrt(w_i) (orthonormal for w_i > 0). Then U = Q V^T, because
     // Z = Q diag(sqrt w) V^T and (Z^T Z)^(-1/2) = V diag(1/sqrt w) V^T.
     // Largest eigenvalues first so that rank-deficient directions are completed last.
-    std::vector<uint32_t> order(n);
-    for (uint32_t i = 0; i < n; ++i) order[i] = i;
+    std::vector<uint32_t> order(c);
+    for (uint32_t i = 0; i < c; ++i) order[i] = i;
     std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return w[a] > w[b] || (w[a] == w[b] && a < b); });
     const double wmax = std::max(w[order[0]], 1e-300);
-    std::vector<double> Q(nn, 0.0);
-    auto col = [&](std::vector<double>& M, uint32_t c) { return M.data() + c * uint64_t(n); };
+    std::vector<double> Q(nc, 0.0);
     std::vector<double> q(n);
     std::vector<const double*> placed;
-    for (uint32_t oi = 0; oi < n; ++oi) {
+    for (uint32_t oi = 0; oi < c; ++oi) {
         const uint32_t i = order[oi];
-        const double* v = col(V, i);
+        const double* v = V.data() + i * uint64_t(c);
         // Rank-deficient direction (relative eigenvalue below double rounding of Z^T Z): use the
         // previous dictionary's direction U_old v_i instead of Z v_i; Gram-Schmidt makes it orthogonal.
-        const bool weak = w[i] <= 1e-24 * wmax * n;
+        const bool weak = w[i] <= 1e-24 * wmax * c;
         for (uint32_t r = 0; r < n; ++r) {
             double s = 0;
-            for (uint32_t c = 0; c < n; ++c) s += (weak ? double(fallback[c * uint64_t(n) + r]) : Zs[c * uint64_t(n) + r]) * v[c];
+            for (uint32_t b = 0; b < c; ++b)
+                s += (weak ? double(fallback[b * uint64_t(n) + r]) : Zs[b * uint64_t(n) + r]) * v[b];
             q[r] = s;
         }
         // Gram-Schmidt against the columns already placed (also cleans rounding in the
         // well-conditioned case, where it changes q by rounding only).
         double norm = ortho::project_out(placed, n, q.data());
         if (norm < 1e-8) norm = ortho::unspanned_unit(placed, n, q.data());  // degenerate even so
-        double* dst = col(Q, i);
+        double* dst = Q.data() + i * uint64_t(n);
         for (uint32_t r = 0; r < n; ++r) dst[r] = q[r] / norm;
         placed.push_back(dst);
     }
-    // U = Q V^T: U[r, c] = sum_i Q[r, i] V[c, i].
-    for (uint32_t c = 0; c < n; ++c)
+    // U = Q V^T: U[r, b] = sum_i Q[r, i] V[b, i].
+    for (uint32_t b = 0; b < c; ++b)
         for (uint32_t r = 0; r < n; ++r) {
             double s = 0;
-            for (uint32_t i = 0; i < n; ++i) s += Q[i * uint64_t(n) + r] * V[i * uint64_t(n) + c];
-            U[c * uint64_t(n) + r] = s;
+            for (uint32_t i = 0; i < c; ++i) s += Q[i * uint64_t(n) + r] * V[i * uint64_t(c) + b];
+            U[b * uint64_t(n) + r] = s;
         }
     return true;
 }

@@ -39,28 +39,34 @@ public:
                 acc.pairs += 1;
                 const auto& loc = codes[p].all_locations[k];
                 const auto& val = codes[p].all_values[k];
+                const ModeDims d = mode_dims(e_);
                 for (int j = 0; j < 4; ++j) {
+                    if (e_.joint() && j == 3) continue;  // the joint kind's identity mode 4 has no Z
                     // P_j = X projected on every mode except j (X x_m U_m^T, m != j): the mode-j
-                    // unfolding of P_j is X_(j) (U4 x ... without j ... x U1) of line 16.
+                    // unfolding of P_j is X_(j) (U4 x ... without j ... x U1) of line 16. Modes m != j
+                    // end in atom space, mode j stays at its rows (ModeDims; both kinds).
                     std::vector<double> cur = x;
-                    uint64_t A = 1;
+                    uint64_t dims[4];
+                    for (int m = 0; m < 4; ++m) dims[m] = d.rows[m];
                     for (int m = 0; m < 4; ++m) {
-                        const uint64_t n = s.dim(m);
-                        if (m != j) {
-                            ref_mode_product(cur.data(), tmp.data(), A, n, N / (A * n),
-                                             e_.mode[m].data() + k * n * n, false);
-                            cur.swap(tmp);
-                        }
-                        A *= n;
+                        if (m == j) continue;
+                        uint64_t A = 1, B = 1;
+                        for (int q = 0; q < m; ++q) A *= dims[q];
+                        for (int q = m + 1; q < 4; ++q) B *= dims[q];
+                        ref_mode_product(cur.data(), tmp.data(), A, dims[m], d.atoms[m], B, mode_matrix(e_, m, k),
+                                         false);
+                        cur.swap(tmp);
+                        dims[m] = d.atoms[m];
                     }
                     // Z(j,k) += M_ik P_j(j) S_(j)^T, S with tau nonzeros: Z[r, l_j] += M s P_j[r, l_others].
-                    const uint64_t nj = s.dim(j);
-                    uint64_t stride = 1;
-                    for (int m = 0; m < j; ++m) stride *= s.dim(m);
-                    double* Z = acc.Z[j].data() + uint64_t(k) * nj * nj;
+                    const uint64_t nj = d.rows[j], cj = d.atoms[j];
+                    uint64_t stride = 1;  // of mode j, in core locations and in P_j alike (modes < j: atoms)
+                    for (int m = 0; m < j; ++m) stride *= d.atoms[m];
+                    double* Z = acc.Z[j].data() + uint64_t(k) * nj * cj;
                     for (size_t c = 0; c < loc.size(); ++c) {
-                        const uint64_t lj = (loc[c] / stride) % nj;
-                        const uint64_t base = loc[c] - lj * stride;
+                        const uint64_t lj = (loc[c] / stride) % cj;
+                        const uint64_t low = loc[c] % stride, high = loc[c] / (stride * cj);
+                        const uint64_t base = low + stride * nj * high;
                         const double w = M[k] * val[c];
                         for (uint64_t r = 0; r < nj; ++r) Z[lj * nj + r] += w * cur[base + r * stride];
                     }

@@ -28,9 +28,9 @@ SparseChannelTrainingSet::SparseChannelTrainingSet(SparseChannel channel, Shape 
     }
     if (c_.locations.size() != offset_[P] || c_.values.size() != offset_[P])
         throw std::invalid_argument(who + "the counts do not sum to the number of coefficients");
-    const uint64_t N = shape_.size();
+    const uint64_t C = c_.ensemble.core_size();
     for (uint32_t l : c_.locations)
-        if (l >= N) throw std::invalid_argument(who + "location " + std::to_string(l) + " is past the data point");
+        if (l >= C) throw std::invalid_argument(who + "location " + std::to_string(l) + " is past the core tensor");
     if (points_.empty()) {
         points_.resize(P);
         for (uint64_t p = 0; p < P; ++p) points_[p] = uint32_t(p);
@@ -44,19 +44,19 @@ SparseChannelTrainingSet::~SparseChannelTrainingSet() = default;
 
 void SparseChannelTrainingSet::read(uint64_t first, uint32_t n, float* out) {
     if (first + n > points_.size()) throw std::out_of_range("training set: points past the end");
-    const uint64_t N = shape_.size();
+    const uint64_t N = shape_.size(), C = c_.ensemble.core_size();
     constexpr uint32_t kChunk = 4;  // dense S of a few points at a time (9 MB each at the UBO2014 shape)
     std::vector<float> S;
     std::vector<uint8_t> dict;
     for (uint32_t i0 = 0; i0 < n; i0 += kChunk) {
         const uint32_t m = std::min(kChunk, n - i0);
-        S.assign(uint64_t(m) * N, 0.f);
+        S.assign(uint64_t(m) * C, 0.f);
         dict.resize(m);
         for (uint32_t i = 0; i < m; ++i) {
             const uint32_t p = points_[first + i0 + i];
             dict[i] = c_.membership[p];
             for (uint64_t c = offset_[p]; c < offset_[p + 1]; ++c)
-                S[i * N + c_.locations[c]] += half_to_float(c_.values[c]);
+                S[i * C + c_.locations[c]] += half_to_float(c_.values[c]);
         }
         k_->reconstruct(S.data(), dict.data(), m, out + uint64_t(i0) * N);
     }

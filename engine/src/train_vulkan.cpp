@@ -39,6 +39,10 @@ public:
     std::string name() const override { return "vulkan:" + ctx_.info().name; }
 
     void set_ensemble(const Ensemble& e) override {
+        if (e.joint())
+            throw std::invalid_argument("Vulkan training implements separable dictionaries only; joint angular "
+                                        "training (joint rank " + std::to_string(e.joint_rank) +
+                                        ") runs on the native CPU backend (--device native)");
         e_ = e;
         kernels_->set_ensemble(e);
         select_.set_ensemble(e);

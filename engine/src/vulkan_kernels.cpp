@@ -24,6 +24,10 @@ public:
 
     void set_ensemble(const Ensemble& e) override {
         check_ensemble(e);
+        if (e.joint())
+            throw std::invalid_argument("the Vulkan kernels implement separable dictionaries only; this ensemble is "
+                                        "of the joint angular kind (joint rank " + std::to_string(e.joint_rank) +
+                                        "): use the native CPU backend (--device native)");
         e_ = e;
         for (int j = 0; j < 4; ++j) {
             const uint32_t n = e.shape.dim(j), n4 = (n + 3) / 4 * 4;

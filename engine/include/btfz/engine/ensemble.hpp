@@ -23,13 +23,17 @@ private:
 
 // K dictionaries of the given shape, each mode an orthonormal matrix from Gram-Schmidt on Gaussian
 // columns (double precision). Same seed, same result.
-Ensemble random_orthonormal_ensemble(uint32_t K, const Shape& shape, uint64_t seed);
+// joint_rank > 0: the joint kind (spec 6.9), modes 1 and 2 as the separable ensemble of the same
+// seed, then each dictionary's (nL nV) x r basis J with orthonormal columns.
+Ensemble random_orthonormal_ensemble(uint32_t K, const Shape& shape, uint64_t seed, uint32_t joint_rank = 0);
 
-// max over modes and dictionaries of |U^T U - I| (entrywise).
+// max over modes and dictionaries of |U^T U - I| (entrywise; the joint kind's J: J^T J - I_r).
 double orthonormality_error(const Ensemble& e);
 
 // Orthonormalises an n x n column-major matrix in place (modified Gram-Schmidt, twice for
 // stability; a degenerate column is replaced by the next unit vector not yet spanned).
 void orthonormalize(double* U, uint32_t n);
+// The same for the first `cols` columns of an n-row matrix (cols <= n).
+void orthonormalize(double* U, uint32_t n, uint32_t cols);
 
 }  // namespace btfz::engine

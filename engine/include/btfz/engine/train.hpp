@@ -71,6 +71,10 @@ struct TrainParams {
     // contribution is below float rounding of the sum); the same rule in both backends.
     double weight_floor = 1e-9;
     uint32_t batch = 64;        // data points per backend call (fixed: it also fixes summation order)
+    // Dictionary kind (spec section 6.9): 0 separable (four square modes); r in 1..nL nV the joint
+    // angular kind, modes m1 x m1, m2 x m2 and one (nL nV) x r basis J with orthonormal columns.
+    // Lines 9-20 are unchanged: Z(3,k) is (nL nV) x r and its polar factor has orthonormal columns.
+    uint32_t joint_rank = 0;
 };
 
 // The training set, read a batch at a time (so its size is bounded by time, not memory).
@@ -164,6 +168,9 @@ std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force
 // are completed from `fallback` (the previous dictionary) so the result is always orthonormal.
 // Returns false (U = fallback) when Z is zero.
 bool polar_factor(const double* Z, uint32_t n, const float* fallback, std::vector<double>& U);
+// The same for an n x c matrix with c <= n (the joint kind's (nL nV) x r mode): U = Z (Z^T Z)^(-1/2)
+// has orthonormal columns; Jacobi on the c x c matrix Z^T Z.
+bool polar_factor(const double* Z, uint32_t n, uint32_t c, const float* fallback, std::vector<double>& U);
 
 // Where training stands; exactly what a checkpoint holds. Iteration boundaries only.
 struct TrainRound {
@@ -244,8 +251,27 @@ struct TrainHooks {
     TrainDistribution* distribution = nullptr;
 };
 
-// Initial state (line 1: seeded random orthonormal dictionaries; line 2).
+// Initial state (line 1: seeded random orthonormal dictionaries; line 2). With p.joint_rank > 0
+// the joint basis J is random too (seeded); the data version below takes J from the data.
 TrainState initial_train_state(const Shape& s, const TrainParams& p);
+// The same, and for the joint kind (p.joint_rank > 0) every dictionary's J set to the top
+// p.joint_rank eigenvectors of the pair-mode Gram of the training set (pair_mode_basis); U1 and U2
+// stay seeded random as line 1 says. The separable kind: exactly initial_train_state(shape, p).
+TrainState initial_train_state(TrainingSet& data, const TrainParams& p);
+
+// The r leading eigenvectors (A x r, orthonormal columns, column-major, A = nL nV) of the pair-mode
+// Gram G = sum_p X_p(3)^T X_p(3) over the training set, X_p(3) the (m1 m2) x A unfolding of point p
+// (column j = pair l + nL v). Exact (Eigen's symmetric eigensolver on G, one pass) while A <=
+// kPairGramMax; above it a randomized range finder (seeded; 2 power iterations, r + 16 columns,
+// four passes). Throws std::invalid_argument when r is out of 1..A, or std::runtime_error naming the
+// memory when the working set would exceed kPairBasisMaxBytes.
+constexpr uint32_t kPairGramMax = 4096;
+constexpr uint64_t kPairBasisMaxBytes = uint64_t(4) << 30;
+std::vector<float> pair_mode_basis(TrainingSet& data, uint32_t r, uint64_t seed);
+// A K = 1 joint ensemble fitted to the data by a truncated HOSVD: U1, U2 the eigenvectors of the
+// patch-mode Grams (m1 x m1, m2 x m2, all kept), J = pair_mode_basis(data, r). The per-material
+// representation of `btfz compress --joint-rank R` without an ensemble.
+Ensemble hosvd_joint_ensemble(TrainingSet& data, uint32_t r, uint64_t seed);
 // Runs Algorithm 1 from `state` until done or hooks.stop. Returns true when finished; false when
 // stopped (state is then the last completed iteration, a valid place to resume from).
 bool train(TrainingSet& data, const TrainParams& p, TrainBackend& backend, TrainState& state,
