@@ -109,7 +109,7 @@ void transform(const Prepared& p, uint32_t k, const float* in, float* out, float
     const uint64_t M = uint64_t(s.m1) * s.m2;
     auto add = [&](int j) {
         const uint32_t n_out = inverse ? d.rows[j] : d.atoms[j];
-        if (d.rows[j] == 1 && d.atoms[j] == 1) return;  // the joint kind's identity mode 4
+        if (p.e.joint() && j == 3) return;  // the joint kind's identity mode 4
         uint64_t A = 1, B = 1;
         for (int m = 0; m < j; ++m) A *= cur[m];
         for (int m = j + 1; m < 4; ++m) B *= cur[m];
