@@ -29,8 +29,13 @@ const char* kHelp =
     "                       random orthonormal dictionaries (an untrained baseline)\n"
     "  --dicts K            dictionaries per channel without --ensemble (default 8)\n"
     "  --seed S             seed of the random dictionaries (default 1)\n"
+    "  --joint-rank R       without --ensemble: fit one joint angular dictionary per channel (K = 1,\n"
+    "                       spec 6.9) to this material by a truncated HOSVD: U1, U2 from the patch-mode\n"
+    "                       Grams and an (nL nV) x R basis over the light-view pairs (1..nL*nV), embedded\n"
+    "                       in the file (a v1.2 file). With --ensemble the ensemble's own kind is used;\n"
+    "                       joint dictionaries run on the native CPU backend (the automatic choice)\n"
     "  --tau Y,U,V          coefficients per patch and channel, one value for all (default 885,64,64,\n"
-    "                       capped at the data-point size)\n"
+    "                       capped at the core size: the data-point size, m1*m2*R for joint dictionaries)\n"
     "  --budget-latents N   instead of --tau: a file of at most N fp16 latents per texel, i.e.\n"
     "                       N * 2 * width * height bytes in all (N > 0, may be fractional)\n"
     "  --budget-bytes B     instead of --tau: a file of at most B bytes in all\n"
@@ -81,7 +86,7 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-tau-max", "budget-space",
-                  "link-ensemble", "stream-encoding", "no-default-ensemble"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -90,6 +95,8 @@ int compress(const Argv& argv) {
     p.link_ensemble = a.has("link-ensemble");
     if (a.has("dicts")) p.dicts = uint32_t(std::clamp<long long>(pipeline::parse_int("dicts", a.get("dicts")), 0, 1 << 30));
     if (a.has("seed")) p.seed = uint64_t(pipeline::parse_int("seed", a.get("seed")));
+    if (a.has("joint-rank"))
+        p.joint_rank = uint32_t(std::clamp<long long>(pipeline::parse_int("joint_rank", a.get("joint-rank")), 0, 1 << 30));
     if (a.has("tau")) {
         const auto t = pipeline::parse_taus("tau", a.get("tau"), 3);
         p.tau = std::array<uint32_t, 3>{t[0], t[1], t[2]};

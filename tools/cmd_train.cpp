@@ -60,7 +60,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
-    "           [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
+    "           [--joint-rank R] [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -70,6 +70,11 @@ const char* kTrainHelp =
     "--perturb: at each new round every dictionary moves by about this much (orthonormal again):\n"
     "the symmetry breaking that lets identical warm dictionaries split as beta rises (0: off).\n"
     "The training JSON (btfz info) records the beta of each split and the membership histogram.\n"
+    "--joint-rank R (1..nL*nV): joint angular dictionaries (spec 6.9): U1, U2 and one (nL nV) x R\n"
+    "basis over the light-view pairs instead of separate light and view matrices; it starts from the\n"
+    "top R eigenvectors of the pair-mode Gram of the training patches. Runs on the native CPU\n"
+    "backend (the Vulkan kernels are separable only; the automatic device choice is native); --tau\n"
+    "is at most m1*m2*R.\n"
     "--tau takes one value or one per channel (e.g. 885,64,64). --max-points takes an evenly spaced\n"
     "subset of all patches. A checkpoint (default OUT.ckpt) is written after every iteration; Ctrl-C\n"
     "stops at the last completed iteration, and --resume FILE continues to the same result.\n"
@@ -92,7 +97,7 @@ int train_rank(const Argv& argv) {
     cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "quiet", "json"});
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
-                  "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "no-log",
+                  "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "joint-rank", "no-log",
                   "no-yuv", "no-normalize", "quiet", "json"});
     const bool json = a.has("json"), quiet = a.has("quiet") || json;
     if (a.has("help")) {
@@ -129,6 +134,13 @@ int train_rank(const Argv& argv) {
     if (bs != "auto" && !(p.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
     p.beta_scale = num_flag("beta-scale", "beta_scale", p.beta_scale);
     p.perturb = num_flag("perturb", "perturb", p.perturb);
+    if (a.has("joint-rank")) {
+        const long long r = pipeline::parse_int("joint_rank", a.get("joint-rank"));
+        if (r < 1 || r > (1ll << 24))
+            throw pipeline::ParamError("joint_rank", "{joint_rank} " + a.get("joint-rank") +
+                                                         " must be in 1..nL*nV (the light-view pairs of the inputs)");
+        p.joint_rank = uint32_t(r);
+    }
     p.log = !a.has("no-log");
     p.yuv = !a.has("no-yuv");
     p.normalize = !a.has("no-normalize");

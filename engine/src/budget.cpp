@@ -306,7 +306,10 @@ std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<
     }
     std::vector<float> buf[3];
     for (size_t c = 0; c < C; ++c) buf[slot[c]].resize(uint64_t(batch) * N);
-    std::vector<float> S(uint64_t(batch) * N), R(uint64_t(batch) * N);
+    // Dense cores of each channel's ensemble: N values, or m1 m2 r for joint dictionaries (spec 6.9).
+    uint64_t core = 0;
+    for (const auto& ch : decoded.channels) core = std::max(core, ch.ensemble.core_size());
+    std::vector<float> S(uint64_t(batch) * core), R(uint64_t(batch) * N);
     std::vector<double> err(C, 0), energy(C, 0);
     std::vector<uint32_t> reached(C, 0);
     uint64_t elements = 0;
@@ -317,10 +320,16 @@ std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<
         read(first, n, ptrs);
         for (size_t c = 0; c < C; ++c) {
             const SparseChannel& ch = decoded.channels[c];
-            std::fill(S.begin(), S.begin() + uint64_t(n) * N, 0.f);
+            const uint64_t Cc = ch.ensemble.core_size();
+            std::fill(S.begin(), S.begin() + uint64_t(n) * Cc, 0.f);
             for (uint32_t i = 0; i < n; ++i)
-                for (uint64_t q = start[c][first + i]; q < start[c][first + i + 1]; ++q)
-                    S[uint64_t(i) * N + ch.locations[q]] = half_to_float(ch.values[q]);
+                for (uint64_t q = start[c][first + i]; q < start[c][first + i + 1]; ++q) {
+                    if (ch.locations[q] >= Cc)
+                        throw std::invalid_argument(std::string("decoded_quality: channel ") + ch.name + " location " +
+                                                    std::to_string(ch.locations[q]) + " >= core size " +
+                                                    std::to_string(Cc));
+                    S[uint64_t(i) * Cc + ch.locations[q]] = half_to_float(ch.values[q]);
+                }
             kernels[c]->reconstruct(S.data(), ch.membership.data() + first, n, R.data());
             for (uint32_t i = 0; i < n; ++i) {
                 const uint32_t p = first + i, px = p % px_count, py = p / px_count;

@@ -11,6 +11,7 @@
 #include "btfz/engine/budget.hpp"
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/atomic_file.hpp"
+#include "btfz/half.hpp"
 #include "btfz/io/default_ensemble.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
@@ -33,6 +34,23 @@ std::string pre_name(bool log, bool yuv, bool normalize) {
 std::string shape_text(const Shape& s) {
     return std::to_string(s.m1) + "x" + std::to_string(s.m2) + "x" + std::to_string(s.nL) + "x" + std::to_string(s.nV);
 }
+
+// One channel of a material's patches as a training set (the HOSVD fit of --joint-rank reads it).
+class ChannelPatches final : public engine::TrainingSet {
+public:
+    ChannelPatches(const io::PatchStream& s, uint32_t slot) : s_(s), slot_(slot) {}
+    Shape shape() const override { return s_.shape(); }
+    uint64_t count() const override { return s_.patch_count(); }
+    void read(uint64_t first, uint32_t n, float* out) override {
+        float* o[3] = {nullptr, nullptr, nullptr};
+        o[slot_] = out;
+        s_.read(uint32_t(first), n, o[0], o[1], o[2]);
+    }
+
+private:
+    const io::PatchStream& s_;
+    uint32_t slot_;
+};
 
 double snr(double energy, double error) { return 10 * std::log10(energy / std::max(error, 1e-300)); }
 
@@ -64,6 +82,14 @@ void CompressParams::validate() const {
         }
     }
     if (budget_bytes && *budget_bytes == 0) throw ParamError("budget_bytes", "{budget_bytes} 0 must be > 0");
+    if (joint_rank) {
+        if (*joint_rank == 0) throw ParamError("joint_rank", "{joint_rank} 0 must be in 1..nL*nV");
+        if (!ensemble.empty())
+            throw ParamError("joint_rank", "{joint_rank} fits the material's own dictionaries; with {ensemble} the "
+                                           "ensemble's kind is used (leave {joint_rank} out)");
+        if (dicts) throw ParamError("joint_rank", "{joint_rank} fits one dictionary per channel (K = 1); {dicts} does not apply");
+        if (link_ensemble) throw ParamError("link_ensemble", "{link_ensemble} needs {ensemble}; {joint_rank} embeds its fitted dictionaries");
+    }
     if (!budgeted()) {
         if (budget_weights) throw ParamError("budget_weights", "{budget_weights} needs {budget_latents} or {budget_bytes}");
         if (budget_tau_max) throw ParamError("budget_tau_max", "{budget_tau_max} needs {budget_latents} or {budget_bytes}");
@@ -192,7 +218,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     };
     std::string ens_path = prm.ensemble;
     const Shape probe{m1, m2, uint32_t(src.lights().size()), uint32_t(src.views().size())};
-    if (ens_path.empty() && !prm.dicts && !prm.seed && prm.default_ensemble) {
+    if (ens_path.empty() && !prm.dicts && !prm.seed && !prm.joint_rank && prm.default_ensemble) {
         if (auto d = io::find_default_ensemble(probe)) {
             if (agrees(d->pre.log, d->pre.yuv, d->pre.normalize)) {
                 ens_path = d->path;
@@ -227,6 +253,10 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (N >= kMaxShapeSize)
         throw ParamError("patch", "data point size m1*m2*nL*nV = " + std::to_string(N) +
                                       " must be < 2^24 (3-byte locations); use a smaller {patch}");
+    if (prm.joint_rank && *prm.joint_rank > uint64_t(shape.nL) * shape.nV)
+        throw ParamError("joint_rank", "{joint_rank} " + std::to_string(*prm.joint_rank) + " must be in 1.." +
+                                           std::to_string(uint64_t(shape.nL) * shape.nV) + " (nL*nV light-view pairs of " +
+                                           src.describe() + ")");
 
     std::array<double, 3> weights{};
     std::vector<std::array<double, 3>> patch_weights;
@@ -267,14 +297,30 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             cp.ensemble = found->ensemble;
             cp.ensemble_is_fp16 = true;
             cp.params.error_model = ErrorModel::Gram;
+        } else if (prm.joint_rank) {
+            // The material's own K = 1 joint HOSVD, in fp16 as the file stores it (errors by the Gram
+            // model, as for an ensemble read from a file).
+            note("channel " + std::string(1, nm) + ": fitting a joint basis of rank " + std::to_string(*prm.joint_rank) +
+                 " (HOSVD of the material's patches)...");
+            ChannelPatches data(stream, cp.slot);
+            cp.ensemble = engine::hosvd_joint_ensemble(data, *prm.joint_rank, seed);
+            for (auto& mode : cp.ensemble.mode)
+                for (auto& v : mode) v = half_to_float(float_to_half(v));
+            cp.ensemble_is_fp16 = true;
+            cp.params.error_model = ErrorModel::Gram;
         } else {
             cp.ensemble = engine::random_orthonormal_ensemble(K, shape, seed * 3 + cp.slot);
             cp.params.error_model = ErrorModel::Energy;
         }
         if (ensemble_K && cp.ensemble.K != ensemble_K)
             throw std::invalid_argument(ens_path + ": channels use different K; btfz files have one K");
+        if (!plan.empty() && cp.ensemble.joint_rank != plan[0].ensemble.joint_rank)
+            throw std::invalid_argument(ens_path + ": channels use different dictionary kinds (joint rank " +
+                                        std::to_string(plan[0].ensemble.joint_rank) + " and " +
+                                        std::to_string(cp.ensemble.joint_rank) + "); btfz files have one");
         ensemble_K = cp.ensemble.K;
-        cp.params.tau = uint32_t(std::min<uint64_t>(taus[cp.slot], N));
+        // Capped at the core size: the data-point size, or m1 m2 r for joint dictionaries.
+        cp.params.tau = uint32_t(std::min<uint64_t>(taus[cp.slot], cp.ensemble.core_size()));
         cp.params.epsilon = float(prm.epsilon);
         cp.params.early_stop = prm.early_stop;
         plan.push_back(std::move(cp));
@@ -305,14 +351,20 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     batch = std::min(batch, P);
 
     std::unique_ptr<engine::Backend> dev;
-    if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device);
+    const bool joint = plan[0].ensemble.joint();
+    if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device, 0, joint);
+    if (joint && dev && prm.device.empty()) note("joint angular dictionaries (rank " +
+                                                 std::to_string(plan[0].ensemble.joint_rank) + "): " + dev->reason());
     const std::string device = dev ? dev->name() : std::string("cpu-reference");
     auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
     // Writer settings (META); with a budget they take part in the size, so they are known first.
     auto settings_json = [&](uint32_t tau_max) {
         std::ostringstream o;
         o << "{\"source\": " << json::str(src.describe()) << ", \"device\": " << json::str(device)
-          << ", \"ensemble\": " << json::str(from_file ? ens_path : "random orthonormal, seed " + std::to_string(seed))
+          << ", \"ensemble\": "
+          << json::str(from_file ? ens_path
+                                 : prm.joint_rank ? "joint HOSVD of the material, rank " + std::to_string(*prm.joint_rank)
+                                                  : "random orthonormal, seed " + std::to_string(seed))
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
         if (budgeted)
@@ -354,7 +406,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         const double mean = double(budget - empty_bytes) / (5.0 * double(P) * double(plan.size()));
         tau_max = prm.budget_tau_max ? prm.budget_tau_max
                                      : uint32_t(std::max(16.0, std::min(double(kTauMax), std::ceil(6.0 * mean))));
-        tau_max = uint32_t(std::min<uint64_t>(tau_max, N));
+        tau_max = uint32_t(std::min<uint64_t>(tau_max, plan[0].ensemble.core_size()));  // N, or m1 m2 r (joint)
         // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate.
         const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 16;
         if (pool_bytes > (uint64_t(8) << 30))
@@ -445,7 +497,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     r.file = out_path;
     r.source = src.describe();
     r.device = device;
-    r.ensemble = from_file ? ens_path : "random orthonormal, seed " + std::to_string(seed);
+    r.ensemble = from_file ? ens_path
+                 : prm.joint_rank ? "joint HOSVD of the material, rank " + std::to_string(*prm.joint_rank)
+                                  : "random orthonormal, seed " + std::to_string(seed);
     r.width = m.width;
     r.height = m.height;
     r.patches = P;

@@ -85,7 +85,9 @@ std::string TrainParams::canonical_json() const {
        << ",\"max_iterations\":" << max_iterations << ",\"max_rounds\":" << max_rounds << ",\"dict_tol\":" << dict_tol
        << ",\"binary_tol\":" << binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(error_scale)
        << "\",\"beta_start\":" << beta_start << ",\"beta_scale\":" << beta_scale << ",\"perturb\":" << perturb
-       << ",\"log\":" << log << ",\"yuv\":" << yuv << ",\"normalize\":" << normalize << "}";
+       << ",\"log\":" << log << ",\"yuv\":" << yuv << ",\"normalize\":" << normalize;
+    if (joint_rank) pj << ",\"joint_rank\":" << joint_rank;  // absent for separable: older checkpoints resume
+    pj << "}";
     return pj.str();
 }
 
@@ -159,12 +161,22 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     if (taus.size() == 1) taus.assign(names.size(), taus[0]);
     if (taus.size() != names.size())
         throw ParamError("tau", "{tau}: give one value or one per channel (" + std::to_string(names.size()) + ")");
+    const uint64_t pairs = uint64_t(shape.nL) * shape.nV;
+    if (prm.joint_rank > pairs)
+        throw ParamError("joint_rank", "{joint_rank} " + std::to_string(prm.joint_rank) + " must be in 1.." +
+                                           std::to_string(pairs) + " (nL*nV = " + std::to_string(shape.nL) + "*" +
+                                           std::to_string(shape.nV) + " light-view pairs of the inputs)");
+    const uint64_t core = prm.joint_rank ? uint64_t(m1) * m2 * prm.joint_rank : shape.size();
     for (size_t k = 0; k < names.size(); ++k)
-        if (taus[k] > shape.size())
+        if (taus[k] > core)
             throw ParamError("tau", "{tau} " + std::to_string(taus[k]) + " for channel " + std::string(1, names[k]) +
-                                        " exceeds the data point size " + std::to_string(shape.size()) + " (" +
-                                        std::to_string(m1) + "x" + std::to_string(m2) + "x" + std::to_string(shape.nL) +
-                                        "x" + std::to_string(shape.nV) + ")");
+                                        (prm.joint_rank ? " exceeds the joint core size " + std::to_string(core) + " (" +
+                                                              std::to_string(m1) + "x" + std::to_string(m2) + "x" +
+                                                              std::to_string(prm.joint_rank) + ", {joint_rank})"
+                                                        : " exceeds the data point size " + std::to_string(shape.size()) +
+                                                              " (" + std::to_string(m1) + "x" + std::to_string(m2) + "x" +
+                                                              std::to_string(shape.nL) + "x" + std::to_string(shape.nV) +
+                                                              ")"));
     if (shape.size() >= kMaxShapeSize)
         throw ParamError("patch", "data point size " + std::to_string(shape.size()) + " is not below 2^24 ({patch} too large)");
 
@@ -214,11 +226,14 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
              std::to_string(own.second) + " of " + std::to_string(points.size()));
     }
 
-    engine::Backend dev(mpi::device_for_rank(prm.device));  // "local-rank": one device per rank of a machine
+    // "local-rank": one device per rank of a machine; joint dictionaries: the native backend by default.
+    engine::Backend dev(mpi::device_for_rank(prm.device), 0, prm.joint_rank > 0);
     auto backend = dev.make_train_backend();
     note("training on " + std::to_string(points.size()) + " patches (" + std::to_string(m1) + "x" + std::to_string(m2) +
          "x" + std::to_string(shape.nL) + "x" + std::to_string(shape.nV) + ") from " + std::to_string(in.size()) +
-         " input(s), K = " + std::to_string(prm.dicts) + ", device " + dev.name());
+         " input(s), K = " + std::to_string(prm.dicts) +
+         (prm.joint_rank ? ", joint angular dictionaries of rank " + std::to_string(prm.joint_rank) : std::string()) +
+         ", device " + dev.name() + (prm.joint_rank && prm.device.empty() ? " (" + dev.reason() + ")" : std::string()));
 
     engine::TrainParams base;
     base.K = prm.dicts;
@@ -233,6 +248,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     base.beta_start = prm.beta_start;
     base.beta_scale = prm.beta_scale;
     base.perturb = prm.perturb;
+    base.joint_rank = prm.joint_rank;
 
     TrainReport report;
     report.checkpoint = ckpt_path;
@@ -240,7 +256,9 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     report.device = dev.name();
     EnsembleSet set;
     std::ostringstream tj;
-    tj << "{\"writer\":\"btfz train\",\"parameters\":" << params_json << ",\"points\":" << points.size()
+    tj << "{\"writer\":\"btfz train\",\"parameters\":" << params_json;
+    if (prm.joint_rank) tj << ",\"kind\":\"joint\",\"joint_rank\":" << prm.joint_rank;
+    tj << ",\"points\":" << points.size()
        << ",\"device\":" << json::str(dev.name()) << ",\"channels\":[";
     for (size_t c = 0; c < names.size(); ++c) {
         engine::TrainParams p = base;
@@ -251,7 +269,9 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
         if (c < ck.states.size()) {
             st = ck.states[c];
         } else {
-            st = engine::initial_train_state(shape, p);
+            if (p.joint_rank) note("channel " + std::string(1, names[c]) + ": joint basis from the pair-mode Gram of " +
+                                   std::to_string(points.size()) + " patches ...");
+            st = engine::initial_train_state(data, p);  // joint kind: J from the data
             ck.channel_names.push_back(names[c]);
             ck.states.push_back(st);
             if (writer) engine::write_train_checkpoint(ckpt_path, ck);
