@@ -1,5 +1,6 @@
-// The checking reader: dictionaries (DICT, spec 6.3), the reference to an external ensemble (ENSR,
-// 6.4) and attaching it, the orthonormality warning, and the ensemble content hash (7.3).
+// The checking reader: dictionaries (DICT, spec 6.3; DICJ, joint angular, 6.9), the reference to an
+// external ensemble (ENSR, 6.4) and attaching it, the orthonormality warning, and the ensemble
+// content hash (7.3).
 #include "decoder_internal.hpp"
 
 #include <algorithm>
@@ -12,34 +13,56 @@
 namespace btfz {
 using namespace decoding;
 
-void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, std::vector<Ensemble*> into) {
+void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, uint32_t r, std::vector<Ensemble*> into) {
+    // Spec 6.9: a joint file has DICJ chunks and no DICT, a separable file DICT and no DICJ.
+    const uint32_t want = r ? kDICJ : kDICT, other = r ? kDICT : kDICJ;
+    const std::string type = fourcc_name(want);
+    for (size_t i : of_type(kDICJ))
+        if (hdr.minor < kVersionMinorJoint) {
+            rep.add(issue::kMinorTooOld, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
+                    "DICJ (joint angular dictionaries, v1.2) in a file of minor version " + num(hdr.minor));
+            break;
+        }
+    for (size_t i : of_type(other)) {
+        rep.add(issue::kDictPresence, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
+                fourcc_name(other) + " chunk in a file whose " + (hdr.kind == kKindMaterial ? "META" : "EMET") + " joint_rank is " + num(r) +
+                    (r ? " (joint dictionaries are DICJ)" : " (separable dictionaries are DICT)"));
+        break;
+    }
     std::vector<std::vector<size_t>> per(C);
-    for (size_t i : of_type(kDICT)) {
+    for (size_t i : of_type(want)) {
         if (chunks[i].channel >= C)
             rep.add(issue::kChunkTarget, Severity::Error, label(i), int64_t(chunks[i].entry_offset + entry::channel),
-                    "DICT for channel " + num(chunks[i].channel) + ", the file has " + num(C));
+                    type + " for channel " + num(chunks[i].channel) + ", the file has " + num(C));
         else
             per[chunks[i].channel].push_back(i);
     }
     dict_raw.assign(C, {});
-    const uint64_t elements = uint64_t(K) * (uint64_t(s.m1) * s.m1 + uint64_t(s.m2) * s.m2 + uint64_t(s.nL) * s.nL + uint64_t(s.nV) * s.nV);
+    Ensemble kind;  // the sizes of the file's kind (model.hpp): K (m1^2 + m2^2 + nL^2 + nV^2) or K (m1^2 + m2^2 + nL nV r)
+    kind.K = K;
+    kind.shape = s;
+    kind.joint_rank = r;
+    const uint64_t elements = kind.element_count();
     for (size_t c = 0; c < C; ++c) {
         const std::string name = hdr.kind == kKindMaterial ? std::string(1, mat.channels[c].name) : std::string(1, ens.channels[c].name);
         if (per[c].size() != 1) {
-            rep.add(issue::kDictPresence, Severity::Error, "DICT[" + name + "]", per[c].empty() ? -1 : int64_t(chunks[per[c][1]].entry_offset),
+            rep.add(issue::kDictPresence, Severity::Error, type + "[" + name + "]", per[c].empty() ? -1 : int64_t(chunks[per[c][1]].entry_offset),
                     per[c].empty() ? "no dictionary chunk for channel " + name : num(per[c].size()) + " dictionary chunks for channel " + name);
             if (per[c].empty()) continue;
         }
         const size_t i = per[c][0];
         std::vector<uint8_t>& b = dict_raw[c];
-        if (!load(i, 2 * elements, issue::kDictSize, Severity::Error, "fp16 x K x (m1^2 + m2^2 + nL^2 + nV^2)", b)) continue;
+        if (!load(i, 2 * elements, issue::kDictSize, Severity::Error,
+                  r ? "fp16 x K x (m1^2 + m2^2 + nL*nV*r)" : "fp16 x K x (m1^2 + m2^2 + nL^2 + nV^2)", b))
+            continue;
         Ensemble& e = *into[c];
         e.K = K;
         e.shape = s;
+        e.joint_rank = r;
         uint64_t pos = 0;
         bool reported = false;
         for (int j = 0; j < 4; ++j) {
-            const uint64_t n = uint64_t(K) * s.dim(j) * s.dim(j);
+            const uint64_t n = uint64_t(K) * e.rows(j) * e.atoms(j);
             e.mode[j].resize(size_t(n));
             for (uint64_t k = 0; k < n; ++k, pos += 2) {
                 const uint16_t h = u16(&b[pos]);
@@ -54,9 +77,12 @@ void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, std::vector<Ense
 }
 
 void Decoder::parse_ensr() {
-    if (!of_type(kDICT).empty())
-        rep.add(issue::kEnsrPresence, Severity::Error, "DICT", int64_t(chunks[of_type(kDICT)[0]].entry_offset),
-                "DICT chunk in a material whose META says the ensemble is external");
+    for (uint32_t t : {kDICT, kDICJ})
+        if (!of_type(t).empty()) {
+            rep.add(issue::kEnsrPresence, Severity::Error, fourcc_name(t), int64_t(chunks[of_type(t)[0]].entry_offset),
+                    fourcc_name(t) + " chunk in a material whose META says the ensemble is external");
+            break;
+        }
     const std::vector<size_t> refs = of_type(kENSR);
     if (refs.size() != 1) {
         rep.add(issue::kEnsrPresence, Severity::Error, "ENSR", refs.empty() ? -1 : int64_t(chunks[refs[1]].entry_offset),
@@ -87,24 +113,30 @@ void Decoder::parse_ensr() {
 }
 
 void Decoder::check_orthonormality() {
+    // Columns orthonormal: max |U^T U - I| over the atoms (spec 6.3; for the joint mode, J^T J - I_r, 6.9).
     auto check = [&](const Ensemble& e, char name) {
-        for (int j = 0; j < 4; ++j) {
-            const uint32_t n = e.shape.dim(j);
-            if (e.mode[j].size() != uint64_t(e.K) * n * n) return;
+        for (int j = 0; j < e.mode_count(); ++j) {
+            const uint64_t n = e.rows(j), atoms = e.atoms(j);
+            if (e.mode[j].size() != uint64_t(e.K) * n * atoms) return;
             for (uint32_t k = 0; k < e.K; ++k) {
-                const float* U = &e.mode[j][size_t(k) * n * n];
+                const float* U = &e.mode[j][size_t(k * n * atoms)];
                 double worst = 0;
-                for (uint32_t a = 0; a < n; ++a)
-                    for (uint32_t b = a; b < n; ++b) {
+                for (uint64_t a = 0; a < atoms; ++a)
+                    for (uint64_t b = a; b < atoms; ++b) {
                         double s = 0;
-                        for (uint32_t r = 0; r < n; ++r) s += double(U[a * n + r]) * U[b * n + r];
+                        for (uint64_t r = 0; r < n; ++r) s += double(U[a * n + r]) * U[b * n + r];
                         worst = std::max(worst, std::fabs(s - (a == b ? 1.0 : 0.0)));
                     }
                 if (worst > 1e-2) {
-                    char buf[160];
-                    std::snprintf(buf, sizeof buf, "dictionary %u mode %d of channel %c is not orthonormal (max |U^T U - I| = %.3g > 0.01)",
-                                  k, j + 1, name, worst);
-                    rep.add(issue::kDictOrthonormal, Severity::Warning, std::string("DICT[") + name + "]", -1, buf);
+                    char buf[200];
+                    if (e.joint() && j == 2)
+                        std::snprintf(buf, sizeof buf,
+                                      "dictionary %u joint mode of channel %c does not have orthonormal columns (max |J^T J - I| = %.3g > 0.01)",
+                                      k, name, worst);
+                    else
+                        std::snprintf(buf, sizeof buf, "dictionary %u mode %d of channel %c is not orthonormal (max |U^T U - I| = %.3g > 0.01)",
+                                      k, j + 1, name, worst);
+                    rep.add(issue::kDictOrthonormal, Severity::Warning, std::string(e.joint() ? "DICJ[" : "DICT[") + name + "]", -1, buf);
                     return;
                 }
             }
@@ -134,6 +166,13 @@ void Decoder::attach(const EnsembleSet& e, const Hash256& hash) {
         if (f->ensemble.K != mat.K || f->ensemble.shape != mat.shape()) {
             rep.add(issue::kEnsembleMismatch, Severity::Error, "ENSR", off,
                     std::string("referenced ensemble channel ") + ch.name + " has another K or m1 x m2 x nL x nV than META");
+            continue;
+        }
+        // Spec 6.4, 6.9: the same dictionary kind (joint_rank of EMET and META).
+        if (f->ensemble.joint_rank != joint_rank) {
+            rep.add(issue::kEnsembleMismatch, Severity::Error, "ENSR", off,
+                    std::string("referenced ensemble channel ") + ch.name + " has joint rank " + num(f->ensemble.joint_rank) +
+                        ", META says " + num(joint_rank));
             continue;
         }
         ch.ensemble = f->ensemble;

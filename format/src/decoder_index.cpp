@@ -100,12 +100,12 @@ void Decoder::parse_index() {
         if (!known && c.type != ktrai) continue;  // unknown skippable: channel and tile mean nothing to us
         const bool whole_file = c.type == kMETA || c.type == kNORM || c.type == kENSR || c.type == kEMET || c.type == ktrai;
         const bool bad_target = whole_file ? (c.channel != kNoChannel || c.tile != kNoTile)
-                                           : c.type == kDICT ? (c.tile != kNoTile || c.channel == kNoChannel)
+                                           : dict_type(c.type) ? (c.tile != kNoTile || c.channel == kNoChannel)
                                                              : (c.channel == kNoChannel || c.tile == kNoTile);
         if (bad_target) {
             rep.add(issue::kChunkTarget, Severity::Error, lab, eo + entry::channel,
                     fourcc_name(c.type) + (whole_file ? " must have channel 255 and tile 0xFFFFFFFF"
-                                           : c.type == kDICT ? " must name a channel and have tile 0xFFFFFFFF"
+                                           : dict_type(c.type) ? " must name a channel and have tile 0xFFFFFFFF"
                                                              : " must name a channel and a tile"));
             usable[i] = false;
         }

@@ -55,10 +55,11 @@ inline std::string hash_hex_u32(uint32_t v) {
 }
 
 inline bool material_type(uint32_t t) {
-    return t == kMETA || t == kNORM || t == kDICT || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS ||
-           t == kLAYL || t == kLAYV;
+    return t == kMETA || t == kNORM || t == kDICT || t == kDICJ || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS ||
+           t == kVALS || t == kLAYL || t == kLAYV;
 }
-inline bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT; }
+inline bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT || t == kDICJ; }
+inline bool dict_type(uint32_t t) { return t == kDICT || t == kDICJ; }
 inline bool stream_type(uint32_t t) { return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS || t == kLAYL || t == kLAYV; }
 // LAYL and LAYV (spec 6.8) take the slots of LOCS and VALS: a tile has one location and one value chunk.
 inline int stream_of(uint32_t t) {
@@ -88,8 +89,11 @@ enum class RecordOf { Meta, Emet };
 using RecordFail = std::function<void(int id, Severity s, uint64_t pos, const std::string& msg)>;
 // Checks and reads record `c` of `kind` at byte `o` of the payload `p`: name (valid, not one of
 // `earlier`, fatal), error model (META), reserved bytes (unless newer_minor), tau (<= 65535 and
-// <= shape_size), epsilon (finite, >= 0).
+// <= core_size: m1 m2 nL nV, or m1 m2 r when joint), epsilon (finite, >= 0).
 ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, RecordOf kind, const std::string& earlier,
-                                   uint64_t shape_size, bool newer_minor, const RecordFail& fail);
+                                   uint64_t core_size, bool joint, bool newer_minor, const RecordFail& fail);
+// Spec 6.1 / 7.1 / 6.9: the joint_rank field at `off` of META or EMET. From minor version 2 it is
+// the joint rank (> nL nV: fatal 5012); below, a reserved field (the caller checks it, 5006) and 0.
+uint32_t parse_joint_rank(const uint8_t* p, uint64_t off, uint16_t minor, uint64_t pairs, const RecordFail& fail);
 
 }  // namespace btfz::decoding

@@ -12,7 +12,7 @@ using namespace decoding;
 
 namespace decoding {
 ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, RecordOf kind, const std::string& earlier,
-                                   uint64_t shape_size, bool newer_minor, const RecordFail& fail) {
+                                   uint64_t core_size, bool joint, bool newer_minor, const RecordFail& fail) {
     const uint8_t* r = p + o;
     ChannelRecord out;
     out.name = char(r[channel::name]);
@@ -35,12 +35,22 @@ ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, Rec
     }
     if (kind == RecordOf::Meta) out.fp16 = r[channel::flags] & kChannelFp16;
     out.tau = u32(r + channel::tau);
-    if (out.tau > kMaxTau || out.tau > shape_size)
-        fail(issue::kMetaTau, Severity::Error, o + channel::tau, "tau = " + num(out.tau) + ", must be <= 65535 and <= m1*m2*nL*nV");
+    if (out.tau > kMaxTau || out.tau > core_size)
+        fail(issue::kMetaTau, Severity::Error, o + channel::tau,
+             "tau = " + num(out.tau) + (joint ? ", must be <= 65535 and <= m1*m2*r = " + num(core_size) + " (joint dictionaries)"
+                                              : std::string(", must be <= 65535 and <= m1*m2*nL*nV")));
     out.epsilon = f32(r + channel::epsilon);
     if (!(std::isfinite(out.epsilon) && out.epsilon >= 0))
         fail(issue::kMetaEpsilon, Severity::Error, o + channel::epsilon, "epsilon must be finite and >= 0");
     return out;
+}
+
+uint32_t parse_joint_rank(const uint8_t* p, uint64_t off, uint16_t minor, uint64_t pairs, const RecordFail& fail) {
+    if (minor < kVersionMinorJoint) return 0;  // reserved: checked with the other reserved fields
+    const uint32_t r = u32(p + off);
+    if (r > pairs)
+        fail(issue::kJointRank, Severity::Fatal, off, "joint rank " + num(r) + " out of range: must be <= nL*nV = " + num(pairs));
+    return r;
 }
 }  // namespace decoding
 
@@ -102,13 +112,16 @@ void Decoder::parse_meta() {
     if (source > kEnsembleExternal)
         fail(issue::kMetaEnsembleSource, Severity::Fatal, meta::ensemble_source, "ensemble source " + num(source) + ", expected 0 or 1");
     external = source == kEnsembleExternal;
-    if (!newer_minor && (u32(p + meta::reserved) || u32(p + meta::reserved + 4)))
-        fail(issue::kMetaReserved, Severity::Error, meta::reserved, "reserved META fields are not 0");
+    joint_rank = parse_joint_rank(p, meta::joint_rank, hdr.minor, uint64_t(nL) * nV, fail);
+    const bool joint_field = hdr.minor >= kVersionMinorJoint;  // below 1.2 offset 56 is reserved too
+    if (!newer_minor && ((!joint_field && u32(p + meta::joint_rank)) || u32(p + meta::reserved)))
+        fail(issue::kMetaReserved, Severity::Error, joint_field ? meta::reserved : meta::joint_rank, "reserved META fields are not 0");
+    const uint64_t core = joint_rank ? uint64_t(m.m1) * m.m2 * joint_rank : shape_size;
     m.channels.resize(C);
     std::string earlier;
     for (uint32_t c = 0; c < C; ++c) {
         const ChannelRecord r = parse_channel_record(p, kMetaFixedBytes + uint64_t(kMetaChannelBytes) * c, c, RecordOf::Meta,
-                                                     earlier, shape_size, newer_minor, fail);
+                                                     earlier, core, joint_rank != 0, newer_minor, fail);
         SparseChannel& ch = m.channels[c];
         ch.name = r.name;
         ch.error_model = ErrorModel(r.error_model);
@@ -143,6 +156,7 @@ void Decoder::parse_meta() {
     for (auto& ch : m.channels) {
         ch.ensemble.K = m.K;
         ch.ensemble.shape = m.shape();
+        ch.ensemble.joint_rank = joint_rank;
     }
 }
 
@@ -203,19 +217,23 @@ void Decoder::parse_emet() {
     if (emet_raw.size() != kEmetFixedBytes + uint64_t(kEmetChannelBytes) * C)
         fail(issue::kMetaSize, Severity::Fatal, emet::channel_count,
              "EMET is " + num(emet_raw.size()) + " bytes, " + num(C) + " channels need " + num(kEmetFixedBytes + uint64_t(kEmetChannelBytes) * C));
-    if (!newer_minor && (u32(p + emet::reserved) || u32(p + emet::reserved + 4)))
-        fail(issue::kMetaReserved, Severity::Error, emet::reserved, "reserved EMET fields are not 0");
+    joint_rank = parse_joint_rank(p, emet::joint_rank, hdr.minor, uint64_t(s.nL) * s.nV, fail);
+    const bool joint_field = hdr.minor >= kVersionMinorJoint;  // below 1.2 offset 24 is reserved too
+    if (!newer_minor && ((!joint_field && u32(p + emet::joint_rank)) || u32(p + emet::reserved)))
+        fail(issue::kMetaReserved, Severity::Error, joint_field ? emet::reserved : emet::joint_rank, "reserved EMET fields are not 0");
+    const uint64_t core = joint_rank ? uint64_t(s.m1) * s.m2 * joint_rank : s.size();
     ens.channels.resize(C);
     std::string earlier;
     for (uint32_t c = 0; c < C; ++c) {
         const ChannelRecord r = parse_channel_record(p, kEmetFixedBytes + uint64_t(kEmetChannelBytes) * c, c, RecordOf::Emet,
-                                                     earlier, s.size(), newer_minor, fail);
+                                                     earlier, core, joint_rank != 0, newer_minor, fail);
         EnsembleChannel& ch = ens.channels[c];
         ch.name = r.name;
         ch.tau = r.tau;
         ch.epsilon = r.epsilon;
         ch.ensemble.K = K;
         ch.ensemble.shape = s;
+        ch.ensemble.joint_rank = joint_rank;
         earlier += r.name;
     }
 }

@@ -103,7 +103,9 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
     out.values.resize(size_t(total));
     // Byte offset (low byte) of the q-th coefficient in its payloads, for messages.
     std::vector<uint32_t> stored;
-    const uint64_t size = mat.shape().size();
+    // Spec 6.6, 6.9: locations index the core, m1 m2 nL nV (separable) or m1 m2 r (joint).
+    const uint64_t size = ch.ensemble.core_size();
+    const std::string bound = ch.ensemble.joint() ? " is not < m1*m2*r = " : " is not < m1*m2*nL*nV = ";
     bool bad_range = false, bad_dup = false, bad_order = false, bad_value = false;
     auto lpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 3 * q; };
     auto vpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 2 * q; };
@@ -136,7 +138,7 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
                     if (prev >= size && !bad_range) {
                         rep.add(issue::kLocationRange, Severity::Error, label(li), at(li, q),
                                 "location " + num(prev) + " (sum of the deltas of layer [" + num(s) + ", " + num(e) + ") of patch " +
-                                    num(out.patches[k]) + ") is not < m1*m2*nL*nV = " + num(size) + where(li, q));
+                                    num(out.patches[k]) + ")" + bound + num(size) + where(li, q));
                         bad_range = true;
                     }
                     loc[q] = uint32_t(std::min<uint64_t>(prev, 0xFFFFFFFFu));
@@ -162,7 +164,7 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
         for (uint64_t q = first; q < end; ++q) {
             if (out.locations[q] >= size && !bad_range) {
                 rep.add(issue::kLocationRange, Severity::Error, label(li), at(li, lpos(q)),
-                        "location " + num(out.locations[q]) + " of patch " + num(out.patches[k]) + " is not < m1*m2*nL*nV = " + num(size) + where(li, lpos(q)));
+                        "location " + num(out.locations[q]) + " of patch " + num(out.patches[k]) + bound + num(size) + where(li, lpos(q)));
                 bad_range = true;
             }
             const uint16_t v = out.values[q];

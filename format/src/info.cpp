@@ -31,6 +31,7 @@ struct Summary {
     const Reader& r;
     std::vector<ChannelInfo> ch;
     uint64_t file = 0, formula = 0, dict_formula = 0;
+    uint32_t joint_rank = 0;  // spec 6.9: 0 separable dictionaries
     uint64_t norm = 0, directions = 0, meta_rest = 0, header_index = 0, padding = 0, other = 0, stored_total = 0;
 
     explicit Summary(const Reader& rd) : r(rd) {
@@ -42,10 +43,12 @@ struct Summary {
         if (r.is_material()) {
             const Material& m = r.material();
             K = m.K; s = m.shape(); patches = m.patch_count();
+            joint_rank = m.channels[0].ensemble.joint_rank;
             for (const auto& c : m.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}});
         } else {
             const EnsembleSet& e = r.ensemble();
             K = e.channels[0].ensemble.K; s = e.channels[0].ensemble.shape;
+            joint_rank = e.channels[0].ensemble.joint_rank;
             for (const auto& c : e.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}});
         }
         for (const auto& c : r.chunks()) {
@@ -56,7 +59,7 @@ struct Summary {
             // The layered encoding (spec 6.8) stores the same streams, exactly as large uncompressed.
             else if ((c.type == kLOCS || c.type == kLAYL) && has_ch) add(ch[c.channel].stream[2], c), ch[c.channel].coefficients += c.uncompressed_bytes / 3;
             else if ((c.type == kVALS || c.type == kLAYV) && has_ch) add(ch[c.channel].stream[3], c);
-            else if (c.type == kDICT && has_ch) add(ch[c.channel].dict, c);
+            else if ((c.type == kDICT || c.type == kDICJ) && has_ch) add(ch[c.channel].dict, c);
             else if (c.type == kNORM) norm += c.stored_bytes;
             else if (c.type == kMETA) {
                 meta_rest += c.stored_bytes;
@@ -65,7 +68,7 @@ struct Summary {
             else other += c.stored_bytes;
         }
         for (auto& c : ch) {
-            const StorageTerms t = storage_formula_channel(patches, s, K, c.tau);
+            const StorageTerms t = storage_formula_channel(patches, s, K, c.tau, joint_rank);
             c.stream[0].formula = r.is_material() ? t.membership : 0;
             c.stream[1].formula = r.is_material() ? t.counts : 0;
             c.stream[2].formula = r.is_material() ? t.locations : 0;
@@ -94,6 +97,13 @@ std::string fmt(const char* f, ...) {
 }
 using ull = unsigned long long;
 
+// Spec 11.1: the dictionary kind (6.3 separable, 6.9 joint angular).
+std::string kind_line(const Reader& r, uint32_t joint_rank) {
+    if (!joint_rank) return "dictionary kind: separable\n";
+    const Shape s = r.is_material() ? r.material().shape() : r.ensemble().channels[0].ensemble.shape;
+    return fmt("dictionary kind: joint, rank %u over nL x nV = %llu (light, view) pairs\n", joint_rank, ull(uint64_t(s.nL) * s.nV));
+}
+
 std::string text(const Reader& r) {
     const Summary s(r);
     const FileHeader& h = r.header();
@@ -109,11 +119,13 @@ std::string text(const Reader& r) {
              (m.pre.yuv ? "YUV" : "RGB") + ", " + (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
         o += r.has_external_ensemble() ? "ensemble: external " + hash_hex(r.external_ensemble_hash()) + " (" + r.external_ensemble_name() + ")\n"
                                        : std::string("ensemble: embedded\n");
+        o += kind_line(r, s.joint_rank);
         o += "writer: " + json::utf8_clean(m.writer) + "\nsettings: " + json::utf8_clean(m.settings) + "\n";
     } else {
         const Ensemble& e = r.ensemble().channels[0].ensemble;
         o += fmt("dictionaries %u x %u x %u x %u, K = %u, training metadata %zu bytes\n", e.shape.m1, e.shape.m2, e.shape.nL, e.shape.nV, e.K,
                  r.ensemble().training_json.size());
+        o += kind_line(r, s.joint_rank);
     }
     o += "\nchannel  stream        uncompressed        stored       formula\n";
     for (const auto& c : s.ch) {
@@ -149,6 +161,7 @@ std::string json_of(const Reader& r) {
     const FileHeader& h = r.header();
     std::string o = "{\n  \"version\": \"" + std::to_string(h.major) + "." + std::to_string(h.minor) + "\",\n  \"kind\": \"" +
                     (r.is_material() ? "material" : "ensemble") + "\",\n  \"file_bytes\": " + std::to_string(s.file) + ",\n";
+    o += fmt("  \"dictionary_kind\": \"%s\", \"joint_rank\": %u,\n", s.joint_rank ? "joint" : "separable", s.joint_rank);
     if (r.is_material()) {
         const Material& m = r.material();
         o += fmt("  \"width\": %u, \"height\": %u, \"patch\": [%u, %u], \"patches\": %u,\n", m.width, m.height, m.m1, m.m2, m.patch_count());

@@ -3,19 +3,21 @@
 
 namespace btfz {
 
-StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau) {
+StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau, uint32_t joint_rank) {
     StorageTerms t;
     t.membership = uint64_t(patches);
     t.counts = 2ull * patches;
     t.locations = 3ull * patches * tau;
     t.values = 2ull * patches * tau;
-    t.dictionary = 2ull * K * (uint64_t(s.m1) * s.m1 + uint64_t(s.m2) * s.m2 + uint64_t(s.nL) * s.nL + uint64_t(s.nV) * s.nV);
+    const uint64_t angular = joint_rank ? uint64_t(s.nL) * s.nV * joint_rank : uint64_t(s.nL) * s.nL + uint64_t(s.nV) * s.nV;
+    t.dictionary = 2ull * K * (uint64_t(s.m1) * s.m1 + uint64_t(s.m2) * s.m2 + angular);
     return t;
 }
 
-uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel) {
+uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel,
+                               uint32_t joint_rank) {
     uint64_t total = 0;
-    for (uint32_t tau : tau_per_channel) total += storage_formula_channel(patches, s, K, tau).total();
+    for (uint32_t tau : tau_per_channel) total += storage_formula_channel(patches, s, K, tau, joint_rank).total();
     return total;
 }
 

@@ -21,14 +21,21 @@ using namespace layout;
 
 bool valid_name(char c) { return c == 'Y' || c == 'U' || c == 'V' || c == 'R' || c == 'G' || c == 'B'; }
 
+// Separable: four square modes; joint (spec 6.9): m1 x m1, m2 x m2 and (nL nV) x r, mode[3] empty.
 void check_ensemble(const Ensemble& e, const Shape& s, uint32_t K, char name) {
     if (e.K != K || e.shape != s) bad(std::string("channel ") + name + ": ensemble K or shape differs from the material");
+    if (uint64_t(e.joint_rank) > uint64_t(s.nL) * s.nV)
+        bad(std::string("channel ") + name + ": joint rank " + std::to_string(e.joint_rank) + " exceeds nL*nV = " +
+            std::to_string(uint64_t(s.nL) * s.nV));
     for (int j = 0; j < 4; ++j)
-        if (e.mode[j].size() != uint64_t(K) * s.dim(j) * s.dim(j))
+        if (e.mode[j].size() != uint64_t(K) * e.rows(j) * e.atoms(j))
             bad(std::string("channel ") + name + ": ensemble mode " + std::to_string(j + 1) + " has the wrong size");
 }
 
-std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt) {
+// Spec 6.9: a joint ensemble is stored in DICJ, a separable one in DICT.
+uint32_t dict_type(uint32_t joint_rank) { return joint_rank ? kDICJ : kDICT; }
+
+std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, uint32_t joint_rank) {
     bytes::Out o;
     o.u32(m.width); o.u32(m.height); o.u32(m.m1); o.u32(m.m2);
     o.u32(uint32_t(m.lights.size())); o.u32(uint32_t(m.views.size())); o.u32(m.K);
@@ -38,7 +45,7 @@ std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt) {
     o.f32(m.pre.log_epsilon);
     o.u32(kInterpNearestTwo);
     o.u32(opt.external_ensemble.empty() ? kEnsembleEmbedded : kEnsembleExternal);
-    o.u32(0); o.u32(0);
+    o.u32(joint_rank); o.u32(0);
     for (const auto& ch : m.channels) {
         o.u8(uint8_t(ch.name)); o.u8(uint8_t(ch.error_model)); o.u8(ch.encoded_with_fp16 ? 1 : 0); o.u8(0);
         o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
@@ -53,7 +60,7 @@ std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt) {
 std::vector<uint8_t> dict_payload(const Ensemble& e) {
     bytes::Out o;
     o.b.reserve(size_t(e.element_count() * 2));
-    for (int j = 0; j < 4; ++j)
+    for (int j = 0; j < e.mode_count(); ++j)
         for (float f : e.mode[j]) o.u16(float_to_half(f));
     return std::move(o.b);
 }
@@ -80,9 +87,12 @@ void check_external(const Material& m, const EnsembleSet& e) {
         if (!found) bad(std::string("external ensemble has no channel ") + ch.name);
         if (found->ensemble.K != m.K || found->ensemble.shape != m.shape())
             bad(std::string("external ensemble channel ") + ch.name + " has another K or shape");
+        if ((ch.ensemble.joint_rank || !ch.ensemble.mode[0].empty()) && ch.ensemble.joint_rank != found->ensemble.joint_rank)
+            bad(std::string("channel ") + ch.name + ": joint rank " + std::to_string(ch.ensemble.joint_rank) +
+                " differs from the external ensemble's " + std::to_string(found->ensemble.joint_rank));
         if (!ch.ensemble.mode[0].empty()) {
             check_ensemble(ch.ensemble, m.shape(), m.K, ch.name);
-            for (int j = 0; j < 4; ++j)
+            for (int j = 0; j < ch.ensemble.mode_count(); ++j)
                 for (size_t i = 0; i < ch.ensemble.mode[j].size(); ++i)
                     if (float_to_half(ch.ensemble.mode[j][i]) != float_to_half(found->ensemble.mode[j][i]))
                         bad(std::string("channel ") + ch.name + ": dictionaries differ from the external ensemble");
@@ -96,8 +106,12 @@ namespace detail {
 
 void writer_error(const std::string& what) { bad(what); }
 
-uint16_t material_minor(const WriteOptions& opt) {
-    return opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
+uint16_t material_minor(const WriteOptions& opt, uint32_t joint_rank) {
+    return joint_rank ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
+}
+
+uint64_t core_size(const Shape& s, uint32_t joint_rank) {
+    return joint_rank ? uint64_t(s.m1) * s.m2 * joint_rank : s.size();
 }
 
 // Everything the spec requires of a material that a writer can know; the reader checks it again.
@@ -117,12 +131,18 @@ void check_material_header(const Material& m, const WriteOptions& opt) {
         for (size_t d = 0; d < c; ++d)
             if (m.channels[d].name == ch.name) bad("channel names must be distinct");
         if (ch.tau > kMaxTau || ch.tau > s.size()) bad("tau must be <= 65535 and <= m1*m2*nL*nV");
-        if (opt.external_ensemble.empty()) check_ensemble(ch.ensemble, s, m.K, ch.name);
+        if (opt.external_ensemble.empty()) {
+            check_ensemble(ch.ensemble, s, m.K, ch.name);
+            // META has one joint_rank for the file (spec 6.1, 6.9).
+            if (ch.ensemble.joint_rank != m.channels[0].ensemble.joint_rank)
+                bad(std::string("channel ") + ch.name + ": joint rank " + std::to_string(ch.ensemble.joint_rank) + " differs from channel " +
+                    m.channels[0].name + "'s " + std::to_string(m.channels[0].ensemble.joint_rank) + " (one kind per file)");
+            if (ch.tau > ch.ensemble.core_size()) bad("tau must be <= m1*m2*r for joint dictionaries of rank r");
+        }
     }
 }
 
-void check_material_streams(const Material& m) {
-    const Shape s = m.shape();
+void check_material_streams(const Material& m, uint64_t core) {
     const uint32_t P = m.patch_count();
     for (const SparseChannel& ch : m.channels) {
         if (ch.membership.size() != P || ch.counts.size() != P) bad("membership and counts need one entry per patch");
@@ -134,13 +154,24 @@ void check_material_streams(const Material& m) {
         }
         if (ch.locations.size() != n || ch.values.size() != n) bad("locations and values need sum(counts) entries");
         for (uint32_t l : ch.locations)
-            if (l >= s.size()) bad("a location is >= m1*m2*nL*nV");
+            if (l >= core) bad(core == m.shape().size() ? "a location is >= m1*m2*nL*nV" : "a location is >= m1*m2*r (joint dictionaries)");
     }
 }
 
-std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt) {
+std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, uint32_t* joint_rank_out) {
     std::vector<RawChunk> out;
-    out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt), true});
+    // The file's dictionary kind: the embedded ensembles' (equal, checked), or the external file's.
+    uint32_t joint_rank = m.channels.empty() ? 0 : m.channels[0].ensemble.joint_rank;
+    EnsembleSet ext;
+    if (!opt.external_ensemble.empty()) {
+        ext = read_ensemble(opt.external_ensemble);
+        check_external(m, ext);
+        joint_rank = ext.channels[0].ensemble.joint_rank;
+        for (const auto& ch : m.channels)
+            if (ch.tau > core_size(m.shape(), joint_rank)) bad("tau must be <= m1*m2*r for joint dictionaries of rank r");
+    }
+    if (joint_rank_out) *joint_rank_out = joint_rank;
+    out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt, joint_rank), true});
     if (m.pre.normalize) {
         bytes::Out o;
         for (float f : m.pre.mean) o.f32(f);
@@ -149,10 +180,8 @@ std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt) 
     }
     if (opt.external_ensemble.empty()) {
         for (size_t c = 0; c < m.channels.size(); ++c)
-            out.push_back({kDICT, uint8_t(c), kNoTile, dict_payload(m.channels[c].ensemble), true});
+            out.push_back({dict_type(joint_rank), uint8_t(c), kNoTile, dict_payload(m.channels[c].ensemble), true});
     } else {
-        const EnsembleSet e = read_ensemble(opt.external_ensemble);
-        check_external(m, e);
         out.push_back({kENSR, kNoChannel, kNoTile,
                        ensr_payload(ensemble_file_hash(opt.external_ensemble), base_name(opt.external_ensemble)), true});
     }
@@ -255,8 +284,9 @@ std::vector<std::vector<uint64_t>> first_coefficients(const Material& m) {
 
 std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt) {
     detail::check_material_header(m, opt);
-    detail::check_material_streams(m);
-    std::vector<RawChunk> out = detail::header_chunks(m, opt);
+    uint32_t joint_rank = 0;
+    std::vector<RawChunk> out = detail::header_chunks(m, opt, &joint_rank);
+    detail::check_material_streams(m, detail::core_size(m.shape(), joint_rank));
     const Tiling tiling = detail::material_tiling(m, opt);
     const auto first = detail::first_coefficients(m);
     for (uint32_t t = 0; t < tiling.count(); ++t)
@@ -272,27 +302,30 @@ std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
     if (first.shape.size() == 0 || first.shape.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be 1..2^24-1");
     bytes::Out o;
     o.u32(first.shape.m1); o.u32(first.shape.m2); o.u32(first.shape.nL); o.u32(first.shape.nV);
-    o.u32(first.K); o.u32(uint32_t(e.channels.size())); o.u32(0); o.u32(0);
+    o.u32(first.K); o.u32(uint32_t(e.channels.size())); o.u32(first.joint_rank); o.u32(0);
     for (size_t c = 0; c < e.channels.size(); ++c) {
         const auto& ch = e.channels[c];
         if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
         for (size_t d = 0; d < c; ++d)
             if (e.channels[d].name == ch.name) bad("channel names must be distinct");
         check_ensemble(ch.ensemble, first.shape, first.K, ch.name);
+        if (ch.ensemble.joint_rank != first.joint_rank)
+            bad(std::string("channel ") + ch.name + ": joint rank differs from channel " + e.channels[0].name + "'s (EMET has one)");
         o.u8(uint8_t(ch.name)); o.u8(0); o.u8(0); o.u8(0);
         o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
     }
     std::vector<RawChunk> out;
     out.push_back({kEMET, kNoChannel, kNoTile, std::move(o.b), true});
     for (size_t c = 0; c < e.channels.size(); ++c)
-        out.push_back({kDICT, uint8_t(c), kNoTile, dict_payload(e.channels[c].ensemble), true});
+        out.push_back({dict_type(first.joint_rank), uint8_t(c), kNoTile, dict_payload(e.channels[c].ensemble), true});
     if (!e.training_json.empty())
         out.push_back({ktrai, kNoChannel, kNoTile, std::vector<uint8_t>(e.training_json.begin(), e.training_json.end()), true});
     return out;
 }
 
 std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt) {
-    return assemble(ensemble_chunks(e), AssembleOptions{kKindEnsemble, kVersionMinor, opt.compress, opt.zstd_level});
+    const bool joint = !e.channels.empty() && e.channels[0].ensemble.joint();
+    return assemble(ensemble_chunks(e), AssembleOptions{kKindEnsemble, joint ? kVersionMinorJoint : kVersionMinor, opt.compress, opt.zstd_level});
 }
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt) {
     write_file_atomic(path, write_ensemble_memory(e, opt));

@@ -46,10 +46,11 @@ struct Rng {
     uint32_t below(uint32_t n) { return uint32_t(next() % n); }
 };
 
-std::vector<float> orthonormal(uint32_t n, Rng& rng) {
-    std::vector<double> a(size_t(n) * n);
+// n x cols (cols <= n) with orthonormal columns, column-major: Gram-Schmidt of a random matrix.
+std::vector<float> orthonormal_columns(uint32_t n, uint32_t cols, Rng& rng) {
+    std::vector<double> a(size_t(n) * cols);
     for (auto& x : a) x = rng.uniform();
-    for (uint32_t c = 0; c < n; ++c) {
+    for (uint32_t c = 0; c < cols; ++c) {
         double* col = &a[size_t(c) * n];
         for (uint32_t d = 0; d < c; ++d) {
             const double* q = &a[size_t(d) * n];
@@ -65,6 +66,7 @@ std::vector<float> orthonormal(uint32_t n, Rng& rng) {
     for (size_t i = 0; i < a.size(); ++i) f[i] = half_to_float(float_to_half(float(a[i])));
     return f;
 }
+std::vector<float> orthonormal(uint32_t n, Rng& rng) { return orthonormal_columns(n, n, rng); }
 
 uint32_t num_param(const Base& b, const std::string& key, uint32_t def) {
     auto it = b.params.find(key);
@@ -104,6 +106,8 @@ Material make_material(const Base& b) {
     const std::string channels = str_param(b, "channels", "YUV");
     const uint32_t tau = num_param(b, "tau", 3);
     const bool full = str_param(b, "full", "no") == "yes";
+    // joint=R: joint angular dictionaries of rank R (spec 6.9): modes m1, m2 and (nL nV) x R.
+    const uint32_t joint = num_param(b, "joint", 0);
     const Shape s = m.shape();
     for (char name : channels) {
         SparseChannel ch;
@@ -112,9 +116,10 @@ Material make_material(const Base& b) {
         ch.epsilon = 1e-5f;
         ch.ensemble.K = m.K;
         ch.ensemble.shape = s;
-        for (int j = 0; j < 4; ++j)
+        ch.ensemble.joint_rank = joint;
+        for (int j = 0; j < ch.ensemble.mode_count(); ++j)
             for (uint32_t k = 0; k < m.K; ++k) {
-                const auto U = orthonormal(s.dim(j), dict_rng);
+                const auto U = orthonormal_columns(ch.ensemble.rows(j), ch.ensemble.atoms(j), dict_rng);
                 ch.ensemble.mode[j].insert(ch.ensemble.mode[j].end(), U.begin(), U.end());
             }
         for (uint32_t p = 0; p < m.patch_count(); ++p) {
@@ -124,7 +129,7 @@ Material make_material(const Base& b) {
             // Distinct locations, values by decreasing magnitude (spec 6.6).
             std::vector<uint32_t> locs;
             while (locs.size() < n) {
-                const uint32_t l = rng.below(uint32_t(s.size()));
+                const uint32_t l = rng.below(uint32_t(ch.ensemble.core_size()));
                 bool seen = false;
                 for (uint32_t x : locs) seen |= x == l;
                 if (!seen) locs.push_back(l);
@@ -388,7 +393,10 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     } else {
         chunks = ensemble_chunks(make_ensemble(*base));
     }
-    const uint16_t minor = material && encoding == "layered" ? layout::kVersionMinorLayered : layout::kVersionMinor;
+    // joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
+    const uint16_t minor = num_param(*base, "joint", 0)          ? layout::kVersionMinorJoint
+                           : material && encoding == "layered" ? layout::kVersionMinorLayered
+                                                               : layout::kVersionMinor;
     AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, minor, compress, 19};
     std::vector<std::vector<std::string>> post;
     for (const auto& op : c.ops) {

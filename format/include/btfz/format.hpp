@@ -94,14 +94,17 @@ Hash256 ensemble_file_hash(const std::string& path);
 std::string hash_hex(const Hash256& h);
 
 // Spec section 6.7 "Storage formula": coefficient streams (membership, counts,
-// locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries.
-uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel);
+// locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries:
+// 2 K (m1^2 + m2^2 + nL^2 + nV^2) per channel when separable (joint_rank 0), 2 K (m1^2 + m2^2 +
+// nL nV joint_rank) for joint angular dictionaries (section 6.9).
+uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel,
+                               uint32_t joint_rank = 0);
 
 struct StorageTerms {
     uint64_t membership = 0, counts = 0, locations = 0, values = 0, dictionary = 0;
     uint64_t total() const { return membership + counts + locations + values + dictionary; }
 };
 // One channel's terms of the formula.
-StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau);
+StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau, uint32_t joint_rank = 0);
 
 }  // namespace btfz

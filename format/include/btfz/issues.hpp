@@ -21,7 +21,7 @@ constexpr int kTruncated = 2006;            // fatal: file shorter than file_byt
 constexpr int kTrailingBytes = 2007;        // error: file longer than file_bytes
 constexpr int kHeaderReserved = 2008;       // error
 constexpr int kUnknownKind = 2009;          // fatal
-constexpr int kMinorTooOld = 2010;          // error: a v1.1 chunk type in a file of minor version 0
+constexpr int kMinorTooOld = 2010;          // error: a chunk type newer than the file's minor version (LAYL/LAYV, DICJ)
 // 3xxx chunk index
 constexpr int kIndexBounds = 3001;          // fatal: index outside the file or too many chunks
 constexpr int kIndexChecksum = 3002;        // fatal
@@ -52,6 +52,7 @@ constexpr int kMetaInterpolation = 5008;    // error
 constexpr int kMetaEpsilon = 5009;          // error
 constexpr int kMetaEnsembleSource = 5010;   // fatal
 constexpr int kMetaText = 5011;             // warning: writer or settings not valid UTF-8
+constexpr int kJointRank = 5012;            // fatal: joint_rank > nL*nV (spec 6.9)
 // 6xxx normalisation
 constexpr int kNormPresence = 6001;         // error
 constexpr int kNormSize = 6002;             // error

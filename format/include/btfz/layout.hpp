@@ -13,10 +13,12 @@ constexpr uint8_t kIdentifier[12] = {0xAB, 'B', 'T', 'F', 'Z', ' ', '1', 0xBB, 0
 
 constexpr uint16_t kVersionMajor = 1;
 // Files without v1.1 features are written as 1.0 (byte-identical to v1.0 writers); files with the
-// layered stream encoding (section 6.8) as 1.1. This reader implements up to kReaderMinor.
+// layered stream encoding (section 6.8) as 1.1; files with joint angular dictionaries (section 6.9,
+// layered or not) as 1.2. This reader implements up to kReaderMinor.
 constexpr uint16_t kVersionMinor = 0;
 constexpr uint16_t kVersionMinorLayered = 1;
-constexpr uint16_t kReaderMinor = 1;
+constexpr uint16_t kVersionMinorJoint = 2;
+constexpr uint16_t kReaderMinor = 2;
 
 enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
 
@@ -58,6 +60,8 @@ constexpr uint32_t kVALS = fourcc('V', 'A', 'L', 'S');  // value stream, one til
 // v1.1 (section 6.8): the layered encoding of LOCS and VALS, critical so a 1.0 reader refuses it.
 constexpr uint32_t kLAYL = fourcc('L', 'A', 'Y', 'L');  // layered location stream, one tile
 constexpr uint32_t kLAYV = fourcc('L', 'A', 'Y', 'V');  // layered value stream, one tile
+// v1.2 (section 6.9): joint angular dictionaries of one channel, in place of DICT.
+constexpr uint32_t kDICJ = fourcc('D', 'I', 'C', 'J');
 constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
 constexpr uint32_t ktrai = fourcc('t', 'r', 'a', 'i');  // training metadata JSON (skippable)
 
@@ -68,8 +72,9 @@ constexpr uint64_t kMetaMaxBytes = 16u << 20;  // readers may refuse larger META
 namespace meta {
 constexpr uint32_t width = 0, height = 4, m1 = 8, m2 = 12, nL = 16, nV = 20, K = 24, channel_count = 28,
                    tile_patches_x = 32, tile_patches_y = 36, preprocess = 40, log_epsilon = 44,
-                   interpolation = 48, ensemble_source = 52, reserved = 56;
+                   interpolation = 48, ensemble_source = 52, joint_rank = 56, reserved = 60;
 }
+// joint_rank (v1.2, META and EMET): 0 separable, 1..nL*nV joint (section 6.9); reserved below 1.2.
 // Channel record (16 bytes), the same layout in META (section 6.1) and EMET (section 7.1); EMET
 // keeps error_model and flags reserved (0).
 namespace channel {
@@ -87,7 +92,7 @@ constexpr uint32_t kMaxTau = 65535;              // counts are two bytes
 // Section "EMET".
 constexpr uint32_t kEmetFixedBytes = 32;
 namespace emet {
-constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, reserved = 24;
+constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, joint_rank = 24, reserved = 28;
 }
 constexpr uint32_t kEmetChannelBytes = 16;
 
