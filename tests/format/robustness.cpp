@@ -4,25 +4,29 @@
 #include "btfz/container.hpp"
 #include "btfz/reader.hpp"
 #include "btfz/validate.hpp"
-#include "support.hpp"
+#include "joint_support.hpp"
 
 using namespace btfz;
 
 namespace {
-std::vector<uint8_t> small_file(bool compress) {
+// joint: joint angular dictionaries of rank 4 of the 6 pairs (spec 6.9, a 1.2 file with DICJ), in
+// layered streams, so the mutations reach META's joint_rank, DICJ and the m1 m2 r location bound.
+std::vector<uint8_t> small_file(bool compress, bool joint = false) {
     test::Params p;
     p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 4;
     WriteOptions o;
     o.tile_patches_x = 2;
     o.tile_patches_y = 2;
     o.compress = compress;
-    return write_material_memory(test::random_material(p, 42), o);
+    if (joint) o.streams = StreamEncoding::Layered;
+    return write_material_memory(joint ? test::random_joint_material(p, 4, 42) : test::random_material(p, 42), o);
 }
 }  // namespace
 
 TEST_CASE("every truncation of a small valid file is rejected with an error") {
-    for (bool z : {false, true}) {
-        const std::vector<uint8_t> f = small_file(z);
+    for (int v = 0; v < 4; ++v) {
+        const bool z = v & 1, joint = v & 2;
+        const std::vector<uint8_t> f = small_file(z, joint);
         REQUIRE_NOTHROW(read_material_memory(f.data(), f.size()));
         for (size_t n = 0; n < f.size(); ++n) {
             INFO("length " << n << " of " << f.size());
@@ -54,8 +58,10 @@ TEST_CASE("a truncated file is reported as truncated, with the offset where it e
 }
 
 TEST_CASE("damaging any byte never crashes the reader or the validator") {
-    for (bool z : {false, true}) {
-        const std::vector<uint8_t> f = small_file(z);
+    for (int v = 0; v < 4; ++v) {
+        const bool z = v & 1, joint = v & 2;
+        INFO("zstd " << z << " joint " << joint);
+        const std::vector<uint8_t> f = small_file(z, joint);
         size_t rejected = 0;
         for (size_t i = 0; i < f.size(); ++i) {
             for (uint8_t x : {uint8_t(0xFF), uint8_t(0x01)}) {
