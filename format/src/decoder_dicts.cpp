@@ -25,8 +25,9 @@ void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, uint32_t r, std:
         }
     for (size_t i : of_type(other)) {
         rep.add(issue::kDictPresence, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
-                fourcc_name(other) + " chunk in a file whose " + (hdr.kind == kKindMaterial ? "META" : "EMET") + " joint_rank is " + num(r) +
-                    (r ? " (joint dictionaries are DICJ)" : " (separable dictionaries are DICT)"));
+                fourcc_name(other) + " chunk in a file of " +
+                    (r ? "joint dictionaries (" + std::string(hdr.kind == kKindMaterial ? "META" : "EMET") + " joint_rank " + num(r) + "), which are DICJ"
+                       : std::string("separable dictionaries (joint_rank 0, or minor version < 2), which are DICT")));
         break;
     }
     std::vector<std::vector<size_t>> per(C);
@@ -123,8 +124,19 @@ void Decoder::check_orthonormality() {
                 double worst = 0;
                 for (uint64_t a = 0; a < atoms; ++a)
                     for (uint64_t b = a; b < atoms; ++b) {
-                        double s = 0;
-                        for (uint64_t r = 0; r < n; ++r) s += double(U[a * n + r]) * U[b * n + r];
+                        // Four partial sums: a joint mode has A = nL nV rows (22,801 for 151 x 151).
+                        const float* x = U + a * n;
+                        const float* y = U + b * n;
+                        double p0 = 0, p1 = 0, p2 = 0, p3 = 0;
+                        uint64_t r = 0;
+                        for (; r + 4 <= n; r += 4) {
+                            p0 += double(x[r]) * y[r];
+                            p1 += double(x[r + 1]) * y[r + 1];
+                            p2 += double(x[r + 2]) * y[r + 2];
+                            p3 += double(x[r + 3]) * y[r + 3];
+                        }
+                        for (; r < n; ++r) p0 += double(x[r]) * y[r];
+                        const double s = (p0 + p1) + (p2 + p3);
                         worst = std::max(worst, std::fabs(s - (a == b ? 1.0 : 0.0)));
                     }
                 if (worst > 1e-2) {
