@@ -35,7 +35,8 @@ struct IoError : std::runtime_error {
 
 // How LOCS and VALS are stored (spec 6.6 and 6.8). Layered (v1.1) stores the same streams in
 // magnitude layers, sorted deltas and byte planes: smaller after zstd, read by v1.1 readers only.
-// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce.
+// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce. A material whose ensembles
+// are joint angular (Ensemble::joint_rank > 0, spec 6.9) is written as v1.2 with either encoding.
 enum class StreamEncoding { Plain, Layered };
 
 struct WriteOptions {
@@ -45,7 +46,7 @@ struct WriteOptions {
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written
     // by write_ensemble) by content hash. The material's ensembles must equal the file's, bit for bit
-    // in fp16, channel by channel name.
+    // in fp16, channel by channel name; the file's dictionary kind (joint_rank) is the ensemble file's.
     std::string external_ensemble;
 };
 
@@ -78,6 +79,8 @@ struct EnsembleSet {
     std::vector<EnsembleChannel> channels;
     std::string training_json;  // training metadata JSON text (skippable chunk "trai")
 };
+// Every channel's ensemble has the same K, shape and joint_rank (EMET holds one of each); joint
+// ensembles are written as DICJ in a v1.2 file, separable ones as DICT in a v1.0 file.
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt = {});  // atomic
 
 // Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
