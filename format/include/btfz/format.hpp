@@ -35,7 +35,8 @@ struct IoError : std::runtime_error {
 
 // How LOCS and VALS are stored (spec 6.6 and 6.8). Layered (v1.1) stores the same streams in
 // magnitude layers, sorted deltas and byte planes: smaller after zstd, read by v1.1 readers only.
-// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce.
+// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce. A material whose ensembles
+// are joint angular (Ensemble::joint_rank > 0, spec 6.9) is written as v1.2 with either encoding.
 enum class StreamEncoding { Plain, Layered };
 
 struct WriteOptions {
@@ -45,7 +46,7 @@ struct WriteOptions {
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written
     // by write_ensemble) by content hash. The material's ensembles must equal the file's, bit for bit
-    // in fp16, channel by channel name.
+    // in fp16, channel by channel name; the file's dictionary kind (joint_rank) is the ensemble file's.
     std::string external_ensemble;
 };
 
@@ -78,6 +79,8 @@ struct EnsembleSet {
     std::vector<EnsembleChannel> channels;
     std::string training_json;  // training metadata JSON text (skippable chunk "trai")
 };
+// Every channel's ensemble has the same K, shape and joint_rank (EMET holds one of each); joint
+// ensembles are written as DICJ in a v1.2 file, separable ones as DICT in a v1.0 file.
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt = {});  // atomic
 
 // Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
@@ -94,14 +97,17 @@ Hash256 ensemble_file_hash(const std::string& path);
 std::string hash_hex(const Hash256& h);
 
 // Spec section 6.7 "Storage formula": coefficient streams (membership, counts,
-// locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries.
-uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel);
+// locations, values, assuming every patch keeps tau coefficients) plus fp16 dictionaries:
+// 2 K (m1^2 + m2^2 + nL^2 + nV^2) per channel when separable (joint_rank 0), 2 K (m1^2 + m2^2 +
+// nL nV joint_rank) for joint angular dictionaries (section 6.9).
+uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel,
+                               uint32_t joint_rank = 0);
 
 struct StorageTerms {
     uint64_t membership = 0, counts = 0, locations = 0, values = 0, dictionary = 0;
     uint64_t total() const { return membership + counts + locations + values + dictionary; }
 };
 // One channel's terms of the formula.
-StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau);
+StorageTerms storage_formula_channel(uint32_t patches, const Shape& s, uint32_t K, uint32_t tau, uint32_t joint_rank = 0);
 
 }  // namespace btfz
