@@ -20,7 +20,7 @@ namespace {
 
 using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic>;
 
-constexpr uint32_t kBatch = 64;
+constexpr uint32_t kBatch = 8;  // points read at a time (8 x 9 MB at the UBO2014 shape)
 
 std::string gib(uint64_t bytes) {
     char b[32];
