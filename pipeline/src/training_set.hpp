@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "btfz/engine/backend.hpp"
+#include "btfz/engine/native.hpp"
 #include "btfz/engine/train.hpp"
 #include "btfz/io/btfz_source.hpp"
 #include "btfz/io/preprocess.hpp"
@@ -44,9 +45,12 @@ public:
                        std::pair<uint64_t, uint64_t> cached = {0, 0})
         : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
         for (size_t i = 0; i < in_.size(); ++i)
-            if (in_[i].coded)
+            if (in_[i].coded) {
+                // A joint channel (spec 6.9) is rebuilt on the native backend (Vulkan is separable only).
+                const SparseChannel& ch = *find_channel(*in_[i].coded, "YUV"[channel]);
                 rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
-                    *find_channel(*in_[i].coded, "YUV"[channel]), s, dev.make_kernels());
+                    ch, s, ch.ensemble.joint() ? engine::make_native_kernels() : dev.make_kernels());
+            }
         if (cached.first == 0 && cached.second == 0) cached = {0, points_.size()};
         cached.second = std::min<uint64_t>(cached.second, points_.size());
         cached.first = std::min(cached.first, cached.second);

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include "btfz/engine/native.hpp"
+#include "btfz/half.hpp"
 #include "train/train_fixture.hpp"
 
 using namespace btfz;
@@ -277,4 +278,32 @@ TEST_CASE("joint training: the data start, HOSVD, checkpoints and refusals", "[t
     bad.joint_rank = 1;
     bad.tau = 10;  // core 3 * 3 * 1 = 9
     CHECK_THROWS_WITH(engine::initial_train_state(s, bad), Catch::Contains("tau = 10") && Catch::Contains("m1*m2*r"));
+}
+
+TEST_CASE("joint training: a stored joint channel rebuilds its data points (SparseChannelTrainingSet)", "[train][joint]") {
+    const Shape s{3, 2, 4, 5};
+    const uint32_t r = 7;
+    SparseChannel ch;
+    ch.ensemble = engine::random_orthonormal_ensemble(2, s, 4, r);
+    const uint64_t C = ch.ensemble.core_size();  // 42
+    // Patch 0: two coefficients on dictionary 1; patch 1: one on dictionary 0 at the last location.
+    ch.membership = {1, 0};
+    ch.counts = {2, 1};
+    ch.locations = {5, 17, uint32_t(C - 1)};
+    ch.values = {float_to_half(2.0f), float_to_half(-0.5f), float_to_half(1.0f)};
+    engine::SparseChannelTrainingSet set(ch, s, engine::make_native_kernels(1));
+    REQUIRE(set.count() == 2);
+    std::vector<float> got(2 * s.size()), want(2 * s.size()), S(2 * C, 0.f);
+    set.read(0, 2, got.data());
+    S[5] = 2.0f;
+    S[17] = -0.5f;
+    S[C + C - 1] = 1.0f;
+    auto ref = engine::make_reference_kernels();
+    ref->set_ensemble(ch.ensemble);
+    ref->reconstruct(S.data(), ch.membership.data(), 2, want.data());
+    for (size_t i = 0; i < got.size(); ++i) CHECK(got[i] == Approx(want[i]).margin(1e-5));
+    SparseChannel bad = ch;
+    bad.locations[2] = uint32_t(C);
+    CHECK_THROWS_WITH(engine::SparseChannelTrainingSet(bad, s, engine::make_native_kernels(1)),
+                      Catch::Contains("past the core tensor"));
 }
