@@ -6,6 +6,8 @@
 #include "btfz/engine/kernels.hpp"
 #include "btfz/layout.hpp"
 
+#include <cblas.h>
+
 namespace btfz::engine {
 
 ModeDims mode_dims(const Ensemble& e) {
@@ -54,16 +56,15 @@ void check_ensemble(const Ensemble& e) {
                                     " must be < 2^24 (locations are stored in 3 bytes)");
     if (e.joint()) {
         // The energy error model and the polar update assume orthonormal columns of J.
+        // J^T J through BLAS (A r^2 flops: 0.1 s at A = 22801, r = 512), float is ample against the tolerance.
         const uint64_t A = pairs, r = e.joint_rank;
+        std::vector<float> G(r * r);
         for (uint32_t k = 0; k < e.K; ++k) {
             const float* J = e.mode[2].data() + uint64_t(k) * A * r;
+            cblas_ssyrk(CblasColMajor, CblasUpper, CblasTrans, int(r), int(A), 1.f, J, int(A), 0.f, G.data(), int(r));
             double worst = 0;
-            for (uint64_t a = 0; a < r; ++a)
-                for (uint64_t b = a; b < r; ++b) {
-                    double s = 0;
-                    for (uint64_t i = 0; i < A; ++i) s += double(J[a * A + i]) * J[b * A + i];
-                    worst = std::max(worst, std::fabs(s - (a == b ? 1.0 : 0.0)));
-                }
+            for (uint64_t b = 0; b < r; ++b)
+                for (uint64_t a = 0; a <= b; ++a) worst = std::max(worst, std::fabs(double(G[b * r + a]) - (a == b ? 1.0 : 0.0)));
             if (worst > kJointOrthoTolerance)
                 throw std::invalid_argument("dictionaries: joint basis of dictionary " + std::to_string(k) +
                                             " has max |J^T J - I| = " + std::to_string(worst) + " > " +
