@@ -17,12 +17,6 @@ void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, uint32_t r, std:
     // Spec 6.9: a joint file has DICJ chunks and no DICT, a separable file DICT and no DICJ.
     const uint32_t want = r ? kDICJ : kDICT, other = r ? kDICT : kDICJ;
     const std::string type = fourcc_name(want);
-    for (size_t i : of_type(kDICJ))
-        if (hdr.minor < kVersionMinorJoint) {
-            rep.add(issue::kMinorTooOld, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
-                    "DICJ (joint angular dictionaries, v1.2) in a file of minor version " + num(hdr.minor));
-            break;
-        }
     for (size_t i : of_type(other)) {
         rep.add(issue::kDictPresence, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
                 fourcc_name(other) + " chunk in a file of " +

@@ -30,6 +30,7 @@ void Decoder::parse_index() {
     chunks.resize(size_t(n));
     usable.assign(size_t(n), true);
     uint64_t total = 0;
+    bool old_minor_reported = false;
     for (size_t i = 0; i < n; ++i) {
         const uint8_t* e = &idx[i * kEntryBytes];
         ChunkInfo& c = chunks[i];
@@ -98,6 +99,13 @@ void Decoder::parse_index() {
             rep.add(issue::kReaderLimit, Severity::Fatal, lab, eo + entry::uncompressed_bytes,
                     "uncompressed sizes add up to more than this reader's limit of " + num(lim.max_total_bytes));
         if (!known && c.type != ktrai) continue;  // unknown skippable: channel and tile mean nothing to us
+        // Spec 4, 6.9: DICJ came with 1.2. Reported here, before META, whose joint_rank a file of
+        // minor version 0 or 1 cannot have (there it is reserved: 5006 follows).
+        if (c.type == kDICJ && hdr.minor < kVersionMinorJoint && !old_minor_reported) {
+            rep.add(issue::kMinorTooOld, Severity::Error, lab, eo,
+                    "DICJ (joint angular dictionaries, v1.2) in a file of minor version " + num(hdr.minor));
+            old_minor_reported = true;
+        }
         const bool whole_file = c.type == kMETA || c.type == kNORM || c.type == kENSR || c.type == kEMET || c.type == ktrai;
         const bool bad_target = whole_file ? (c.channel != kNoChannel || c.tile != kNoTile)
                                            : dict_type(c.type) ? (c.tile != kNoTile || c.channel == kNoChannel)

@@ -311,6 +311,10 @@ std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
         check_ensemble(ch.ensemble, first.shape, first.K, ch.name);
         if (ch.ensemble.joint_rank != first.joint_rank)
             bad(std::string("channel ") + ch.name + ": joint rank differs from channel " + e.channels[0].name + "'s (EMET has one)");
+        // The reader checks EMET's tau as META's (spec 7.1, 6.1): <= 65535 and <= the core size.
+        if (ch.tau > kMaxTau || ch.tau > ch.ensemble.core_size())
+            bad(std::string("channel ") + ch.name + ": tau must be <= 65535 and <= " +
+                (ch.ensemble.joint() ? "m1*m2*r (joint dictionaries)" : "m1*m2*nL*nV"));
         o.u8(uint8_t(ch.name)); o.u8(0); o.u8(0); o.u8(0);
         o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
     }

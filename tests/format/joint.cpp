@@ -299,6 +299,9 @@ TEST_CASE("joint: the writer refuses what the spec forbids") {
     EnsembleSet e = test::ensemble_of(m);
     e.channels[2].ensemble = test::random_material(small_params(), 9).channels[2].ensemble;  // separable
     REQUIRE_THROWS_WITH(write_ensemble_memory(e), Catch::Contains("EMET has one"));
+    e = test::ensemble_of(m);
+    e.channels[1].tau = 37;  // > m1 m2 r = 36: the reader would refuse EMET (5005)
+    REQUIRE_THROWS_WITH(write_ensemble_memory(e), Catch::Contains("m1*m2*r"));
 }
 
 TEST_CASE("joint: each new check is found with its id and position") {
@@ -352,8 +355,17 @@ TEST_CASE("joint: each new check is found with its id and position") {
         const ValidationResult v = validate_memory(f.data(), f.size());
         REQUIRE(reports(v, issue::kMinorTooOld));
         REQUIRE(reports(v, issue::kMetaReserved));
-        REQUIRE(v.messages[0].id == issue::kMetaReserved);
-        REQUIRE(v.messages[0].offset == int64_t(payload_offset(f, meta) + 56));
+        // 2010 first, from the index (a stopping reader reports it), at the DICJ entry; then META's 56.
+        REQUIRE(v.messages[0].id == issue::kMinorTooOld);
+        REQUIRE(v.messages[0].offset == int64_t(64 + 40 * index_of(chunks, lay::kDICJ)));
+        REQUIRE(v.messages[1].id == issue::kMetaReserved);
+        REQUIRE(v.messages[1].offset == int64_t(payload_offset(f, meta) + 56));
+        try {
+            read_material_memory(f.data(), f.size());
+            FAIL();
+        } catch (const FormatError& e) {
+            REQUIRE(e.issue_id == issue::kMinorTooOld);
+        }
     }
     SECTION("7001: DICT in a joint file, DICJ in a separable one") {
         std::vector<RawChunk> c = chunks;
