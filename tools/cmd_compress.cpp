@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include "btfz/json_text.hpp"
+#include "btfz/pipeline/compress_pick.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
@@ -20,7 +21,9 @@ const char* kHelp =
     "  --ensemble FILE      dictionaries from an ensemble .btfz (btfz train). Without it, the shipped\n"
     "                       default ensemble for the source's shape when there is one (btfz compress\n"
     "                       prints which; data/ensembles/), else --dicts K random ones. The data are\n"
-    "                       pre-processed as the ensemble's training was (e.g. no log)\n"
+    "                       pre-processed as the ensemble's training was (e.g. no log). FILE,FILE,...\n"
+    "                       with a budget: compress with each, keep the file that decodes best\n"
+    "                       (linear-RGB PSNR over 100 random pairs), e.g. a separable and a joint one\n"
     "  --no-default-ensemble  random dictionaries even where a default ensemble exists\n"
     "  --stream-encoding layered|plain  coefficient streams as magnitude layers of sorted deltas in\n"
     "                       byte planes (default; a v1.1 file, spec 6.8: about 30% fewer bytes per\n"
@@ -158,7 +161,19 @@ int compress(const Argv& argv) {
                          (pr.patch_count - pr.patches_done) / std::max(rate, 1e-9), tty ? (done ? "\n" : "   ") : "\n");
         };
     }
-    const pipeline::CompressReport r = pipeline::compress(a.positional()[0], out_path, p, hooks);
+    // --ensemble A,B,...: each at the budget, the best decoded file kept (pipeline/compress_pick.hpp).
+    pipeline::PickParams pick;
+    for (size_t b = 0, e; b <= p.ensemble.size() && p.ensemble.find(',') != std::string::npos; b = e + 1) {
+        e = std::min(p.ensemble.find(',', b), p.ensemble.size());
+        pick.ensembles.push_back(p.ensemble.substr(b, e - b));
+    }
+    pipeline::PickReport picked;
+    if (!pick.ensembles.empty()) {
+        picked = pipeline::compress_pick(a.positional()[0], out_path, p, pick, hooks);
+        p.ensemble = picked.candidates[picked.picked].ensemble;
+    }
+    const pipeline::CompressReport r =
+        pick.ensembles.empty() ? pipeline::compress(a.positional()[0], out_path, p, hooks) : picked.report;
     if (p.link_ensemble && !quiet) {
         const auto od = std::filesystem::absolute(out_path).parent_path();
         const auto ed = std::filesystem::absolute(p.ensemble).parent_path();
@@ -167,9 +182,12 @@ int compress(const Argv& argv) {
                          std::filesystem::path(p.ensemble).filename().c_str(), od.c_str());
     }
     if (a.has("json")) {
-        std::printf("%s", r.json().c_str());
+        std::printf("%s", pick.ensembles.empty() ? r.json().c_str() : picked.json().c_str());
         return 0;
     }
+    if (!pick.ensembles.empty())
+        std::printf("picked %s of %zu candidate ensembles (linear-RGB PSNR over %llu random pairs)\n",
+                    p.ensemble.c_str(), pick.ensembles.size(), (unsigned long long)pick.pairs);
     const double texels = double(r.width) * r.height;
     std::printf("%s: %u x %u texels, %u patches of %ux%u, %u lights x %u views, K = %u\n", out_path.c_str(), r.width,
                 r.height, r.patches, r.m1, r.m2, r.nL, r.nV, r.K);

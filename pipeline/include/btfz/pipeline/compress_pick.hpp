@@ -1,0 +1,44 @@
+// compress with several candidate ensembles: each is tried at the same budget and the file that
+// decodes best is kept, so the dictionary kind (separable or joint angular, spec 6.9) and the
+// ensemble are the ones the budget favours (issue 13). The file records its kind as every file does
+// (DICT or DICJ, META joint_rank); its settings name the ensemble used.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "btfz/pipeline/pipeline.hpp"
+
+namespace btfz::pipeline {
+
+struct PickParams {
+    std::vector<std::string> ensembles;  // two or more ensemble .btfz files (btfz train)
+    uint64_t pairs = 100;                // linear-RGB PSNR over this many random pairs (compare, seed 1)
+    void validate(const CompressParams& base) const;  // ParamError "ensemble" / "pairs"
+};
+
+struct PickReport {
+    struct Candidate {
+        std::string ensemble;
+        uint32_t joint_rank = 0;  // 0: separable (the channels' largest rank otherwise)
+        uint64_t bytes = 0;
+        double psnr_rgb = 0;
+        std::string error;        // why this candidate gave no file (then bytes and psnr are 0)
+    };
+    std::vector<Candidate> candidates;
+    size_t picked = 0;            // index into candidates
+    CompressReport report;        // the kept file's compress report
+    std::string json() const;     // {"picked": ..., "candidates": [...], "report": {...}}
+};
+
+// Compresses `source` once per candidate ensemble with `base` (a budget is required, so the
+// candidates are compared at equal bytes) into temporaries beside `out`, measures each with
+// pipeline::compare over `pairs` random pairs, renames the best (highest linear-RGB PSNR; ties: the
+// earlier candidate) to `out` and removes the others. A candidate whose compress fails (e.g. its
+// embedded dictionaries exceed the budget) is recorded with its message; if every one fails, the
+// first failure is thrown. Nothing is left at `out` or beside it on failure.
+PickReport compress_pick(const std::string& source, const std::string& out, const CompressParams& base,
+                         const PickParams& pick, const CompressHooks& hooks = {});
+
+}  // namespace btfz::pipeline

@@ -1,0 +1,104 @@
+// compress_pick: the candidate ensembles at one budget, the best decoded file kept
+// (pipeline/compress_pick.hpp).
+#include "btfz/pipeline/compress_pick.hpp"
+
+#include <algorithm>
+#include <exception>
+#include <filesystem>
+#include <sstream>
+
+#include "btfz/format.hpp"
+#include "btfz/json_text.hpp"
+#include "btfz/pipeline/params.hpp"
+
+namespace btfz::pipeline {
+
+namespace fs = std::filesystem;
+
+void PickParams::validate(const CompressParams& base) const {
+    if (ensembles.size() < 2) throw ParamError("ensemble", "{ensemble}: picking needs two or more ensemble files");
+    for (const auto& e : ensembles)
+        if (e.empty() || !fs::is_regular_file(e)) throw ParamError("ensemble", "{ensemble} " + e + ": no such file");
+    if (!base.budgeted())
+        throw ParamError("ensemble", "{ensemble} with several files needs {budget_latents} or {budget_bytes}, so the "
+                                     "candidates are compared at equal bytes");
+    if (pairs == 0) throw ParamError("pairs", "{pairs} must be at least 1");
+}
+
+std::string PickReport::json() const {
+    std::ostringstream o;
+    o << "{\n  \"picked\": " << picked << ",\n  \"candidates\": [";
+    for (size_t i = 0; i < candidates.size(); ++i) {
+        const Candidate& c = candidates[i];
+        o << (i ? "," : "") << "\n    {\"ensemble\": " << json::str(c.ensemble) << ", \"joint_rank\": " << c.joint_rank
+          << ", \"bytes\": " << c.bytes << ", \"psnr_rgb\": " << json::num(c.psnr_rgb)
+          << ", \"error\": " << json::str(c.error) << "}";
+    }
+    o << "\n  ],\n  \"report\": " << report.json() << "}\n";
+    return o.str();
+}
+
+PickReport compress_pick(const std::string& source, const std::string& out, const CompressParams& base,
+                         const PickParams& pick, const CompressHooks& hooks) {
+    pick.validate(base);
+    CompressParams first_params = base;
+    first_params.ensemble = pick.ensembles[0];
+    first_params.validate();
+    PickReport r;
+    std::vector<std::string> temps;
+    std::vector<CompressReport> reports;
+    std::exception_ptr first;
+    auto cleanup = [&] {
+        std::error_code ec;
+        for (const auto& t : temps) fs::remove(t, ec);
+    };
+    try {
+        for (size_t i = 0; i < pick.ensembles.size(); ++i) {
+            PickReport::Candidate c;
+            c.ensemble = pick.ensembles[i];
+            // Beside `out`, so a linked file resolves its ensemble from the same folder (spec 7.4).
+            const std::string tmp = out + ".pick" + std::to_string(i) + ".tmp";
+            CompressParams p = base;
+            p.ensemble = c.ensemble;
+            try {
+                temps.push_back(tmp);
+                reports.push_back(compress(source, tmp, p, hooks));
+                c.bytes = reports.back().bytes;
+                CompareParams cp;
+                cp.engine.pairs = pick.pairs;
+                const CompareReport cr = compare(source, tmp, cp);
+                c.psnr_rgb = cr.result.btfz.psnr_rgb;
+                for (const auto& ch : read_ensemble(c.ensemble).channels)
+                    c.joint_rank = std::max(c.joint_rank, ch.ensemble.joint_rank);
+            } catch (const ParamError&) {
+                throw;  // the same for every candidate: the user's parameters
+            } catch (const std::exception& e) {
+                if (!first) first = std::current_exception();
+                c.error = e.what();
+                if (reports.size() < temps.size()) reports.emplace_back();
+                if (hooks.note) hooks.note("candidate " + c.ensemble + ": " + c.error);
+            }
+            if (hooks.note && c.error.empty())
+                hooks.note("candidate " + c.ensemble + (c.joint_rank ? " (joint, rank " + std::to_string(c.joint_rank) + ")" : " (separable)") +
+                           ": " + std::to_string(c.bytes) + " bytes, " + json::num(c.psnr_rgb) + " dB");
+            r.candidates.push_back(c);
+        }
+        bool any = false;
+        for (size_t i = 0; i < r.candidates.size(); ++i) {
+            if (!r.candidates[i].error.empty()) continue;
+            if (!any || r.candidates[i].psnr_rgb > r.candidates[r.picked].psnr_rgb) r.picked = i;
+            any = true;
+        }
+        if (!any) std::rethrow_exception(first);
+        fs::rename(temps[r.picked], out);
+        r.report = reports[r.picked];
+        r.report.file = out;
+    } catch (...) {
+        cleanup();
+        throw;
+    }
+    cleanup();
+    return r;
+}
+
+}  // namespace btfz::pipeline

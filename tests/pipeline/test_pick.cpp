@@ -1,0 +1,110 @@
+// pipeline::compress_pick (pipeline/compress_pick.hpp): candidate ensembles of both kinds at one
+// budget, the best decoded file kept, nothing else left behind.
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include <unistd.h>
+
+#include "btfz/format.hpp"
+#include "btfz/pipeline/compress_pick.hpp"
+#include "btfz/pipeline/params.hpp"
+#include "btfz/validate.hpp"
+
+using namespace btfz;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path scratch(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("btfz_pick_" + name + "_" + std::to_string(getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+size_t entries(const fs::path& d) { return size_t(std::distance(fs::directory_iterator(d), fs::directory_iterator())); }
+
+// A separable and a joint (rank 24) ensemble trained the same way on one small material.
+void train_pair(const fs::path& d) {
+    pipeline::TrainParams tp;
+    tp.inputs = {"synth:brushed_metal,size=20,sampling=rings:2,seed=1"};
+    tp.dicts = 2;
+    tp.tau = {48, 12, 12};
+    tp.max_iterations = 1;
+    tp.max_rounds = 1;
+    tp.log = false;
+    REQUIRE(pipeline::train(tp, (d / "sep.btfz").string()).finished);
+    tp.joint_rank = 24;
+    REQUIRE(pipeline::train(tp, (d / "joint.btfz").string()).finished);
+}
+
+const char* kSource = "synth:brushed_metal,size=30,sampling=rings:2,seed=7";
+
+}  // namespace
+
+TEST_CASE("compress_pick keeps the candidate that decodes best, and only its file", "[pipeline][pick]") {
+    const auto d = scratch("best");
+    train_pair(d);
+    pipeline::CompressParams p;
+    p.budget_latents = 16;
+    p.link_ensemble = true;
+    pipeline::PickParams pick;
+    pick.ensembles = {(d / "sep.btfz").string(), (d / "joint.btfz").string()};
+    const std::string out = (d / "m.btfz").string();
+    const auto r = pipeline::compress_pick(kSource, out, p, pick);
+    REQUIRE(r.candidates.size() == 2);
+    CHECK(r.candidates[0].joint_rank == 0);
+    CHECK(r.candidates[1].joint_rank == 24);
+    for (const auto& c : r.candidates) {
+        CHECK(c.error.empty());
+        CHECK(c.bytes > 0);
+        CHECK(c.bytes <= 16u * 2 * 30 * 30);
+    }
+    const size_t other = 1 - r.picked;
+    CHECK(r.candidates[r.picked].psnr_rgb >= r.candidates[other].psnr_rgb);
+    // The kept file is the picked candidate's: its kind, its size, and compare gives its PSNR again.
+    CHECK(fs::file_size(out) == r.candidates[r.picked].bytes);
+    CHECK(r.report.bytes == r.candidates[r.picked].bytes);
+    CHECK(validate_file(out).valid());
+    const Material m = read_material(out);
+    CHECK(m.channels[0].ensemble.joint_rank == r.candidates[r.picked].joint_rank);
+    pipeline::CompareParams cp;
+    cp.engine.pairs = pick.pairs;
+    CHECK(pipeline::compare(kSource, out, cp).result.btfz.psnr_rgb == Approx(r.candidates[r.picked].psnr_rgb).epsilon(1e-9));
+    // Two ensembles and the output, no temporaries.
+    CHECK(entries(d) == 3);
+    const std::string j = r.json();
+    CHECK(j.find("\"picked\": " + std::to_string(r.picked)) != std::string::npos);
+    CHECK(j.find("\"joint_rank\": 24") != std::string::npos);
+}
+
+TEST_CASE("compress_pick: refusals name the parameter and leave nothing", "[pipeline][pick]") {
+    const auto d = scratch("refuse");
+    train_pair(d);
+    const std::string sep = (d / "sep.btfz").string(), joint = (d / "joint.btfz").string();
+    const std::string out = (d / "m.btfz").string();
+    pipeline::CompressParams p;
+    p.budget_latents = 16;
+    pipeline::PickParams pick;
+    pick.ensembles = {sep};
+    CHECK_THROWS_WITH(pipeline::compress_pick(kSource, out, p, pick), Catch::Contains("two or more"));
+    pick.ensembles = {sep, (d / "missing.btfz").string()};
+    CHECK_THROWS_WITH(pipeline::compress_pick(kSource, out, p, pick), Catch::Contains("missing.btfz: no such file"));
+    pick.ensembles = {sep, joint};
+    pipeline::CompressParams no_budget;
+    no_budget.tau = std::array<uint32_t, 3>{8, 4, 4};
+    try {
+        pipeline::compress_pick(kSource, out, no_budget, pick);
+        FAIL("no budget was accepted");
+    } catch (const pipeline::ParamError& e) {
+        CHECK(e.param() == "ensemble");
+        CHECK(e.cli_message().find("--budget-latents") != std::string::npos);
+    }
+    // Embedded dictionaries larger than the budget: every candidate fails, the first failure is
+    // thrown, and no file is left.
+    pipeline::CompressParams tiny;
+    tiny.budget_bytes = 4096;
+    CHECK_THROWS(pipeline::compress_pick(kSource, out, tiny, pick));
+    CHECK(entries(d) == 2);
+}
