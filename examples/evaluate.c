@@ -35,12 +35,14 @@ int main(int argc, char** argv) {
     btfz_get_info(f, &info);
     printf("%s: %u x %u texels, %u lights x %u views, K = %u, %u channel(s)\n", argv[1], info.width, info.height,
            info.light_count, info.view_count, info.K, info.channel_count);
-    uint32_t rank = 0;
-    if (btfz_get_joint_rank(f, &rank) == BTFZ_OK && rank > 0)
-        printf("dictionaries: joint angular, rank %u over the %u light-view pairs (spec 6.9)\n", rank,
-               info.light_count * info.view_count);
-    else
-        printf("dictionaries: separable (U1, U2, U3, U4)\n");
+    for (uint32_t c = 0; c < info.channel_count; ++c) {
+        uint32_t rank = 0;
+        if (btfz_get_joint_rank(f, c, &rank) == BTFZ_OK && rank > 0)
+            printf("channel %u dictionaries: joint angular, rank %u over the %u light-view pairs (spec 6.9)\n", c, rank,
+                   info.light_count * info.view_count);
+        else
+            printf("channel %u dictionaries: separable (U1, U2, U3, U4)\n", c);
+    }
 
     const uint32_t* words = NULL;
     uint64_t nwords = 0;

@@ -166,13 +166,22 @@ public:
     uint32_t height() const { return info_.height; }
     uint32_t light_count() const { return info_.light_count; }
     uint32_t view_count() const { return info_.view_count; }
-    // The dictionary kind (spec 6.9): 0 separable, r > 0 joint angular with r atoms.
-    uint32_t joint_rank() const {
-        uint32_t r = 0;
-        btfz_get_joint_rank(file(), &r);
-        return r;
+    // The dictionary kind per channel (spec 6.9): 0 separable, r > 0 joint angular with r atoms.
+    std::vector<uint32_t> joint_rank() const {
+        std::vector<uint32_t> out;
+        for (uint32_t c = 0; c < info_.channel_count; ++c) {
+            uint32_t r = 0;
+            btfz_get_joint_rank(file(), c, &r);
+            out.push_back(r);
+        }
+        return out;
     }
-    std::string dictionary_kind() const { return joint_rank() ? "joint" : "separable"; }
+    std::string dictionary_kind() const {
+        const std::vector<uint32_t> r = joint_rank();
+        bool same = true, any = false;
+        for (uint32_t x : r) same &= x == r[0], any |= x != 0;
+        return !same ? "mixed" : any ? "joint" : "separable";
+    }
     const std::string& path() const { return path_; }
 
     py::list channels() const {
@@ -580,9 +589,11 @@ PYBIND11_MODULE(btfz, m) {
         .def_property_readonly("light_count", &Material::light_count)
         .def_property_readonly("view_count", &Material::view_count)
         .def_property_readonly("joint_rank", &Material::joint_rank,
-                               "0 for separable dictionaries; r > 0 for the joint angular kind (spec 6.9): one "
-                               "(light_count view_count) x r basis over the light-view pairs instead of U3, U4")
-        .def_property_readonly("dictionary_kind", &Material::dictionary_kind, "'separable' or 'joint' (spec 6.9)")
+                               "one int per channel: 0 for separable dictionaries; r > 0 for the joint angular kind "
+                               "(spec 6.9): one (light_count view_count) x r basis over the light-view pairs instead "
+                               "of U3, U4 (channels may differ, e.g. [128, 0, 0])")
+        .def_property_readonly("dictionary_kind", &Material::dictionary_kind,
+                               "'separable' or 'joint' (every channel), 'mixed' (channels of different kinds or ranks; spec 6.9)")
         .def_property_readonly("channels", &Material::channels, "[{name, tau, epsilon, coefficients}] per channel")
         .def("directions", &Material::directions, "spherical"_a = false,
              "(light, view) direction tables: unit vectors (n x 3, float32), or with spherical=True the stored "

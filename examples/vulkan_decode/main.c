@@ -358,10 +358,13 @@ int main(int argc, char** argv) {
             else if (d > worst[mode]) worst[mode] = d;
         }
     }
-    uint32_t rank = 0;
-    btfz_get_joint_rank(f, &rank);
-    printf("%u texels x 2 queries on the GPU (%s dictionaries", texels, rank ? "joint angular" : "separable");
-    if (rank) printf(", rank %u", rank);
+    printf("%u texels x 2 queries on the GPU (dictionaries", texels);
+    for (uint32_t c = 0; c < info.channel_count; ++c) {
+        uint32_t rank = 0;
+        btfz_get_joint_rank(f, c, &rank);
+        if (rank) printf("%s joint angular rank %u", c ? "," : "", rank);
+        else printf("%s separable", c ? "," : "");
+    }
     printf("): largest relative difference to the CPU evaluator %.3g (sampled), %.3g (Eq. 1)\n", worst[0], worst[1]);
 
     vkDestroyFence(g.device, fence, NULL);

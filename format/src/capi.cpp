@@ -374,10 +374,11 @@ int btfz_get_channel(const btfz_file* f, uint32_t channel, btfz_channel_info* in
     return BTFZ_OK;
 }
 
-int btfz_get_joint_rank(const btfz_file* f, uint32_t* joint_rank) {
+int btfz_get_joint_rank(const btfz_file* f, uint32_t channel, uint32_t* joint_rank) {
     if (!f || !joint_rank) return fail(BTFZ_ERROR_ARGUMENT, "NULL argument");
-    // One rank per material (META joint_rank, spec 6.9): every channel's ensemble has it.
-    *joint_rank = f->m.channels.empty() ? 0u : f->m.channels[0].ensemble.joint_rank;
+    if (channel >= f->m.channels.size()) return fail(BTFZ_ERROR_ARGUMENT, "channel out of range");
+    // Per channel (the META channel record's joint_rank, spec 6.9).
+    *joint_rank = f->m.channels[channel].ensemble.joint_rank;
     return BTFZ_OK;
 }
 

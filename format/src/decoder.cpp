@@ -82,7 +82,7 @@ void Decoder::open() {
             if (!of_type(kENSR).empty())
                 rep.add(issue::kEnsrPresence, Severity::Error, "ENSR", int64_t(chunks[of_type(kENSR)[0]].entry_offset),
                         "ENSR chunk in a material whose META says the ensemble is embedded");
-            parse_dicts(mat.channels.size(), mat.K, mat.shape(), joint_rank, into);
+            parse_dicts(mat.channels.size(), mat.K, mat.shape(), into);
         }
         build_stream_table();
     } else {
@@ -90,7 +90,7 @@ void Decoder::open() {
         std::vector<Ensemble*> into;
         for (auto& ch : ens.channels) into.push_back(&ch.ensemble);
         const Shape s = ens.channels[0].ensemble.shape;
-        parse_dicts(ens.channels.size(), ens.channels[0].ensemble.K, s, joint_rank, into);
+        parse_dicts(ens.channels.size(), ens.channels[0].ensemble.K, s, into);
         parse_trai();
     }
 }

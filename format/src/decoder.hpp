@@ -53,7 +53,7 @@ public:
     FileHeader hdr;
     uint64_t extent = 0;  // min(file size, file_bytes)
     bool newer_minor = false;
-    uint32_t joint_rank = 0;  // META / EMET (spec 6.9): 0 separable dictionaries, r joint
+    std::vector<uint32_t> joint_ranks;  // per channel, META / EMET records (spec 6.9): 0 separable, r joint
     std::vector<ChunkInfo> chunks;
     std::vector<bool> usable;
     std::vector<size_t> extras;  // unknown skippable chunks
@@ -78,7 +78,7 @@ private:
     void parse_index();
     void parse_meta();
     void parse_norm();
-    void parse_dicts(size_t channels, uint32_t K, const Shape& s, uint32_t joint_rank, std::vector<Ensemble*> into);
+    void parse_dicts(size_t channels, uint32_t K, const Shape& s, std::vector<Ensemble*> into);
     void parse_ensr();
     void build_stream_table();
     void parse_emet();

@@ -13,36 +13,47 @@
 namespace btfz {
 using namespace decoding;
 
-void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, uint32_t r, std::vector<Ensemble*> into) {
-    // Spec 6.9: a joint file has DICJ chunks and no DICT, a separable file DICT and no DICJ.
-    const uint32_t want = r ? kDICJ : kDICT, other = r ? kDICT : kDICJ;
-    const std::string type = fourcc_name(want);
-    for (size_t i : of_type(other)) {
-        rep.add(issue::kDictPresence, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
-                fourcc_name(other) + " chunk in a file of " +
-                    (r ? "joint dictionaries (" + std::string(hdr.kind == kKindMaterial ? "META" : "EMET") + " joint_rank " + num(r) + "), which are DICJ"
-                       : std::string("separable dictionaries (joint_rank 0, or minor version < 2), which are DICT")));
-        break;
-    }
+void Decoder::parse_dicts(size_t C, uint32_t K, const Shape& s, std::vector<Ensemble*> into) {
+    // Spec 6.9: each channel has one DICJ when its joint_rank (META / EMET channel record) is > 0 and
+    // one DICT when it is 0; the other type for that channel is 7001.
+    auto rank_of = [&](size_t c) { return c < joint_ranks.size() ? joint_ranks[c] : 0u; };
+    auto name_of = [&](size_t c) {
+        return hdr.kind == kKindMaterial ? std::string(1, mat.channels[c].name) : std::string(1, ens.channels[c].name);
+    };
     std::vector<std::vector<size_t>> per(C);
-    for (size_t i : of_type(want)) {
-        if (chunks[i].channel >= C)
-            rep.add(issue::kChunkTarget, Severity::Error, label(i), int64_t(chunks[i].entry_offset + entry::channel),
-                    type + " for channel " + num(chunks[i].channel) + ", the file has " + num(C));
-        else
-            per[chunks[i].channel].push_back(i);
+    for (uint32_t type : {kDICT, kDICJ}) {
+        bool wrong_reported = false;
+        for (size_t i : of_type(type)) {
+            const size_t c = chunks[i].channel;
+            if (c >= C) {
+                rep.add(issue::kChunkTarget, Severity::Error, label(i), int64_t(chunks[i].entry_offset + entry::channel),
+                        fourcc_name(type) + " for channel " + num(c) + ", the file has " + num(C));
+            } else if ((rank_of(c) ? kDICJ : kDICT) != type) {
+                if (!wrong_reported)
+                    rep.add(issue::kDictPresence, Severity::Error, label(i), int64_t(chunks[i].entry_offset),
+                            fourcc_name(type) + " chunk for channel " + name_of(c) + ", whose dictionaries are " +
+                                (rank_of(c) ? "joint (" + std::string(hdr.kind == kKindMaterial ? "META" : "EMET") + " channel joint_rank " +
+                                                  num(rank_of(c)) + "), which are DICJ"
+                                            : std::string("separable (joint_rank 0, or minor version < 2), which are DICT")));
+                wrong_reported = true;
+            } else {
+                per[c].push_back(i);
+            }
+        }
     }
     dict_raw.assign(C, {});
-    Ensemble kind;  // the sizes of the file's kind (model.hpp): K (m1^2 + m2^2 + nL^2 + nV^2) or K (m1^2 + m2^2 + nL nV r)
-    kind.K = K;
-    kind.shape = s;
-    kind.joint_rank = r;
-    const uint64_t elements = kind.element_count();
     for (size_t c = 0; c < C; ++c) {
-        const std::string name = hdr.kind == kKindMaterial ? std::string(1, mat.channels[c].name) : std::string(1, ens.channels[c].name);
+        const uint32_t r = rank_of(c);
+        const std::string type = fourcc_name(r ? kDICJ : kDICT);
+        Ensemble kind;  // the sizes of the channel's kind (model.hpp): K (m1^2 + m2^2 + nL^2 + nV^2) or K (m1^2 + m2^2 + nL nV r)
+        kind.K = K;
+        kind.shape = s;
+        kind.joint_rank = r;
+        const uint64_t elements = kind.element_count();
+        const std::string name = name_of(c);
         if (per[c].size() != 1) {
             rep.add(issue::kDictPresence, Severity::Error, type + "[" + name + "]", per[c].empty() ? -1 : int64_t(chunks[per[c][1]].entry_offset),
-                    per[c].empty() ? "no dictionary chunk for channel " + name : num(per[c].size()) + " dictionary chunks for channel " + name);
+                    per[c].empty() ? "no " + type + " chunk for channel " + name : num(per[c].size()) + " dictionary chunks for channel " + name);
             if (per[c].empty()) continue;
         }
         const size_t i = per[c][0];
@@ -174,11 +185,11 @@ void Decoder::attach(const EnsembleSet& e, const Hash256& hash) {
                     std::string("referenced ensemble channel ") + ch.name + " has another K or m1 x m2 x nL x nV than META");
             continue;
         }
-        // Spec 6.4, 6.9: the same dictionary kind (joint_rank of EMET and META).
-        if (f->ensemble.joint_rank != joint_rank) {
+        // Spec 6.4, 6.9: the same dictionary kind channel by channel (joint_rank of the EMET and META records).
+        if (f->ensemble.joint_rank != ch.ensemble.joint_rank) {
             rep.add(issue::kEnsembleMismatch, Severity::Error, "ENSR", off,
                     std::string("referenced ensemble channel ") + ch.name + " has joint rank " + num(f->ensemble.joint_rank) +
-                        ", META says " + num(joint_rank));
+                        ", META's channel record says " + num(ch.ensemble.joint_rank));
             continue;
         }
         ch.ensemble = f->ensemble;

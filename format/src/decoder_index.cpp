@@ -99,8 +99,8 @@ void Decoder::parse_index() {
             rep.add(issue::kReaderLimit, Severity::Fatal, lab, eo + entry::uncompressed_bytes,
                     "uncompressed sizes add up to more than this reader's limit of " + num(lim.max_total_bytes));
         if (!known && c.type != ktrai) continue;  // unknown skippable: channel and tile mean nothing to us
-        // Spec 4, 6.9: DICJ came with 1.2. Reported here, before META, whose joint_rank a file of
-        // minor version 0 or 1 cannot have (there it is reserved: 5006 follows).
+        // Spec 4, 6.9: DICJ came with 1.2. Reported here, before META, whose channel joint_rank a
+        // file of minor version 0 or 1 cannot have (there it is reserved: 5006 follows).
         if (c.type == kDICJ && hdr.minor < kVersionMinorJoint && !old_minor_reported) {
             rep.add(issue::kMinorTooOld, Severity::Error, lab, eo,
                     "DICJ (joint angular dictionaries, v1.2) in a file of minor version " + num(hdr.minor));

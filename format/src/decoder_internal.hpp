@@ -81,6 +81,7 @@ struct ChannelRecord {
     char name = 0;
     uint8_t error_model = 0;
     bool fp16 = false;
+    uint32_t joint_rank = 0;  // spec 6.9, minor >= 2
     uint32_t tau = 0;
     float epsilon = 0;
 };
@@ -90,10 +91,10 @@ using RecordFail = std::function<void(int id, Severity s, uint64_t pos, const st
 // Checks and reads record `c` of `kind` at byte `o` of the payload `p`: name (valid, not one of
 // `earlier`, fatal), error model (META), reserved bytes (unless newer_minor), tau (<= 65535 and
 // <= core_size: m1 m2 nL nV, or m1 m2 r when joint), epsilon (finite, >= 0).
+// From minor version 2 the record's u32 at offset 12 is the channel's joint_rank (spec 6.9): 0
+// separable, 1..nL nV joint (else fatal 5012); below 1.2 it is reserved (5006). tau is checked
+// against the channel's core: m1 m2 nL nV (separable) or m1 m2 r (joint).
 ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, RecordOf kind, const std::string& earlier,
-                                   uint64_t core_size, bool joint, bool newer_minor, const RecordFail& fail);
-// Spec 6.1 / 7.1 / 6.9: the joint_rank field at `off` of META or EMET. From minor version 2 it is
-// the joint rank (> nL nV: fatal 5012); below, a reserved field (the caller checks it, 5006) and 0.
-uint32_t parse_joint_rank(const uint8_t* p, uint64_t off, uint16_t minor, uint64_t pairs, const RecordFail& fail);
+                                   const Shape& shape, uint16_t minor, bool newer_minor, const RecordFail& fail);
 
 }  // namespace btfz::decoding

@@ -12,7 +12,7 @@ using namespace decoding;
 
 namespace decoding {
 ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, RecordOf kind, const std::string& earlier,
-                                   uint64_t core_size, bool joint, bool newer_minor, const RecordFail& fail) {
+                                   const Shape& shape, uint16_t minor, bool newer_minor, const RecordFail& fail) {
     const uint8_t* r = p + o;
     ChannelRecord out;
     out.name = char(r[channel::name]);
@@ -29,11 +29,25 @@ ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, Rec
         // META: flags bits other than fp16 are reserved; EMET: error_model and flags are reserved too.
         const bool reserved = kind == RecordOf::Meta ? (r[channel::flags] & ~uint32_t(kChannelFp16)) != 0
                                                      : (r[channel::error_model] | r[channel::flags]) != 0;
-        if (reserved || r[channel::reserved_byte] || u32(r + channel::reserved))
-            fail(issue::kMetaReserved, Severity::Error, o + (kind == RecordOf::Meta ? channel::flags : channel::error_model),
-                 "reserved channel fields are not 0");
+        const bool joint_field = minor >= kVersionMinorJoint;  // below 1.2 offset 12 is reserved
+        const bool rank_set = !joint_field && u32(r + channel::joint_rank);
+        if (reserved || r[channel::reserved_byte] || rank_set)
+            fail(issue::kMetaReserved, Severity::Error,
+                 o + (reserved || r[channel::reserved_byte] ? (kind == RecordOf::Meta ? channel::flags : channel::error_model)
+                                                            : channel::joint_rank),
+                 rank_set ? "reserved channel field at offset 12 is not 0 (it is the channel's joint_rank from minor version 2)"
+                          : "reserved channel fields are not 0");
     }
     if (kind == RecordOf::Meta) out.fp16 = r[channel::flags] & kChannelFp16;
+    const uint64_t pairs = uint64_t(shape.nL) * shape.nV;
+    if (minor >= kVersionMinorJoint) {
+        out.joint_rank = u32(r + channel::joint_rank);
+        if (out.joint_rank > pairs)
+            fail(issue::kJointRank, Severity::Fatal, o + channel::joint_rank,
+                 "channel " + num(c) + " joint rank " + num(out.joint_rank) + " out of range: must be <= nL*nV = " + num(pairs));
+    }
+    const bool joint = out.joint_rank != 0;
+    const uint64_t core_size = joint ? uint64_t(shape.m1) * shape.m2 * out.joint_rank : shape.size();
     out.tau = u32(r + channel::tau);
     if (out.tau > kMaxTau || out.tau > core_size)
         fail(issue::kMetaTau, Severity::Error, o + channel::tau,
@@ -45,13 +59,6 @@ ChannelRecord parse_channel_record(const uint8_t* p, uint64_t o, uint32_t c, Rec
     return out;
 }
 
-uint32_t parse_joint_rank(const uint8_t* p, uint64_t off, uint16_t minor, uint64_t pairs, const RecordFail& fail) {
-    if (minor < kVersionMinorJoint) return 0;  // reserved: checked with the other reserved fields
-    const uint32_t r = u32(p + off);
-    if (r > pairs)
-        fail(issue::kJointRank, Severity::Fatal, off, "joint rank " + num(r) + " out of range: must be <= nL*nV = " + num(pairs));
-    return r;
-}
 }  // namespace decoding
 
 void Decoder::parse_meta() {
@@ -112,16 +119,17 @@ void Decoder::parse_meta() {
     if (source > kEnsembleExternal)
         fail(issue::kMetaEnsembleSource, Severity::Fatal, meta::ensemble_source, "ensemble source " + num(source) + ", expected 0 or 1");
     external = source == kEnsembleExternal;
-    joint_rank = parse_joint_rank(p, meta::joint_rank, hdr.minor, uint64_t(nL) * nV, fail);
-    const bool joint_field = hdr.minor >= kVersionMinorJoint;  // below 1.2 offset 56 is reserved too
-    if (!newer_minor && ((!joint_field && u32(p + meta::joint_rank)) || u32(p + meta::reserved)))
-        fail(issue::kMetaReserved, Severity::Error, joint_field ? meta::reserved : meta::joint_rank, "reserved META fields are not 0");
-    const uint64_t core = joint_rank ? uint64_t(m.m1) * m.m2 * joint_rank : shape_size;
+    // Offsets 56 and 60 are reserved in every version (1.2's joint_rank is per channel, spec 6.9).
+    if (!newer_minor && (u32(p + meta::reserved0) || u32(p + meta::reserved)))
+        fail(issue::kMetaReserved, Severity::Error, u32(p + meta::reserved0) ? meta::reserved0 : meta::reserved, "reserved META fields are not 0");
+    const Shape mshape{m.m1, m.m2, nL, nV};
+    joint_ranks.assign(C, 0);
     m.channels.resize(C);
     std::string earlier;
     for (uint32_t c = 0; c < C; ++c) {
         const ChannelRecord r = parse_channel_record(p, kMetaFixedBytes + uint64_t(kMetaChannelBytes) * c, c, RecordOf::Meta,
-                                                     earlier, core, joint_rank != 0, newer_minor, fail);
+                                                     earlier, mshape, hdr.minor, newer_minor, fail);
+        joint_ranks[c] = r.joint_rank;
         SparseChannel& ch = m.channels[c];
         ch.name = r.name;
         ch.error_model = ErrorModel(r.error_model);
@@ -153,10 +161,11 @@ void Decoder::parse_meta() {
     if (!valid_utf8(m.writer) || !valid_utf8(m.settings))
         fail(issue::kMetaText, Severity::Warning, o, "writer or settings text is not valid UTF-8");
     tiling = Tiling{m.patches_x(), m.patches_y(), tx, ty};
-    for (auto& ch : m.channels) {
-        ch.ensemble.K = m.K;
-        ch.ensemble.shape = m.shape();
-        ch.ensemble.joint_rank = joint_rank;
+    for (uint32_t c = 0; c < C; ++c) {
+        Ensemble& e = m.channels[c].ensemble;
+        e.K = m.K;
+        e.shape = m.shape();
+        e.joint_rank = joint_ranks[c];
     }
 }
 
@@ -217,23 +226,23 @@ void Decoder::parse_emet() {
     if (emet_raw.size() != kEmetFixedBytes + uint64_t(kEmetChannelBytes) * C)
         fail(issue::kMetaSize, Severity::Fatal, emet::channel_count,
              "EMET is " + num(emet_raw.size()) + " bytes, " + num(C) + " channels need " + num(kEmetFixedBytes + uint64_t(kEmetChannelBytes) * C));
-    joint_rank = parse_joint_rank(p, emet::joint_rank, hdr.minor, uint64_t(s.nL) * s.nV, fail);
-    const bool joint_field = hdr.minor >= kVersionMinorJoint;  // below 1.2 offset 24 is reserved too
-    if (!newer_minor && ((!joint_field && u32(p + emet::joint_rank)) || u32(p + emet::reserved)))
-        fail(issue::kMetaReserved, Severity::Error, joint_field ? emet::reserved : emet::joint_rank, "reserved EMET fields are not 0");
-    const uint64_t core = joint_rank ? uint64_t(s.m1) * s.m2 * joint_rank : s.size();
+    // Offsets 24 and 28 are reserved in every version (1.2's joint_rank is per channel, spec 6.9).
+    if (!newer_minor && (u32(p + emet::reserved0) || u32(p + emet::reserved)))
+        fail(issue::kMetaReserved, Severity::Error, u32(p + emet::reserved0) ? emet::reserved0 : emet::reserved, "reserved EMET fields are not 0");
+    joint_ranks.assign(C, 0);
     ens.channels.resize(C);
     std::string earlier;
     for (uint32_t c = 0; c < C; ++c) {
         const ChannelRecord r = parse_channel_record(p, kEmetFixedBytes + uint64_t(kEmetChannelBytes) * c, c, RecordOf::Emet,
-                                                     earlier, core, joint_rank != 0, newer_minor, fail);
+                                                     earlier, s, hdr.minor, newer_minor, fail);
+        joint_ranks[c] = r.joint_rank;
         EnsembleChannel& ch = ens.channels[c];
         ch.name = r.name;
         ch.tau = r.tau;
         ch.epsilon = r.epsilon;
         ch.ensemble.K = K;
         ch.ensemble.shape = s;
-        ch.ensemble.joint_rank = joint_rank;
+        ch.ensemble.joint_rank = r.joint_rank;
         earlier += r.name;
     }
 }

@@ -24,6 +24,7 @@ struct ChannelInfo {
     float epsilon = 0;
     uint64_t coefficients = 0;
     Sizes stream[4], dict;
+    uint32_t joint_rank = 0;  // spec 6.9: the channel record's kind, 0 separable
 };
 const char* kStreamNames[4] = {"membership", "counts", "locations", "values"};
 
@@ -31,7 +32,8 @@ struct Summary {
     const Reader& r;
     std::vector<ChannelInfo> ch;
     uint64_t file = 0, formula = 0, dict_formula = 0;
-    uint32_t joint_rank = 0;  // spec 6.9: 0 separable dictionaries
+    uint32_t joint_rank = 0;  // spec 6.9: the largest channel joint_rank (0: every channel separable)
+    bool mixed = false;       // channels of different kinds or ranks
     uint64_t norm = 0, directions = 0, meta_rest = 0, header_index = 0, padding = 0, other = 0, stored_total = 0;
 
     explicit Summary(const Reader& rd) : r(rd) {
@@ -43,13 +45,11 @@ struct Summary {
         if (r.is_material()) {
             const Material& m = r.material();
             K = m.K; s = m.shape(); patches = m.patch_count();
-            joint_rank = m.channels[0].ensemble.joint_rank;
-            for (const auto& c : m.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}});
+            for (const auto& c : m.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}, c.ensemble.joint_rank});
         } else {
             const EnsembleSet& e = r.ensemble();
             K = e.channels[0].ensemble.K; s = e.channels[0].ensemble.shape;
-            joint_rank = e.channels[0].ensemble.joint_rank;
-            for (const auto& c : e.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}});
+            for (const auto& c : e.channels) ch.push_back(ChannelInfo{c.name, c.tau, c.epsilon, 0, {}, {}, c.ensemble.joint_rank});
         }
         for (const auto& c : r.chunks()) {
             stored_total += c.stored_bytes;
@@ -68,7 +68,9 @@ struct Summary {
             else other += c.stored_bytes;
         }
         for (auto& c : ch) {
-            const StorageTerms t = storage_formula_channel(patches, s, K, c.tau, joint_rank);
+            joint_rank = std::max(joint_rank, c.joint_rank);
+            mixed |= c.joint_rank != ch[0].joint_rank;
+            const StorageTerms t = storage_formula_channel(patches, s, K, c.tau, c.joint_rank);
             c.stream[0].formula = r.is_material() ? t.membership : 0;
             c.stream[1].formula = r.is_material() ? t.counts : 0;
             c.stream[2].formula = r.is_material() ? t.locations : 0;
@@ -97,11 +99,18 @@ std::string fmt(const char* f, ...) {
 }
 using ull = unsigned long long;
 
-// Spec 11.1: the dictionary kind (6.3 separable, 6.9 joint angular).
-std::string kind_line(const Reader& r, uint32_t joint_rank) {
-    if (!joint_rank) return "dictionary kind: separable\n";
+// Spec 11.1: the dictionary kind (6.3 separable, 6.9 joint angular), per channel when they differ.
+std::string kind_line(const Reader& r, const Summary& sm) {
     const Shape s = r.is_material() ? r.material().shape() : r.ensemble().channels[0].ensemble.shape;
-    return fmt("dictionary kind: joint, rank %u over nL x nV = %llu (light, view) pairs\n", joint_rank, ull(uint64_t(s.nL) * s.nV));
+    if (sm.mixed) {
+        std::string o = "dictionary kind: mixed per channel:";
+        for (size_t i = 0; i < sm.ch.size(); ++i)
+            o += fmt("%s %c %s", i ? "," : "", sm.ch[i].name,
+                     sm.ch[i].joint_rank ? fmt("joint rank %u", sm.ch[i].joint_rank).c_str() : "separable");
+        return o + fmt(" (nL x nV = %llu (light, view) pairs)\n", ull(uint64_t(s.nL) * s.nV));
+    }
+    if (!sm.joint_rank) return "dictionary kind: separable\n";
+    return fmt("dictionary kind: joint, rank %u over nL x nV = %llu (light, view) pairs\n", sm.joint_rank, ull(uint64_t(s.nL) * s.nV));
 }
 
 std::string text(const Reader& r) {
@@ -119,13 +128,13 @@ std::string text(const Reader& r) {
              (m.pre.yuv ? "YUV" : "RGB") + ", " + (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
         o += r.has_external_ensemble() ? "ensemble: external " + hash_hex(r.external_ensemble_hash()) + " (" + r.external_ensemble_name() + ")\n"
                                        : std::string("ensemble: embedded\n");
-        o += kind_line(r, s.joint_rank);
+        o += kind_line(r, s);
         o += "writer: " + json::utf8_clean(m.writer) + "\nsettings: " + json::utf8_clean(m.settings) + "\n";
     } else {
         const Ensemble& e = r.ensemble().channels[0].ensemble;
         o += fmt("dictionaries %u x %u x %u x %u, K = %u, training metadata %zu bytes\n", e.shape.m1, e.shape.m2, e.shape.nL, e.shape.nV, e.K,
                  r.ensemble().training_json.size());
-        o += kind_line(r, s.joint_rank);
+        o += kind_line(r, s);
     }
     o += "\nchannel  stream        uncompressed        stored       formula\n";
     for (const auto& c : s.ch) {
@@ -161,7 +170,7 @@ std::string json_of(const Reader& r) {
     const FileHeader& h = r.header();
     std::string o = "{\n  \"version\": \"" + std::to_string(h.major) + "." + std::to_string(h.minor) + "\",\n  \"kind\": \"" +
                     (r.is_material() ? "material" : "ensemble") + "\",\n  \"file_bytes\": " + std::to_string(s.file) + ",\n";
-    o += fmt("  \"dictionary_kind\": \"%s\", \"joint_rank\": %u,\n", s.joint_rank ? "joint" : "separable", s.joint_rank);
+    o += fmt("  \"dictionary_kind\": \"%s\", \"joint_rank\": %u,\n", s.mixed ? "mixed" : s.joint_rank ? "joint" : "separable", s.joint_rank);
     if (r.is_material()) {
         const Material& m = r.material();
         o += fmt("  \"width\": %u, \"height\": %u, \"patch\": [%u, %u], \"patches\": %u,\n", m.width, m.height, m.m1, m.m2, m.patch_count());
@@ -182,7 +191,8 @@ std::string json_of(const Reader& r) {
     for (size_t i = 0; i < s.ch.size(); ++i) {
         const ChannelInfo& c = s.ch[i];
         o += std::string(i ? ",\n" : "\n") + "    {\"name\": \"" + c.name + "\", \"tau\": " + std::to_string(c.tau) + ", \"epsilon\": " +
-             json::num(c.epsilon) + ", \"coefficients\": " + std::to_string(c.coefficients) + ",\n     ";
+             json::num(c.epsilon) + ", \"coefficients\": " + std::to_string(c.coefficients) + ", \"dictionary_kind\": \"" +
+             (c.joint_rank ? "joint" : "separable") + "\", \"joint_rank\": " + std::to_string(c.joint_rank) + ",\n     ";
         if (r.is_material()) {
             o += "\"streams\": {";
             for (int k = 0; k < 4; ++k) o += std::string(k ? ", " : "") + "\"" + kStreamNames[k] + "\": " + sizes(c.stream[k], true);

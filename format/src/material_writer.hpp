@@ -18,20 +18,21 @@ namespace btfz::detail {
 // Everything about a material a writer can check except its coefficient streams.
 void check_material_header(const Material& m, const WriteOptions& opt);
 // The streams of the whole material (one entry per patch, sum(counts) coefficients, every
-// location < core, the core size of the file's dictionary kind: core_size below).
-void check_material_streams(const Material& m, uint64_t core);
+// location < the core size of the channel's dictionary kind: core_size(shape, ranks[c]) below).
+void check_material_streams(const Material& m, const std::vector<uint32_t>& ranks);
 
 // META, NORM (when normalising), then DICT (DICJ for joint dictionaries) per channel or ENSR (reads
-// and checks the external ensemble). Streams are not read. joint_rank_out: the file's joint_rank
-// (META offset 56; 0 separable), taken from the embedded or the external ensemble.
-std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, uint32_t* joint_rank_out = nullptr);
+// and checks the external ensemble). Streams are not read. ranks_out: each channel's joint_rank
+// (its META channel record, spec 6.9; 0 separable), taken from the embedded or the external ensemble.
+std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, std::vector<uint32_t>* ranks_out = nullptr);
 // The material's skippable pass-through chunks, checked (written after the last tile).
 std::vector<RawChunk> extra_chunks(const Material& m);
 
 inline Tiling material_tiling(const Material& m, const WriteOptions& opt) {
     return Tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
 }
-uint16_t material_minor(const WriteOptions& opt, uint32_t joint_rank);  // 1.0 plain, 1.1 layered, 1.2 joint (either)
+bool any_joint(const std::vector<uint32_t>& ranks);
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks);  // 1.0 plain, 1.1 layered, 1.2 any channel joint
 // Locations are < this (spec 6.6, 6.9): m1 m2 nL nV separable, m1 m2 r joint.
 uint64_t core_size(const Shape& s, uint32_t joint_rank);
 

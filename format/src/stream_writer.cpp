@@ -33,8 +33,8 @@ struct MaterialStreamWriter::Impl {
     bool layered = false;
     AssembleOptions aopt;
     uint32_t K = 0;
-    uint64_t core = 0;       // locations are < this: m1 m2 nL nV, or m1 m2 r (joint, spec 6.9)
-    bool joint = false;
+    Shape shape;
+    std::vector<uint32_t> ranks;  // per channel (spec 6.9): locations are < m1 m2 nL nV, or m1 m2 r (joint)
     std::vector<char> names;
     std::vector<uint32_t> tau;
     std::vector<RawChunk> extras;  // written after the last tile
@@ -53,13 +53,11 @@ struct MaterialStreamWriter::Impl {
     void open(const Material& h, const WriteOptions& opt) {
         detail::check_material_header(h, opt);
         extras = detail::extra_chunks(h);
-        uint32_t joint_rank = 0;
-        std::vector<RawChunk> head = detail::header_chunks(h, opt, &joint_rank);
+        std::vector<RawChunk> head = detail::header_chunks(h, opt, &ranks);
         tiling = detail::material_tiling(h, opt);
         layered = opt.streams == StreamEncoding::Layered;
         K = h.K;
-        core = detail::core_size(h.shape(), joint_rank);
-        joint = joint_rank != 0;
+        shape = h.shape();
         for (const SparseChannel& ch : h.channels) {
             names.push_back(ch.name);
             tau.push_back(ch.tau);
@@ -75,7 +73,7 @@ struct MaterialStreamWriter::Impl {
             AtomicFile* f = file.get();
             sink = [f](uint64_t offset, const uint8_t* data, size_t n) { f->write_at(offset, data, n); };
         }
-        aopt = AssembleOptions{layout::kKindMaterial, detail::material_minor(opt, joint_rank), opt.compress, opt.zstd_level};
+        aopt = AssembleOptions{layout::kKindMaterial, detail::material_minor(opt, ranks), opt.compress, opt.zstd_level};
         out = std::make_unique<detail::ChunkWriter>(std::move(sink), count, aopt);
         for (const RawChunk& c : head) out->add(c);
     }
@@ -137,6 +135,8 @@ struct MaterialStreamWriter::Impl {
             if (d.locations.size() != n || d.values.size() != n)
                 bad(at + std::to_string(d.locations.size()) + " locations and " + std::to_string(d.values.size()) +
                     " values given, the counts sum to " + std::to_string(n));
+            const bool joint = ranks[c] != 0;
+            const uint64_t core = detail::core_size(shape, ranks[c]);
             for (size_t i = 0; i < d.locations.size(); ++i)
                 if (d.locations[i] >= core)
                     bad(at + "location " + std::to_string(i) + " is " + std::to_string(d.locations[i]) +
@@ -266,7 +266,7 @@ struct MaterialStreamWriterAccess {
         MaterialStreamWriter::Impl& s = *w.impl_;
         // With an external ensemble the locations' bound (its dictionary kind) is known only now
         // that the header is written; a failure removes the temporary.
-        if (!opt.external_ensemble.empty()) s.guarded([&] { detail::check_material_streams(m, s.core); });
+        if (!opt.external_ensemble.empty()) s.guarded([&] { detail::check_material_streams(m, s.ranks); });
         const auto first = detail::first_coefficients(m);
         std::vector<RawChunk> chunks;
         for (uint32_t t = 0; t < s.tiling.count(); ++t) {
@@ -279,9 +279,17 @@ struct MaterialStreamWriterAccess {
     }
 };
 
+namespace {
+std::vector<uint32_t> embedded_ranks(const Material& m) {
+    std::vector<uint32_t> r;
+    for (const SparseChannel& ch : m.channels) r.push_back(ch.ensemble.joint_rank);
+    return r;
+}
+}  // namespace
+
 std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt) {
     detail::check_material_header(m, opt);
-    if (opt.external_ensemble.empty()) detail::check_material_streams(m, detail::core_size(m.shape(), m.channels[0].ensemble.joint_rank));
+    if (opt.external_ensemble.empty()) detail::check_material_streams(m, embedded_ranks(m));
     std::vector<uint8_t> out;
     MaterialStreamWriter w(out, m, opt);
     MaterialStreamWriterAccess::write_all(w, m, opt);
@@ -290,7 +298,7 @@ std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions
 
 void write_material(const std::string& path, const Material& m, const WriteOptions& opt) {
     detail::check_material_header(m, opt);
-    if (opt.external_ensemble.empty()) detail::check_material_streams(m, detail::core_size(m.shape(), m.channels[0].ensemble.joint_rank));
+    if (opt.external_ensemble.empty()) detail::check_material_streams(m, embedded_ranks(m));
     MaterialStreamWriter w(path, m, opt);
     MaterialStreamWriterAccess::write_all(w, m, opt);
 }

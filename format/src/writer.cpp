@@ -35,7 +35,8 @@ void check_ensemble(const Ensemble& e, const Shape& s, uint32_t K, char name) {
 // Spec 6.9: a joint ensemble is stored in DICJ, a separable one in DICT.
 uint32_t dict_type(uint32_t joint_rank) { return joint_rank ? kDICJ : kDICT; }
 
-std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, uint32_t joint_rank) {
+// ranks: each channel's joint_rank (spec 6.9: the channel record's u32 at offset 12, v1.2).
+std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
     bytes::Out o;
     o.u32(m.width); o.u32(m.height); o.u32(m.m1); o.u32(m.m2);
     o.u32(uint32_t(m.lights.size())); o.u32(uint32_t(m.views.size())); o.u32(m.K);
@@ -45,10 +46,11 @@ std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, ui
     o.f32(m.pre.log_epsilon);
     o.u32(kInterpNearestTwo);
     o.u32(opt.external_ensemble.empty() ? kEnsembleEmbedded : kEnsembleExternal);
-    o.u32(joint_rank); o.u32(0);
-    for (const auto& ch : m.channels) {
+    o.u32(0); o.u32(0);
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const auto& ch = m.channels[c];
         o.u8(uint8_t(ch.name)); o.u8(uint8_t(ch.error_model)); o.u8(ch.encoded_with_fp16 ? 1 : 0); o.u8(0);
-        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
+        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(ranks[c]);
     }
     for (const auto& d : m.lights) { o.f32(d.theta); o.f32(d.phi); }
     for (const auto& d : m.views) { o.f32(d.theta); o.f32(d.phi); }
@@ -106,8 +108,12 @@ namespace detail {
 
 void writer_error(const std::string& what) { bad(what); }
 
-uint16_t material_minor(const WriteOptions& opt, uint32_t joint_rank) {
-    return joint_rank ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
+bool any_joint(const std::vector<uint32_t>& ranks) {
+    return std::any_of(ranks.begin(), ranks.end(), [](uint32_t r) { return r != 0; });
+}
+
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
+    return any_joint(ranks) ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
 }
 
 uint64_t core_size(const Shape& s, uint32_t joint_rank) {
@@ -133,18 +139,17 @@ void check_material_header(const Material& m, const WriteOptions& opt) {
         if (ch.tau > kMaxTau || ch.tau > s.size()) bad("tau must be <= 65535 and <= m1*m2*nL*nV");
         if (opt.external_ensemble.empty()) {
             check_ensemble(ch.ensemble, s, m.K, ch.name);
-            // META has one joint_rank for the file (spec 6.1, 6.9).
-            if (ch.ensemble.joint_rank != m.channels[0].ensemble.joint_rank)
-                bad(std::string("channel ") + ch.name + ": joint rank " + std::to_string(ch.ensemble.joint_rank) + " differs from channel " +
-                    m.channels[0].name + "'s " + std::to_string(m.channels[0].ensemble.joint_rank) + " (one kind per file)");
+            // Each channel has its own kind (spec 6.9): the channel record's joint_rank.
             if (ch.tau > ch.ensemble.core_size()) bad("tau must be <= m1*m2*r for joint dictionaries of rank r");
         }
     }
 }
 
-void check_material_streams(const Material& m, uint64_t core) {
+void check_material_streams(const Material& m, const std::vector<uint32_t>& ranks) {
     const uint32_t P = m.patch_count();
-    for (const SparseChannel& ch : m.channels) {
+    for (size_t c = 0; c < m.channels.size(); ++c) {
+        const SparseChannel& ch = m.channels[c];
+        const uint64_t core = core_size(m.shape(), c < ranks.size() ? ranks[c] : 0);
         if (ch.membership.size() != P || ch.counts.size() != P) bad("membership and counts need one entry per patch");
         uint64_t n = 0;
         for (uint32_t p = 0; p < P; ++p) {
@@ -154,24 +159,31 @@ void check_material_streams(const Material& m, uint64_t core) {
         }
         if (ch.locations.size() != n || ch.values.size() != n) bad("locations and values need sum(counts) entries");
         for (uint32_t l : ch.locations)
-            if (l >= core) bad(core == m.shape().size() ? "a location is >= m1*m2*nL*nV" : "a location is >= m1*m2*r (joint dictionaries)");
+            if (l >= core)
+                bad(std::string("channel ") + ch.name +
+                    (ranks[c] ? ": a location is >= m1*m2*r (joint dictionaries)" : ": a location is >= m1*m2*nL*nV"));
     }
 }
 
-std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, uint32_t* joint_rank_out) {
+std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, std::vector<uint32_t>* ranks_out) {
     std::vector<RawChunk> out;
-    // The file's dictionary kind: the embedded ensembles' (equal, checked), or the external file's.
-    uint32_t joint_rank = m.channels.empty() ? 0 : m.channels[0].ensemble.joint_rank;
+    // Each channel's dictionary kind (spec 6.9): its embedded ensemble's, or the external file's
+    // channel of the same name.
+    std::vector<uint32_t> ranks;
+    for (const auto& ch : m.channels) ranks.push_back(ch.ensemble.joint_rank);
     EnsembleSet ext;
     if (!opt.external_ensemble.empty()) {
         ext = read_ensemble(opt.external_ensemble);
         check_external(m, ext);
-        joint_rank = ext.channels[0].ensemble.joint_rank;
-        for (const auto& ch : m.channels)
-            if (ch.tau > core_size(m.shape(), joint_rank)) bad("tau must be <= m1*m2*r for joint dictionaries of rank r");
+        for (size_t c = 0; c < m.channels.size(); ++c) {
+            for (const auto& ec : ext.channels)
+                if (ec.name == m.channels[c].name) ranks[c] = ec.ensemble.joint_rank;
+            if (m.channels[c].tau > core_size(m.shape(), ranks[c]))
+                bad(std::string("channel ") + m.channels[c].name + ": tau must be <= m1*m2*r for joint dictionaries of rank r");
+        }
     }
-    if (joint_rank_out) *joint_rank_out = joint_rank;
-    out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt, joint_rank), true});
+    if (ranks_out) *ranks_out = ranks;
+    out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt, ranks), true});
     if (m.pre.normalize) {
         bytes::Out o;
         for (float f : m.pre.mean) o.f32(f);
@@ -180,7 +192,7 @@ std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, 
     }
     if (opt.external_ensemble.empty()) {
         for (size_t c = 0; c < m.channels.size(); ++c)
-            out.push_back({dict_type(joint_rank), uint8_t(c), kNoTile, dict_payload(m.channels[c].ensemble), true});
+            out.push_back({dict_type(ranks[c]), uint8_t(c), kNoTile, dict_payload(m.channels[c].ensemble), true});
     } else {
         out.push_back({kENSR, kNoChannel, kNoTile,
                        ensr_payload(ensemble_file_hash(opt.external_ensemble), base_name(opt.external_ensemble)), true});
@@ -284,9 +296,9 @@ std::vector<std::vector<uint64_t>> first_coefficients(const Material& m) {
 
 std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt) {
     detail::check_material_header(m, opt);
-    uint32_t joint_rank = 0;
-    std::vector<RawChunk> out = detail::header_chunks(m, opt, &joint_rank);
-    detail::check_material_streams(m, detail::core_size(m.shape(), joint_rank));
+    std::vector<uint32_t> ranks;
+    std::vector<RawChunk> out = detail::header_chunks(m, opt, &ranks);
+    detail::check_material_streams(m, ranks);
     const Tiling tiling = detail::material_tiling(m, opt);
     const auto first = detail::first_coefficients(m);
     for (uint32_t t = 0; t < tiling.count(); ++t)
@@ -302,33 +314,31 @@ std::vector<RawChunk> ensemble_chunks(const EnsembleSet& e) {
     if (first.shape.size() == 0 || first.shape.size() >= kMaxShapeSize) bad("m1*m2*nL*nV must be 1..2^24-1");
     bytes::Out o;
     o.u32(first.shape.m1); o.u32(first.shape.m2); o.u32(first.shape.nL); o.u32(first.shape.nV);
-    o.u32(first.K); o.u32(uint32_t(e.channels.size())); o.u32(first.joint_rank); o.u32(0);
+    o.u32(first.K); o.u32(uint32_t(e.channels.size())); o.u32(0); o.u32(0);
     for (size_t c = 0; c < e.channels.size(); ++c) {
         const auto& ch = e.channels[c];
         if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
         for (size_t d = 0; d < c; ++d)
             if (e.channels[d].name == ch.name) bad("channel names must be distinct");
         check_ensemble(ch.ensemble, first.shape, first.K, ch.name);
-        if (ch.ensemble.joint_rank != first.joint_rank)
-            bad(std::string("channel ") + ch.name + ": joint rank differs from channel " + e.channels[0].name + "'s (EMET has one)");
         // The reader checks EMET's tau as META's (spec 7.1, 6.1): <= 65535 and <= the core size.
         if (ch.tau > kMaxTau || ch.tau > ch.ensemble.core_size())
             bad(std::string("channel ") + ch.name + ": tau must be <= 65535 and <= " +
                 (ch.ensemble.joint() ? "m1*m2*r (joint dictionaries)" : "m1*m2*nL*nV"));
         o.u8(uint8_t(ch.name)); o.u8(0); o.u8(0); o.u8(0);
-        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(0);
+        o.u32(ch.tau); o.f32(ch.epsilon); o.u32(ch.ensemble.joint_rank);  // spec 6.9: the channel's kind
     }
     std::vector<RawChunk> out;
     out.push_back({kEMET, kNoChannel, kNoTile, std::move(o.b), true});
     for (size_t c = 0; c < e.channels.size(); ++c)
-        out.push_back({dict_type(first.joint_rank), uint8_t(c), kNoTile, dict_payload(e.channels[c].ensemble), true});
+        out.push_back({dict_type(e.channels[c].ensemble.joint_rank), uint8_t(c), kNoTile, dict_payload(e.channels[c].ensemble), true});
     if (!e.training_json.empty())
         out.push_back({ktrai, kNoChannel, kNoTile, std::vector<uint8_t>(e.training_json.begin(), e.training_json.end()), true});
     return out;
 }
 
 std::vector<uint8_t> write_ensemble_memory(const EnsembleSet& e, const WriteOptions& opt) {
-    const bool joint = !e.channels.empty() && e.channels[0].ensemble.joint();
+    const bool joint = std::any_of(e.channels.begin(), e.channels.end(), [](const EnsembleChannel& c) { return c.ensemble.joint(); });
     return assemble(ensemble_chunks(e), AssembleOptions{kKindEnsemble, joint ? kVersionMinorJoint : kVersionMinor, opt.compress, opt.zstd_level});
 }
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt) {

@@ -57,7 +57,7 @@ struct SpecDecoder {
     std::vector<const uint8_t*> memb, first, loc, val;
     std::vector<const uint16_t*> dict;
     std::vector<char> names;
-    uint32_t rank = 0;  // joint rank (spec 6.9): 0 separable
+    std::vector<uint32_t> ranks;  // per channel joint rank (spec 6.9): 0 separable
     const float *mean = nullptr, *stddev = nullptr;
     std::vector<double> dirs[2][3];  // unit vectors of the light (0) and view (1) tables
 
@@ -80,9 +80,11 @@ struct SpecDecoder {
             btfz_channel_info ci;
             check_rc(btfz_get_channel(f, c, &ci), "channel");
             names.push_back(ci.name);
+            uint32_t r;
+            check_rc(btfz_get_joint_rank(f, c, &r), "joint rank");
+            ranks.push_back(r);
         }
         uint64_t n;
-        check_rc(btfz_get_joint_rank(f, &rank), "joint rank");
         check_rc(btfz_get_normalization(f, &mean, &stddev, &n), "normalisation");
         for (int t = 0; t < 2; ++t)
             for (uint32_t i = 0; i < (t ? in.view_count : in.light_count); ++i) {
@@ -110,6 +112,7 @@ struct SpecDecoder {
                        o3 = uint64_t(K) * (m1 * m1 + m2 * m2) + uint64_t(k) * nL * nL,
                        o4 = uint64_t(K) * (m1 * m1 + m2 * m2 + uint64_t(nL) * nL) + uint64_t(k) * nV * nV;
         double sum = 0;
+        const uint32_t rank = ranks[c];
         if (rank) {
             // Spec 6.9 (DICJ): modes 1 and 2 as above, then K matrices J of A x r, A = nL nV,
             // J[j, a] = M[a A + j]; location l1 + m1 (l2 + m2 l3), term s U1[i1, l1] U2[i2, l2] J[l + nL v, l3].

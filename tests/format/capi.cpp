@@ -140,14 +140,21 @@ TEST_CASE("C API joint rank of separable files is 0") {
     for (const char* name : {"valid_tiny", "valid_layered", "valid_external"}) {
         btfz_file* f = nullptr;
         REQUIRE(btfz_open_file(conformance(name).c_str(), nullptr, &f) == BTFZ_OK);
+        btfz_info in;
+        REQUIRE(btfz_get_info(f, &in) == BTFZ_OK);
+        for (uint32_t c = 0; c < in.channel_count; ++c) {
+            uint32_t r = 99;
+            CHECK(btfz_get_joint_rank(f, c, &r) == BTFZ_OK);
+            CHECK(r == 0);
+        }
         uint32_t r = 99;
-        CHECK(btfz_get_joint_rank(f, &r) == BTFZ_OK);
-        CHECK(r == 0);
-        CHECK(btfz_get_joint_rank(f, nullptr) == BTFZ_ERROR_ARGUMENT);
+        CHECK(btfz_get_joint_rank(f, in.channel_count, &r) == BTFZ_ERROR_ARGUMENT);  // channel out of range
+        CHECK(r == 99);
+        CHECK(btfz_get_joint_rank(f, 0, nullptr) == BTFZ_ERROR_ARGUMENT);
         btfz_close(f);
     }
     uint32_t r;
-    CHECK(btfz_get_joint_rank(nullptr, &r) == BTFZ_ERROR_ARGUMENT);
+    CHECK(btfz_get_joint_rank(nullptr, 0, &r) == BTFZ_ERROR_ARGUMENT);
 }
 
 TEST_CASE("GPU words of a joint material: joint rank word, DICJ dictionary block") {
@@ -194,8 +201,10 @@ TEST_CASE("C API on joint files: rank, dictionary, single and batch evaluation b
         btfz_file* f = nullptr;
         REQUIRE(btfz_open_memory(bytes.data(), bytes.size(), nullptr, &f) == BTFZ_OK);
         uint32_t rank = 0;
-        REQUIRE(btfz_get_joint_rank(f, &rank) == BTFZ_OK);
-        CHECK(rank == r);
+        for (uint32_t c = 0; c < 3; ++c) {
+            REQUIRE(btfz_get_joint_rank(f, c, &rank) == BTFZ_OK);
+            CHECK(rank == r);
+        }
         const uint16_t* d;
         uint64_t n;
         REQUIRE(btfz_get_dictionary(f, 0, &d, &n) == BTFZ_OK);
@@ -245,7 +254,7 @@ TEST_CASE("C API on joint files: rank, dictionary, single and batch evaluation b
         // Streaming handle: every tile loaded, the same values.
         btfz_file* s = nullptr;
         REQUIRE(btfz_open_memory_streaming(bytes.data(), bytes.size(), nullptr, &s) == BTFZ_OK);
-        REQUIRE(btfz_get_joint_rank(s, &rank) == BTFZ_OK);
+        REQUIRE(btfz_get_joint_rank(s, 2, &rank) == BTFZ_OK);
         CHECK(rank == r);
         uint32_t tiles = 0;
         REQUIRE(btfz_tile_count(s, &tiles) == BTFZ_OK);

@@ -170,7 +170,9 @@ TEST_CASE("joint: META joint_rank, DICJ layout and size, info's kind and formula
     const std::vector<uint8_t> f = write_material_memory(m, small_options(StreamEncoding::Plain, false));
     auto r = Reader::open_memory(f.data(), f.size());
     const ChunkInfo& meta = chunk_named(*r, "META");
-    REQUIRE(u32_at(f, meta.offset + lay::meta::joint_rank) == 4);
+    // Spec 6.9: each channel record's u32 at offset 12; META offsets 56 and 60 stay reserved.
+    for (uint32_t c = 0; c < 3; ++c) REQUIRE(u32_at(f, meta.offset + 64 + 16 * c + lay::channel::joint_rank) == 4);
+    REQUIRE(u32_at(f, meta.offset + lay::meta::reserved0) == 0);
     REQUIRE(u32_at(f, meta.offset + lay::meta::reserved) == 0);
     size_t dicts = 0;
     for (const auto& c : r->chunks()) {
@@ -268,10 +270,7 @@ TEST_CASE("joint: the writer refuses what the spec forbids") {
     const WriteOptions o = small_options(StreamEncoding::Layered, false);
     std::mt19937 rng(1);
     Material bad = m;
-    bad.channels[1].ensemble = test::random_joint_ensemble(m.shape(), m.K, 3, rng);
-    REQUIRE_THROWS_WITH(write_material_memory(bad, o), Catch::Contains("one kind per file"));
-    bad = m;
-    for (auto& ch : bad.channels) ch.ensemble.joint_rank = 7;  // > nL nV = 6
+    bad.channels[1].ensemble.joint_rank = 7;  // > nL nV = 6, one channel only
     REQUIRE_THROWS_WITH(write_material_memory(bad, o), Catch::Contains("exceeds nL*nV"));
     bad = m;
     bad.channels[0].ensemble.mode[3].push_back(1.f);
@@ -295,11 +294,8 @@ TEST_CASE("joint: the writer refuses what the spec forbids") {
         d.values = {float_to_half(1.f)};
     }
     REQUIRE_THROWS_WITH(w.add_tile(0, tile), Catch::Contains("not < m1*m2*r = 36"));
-    // Ensembles: one joint_rank in EMET.
+    // Ensembles (channels of different kinds are fine: joint_mixed.cpp).
     EnsembleSet e = test::ensemble_of(m);
-    e.channels[2].ensemble = test::random_material(small_params(), 9).channels[2].ensemble;  // separable
-    REQUIRE_THROWS_WITH(write_ensemble_memory(e), Catch::Contains("EMET has one"));
-    e = test::ensemble_of(m);
     e.channels[1].tau = 37;  // > m1 m2 r = 36: the reader would refuse EMET (5005)
     REQUIRE_THROWS_WITH(write_ensemble_memory(e), Catch::Contains("m1*m2*r"));
 }
@@ -326,20 +322,20 @@ TEST_CASE("joint: each new check is found with its id and position") {
     };
     const size_t meta = index_of(chunks, lay::kMETA);
 
-    SECTION("5012: joint_rank > nL nV, fatal, at META offset 56") {
+    SECTION("5012: joint_rank > nL nV, fatal, at offset 12 of META's channel record") {
         std::vector<RawChunk> c = chunks;
-        c[meta].payload[56] = 7;
+        c[meta].payload[64 + 16 + 12] = 7;  // channel 1
         const std::vector<uint8_t> f = file(c);
         int64_t off = 0;
         REQUIRE(first_error(f, &off) == issue::kJointRank);
-        REQUIRE(off == int64_t(payload_offset(f, meta) + 56));
+        REQUIRE(off == int64_t(payload_offset(f, meta) + 64 + 16 + 12));
         REQUIRE(validate_memory(f.data(), f.size()).messages.back().severity == Severity::Fatal);
         try {
             read_material_memory(f.data(), f.size());
             FAIL();
         } catch (const FormatError& e) {
             REQUIRE(e.issue_id == issue::kJointRank);
-            REQUIRE(e.offset == payload_offset(f, meta) + 56);
+            REQUIRE(e.offset == payload_offset(f, meta) + 64 + 16 + 12);
         }
     }
     SECTION("5005: tau > m1 m2 r though <= m1 m2 nL nV") {
@@ -355,11 +351,12 @@ TEST_CASE("joint: each new check is found with its id and position") {
         const ValidationResult v = validate_memory(f.data(), f.size());
         REQUIRE(reports(v, issue::kMinorTooOld));
         REQUIRE(reports(v, issue::kMetaReserved));
-        // 2010 first, from the index (a stopping reader reports it), at the DICJ entry; then META's 56.
+        // 2010 first, from the index (a stopping reader reports it), at the DICJ entry; then channel
+        // 0's record offset 12 (reserved below 1.2).
         REQUIRE(v.messages[0].id == issue::kMinorTooOld);
         REQUIRE(v.messages[0].offset == int64_t(64 + 40 * index_of(chunks, lay::kDICJ)));
         REQUIRE(v.messages[1].id == issue::kMetaReserved);
-        REQUIRE(v.messages[1].offset == int64_t(payload_offset(f, meta) + 56));
+        REQUIRE(v.messages[1].offset == int64_t(payload_offset(f, meta) + 64 + 12));
         try {
             read_material_memory(f.data(), f.size());
             FAIL();
@@ -375,7 +372,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
         REQUIRE(first_error(f, &off) == issue::kDictPresence);
         REQUIRE(off == int64_t(64 + 40 * index_of(c, lay::kDICT)));
         std::vector<RawChunk> s = chunks;
-        s[meta].payload[56] = 0;
+        for (int ch = 0; ch < 3; ++ch) s[meta].payload[64 + 16 * ch + 12] = 0;  // every channel separable
         REQUIRE(first_error(file(s)) == issue::kDictPresence);
     }
     SECTION("7002: DICJ of the separable size") {
@@ -433,7 +430,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
         o.external_ensemble = dir + "/ens.btfz";
         std::vector<RawChunk> c = material_chunks(m, o);
         REQUIRE(first_error(file(c), nullptr, dir) == 0);
-        c[index_of(c, lay::kMETA)].payload[56] = 5;
+        c[index_of(c, lay::kMETA)].payload[64 + 12] = 5;  // channel 0's record
         const std::vector<uint8_t> f = file(c);
         const ValidationResult v = validate_memory(f.data(), f.size(), {}, dir);
         REQUIRE(reports(v, issue::kEnsembleMismatch));
@@ -443,17 +440,17 @@ TEST_CASE("joint: each new check is found with its id and position") {
         Material bare = m;
         for (auto& ch : bare.channels) ch.ensemble = Ensemble{};
         std::vector<RawChunk> s = material_chunks(bare, o);  // separable (from the file): locations < 54 are fine
-        s[index_of(s, lay::kMETA)].payload[56] = 4;
+        s[index_of(s, lay::kMETA)].payload[64 + 12] = 4;
         const std::vector<uint8_t> g = file(s);
         REQUIRE(reports(validate_memory(g.data(), g.size(), {}, dir), issue::kEnsembleMismatch));
     }
-    SECTION("5012 in EMET, at offset 24") {
+    SECTION("5012 in EMET, at offset 12 of channel 0's record") {
         std::vector<RawChunk> e = ensemble_chunks(test::ensemble_of(m));
-        e[0].payload[24] = 9;
+        e[0].payload[32 + 12] = 9;
         const std::vector<uint8_t> f = assemble(e, AssembleOptions{lay::kKindEnsemble, lay::kVersionMinorJoint, false, 0});
         int64_t off = 0;
         REQUIRE(first_error(f, &off) == issue::kJointRank);
-        REQUIRE(off == int64_t(payload_offset(f, 0) + 24));
+        REQUIRE(off == int64_t(payload_offset(f, 0) + 32 + 12));
     }
 }
 
@@ -467,5 +464,5 @@ TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004; mi
     REQUIRE(v.valid());
     REQUIRE(v.messages.size() == 1);
     REQUIRE(v.messages[0].id == issue::kNewerMinor);
-    require_same(m, read_material_memory(g.data(), g.size()));  // joint_rank still read at 56
+    require_same(m, read_material_memory(g.data(), g.size()));  // the channel joint_rank still read
 }

@@ -285,9 +285,14 @@ def test_streaming_tile_defects_raise_with_issue_id(name):
 def test_dictionary_kind(name):
     """joint_rank / dictionary_kind: the C API's btfz_get_joint_rank (spec 6.9)."""
     m = btfz.open(conformance_file(name))
-    if name.startswith("valid_joint"):
+    ranks = m.joint_rank  # one per channel
+    assert len(ranks) == len(m.channels)
+    if name == "valid_joint_mixed":  # Y joint, U and V separable
+        assert m.dictionary_kind == "mixed"
+        assert 1 <= ranks[0] <= m.light_count * m.view_count and ranks[1:] == [0, 0]
+    elif name.startswith("valid_joint"):
         assert m.dictionary_kind == "joint"
-        assert 1 <= m.joint_rank <= m.light_count * m.view_count
+        assert all(1 <= r <= m.light_count * m.view_count for r in ranks)
     else:
         assert m.dictionary_kind == "separable"
-        assert m.joint_rank == 0
+        assert ranks == [0] * len(ranks)

@@ -115,10 +115,13 @@ typedef struct btfz_info {
 } btfz_info;
 /* Fills *info. Preconditions: file and info not NULL. */
 BTFZ_API int btfz_get_info(const btfz_file* file, btfz_info* info);
-/* The dictionary kind (spec 6.9; C API version 3): *joint_rank receives 0 for separable 4D
- * dictionaries (U1, U2, U3, U4 per dictionary), r > 0 for the joint angular kind (U1, U2 and one
- * (nL nV) x r basis J over the light-view pairs). The same for every channel of a file. */
-BTFZ_API int btfz_get_joint_rank(const btfz_file* file, uint32_t* joint_rank);
+/* The dictionary kind of channel `channel` (< channel_count; spec 6.9, its META channel record;
+ * C API version 3): *joint_rank receives 0 for separable 4D dictionaries (U1, U2, U3, U4 per
+ * dictionary), r > 0 for the joint angular kind (U1, U2 and one (nL nV) x r basis J over the
+ * light-view pairs). Channels of one file may differ (e.g. Y joint, U and V separable). The channel
+ * argument came while version 3 was unreleased (it was introduced and changed the same day), so
+ * the C API version stays 3. */
+BTFZ_API int btfz_get_joint_rank(const btfz_file* file, uint32_t channel, uint32_t* joint_rank);
 
 /* Direction `index` of the light table (`table` = 0, index < light_count) or the view table
  * (`table` = 1, index < view_count), in radians: theta from +z, phi = atan2(y, x). */

@@ -72,14 +72,15 @@ constexpr uint64_t kMetaMaxBytes = 16u << 20;  // readers may refuse larger META
 namespace meta {
 constexpr uint32_t width = 0, height = 4, m1 = 8, m2 = 12, nL = 16, nV = 20, K = 24, channel_count = 28,
                    tile_patches_x = 32, tile_patches_y = 36, preprocess = 40, log_epsilon = 44,
-                   interpolation = 48, ensemble_source = 52, joint_rank = 56, reserved = 60;
+                   interpolation = 48, ensemble_source = 52, reserved0 = 56, reserved = 60;
 }
-// joint_rank (v1.2, META and EMET): 0 separable, 1..nL*nV joint (section 6.9); reserved below 1.2.
 // Channel record (16 bytes), the same layout in META (section 6.1) and EMET (section 7.1); EMET
 // keeps error_model and flags reserved (0).
 namespace channel {
-constexpr uint32_t name = 0, error_model = 1, flags = 2, reserved_byte = 3, tau = 4, epsilon = 8, reserved = 12;
+constexpr uint32_t name = 0, error_model = 1, flags = 2, reserved_byte = 3, tau = 4, epsilon = 8, joint_rank = 12;
 }
+// joint_rank (v1.2, section 6.9): the channel's dictionary kind, 0 separable (DICT), 1..nL*nV joint
+// (DICJ); reserved (0) below 1.2.
 constexpr uint8_t kChannelFp16 = 1;  // flags bit 0: the encoder used fp16 dictionaries
 enum PreprocessBits : uint32_t { kPreLog = 1, kPreYuv = 2, kPreNormalize = 4, kPreKnown = 7 };
 enum Interpolation : uint32_t { kInterpNearestTwo = 0 };
@@ -92,7 +93,7 @@ constexpr uint32_t kMaxTau = 65535;              // counts are two bytes
 // Section "EMET".
 constexpr uint32_t kEmetFixedBytes = 32;
 namespace emet {
-constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, joint_rank = 24, reserved = 28;
+constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, reserved0 = 24, reserved = 28;
 }
 constexpr uint32_t kEmetChannelBytes = 16;
 
