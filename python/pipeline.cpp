@@ -346,7 +346,12 @@ py::object train(py::handle inputs_h, py::handle out_h, py::handle lights, py::h
         {"beta_start", [&](py::handle v) { p.beta_start = as_number(v, "beta_start"); }},
         {"beta_scale", [&](py::handle v) { p.beta_scale = as_number(v, "beta_scale"); }},
         {"perturb", [&](py::handle v) { p.perturb = as_number(v, "perturb"); }},
-        {"joint_rank", [&](py::handle v) { p.joint_rank = uint32_t(as_count(v, "joint_rank", 0, 0xFFFFFFFFu)); }},
+        {"joint_rank", [&](py::handle v) {
+             // An int for every channel or a list, one per channel (0: that channel separable).
+             p.joint_rank.clear();
+             for (auto& x : is_seq(v) ? as_seq(v) : std::vector<py::object>{py::reinterpret_borrow<py::object>(v)})
+                 p.joint_rank.push_back(uint32_t(as_count(x, "joint_rank", 0, 1u << 24)));
+         }},
         {"log", [&](py::handle v) { p.log = as_bool(v, "log"); }},
         {"yuv", [&](py::handle v) { p.yuv = as_bool(v, "yuv"); }},
         {"normalize", [&](py::handle v) { p.normalize = as_bool(v, "normalize"); }},
@@ -590,7 +595,7 @@ void register_pipeline(py::module_& m) {
           "one per channel). Keywords are TrainParams' fields: dicts, tau, epsilon, channels, seed, max_points, "
           "patch, batch, max_iterations, max_rounds, dict_tol, binary_tol, error_scale ('per_element' or "
           "'total'), beta_start, beta_scale, perturb, joint_rank (0: separable; R: joint angular dictionaries "
-          "of rank R, spec 6.9), log, yuv, normalize, cache_mb, checkpoint, resume, device. "
+          "of rank R, spec 6.9; an int for every channel or a list, one per channel, e.g. [128, 0, 0]), log, yuv, normalize, cache_mb, checkpoint, resume, device. "
           "progress(dict) is called after every batch (its 'channel' names the channel). Ctrl-C stops after the "
           "current iteration and raises KeyboardInterrupt naming the checkpoint that resumes it. Returns "
           "{file, finished, points, device, channels: [{name, rounds, beta, seconds}]}.");

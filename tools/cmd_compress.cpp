@@ -29,10 +29,12 @@ const char* kHelp =
     "                       random orthonormal dictionaries (an untrained baseline)\n"
     "  --dicts K            dictionaries per channel without --ensemble (default 8)\n"
     "  --seed S             seed of the random dictionaries (default 1)\n"
-    "  --joint-rank R       without --ensemble: fit one joint angular dictionary per channel (K = 1,\n"
-    "                       spec 6.9) to this material by a truncated HOSVD: U1, U2 from the patch-mode\n"
-    "                       Grams and an (nL nV) x R basis over the light-view pairs (1..nL*nV), embedded\n"
-    "                       in the file (a v1.2 file). With --ensemble the ensemble's own kind is used;\n"
+    "  --joint-rank R[,R,R] without --ensemble: fit one dictionary per channel (K = 1) to this material\n"
+    "                       by a truncated HOSVD, one value for all channels or one per channel Y,U,V:\n"
+    "                       R > 0 joint angular (spec 6.9: U1, U2 from the patch-mode Grams and an\n"
+    "                       (nL nV) x R basis over the light-view pairs, R <= nL*nV), 0 separable (U1..U4\n"
+    "                       from the four mode Grams); e.g. 128,0,0. Embedded in the file (a v1.2 file\n"
+    "                       when a channel is joint). With --ensemble the ensemble's own kinds are used;\n"
     "                       joint dictionaries run on the native CPU backend (the automatic choice)\n"
     "  --tau Y,U,V          coefficients per patch and channel, one value for all (default 885,64,64,\n"
     "                       capped at the core size: the data-point size, m1*m2*R for joint dictionaries)\n"
@@ -95,8 +97,10 @@ int compress(const Argv& argv) {
     p.link_ensemble = a.has("link-ensemble");
     if (a.has("dicts")) p.dicts = uint32_t(std::clamp<long long>(pipeline::parse_int("dicts", a.get("dicts")), 0, 1 << 30));
     if (a.has("seed")) p.seed = uint64_t(pipeline::parse_int("seed", a.get("seed")));
-    if (a.has("joint-rank"))
-        p.joint_rank = uint32_t(std::clamp<long long>(pipeline::parse_int("joint_rank", a.get("joint-rank")), 0, 1 << 30));
+    if (a.has("joint-rank")) {
+        const auto r = pipeline::parse_joint_ranks("joint_rank", a.get("joint-rank"), 3);
+        p.joint_rank = std::array<uint32_t, 3>{r[0], r[1], r[2]};
+    }
     if (a.has("tau")) {
         const auto t = pipeline::parse_taus("tau", a.get("tau"), 3);
         p.tau = std::array<uint32_t, 3>{t[0], t[1], t[2]};

@@ -60,7 +60,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
-    "           [--joint-rank R] [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
+    "           [--joint-rank R[,R,R]] [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -72,9 +72,10 @@ const char* kTrainHelp =
     "The training JSON (btfz info) records the beta of each split and the membership histogram.\n"
     "--joint-rank R (1..nL*nV): joint angular dictionaries (spec 6.9): U1, U2 and one (nL nV) x R\n"
     "basis over the light-view pairs instead of separate light and view matrices; it starts from the\n"
-    "top R eigenvectors of the pair-mode Gram of the training patches. Runs on the native CPU\n"
-    "backend (the Vulkan kernels are separable only; the automatic device choice is native); --tau\n"
-    "is at most m1*m2*R.\n"
+    "top R eigenvectors of the pair-mode Gram of the training patches. One value for every channel or\n"
+    "one per channel like --tau, 0 keeping that channel separable (e.g. 128,0,0: Y joint, U and V\n"
+    "separable). Runs on the native CPU backend when any channel is joint (the Vulkan kernels are\n"
+    "separable only; the automatic device choice is native); --tau is at most m1*m2*R there.\n"
     "--tau takes one value or one per channel (e.g. 885,64,64). --max-points takes an evenly spaced\n"
     "subset of all patches. A checkpoint (default OUT.ckpt) is written after every iteration; Ctrl-C\n"
     "stops at the last completed iteration, and --resume FILE continues to the same result.\n"
@@ -134,13 +135,8 @@ int train_rank(const Argv& argv) {
     if (bs != "auto" && !(p.beta_start > 0)) throw cli::UsageError("--beta-start must be 'auto' or a number > 0");
     p.beta_scale = num_flag("beta-scale", "beta_scale", p.beta_scale);
     p.perturb = num_flag("perturb", "perturb", p.perturb);
-    if (a.has("joint-rank")) {
-        const long long r = pipeline::parse_int("joint_rank", a.get("joint-rank"));
-        if (r < 1 || r > (1ll << 24))
-            throw pipeline::ParamError("joint_rank", "{joint_rank} " + a.get("joint-rank") +
-                                                         " must be in 1..nL*nV (the light-view pairs of the inputs)");
-        p.joint_rank = uint32_t(r);
-    }
+    // One value for every channel or one per channel, like --tau (0: that channel separable).
+    if (a.has("joint-rank")) p.joint_rank = pipeline::parse_joint_ranks("joint_rank", a.get("joint-rank"), 0);
     p.log = !a.has("no-log");
     p.yuv = !a.has("no-yuv");
     p.normalize = !a.has("no-normalize");

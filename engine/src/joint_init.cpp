@@ -167,4 +167,41 @@ Ensemble hosvd_joint_ensemble(TrainingSet& data, uint32_t r, uint64_t seed) {
     return e;
 }
 
+// The separable counterpart (spec 6.3): U1..U4 the eigenvectors of the four mode Grams, all kept.
+// For a channel that `btfz compress --joint-rank R,0,0` leaves separable.
+Ensemble hosvd_separable_ensemble(TrainingSet& data) {
+    const Shape s = data.shape();
+    const uint32_t m1 = s.m1, m2 = s.m2, nL = s.nL, nV = s.nV, A = nL * nV;
+    if (data.count() == 0) throw std::invalid_argument("separable HOSVD: no data points");
+    Ensemble e;
+    e.K = 1;
+    e.shape = s;
+    e.joint_rank = 0;
+    // x[i1 + m1 (i2 + m2 (l + nL v))]: G1 and G2 as for the joint fit; G3 = sum_v S_v^T S_v over the
+    // (m1 m2) x nL slabs of each view; G4 = X^T X of the (m1 m2 nL) x nV unfolding.
+    Mat G1 = Mat::Zero(m1, m1), G2 = Mat::Zero(m2, m2), G3 = Mat::Zero(nL, nL), G4 = Mat::Zero(nV, nV);
+    const uint64_t slab = uint64_t(m1) * m2;
+    for_each_point(data, [&](const double* x) {
+        cblas_dsyrk(CblasColMajor, CblasUpper, CblasNoTrans, int(m1), int(uint64_t(m2) * A), 1.0, x, int(m1), 1.0,
+                    G1.data(), int(m1));
+        for (uint32_t j = 0; j < A; ++j)
+            cblas_dsyrk(CblasColMajor, CblasUpper, CblasTrans, int(m2), int(m1), 1.0, x + slab * j, int(m1), 1.0, G2.data(),
+                        int(m2));
+        for (uint32_t v = 0; v < nV; ++v)
+            cblas_dsyrk(CblasColMajor, CblasUpper, CblasTrans, int(nL), int(slab), 1.0, x + slab * nL * v, int(slab), 1.0,
+                        G3.data(), int(nL));
+        cblas_dsyrk(CblasColMajor, CblasUpper, CblasTrans, int(nV), int(slab * nL), 1.0, x, int(slab * nL), 1.0, G4.data(),
+                    int(nV));
+    });
+    const Mat* G[4] = {&G1, &G2, &G3, &G4};
+    for (int j = 0; j < 4; ++j) {
+        e.mode[j] = to_float(top_eigenvectors(*G[j], uint32_t(G[j]->rows())));
+        const uint32_t n = e.rows(j);
+        std::vector<double> U(e.mode[j].begin(), e.mode[j].end());
+        orthonormalize(U.data(), n, n);
+        for (uint64_t i = 0; i < U.size(); ++i) e.mode[j][i] = float(U[i]);
+    }
+    return e;
+}
+
 }  // namespace btfz::engine

@@ -83,7 +83,6 @@ void CompressParams::validate() const {
     }
     if (budget_bytes && *budget_bytes == 0) throw ParamError("budget_bytes", "{budget_bytes} 0 must be > 0");
     if (joint_rank) {
-        if (*joint_rank == 0) throw ParamError("joint_rank", "{joint_rank} 0 must be in 1..nL*nV");
         if (!ensemble.empty())
             throw ParamError("joint_rank", "{joint_rank} fits the material's own dictionaries; with {ensemble} the "
                                            "ensemble's kind is used (leave {joint_rank} out)");
@@ -253,10 +252,23 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (N >= kMaxShapeSize)
         throw ParamError("patch", "data point size m1*m2*nL*nV = " + std::to_string(N) +
                                       " must be < 2^24 (3-byte locations); use a smaller {patch}");
-    if (prm.joint_rank && *prm.joint_rank > uint64_t(shape.nL) * shape.nV)
-        throw ParamError("joint_rank", "{joint_rank} " + std::to_string(*prm.joint_rank) + " must be in 1.." +
-                                           std::to_string(uint64_t(shape.nL) * shape.nV) + " (nL*nV light-view pairs of " +
-                                           src.describe() + ")");
+    if (prm.joint_rank)
+        for (char nm : names) {
+            const uint32_t r = (*prm.joint_rank)[kSlots.find(nm)];
+            if (r > uint64_t(shape.nL) * shape.nV)
+                throw ParamError("joint_rank", "{joint_rank} " + std::to_string(r) + " for channel " + std::string(1, nm) +
+                                                   " must be in 0.." + std::to_string(uint64_t(shape.nL) * shape.nV) +
+                                                   " (0 separable; nL*nV light-view pairs of " + src.describe() + ")");
+        }
+    // The HOSVD fit's kinds, for messages and the settings: "Y joint rank 128, U separable, V separable".
+    const auto hosvd_text = [&] {
+        std::string o = "HOSVD of the material (";
+        for (size_t i = 0; i < names.size(); ++i) {
+            const uint32_t r = (*prm.joint_rank)[kSlots.find(names[i])];
+            o += std::string(i ? ", " : "") + names[i] + (r ? " joint rank " + std::to_string(r) : std::string(" separable"));
+        }
+        return o + ")";
+    };
 
     std::array<double, 3> weights{};
     std::vector<std::array<double, 3>> patch_weights;
@@ -298,12 +310,14 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             cp.ensemble_is_fp16 = true;
             cp.params.error_model = ErrorModel::Gram;
         } else if (prm.joint_rank) {
-            // The material's own K = 1 joint HOSVD, in fp16 as the file stores it (errors by the Gram
-            // model, as for an ensemble read from a file).
-            note("channel " + std::string(1, nm) + ": fitting a joint basis of rank " + std::to_string(*prm.joint_rank) +
+            // The material's own K = 1 HOSVD of the channel's kind, in fp16 as the file stores it
+            // (errors by the Gram model, as for an ensemble read from a file).
+            const uint32_t rank = (*prm.joint_rank)[cp.slot];
+            note("channel " + std::string(1, nm) + ": fitting " +
+                 (rank ? "a joint basis of rank " + std::to_string(rank) : std::string("separable dictionaries")) +
                  " (HOSVD of the material's patches)...");
             ChannelPatches data(stream, cp.slot);
-            cp.ensemble = engine::hosvd_joint_ensemble(data, *prm.joint_rank, seed);
+            cp.ensemble = rank ? engine::hosvd_joint_ensemble(data, rank, seed) : engine::hosvd_separable_ensemble(data);
             for (auto& mode : cp.ensemble.mode)
                 for (auto& v : mode) v = half_to_float(float_to_half(v));
             cp.ensemble_is_fp16 = true;
@@ -314,10 +328,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         }
         if (ensemble_K && cp.ensemble.K != ensemble_K)
             throw std::invalid_argument(ens_path + ": channels use different K; btfz files have one K");
-        if (!plan.empty() && cp.ensemble.joint_rank != plan[0].ensemble.joint_rank)
-            throw std::invalid_argument(ens_path + ": channels use different dictionary kinds (joint rank " +
-                                        std::to_string(plan[0].ensemble.joint_rank) + " and " +
-                                        std::to_string(cp.ensemble.joint_rank) + "); btfz files have one");
+        // Channels may differ in kind (spec 6.9: the kind is per channel record).
         ensemble_K = cp.ensemble.K;
         // Capped at the core size: the data-point size, or m1 m2 r for joint dictionaries.
         cp.params.tau = uint32_t(std::min<uint64_t>(taus[cp.slot], cp.ensemble.core_size()));
@@ -351,10 +362,15 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     batch = std::min(batch, P);
 
     std::unique_ptr<engine::Backend> dev;
-    const bool joint = plan[0].ensemble.joint();
+    bool joint = false;
+    std::string kinds;  // "Y joint rank 128, U separable, V separable"
+    for (const auto& cp : plan) {
+        joint |= cp.ensemble.joint();
+        kinds += std::string(kinds.empty() ? "" : ", ") + cp.name +
+                 (cp.ensemble.joint() ? " joint rank " + std::to_string(cp.ensemble.joint_rank) : std::string(" separable"));
+    }
     if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device, 0, joint);
-    if (joint && dev && prm.device.empty()) note("joint angular dictionaries (rank " +
-                                                 std::to_string(plan[0].ensemble.joint_rank) + "): " + dev->reason());
+    if (joint && dev && prm.device.empty()) note("joint angular dictionaries (" + kinds + "): " + dev->reason());
     const std::string device = dev ? dev->name() : std::string("cpu-reference");
     auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
     // Writer settings (META); with a budget they take part in the size, so they are known first.
@@ -363,8 +379,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         o << "{\"source\": " << json::str(src.describe()) << ", \"device\": " << json::str(device)
           << ", \"ensemble\": "
           << json::str(from_file ? ens_path
-                                 : prm.joint_rank ? "joint HOSVD of the material, rank " + std::to_string(*prm.joint_rank)
-                                                  : "random orthonormal, seed " + std::to_string(seed))
+                                 : prm.joint_rank ? hosvd_text() : "random orthonormal, seed " + std::to_string(seed))
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
         if (budgeted)
@@ -406,7 +421,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         const double mean = double(budget - empty_bytes) / (5.0 * double(P) * double(plan.size()));
         tau_max = prm.budget_tau_max ? prm.budget_tau_max
                                      : uint32_t(std::max(16.0, std::min(double(kTauMax), std::ceil(6.0 * mean))));
-        tau_max = uint32_t(std::min<uint64_t>(tau_max, plan[0].ensemble.core_size()));  // N, or m1 m2 r (joint)
+        uint64_t core = 0;  // the largest channel core: N, or m1 m2 r (joint); each channel is capped at its own
+        for (const auto& cp : plan) core = std::max(core, cp.ensemble.core_size());
+        tau_max = uint32_t(std::min<uint64_t>(tau_max, core));
         // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate.
         const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 16;
         if (pool_bytes > (uint64_t(8) << 30))
@@ -416,9 +433,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                                    std::to_string(pool_bytes >> 20) +
                                                    " MiB, beyond the 8 GiB in-memory limit; lower {budget_tau_max} "
                                                    "or the budget");
-        for (auto& cp : plan) cp.params.tau = tau_max;
+        for (auto& cp : plan) cp.params.tau = uint32_t(std::min<uint64_t>(tau_max, cp.ensemble.core_size()));
         m.settings = empty.settings = settings_json(tau_max);
-        for (auto& c : empty.channels) c.tau = tau_max;
+        for (size_t c = 0; c < empty.channels.size(); ++c) empty.channels[c].tau = plan[c].params.tau;
     }
 
     auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
@@ -498,8 +515,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     r.source = src.describe();
     r.device = device;
     r.ensemble = from_file ? ens_path
-                 : prm.joint_rank ? "joint HOSVD of the material, rank " + std::to_string(*prm.joint_rank)
-                                  : "random orthonormal, seed " + std::to_string(seed);
+                 : prm.joint_rank ? hosvd_text() : "random orthonormal, seed " + std::to_string(seed);
     r.width = m.width;
     r.height = m.height;
     r.patches = P;

@@ -167,4 +167,20 @@ std::vector<uint32_t> parse_taus(const char* name, const std::string& v, size_t 
     return out;
 }
 
+std::vector<uint32_t> parse_joint_ranks(const char* name, const std::string& v, size_t count) {
+    const auto items = split(v, ',');
+    if (count && items.size() != 1 && items.size() != count)
+        throw ParamError(name, p(name) + " '" + v + "': expected one value or one per channel (" + std::to_string(count) +
+                                   "), e.g. 128 or 128,0,0");
+    std::vector<uint32_t> out;
+    for (const auto& t : items) {
+        const long long x = parse_int(name, t);
+        if (x < 0 || x > (1ll << 24))
+            throw ParamError(name, p(name) + " " + t + " must be 0 (separable) or a joint rank 1..nL*nV");
+        out.push_back(uint32_t(x));
+    }
+    if (count && out.size() == 1) out.assign(count, out[0]);
+    return out;
+}
+
 }  // namespace btfz::pipeline

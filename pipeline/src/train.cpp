@@ -86,7 +86,16 @@ std::string TrainParams::canonical_json() const {
        << ",\"binary_tol\":" << binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(error_scale)
        << "\",\"beta_start\":" << beta_start << ",\"beta_scale\":" << beta_scale << ",\"perturb\":" << perturb
        << ",\"log\":" << log << ",\"yuv\":" << yuv << ",\"normalize\":" << normalize;
-    if (joint_rank) pj << ",\"joint_rank\":" << joint_rank;  // absent for separable: older checkpoints resume
+    // Absent when every channel is separable (older checkpoints resume), one number when all
+    // channels have the same rank (as before the per-channel kind), else one per channel.
+    bool same = true, any = false;
+    for (uint32_t r : joint_rank) same &= r == joint_rank[0], any |= r != 0;
+    if (any && same) pj << ",\"joint_rank\":" << joint_rank[0];
+    if (!same) {
+        pj << ",\"joint_rank\":[";
+        for (size_t i = 0; i < joint_rank.size(); ++i) pj << (i ? "," : "") << joint_rank[i];
+        pj << "]";
+    }
     pj << "}";
     return pj.str();
 }
@@ -161,28 +170,45 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     if (taus.size() == 1) taus.assign(names.size(), taus[0]);
     if (taus.size() != names.size())
         throw ParamError("tau", "{tau}: give one value or one per channel (" + std::to_string(names.size()) + ")");
+    // The dictionary kind per channel (spec 6.9), given like tau: one value or one per channel.
+    std::vector<uint32_t> ranks = prm.joint_rank;
+    if (ranks.empty()) ranks.assign(names.size(), 0);
+    if (ranks.size() == 1) ranks.assign(names.size(), ranks[0]);
+    if (ranks.size() != names.size())
+        throw ParamError("joint_rank", "{joint_rank}: give one value or one per channel (" + std::to_string(names.size()) +
+                                           ", channels " + names + "), " + std::to_string(prm.joint_rank.size()) + " given");
     const uint64_t pairs = uint64_t(shape.nL) * shape.nV;
-    if (prm.joint_rank > pairs)
-        throw ParamError("joint_rank", "{joint_rank} " + std::to_string(prm.joint_rank) + " must be in 1.." +
-                                           std::to_string(pairs) + " (nL*nV = " + std::to_string(shape.nL) + "*" +
-                                           std::to_string(shape.nV) + " light-view pairs of the inputs)");
-    const uint64_t core = prm.joint_rank ? uint64_t(m1) * m2 * prm.joint_rank : shape.size();
-    for (size_t k = 0; k < names.size(); ++k)
+    for (size_t k = 0; k < names.size(); ++k) {
+        if (ranks[k] > pairs)
+            throw ParamError("joint_rank", "{joint_rank} " + std::to_string(ranks[k]) + " for channel " + std::string(1, names[k]) +
+                                               " must be in 0.." + std::to_string(pairs) + " (0 separable; nL*nV = " +
+                                               std::to_string(shape.nL) + "*" + std::to_string(shape.nV) +
+                                               " light-view pairs of the inputs)");
+        const uint64_t core = ranks[k] ? uint64_t(m1) * m2 * ranks[k] : shape.size();
         if (taus[k] > core)
             throw ParamError("tau", "{tau} " + std::to_string(taus[k]) + " for channel " + std::string(1, names[k]) +
-                                        (prm.joint_rank ? " exceeds the joint core size " + std::to_string(core) + " (" +
-                                                              std::to_string(m1) + "x" + std::to_string(m2) + "x" +
-                                                              std::to_string(prm.joint_rank) + ", {joint_rank})"
-                                                        : " exceeds the data point size " + std::to_string(shape.size()) +
-                                                              " (" + std::to_string(m1) + "x" + std::to_string(m2) + "x" +
-                                                              std::to_string(shape.nL) + "x" + std::to_string(shape.nV) +
-                                                              ")"));
+                                        (ranks[k] ? " exceeds the joint core size " + std::to_string(core) + " (" +
+                                                        std::to_string(m1) + "x" + std::to_string(m2) + "x" +
+                                                        std::to_string(ranks[k]) + ", {joint_rank})"
+                                                  : " exceeds the data point size " + std::to_string(shape.size()) +
+                                                        " (" + std::to_string(m1) + "x" + std::to_string(m2) + "x" +
+                                                        std::to_string(shape.nL) + "x" + std::to_string(shape.nV) +
+                                                        ")"));
+    }
+    const bool any_joint = std::any_of(ranks.begin(), ranks.end(), [](uint32_t r) { return r != 0; });
+    auto kinds_text = [&] {
+        std::string o;
+        for (size_t k = 0; k < names.size(); ++k)
+            o += std::string(k ? ", " : "") + names[k] + (ranks[k] ? " joint rank " + std::to_string(ranks[k]) : std::string(" separable"));
+        return o;
+    };
     if (shape.size() >= kMaxShapeSize)
         throw ParamError("patch", "data point size " + std::to_string(shape.size()) + " is not below 2^24 ({patch} too large)");
 
     // Canonical parameters (with the channels resolved): a checkpoint only resumes the same run.
     TrainParams canon = prm;
     canon.channels = names;
+    canon.joint_rank = ranks;
     const std::string params_json = canon.canonical_json();
     engine::TrainCheckpoint ck;
     ck.params_json = params_json;
@@ -227,13 +253,13 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     }
 
     // "local-rank": one device per rank of a machine; joint dictionaries: the native backend by default.
-    engine::Backend dev(mpi::device_for_rank(prm.device), 0, prm.joint_rank > 0);
+    engine::Backend dev(mpi::device_for_rank(prm.device), 0, any_joint);
     auto backend = dev.make_train_backend();
     note("training on " + std::to_string(points.size()) + " patches (" + std::to_string(m1) + "x" + std::to_string(m2) +
          "x" + std::to_string(shape.nL) + "x" + std::to_string(shape.nV) + ") from " + std::to_string(in.size()) +
          " input(s), K = " + std::to_string(prm.dicts) +
-         (prm.joint_rank ? ", joint angular dictionaries of rank " + std::to_string(prm.joint_rank) : std::string()) +
-         ", device " + dev.name() + (prm.joint_rank && prm.device.empty() ? " (" + dev.reason() + ")" : std::string()));
+         (any_joint ? ", dictionaries " + kinds_text() : std::string()) + ", device " + dev.name() +
+         (any_joint && prm.device.empty() ? " (" + dev.reason() + ")" : std::string()));
 
     engine::TrainParams base;
     base.K = prm.dicts;
@@ -248,7 +274,6 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     base.beta_start = prm.beta_start;
     base.beta_scale = prm.beta_scale;
     base.perturb = prm.perturb;
-    base.joint_rank = prm.joint_rank;
 
     TrainReport report;
     report.checkpoint = ckpt_path;
@@ -257,12 +282,24 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     EnsembleSet set;
     std::ostringstream tj;
     tj << "{\"writer\":\"btfz train\",\"parameters\":" << params_json;
-    if (prm.joint_rank) tj << ",\"kind\":\"joint\",\"joint_rank\":" << prm.joint_rank;
+    {
+        // The kind of the run: "joint" with one rank when every channel has it (as before the
+        // per-channel kind), "mixed" with one rank per channel; absent when all are separable.
+        bool same = true;
+        for (uint32_t r : ranks) same &= r == ranks[0];
+        if (any_joint && same) tj << ",\"kind\":\"joint\",\"joint_rank\":" << ranks[0];
+        if (!same) {
+            tj << ",\"kind\":\"mixed\",\"joint_rank\":[";
+            for (size_t k = 0; k < ranks.size(); ++k) tj << (k ? "," : "") << ranks[k];
+            tj << "]";
+        }
+    }
     tj << ",\"points\":" << points.size()
        << ",\"device\":" << json::str(dev.name()) << ",\"channels\":[";
     for (size_t c = 0; c < names.size(); ++c) {
         engine::TrainParams p = base;
         p.tau = taus[c];
+        p.joint_rank = ranks[c];  // each channel's ensemble has its own kind (spec 6.9)
         const int channel = names[c] == 'Y' ? 0 : names[c] == 'U' ? 1 : 2;
         SourcesTrainingSet data(in, points, shape, channel, prm.cache_mb << 20, dev, own);
         engine::TrainState st;

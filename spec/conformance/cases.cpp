@@ -82,6 +82,24 @@ void pair_param(const Base& b, const std::string& key, uint32_t& x, uint32_t& y,
     y = uint32_t(std::stoul(v.substr(v.find('x') + 1)));
 }
 
+// joint=R or joint=R,R,R (spec 6.9): the joint rank of channel c, one value for every channel or one
+// per channel (0 separable).
+uint32_t joint_param(const Base& b, size_t c) {
+    const std::string v = str_param(b, "joint", "0");
+    std::vector<std::string> items;
+    for (size_t s = 0, e; s <= v.size(); s = e + 1) {
+        e = v.find(',', s);
+        if (e == std::string::npos) e = v.size();
+        items.push_back(v.substr(s, e - s));
+    }
+    return uint32_t(std::stoul(items.size() == 1 ? items[0] : items.at(c), nullptr, 0));
+}
+bool any_joint_param(const Base& b) {
+    for (size_t c = 0; c < 3; ++c)
+        if (joint_param(b, c)) return true;
+    return false;
+}
+
 Material make_material(const Base& b) {
     Rng rng{num_param(b, "seed", 1)};
     // Dictionaries from their own stream, so bases with the same seed and shape share an ensemble.
@@ -106,10 +124,11 @@ Material make_material(const Base& b) {
     const std::string channels = str_param(b, "channels", "YUV");
     const uint32_t tau = num_param(b, "tau", 3);
     const bool full = str_param(b, "full", "no") == "yes";
-    // joint=R: joint angular dictionaries of rank R (spec 6.9): modes m1, m2 and (nL nV) x R.
-    const uint32_t joint = num_param(b, "joint", 0);
+    // joint=R: joint angular dictionaries of rank R (spec 6.9): modes m1, m2 and (nL nV) x R; one
+    // value for every channel or one per channel (e.g. 4,0,0: Y joint, U and V separable).
     const Shape s = m.shape();
     for (char name : channels) {
+        const uint32_t joint = joint_param(b, m.channels.size());
         SparseChannel ch;
         ch.name = name;
         ch.tau = tau;
@@ -394,7 +413,7 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
         chunks = ensemble_chunks(make_ensemble(*base));
     }
     // joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
-    const uint16_t minor = num_param(*base, "joint", 0)          ? layout::kVersionMinorJoint
+    const uint16_t minor = any_joint_param(*base)                ? layout::kVersionMinorJoint
                            : material && encoding == "layered" ? layout::kVersionMinorLayered
                                                                : layout::kVersionMinor;
     AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, minor, compress, 19};

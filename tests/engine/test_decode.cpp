@@ -6,6 +6,7 @@
 
 #include "btfz/engine/decoder.hpp"
 #include "btfz/evaluate.hpp"
+#include "btfz/format.hpp"
 #include "engine_fixture.hpp"
 #include "material_fixture.hpp"
 
@@ -158,12 +159,16 @@ TEST_CASE("GPU decode of joint angular materials equals the CPU evaluator: sampl
 }
 
 TEST_CASE("GPU decode: a joint slot beside separable slots decodes each by its own kind") {
-    // Slots are independent: a joint Y next to separable U and V (not a file the spec allows, but the
-    // word layout carries the rank per slot) decodes each slot by its own kind.
-    Material m = test::random_material(10, 10, 5, 5, 4, 3, 2, 30, 77);
-    Material j = m;
+    // Kinds per channel (spec 6.9): a joint Y next to separable U and V, written to a 1.2 file and
+    // read back; the word layout carries the rank per slot, and each slot decodes by its own kind.
+    Material built = test::random_material(10, 10, 5, 5, 4, 3, 2, 30, 77);
+    Material j = built;
     test::make_joint(j, 5, 78);
-    m.channels[0] = j.channels[0];
+    built.channels[0] = j.channels[0];
+    const std::vector<uint8_t> bytes = write_material_memory(built);
+    const Material m = read_material_memory(bytes.data(), bytes.size());
+    REQUIRE(m.channels[0].ensemble.joint_rank == 5);
+    REQUIRE(m.channels[1].ensemble.joint_rank == 0);
     const Evaluator ev(m);
     engine::GpuDecoder dec(test::context(), m);
     std::vector<engine::TexelQuery> q;
@@ -173,10 +178,23 @@ TEST_CASE("GPU decode: a joint slot beside separable slots decodes each by its o
         t.y = (3 * n) % 10;
         t.light = n % 4;
         t.view = n % 3;
+        t.light_dir = {0.03f * float(n), 0.15f * float(n) - 3.f};
+        t.view_dir = {1.4f - 0.03f * float(n), 0.1f * float(n)};
         q.push_back(t);
     }
     const auto v = dec.values(q);
-    for (size_t n = 0; n < q.size(); ++n)
+    const auto rgbs = dec.rgb_sampled(q);
+    const auto rgbd = dec.rgb(q);
+    for (size_t n = 0; n < q.size(); ++n) {
         for (size_t c = 0; c < 3; ++c)
             CHECK(v[3 * n + c] == Approx(ev.value(c, q[n].x, q[n].y, q[n].light, q[n].view)).epsilon(1e-4).margin(1e-4));
+        float a[3], b[3];
+        ev.rgb(q[n].x, q[n].y, q[n].light, q[n].view, a);
+        ev.rgb_at(q[n].x, q[n].y, q[n].light_dir, q[n].view_dir, b);
+        for (int c = 0; c < 3; ++c) {
+            CHECK(rgbs[3 * n + c] == Approx(a[c]).epsilon(1e-4).margin(1e-6));
+            CHECK(rgbd[3 * n + c] == Approx(b[c]).epsilon(1e-3).margin(1e-6));
+        }
+    }
+    CHECK(test::context().validation_errors() == 0);
 }

@@ -290,3 +290,13 @@ TEST_CASE("mixed kinds: the evaluator equals the direct sums channel by channel;
     for (uint32_t c = 0; c < 3; ++c) REQUIRE(w[kGpuChannelBase + BTFZ_GPU_CHANNEL_STRIDE * c + kChJointRank] == want[c]);
     btfz_close(f);
 }
+
+TEST_CASE("mixed kinds: the storage formula per channel by its own kind") {
+    const Shape s{3, 3, 3, 2};
+    // Y joint r = 4: 2 * 2 (9 + 9 + 24) = 168; U, V separable: 2 * 2 (9 + 9 + 9 + 4) = 124 each; streams 8 P tau-ish.
+    const uint64_t mixed = storage_formula_bytes(9, s, 2, {6, 6, 6}, std::vector<uint32_t>{4, 0, 0});
+    const uint64_t sep = storage_formula_bytes(9, s, 2, {6, 6, 6});
+    REQUIRE(mixed == sep - 124 + 168);
+    REQUIRE(storage_formula_bytes(9, s, 2, {6, 6, 6}, std::vector<uint32_t>{4, 4, 4}) == storage_formula_bytes(9, s, 2, {6, 6, 6}, 4u));
+    REQUIRE_THROWS_AS(storage_formula_bytes(9, s, 2, {6, 6, 6}, std::vector<uint32_t>{4, 0}), std::invalid_argument);
+}

@@ -116,3 +116,23 @@ def test_train_under_mpirun_gives_the_single_process_dictionaries(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "MPI: 2 ranks" in r.stdout
     assert dict_checksums(str(two)) == dict_checksums(str(one))
+
+
+def test_joint_rank_per_channel(tmp_path):
+    """joint_rank= takes an int for every channel or a list, one per channel (0: separable; spec 6.9)."""
+    ens = tmp_path / "mixed.btfz"
+    btfz.train(INPUTS, ens, joint_rank=[4, 0, 0], **SMALL)
+    info = btfz.info(str(ens))
+    assert info["dictionary_kind"] == "mixed" and info["joint_rank"] == 4
+    assert [(c["name"], c["dictionary_kind"], c["joint_rank"]) for c in info["channels"]] == [
+        ("Y", "joint", 4), ("U", "separable", 0), ("V", "separable", 0)]
+    assert [c["type"] for c in info["chunks"] if c["type"] in ("DICT", "DICJ")] == ["DICJ", "DICT", "DICT"]
+    out = tmp_path / "m.btfz"
+    btfz.compress("synth:leather,size=16,sampling=small", out, ensemble=ens, tau=16)
+    m = btfz.open(str(out))
+    assert m.joint_rank == [4, 0, 0] and m.dictionary_kind == "mixed"
+    same = tmp_path / "same.btfz"
+    btfz.train(INPUTS, same, joint_rank=4, **SMALL)
+    assert btfz.info(str(same))["dictionary_kind"] == "joint"
+    with pytest.raises(btfz.ParamError, match="joint_rank"):
+        btfz.train(INPUTS, tmp_path / "x.btfz", joint_rank=[4, 0], **SMALL)

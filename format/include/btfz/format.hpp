@@ -35,8 +35,9 @@ struct IoError : std::runtime_error {
 
 // How LOCS and VALS are stored (spec 6.6 and 6.8). Layered (v1.1) stores the same streams in
 // magnitude layers, sorted deltas and byte planes: smaller after zstd, read by v1.1 readers only.
-// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce. A material whose ensembles
-// are joint angular (Ensemble::joint_rank > 0, spec 6.9) is written as v1.2 with either encoding.
+// Plain writes a v1.0 file, byte-identical to what 1.0 writers produce. A material with any joint
+// angular channel (Ensemble::joint_rank > 0, spec 6.9; kinds may differ per channel) is written as
+// v1.2 with either encoding.
 enum class StreamEncoding { Plain, Layered };
 
 struct WriteOptions {
@@ -46,7 +47,8 @@ struct WriteOptions {
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written
     // by write_ensemble) by content hash. The material's ensembles must equal the file's, bit for bit
-    // in fp16, channel by channel name; the file's dictionary kind (joint_rank) is the ensemble file's.
+    // in fp16, channel by channel name; each channel's dictionary kind (joint_rank) is the ensemble
+    // file's channel of that name.
     std::string external_ensemble;
 };
 
@@ -79,8 +81,9 @@ struct EnsembleSet {
     std::vector<EnsembleChannel> channels;
     std::string training_json;  // training metadata JSON text (skippable chunk "trai")
 };
-// Every channel's ensemble has the same K, shape and joint_rank (EMET holds one of each); joint
-// ensembles are written as DICJ in a v1.2 file, separable ones as DICT in a v1.0 file.
+// Every channel's ensemble has the same K and shape (EMET holds one of each); the kind is per channel
+// (the EMET channel record's joint_rank, spec 6.9): joint channels are written as DICJ, separable ones
+// as DICT, in a v1.2 file when any channel is joint, else in a v1.0 file.
 void write_ensemble(const std::string& path, const EnsembleSet& e, const WriteOptions& opt = {});  // atomic
 
 // Removes `final_path.tmp-PID-N` temporaries of writers that are gone (PID not alive, untouched for a
@@ -102,6 +105,10 @@ std::string hash_hex(const Hash256& h);
 // nL nV joint_rank) for joint angular dictionaries (section 6.9).
 uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel,
                                uint32_t joint_rank = 0);
+// The same with each channel's own kind (spec 6.9): joint_rank_per_channel[c] (0 separable), as
+// many as tau_per_channel.
+uint64_t storage_formula_bytes(uint32_t patches, const Shape& s, uint32_t K, const std::vector<uint32_t>& tau_per_channel,
+                               const std::vector<uint32_t>& joint_rank_per_channel);
 
 struct StorageTerms {
     uint64_t membership = 0, counts = 0, locations = 0, values = 0, dictionary = 0;

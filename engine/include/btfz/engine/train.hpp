@@ -272,6 +272,9 @@ std::vector<float> pair_mode_basis(TrainingSet& data, uint32_t r, uint64_t seed)
 // patch-mode Grams (m1 x m1, m2 x m2, all kept), J = pair_mode_basis(data, r). The per-material
 // representation of `btfz compress --joint-rank R` without an ensemble.
 Ensemble hosvd_joint_ensemble(TrainingSet& data, uint32_t r, uint64_t seed);
+// The separable K = 1 HOSVD (spec 6.3): U1..U4 the eigenvectors of the four mode Grams, all kept
+// (square, orthonormal). `btfz compress --joint-rank R,0,0` fits it for the channels given 0.
+Ensemble hosvd_separable_ensemble(TrainingSet& data);
 // Runs Algorithm 1 from `state` until done or hooks.stop. Returns true when finished; false when
 // stopped (state is then the last completed iteration, a valid place to resume from).
 bool train(TrainingSet& data, const TrainParams& p, TrainBackend& backend, TrainState& state,

@@ -58,6 +58,10 @@ std::vector<std::string> split(const std::string& s, char sep);
 std::string parse_channels(const char* name, const std::string& v, const std::string& allowed = "YUV");
 // One integer or one per channel: "64" or "885,64,64" -> `count` values, each checked by check_tau.
 std::vector<uint32_t> parse_taus(const char* name, const std::string& v, size_t count);
+// The dictionary kind per channel in the same grammar: "128" or "128,0,0" -> `count` values (count
+// 0: as many as given), each 0 (separable) or a joint rank 1..2^24 (the upper bound nL*nV is checked
+// where the inputs are known). ParamError(name) otherwise.
+std::vector<uint32_t> parse_joint_ranks(const char* name, const std::string& v, size_t count);
 // Integers and numbers, whole string, with the parameter named on failure.
 long long parse_int(const char* name, const std::string& v);
 double parse_number(const char* name, const std::string& v);

@@ -43,12 +43,13 @@ struct CompressParams {
     bool link_ensemble = false;           // name the ensemble file (spec 6.4) instead of embedding it
     std::optional<uint32_t> dicts;        // default 8, kKMin..kKMax
     std::optional<uint64_t> seed;         // default 1
-    // Without `ensemble`: fit one joint angular dictionary per channel (K = 1, spec 6.9) to the
-    // material itself by a truncated HOSVD (U1, U2 from the patch-mode Grams, an (nL nV) x R basis
-    // from the pair-mode Gram; engine::hosvd_joint_ensemble), embedded in the file. 1..nL nV
-    // (ParamError "joint_rank"); exclusive with ensemble, dicts and link_ensemble. With an ensemble
-    // the ensemble's own kind is used.
-    std::optional<uint32_t> joint_rank;
+    // Without `ensemble`: fit one dictionary per channel (K = 1) to the material itself by a
+    // truncated HOSVD, embedded in the file, the kind per channel Y, U, V (spec 6.9): R > 0 the joint
+    // angular kind (U1, U2 from the patch-mode Grams, an (nL nV) x R basis from the pair-mode Gram;
+    // engine::hosvd_joint_ensemble), 0 the separable kind (U1..U4 from the four mode Grams;
+    // engine::hosvd_separable_ensemble). E.g. {128, 0, 0}. Each 0..nL nV (ParamError "joint_rank");
+    // exclusive with ensemble, dicts and link_ensemble. With an ensemble its own kinds are used.
+    std::optional<std::array<uint32_t, 3>> joint_rank;
     // Coefficients per patch and channel (Y, U, V), capped at the data-point size. Default 885,64,64.
     std::optional<std::array<uint32_t, 3>> tau;
     // A global budget instead of tau (exclusive with it and with each other): the whole file in
@@ -131,10 +132,12 @@ struct TrainParams {
     // named by its describe() text in the canonical JSON. inputs and sources: at least one in all.
     std::vector<std::shared_ptr<io::Source>> sources;
     uint32_t dicts = 8;               // K, kKMin..kKMax
-    // 0: separable dictionaries; R > 0: the joint angular kind (spec 6.9) with an (nL nV) x R basis
-    // over the light-view pairs, 1 <= R <= nL nV (checked against the inputs; ParamError
-    // "joint_rank"). Joint training runs on the native backend (the automatic device choice).
-    uint32_t joint_rank = 0;
+    // The dictionary kind, one value for every channel or one per channel (like tau; empty: all
+    // separable): 0 separable dictionaries; R > 0 the joint angular kind (spec 6.9) with an
+    // (nL nV) x R basis over the light-view pairs, 1 <= R <= nL nV (checked against the inputs;
+    // ParamError "joint_rank"). E.g. {128, 0, 0}: Y joint, U and V separable. Training with any
+    // joint channel runs on the native backend (the automatic device choice).
+    std::vector<uint32_t> joint_rank;
     std::vector<uint32_t> tau;        // one value for all channels or one per channel (required)
     double epsilon = 1e-5;
     std::string channels;             // "" = Y,U,V, or those every coefficient-only input holds
