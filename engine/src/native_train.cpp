@@ -65,10 +65,10 @@ private:
         std::vector<double> err(T);
         native::parallel_for(T, threads_, [&](uint32_t t, uint32_t w) {
             const uint32_t p = t / K, k = t % K;
-            if (tmp_[w].size() < 2 * N) {
-                tmp_[w].resize(2 * N);
-                sbuf_[w].resize(C);
-            }
+            // Sized separately: the core C differs by kind (m1 m2 r joint, N separable), and one
+            // backend trains the channels of a mixed-kind ensemble one after the other (spec 6.9).
+            if (tmp_[w].size() < 2 * N) tmp_[w].resize(2 * N);
+            if (sbuf_[w].size() < C) sbuf_[w].resize(C);
             const float* x = X + uint64_t(p) * N;
             float* b34 = b34_.data() + uint64_t(t) * N;
             float* a12 = a12_.data() + uint64_t(t) * N;

@@ -9,8 +9,9 @@
 using namespace btfz;
 
 namespace {
-// joint: joint angular dictionaries of rank 4 of the 6 pairs (spec 6.9, a 1.2 file with DICJ), in
-// layered streams, so the mutations reach META's joint_rank, DICJ and the m1 m2 r location bound.
+// joint: Y with joint angular dictionaries of rank 4 of the 6 pairs (spec 6.9, a 1.2 file with DICJ),
+// U and V separable (DICT), in layered streams, so the mutations reach the channel records'
+// joint_rank, DICJ beside DICT and both location bounds (m1 m2 r and m1 m2 nL nV).
 std::vector<uint8_t> small_file(bool compress, bool joint = false) {
     test::Params p;
     p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 4;
@@ -19,7 +20,9 @@ std::vector<uint8_t> small_file(bool compress, bool joint = false) {
     o.tile_patches_y = 2;
     o.compress = compress;
     if (joint) o.streams = StreamEncoding::Layered;
-    return write_material_memory(joint ? test::random_joint_material(p, 4, 42) : test::random_material(p, 42), o);
+    Material m = test::random_material(p, 42);
+    if (joint) m.channels[0] = test::random_joint_material(p, 4, 42).channels[0];
+    return write_material_memory(m, o);
 }
 }  // namespace
 

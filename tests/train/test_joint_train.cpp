@@ -307,3 +307,28 @@ TEST_CASE("joint training: a stored joint channel rebuilds its data points (Spar
     CHECK_THROWS_WITH(engine::SparseChannelTrainingSet(bad, s, engine::make_native_kernels(1)),
                       Catch::Contains("past the core tensor"));
 }
+
+TEST_CASE("one native backend trains a joint channel then a separable one (kinds per channel)", "[train][joint]") {
+    // btfz train --joint-rank R,0,0 trains the channels one after the other on one backend: its
+    // per-thread buffers must follow the core size of each kind (m1 m2 r, then m1 m2 nL nV).
+    const Shape s{4, 4, 6, 6};
+    auto pl = planted_joint(2, s, 4, 40, 4, 0.01, 21);
+    engine::MemoryTrainingSet data(s, pl.X);
+    auto be = engine::make_native_train_backend(2);
+    engine::TrainParams p;
+    p.K = 2;
+    p.tau = 8;
+    p.seed = 3;
+    p.batch = 20;
+    p.max_rounds = 2;
+    p.max_iterations = 2;
+    for (uint32_t r : {4u, 0u, 6u, 0u}) {
+        p.joint_rank = r;
+        auto st = engine::initial_train_state(data, p);
+        REQUIRE(engine::train(data, p, *be, st));
+        CHECK(st.ensemble.joint_rank == r);
+        CHECK(st.ensemble.mode[3].empty() == (r != 0));
+        for (const auto& rr : st.rounds)
+            for (double e : rr.mean_error) CHECK(std::isfinite(e));
+    }
+}
