@@ -22,7 +22,7 @@ double channel_error(const std::string& report, char c) {
 
 }  // namespace
 
-TEST_CASE("btfz train --joint-rank, compress follows the ensemble's kind (tau and budget)", "[cli][joint]") {
+TEST_CASE("btfz train --joint-rank then compress follows the ensemble's kind (tau and budget)", "[cli][joint]") {
     const fs::path d = btfz_cli::scratch("btfz_cli_joint_", "train");
     const std::string src = "synth:leather,size=20", held = "synth:leather,size=20,seed=7";
     auto t = run_in(d, "train --input " + src + " --dicts 2 --tau 24 --max-points 12 --max-iterations 2 --max-rounds 2 "
@@ -52,7 +52,7 @@ TEST_CASE("btfz train --joint-rank, compress follows the ensemble's kind (tau an
     fs::remove_all(d);
 }
 
-TEST_CASE("btfz compress --joint-rank fits the material's own joint basis; refusals name --joint-rank", "[cli][joint]") {
+TEST_CASE("btfz compress --joint-rank fits the material's own joint basis and refusals name --joint-rank", "[cli][joint]") {
     const fs::path d = btfz_cli::scratch("btfz_cli_joint_", "compress");
     const std::string src = "synth:brushed_metal,size=20,seed=7";
     auto j = run_in(d, "compress " + src + " --joint-rank 8 --tau 100,16,16 --out j.btfz");
@@ -84,7 +84,7 @@ TEST_CASE("btfz compress --joint-rank fits the material's own joint basis; refus
     fs::remove_all(d);
 }
 
-TEST_CASE("btfz train --joint-rank 128,0,0: Y joint, U V separable; compress with it, a budget, linked", "[cli][joint]") {
+TEST_CASE("btfz train --joint-rank with Y joint of rank 128 and U V separable then compress with it (tau and budgets and linked)", "[cli][joint]") {
     const fs::path d = btfz_cli::scratch("btfz_cli_joint_", "mixed");
     const std::string src = "synth:brushed_metal,size=20", held = "synth:brushed_metal,size=20,seed=7";
     auto t = run_in(d, "train --input " + src + " --dicts 2 --tau 24 --max-points 8 --max-iterations 2 --max-rounds 2 "

@@ -78,7 +78,7 @@ std::vector<uint8_t> file_of(const std::vector<RawChunk>& c) {
 }
 }  // namespace
 
-TEST_CASE("mixed kinds: Y joint, U V separable round-trip, plain and layered; records, chunks, info") {
+TEST_CASE("mixed kinds: Y joint and U V separable round-trip plain and layered (records and chunks and info)") {
     const Material m = mixed_material(21);
     for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered})
         for (bool compress : {false, true}) {
@@ -123,7 +123,7 @@ TEST_CASE("mixed kinds: Y joint, U V separable round-trip, plain and layered; re
     REQUIRE(json.find("\"dictionary_bytes\": 416,") != std::string::npos);
 }
 
-TEST_CASE("mixed kinds: a separable location bound on U and V, the joint one on Y") {
+TEST_CASE("mixed kinds: a separable location bound on U and V and the joint one on Y") {
     Material m = mixed_material(23);
     // 40 is >= m1 m2 r = 36 (Y's joint core) but < 54 (U's separable core): fine on U.
     for (size_t q = 0; q < m.channels[1].locations.size(); ++q) {
@@ -200,7 +200,7 @@ TEST_CASE("mixed kinds: each per-channel check with its id and position") {
     }
 }
 
-TEST_CASE("mixed kinds: ensemble files, identity, external references and 7008 per channel") {
+TEST_CASE("mixed kinds: ensemble files and their identity and external references and 7008 per channel") {
     const std::string dir = test::temp_dir("joint_mixed_ext");
     const Material m = mixed_material(27);
     const EnsembleSet es = test::ensemble_of(m);
@@ -244,7 +244,7 @@ TEST_CASE("mixed kinds: ensemble files, identity, external references and 7008 p
     REQUIRE(mismatch);
 }
 
-TEST_CASE("mixed kinds: the evaluator equals the direct sums channel by channel; C API per channel") {
+TEST_CASE("mixed kinds: the evaluator equals the direct sums channel by channel and the C API reports each channel") {
     const Material sep = test::random_material(small_params(), 29);
     Material joint = sep;
     test::make_joint(joint, 5, 30);
