@@ -275,7 +275,7 @@ TEST_CASE("joint kind: check_ensemble and tau bounds refuse what does not fit", 
     CHECK_THROWS_WITH(engine::make_reference_kernels()->set_ensemble(skew), Catch::Contains("J^T J"));
 }
 
-TEST_CASE("joint kind: the Vulkan kernels and training refuse it; the automatic choice is native", "[joint]") {
+TEST_CASE("joint kind: the Vulkan kernels and training refuse it, and the automatic choice is native", "[joint]") {
     const Ensemble e = engine::random_orthonormal_ensemble(2, Shape{2, 2, 3, 3}, 1, 4);
     auto vk = engine::make_vulkan_kernels(test::context());
     CHECK_THROWS_WITH(vk->set_ensemble(e), Catch::Contains("joint") && Catch::Contains("--device native"));

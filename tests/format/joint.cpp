@@ -454,7 +454,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
     }
 }
 
-TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004; minor 3 warns") {
+TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004, and minor 3 warns") {
     const Material m = test::random_joint_material(small_params(), 2, 5);
     const std::vector<RawChunk> c = material_chunks(m, small_options(StreamEncoding::Plain, false));
     const std::vector<uint8_t> f = assemble(c, AssembleOptions{lay::kKindMaterial, 2, false, 0});

@@ -204,7 +204,7 @@ TEST_CASE("stream writer: tile by tile gives write_material's bytes, plain and l
     REQUIRE(cases == 4 * 2 * 5 * 2);
 }
 
-TEST_CASE("stream writer: a tile read back feeds add_tile; layered output ignores the order within a patch") {
+TEST_CASE("stream writer: a tile read back feeds add_tile, and layered output ignores the order within a patch") {
     const Material m = test::random_material({}, 31);  // 23 x 17 texels: 6 x 6 patches
     const WriteOptions o = options(StreamEncoding::Layered, 4, 4, true);  // 2 x 2 tiles, three of them edge tiles
     const std::vector<uint8_t> whole = write_material_memory(m, o);
