@@ -35,7 +35,7 @@ void train_pair(const fs::path& d) {
     tp.max_rounds = 1;
     tp.log = false;
     REQUIRE(pipeline::train(tp, (d / "sep.btfz").string()).finished);
-    tp.joint_rank = 24;
+    tp.joint_rank = {24};
     REQUIRE(pipeline::train(tp, (d / "joint.btfz").string()).finished);
 }
 
