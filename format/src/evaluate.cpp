@@ -3,8 +3,16 @@
 // and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
 #include "btfz/evaluate.hpp"
 
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 #include <string>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define BTFZ_EVAL_X86 1
+#endif
 
 #include "btfz/colour.hpp"
 #include "btfz/half.hpp"
@@ -31,6 +39,233 @@ void decode_terms(const Shape& s, const uint32_t* locations, const uint16_t* val
     }
 }
 
+namespace {
+
+// Term sources for the loops below: each gives, for coefficient q of a patch, its value s and the
+// offsets o1 = l1 m1, o2 = l2 m2 and the indices l3, l4 (joint: l3 the atom, l4 unused).
+struct AosTerms {  // decoded Term records (streaming tiles)
+    const Term* t;
+    float s(uint32_t q) const { return t[q].s; }
+    uint32_t o1(uint32_t q) const { return t[q].o1; }
+    uint32_t o2(uint32_t q) const { return t[q].o2; }
+    uint32_t l3(uint32_t q) const { return t[q].l3; }
+    uint32_t l4(uint32_t q) const { return t[q].l4; }
+};
+struct SoaTerms {  // decoded terms as arrays (whole materials), what the 8-wide loops read
+    const float* sv;
+    const uint16_t *o1v, *o2v, *l3v, *l4v;
+    float s(uint32_t q) const { return sv[q]; }
+    uint32_t o1(uint32_t q) const { return o1v[q]; }
+    uint32_t o2(uint32_t q) const { return o2v[q]; }
+    uint32_t l3(uint32_t q) const { return l3v[q]; }
+    uint32_t l4(uint32_t q) const { return l4v[q]; }
+};
+// Locations decoded per term (spec 6.6; shapes whose indices do not fit Term): the divisions as
+// multiplications by 1/d in double (Divider in evaluate.hpp: exact for n, d < 2^24).
+struct LocTerms {
+    const uint32_t* loc;
+    const uint16_t* val;
+    double inv1, inv2, inv3;  // 1/m1, 1/m2, 1/nL (joint: 1/1)
+    uint32_t m1, m2, n3;
+    bool joint;
+    static uint32_t quot(uint32_t n, double inv) { return uint32_t((double(n) + 0.5) * inv); }
+    float s(uint32_t q) const { return half_to_float(val[q]); }
+    uint32_t o1(uint32_t q) const { const uint32_t i = loc[q]; return (i - quot(i, inv1) * m1) * m1; }
+    uint32_t o2(uint32_t q) const { const uint32_t r = quot(loc[q], inv1); return (r - quot(r, inv2) * m2) * m2; }
+    uint32_t rest(uint32_t q) const { return quot(quot(loc[q], inv1), inv2); }
+    uint32_t l3(uint32_t q) const { const uint32_t r = rest(q); return joint ? r : r - quot(r, inv3) * n3; }
+    uint32_t l4(uint32_t q) const { return joint ? 0 : quot(rest(q), inv3); }
+};
+
+// The term loops. Every sum over a patch's n terms is formed in one fixed order, on every path
+// (scalar, 8-wide, decoded terms or locations): lane j (0..7) sums terms j, j + 8, ... of the first
+// 8 floor(n / 8); the lanes are added as ((a0 + a4) + (a2 + a6)) + ((a1 + a5) + (a3 + a7)); the
+// remaining terms are summed in order from 0 and added last. The 8-wide loops (AVX2 gathers, no FMA:
+// each product rounds as the scalar one) therefore give the scalar loops' floats bit for bit, on any
+// CPU. Terms: s V1[o1] V2[o2] A[l3] B[l4] (separable; V1 = U(1,k) + i1, V2 = U(2,k) + i2, A = U(3,k)
+// row l, B = U(4,k) row v) or s V1[o1] V2[o2] J[l3] (joint; J the query's row of J(k)), the products
+// formed left to right. The four-tap forms share b = s V1[o1] V2[o2] (and a = b A[l3]): the same
+// products, so each tap equals the one-tap sum.
+inline float reduce8(const float a[8]) {
+    const float h0 = a[0] + a[4], h1 = a[1] + a[5], h2 = a[2] + a[6], h3 = a[3] + a[7];
+    return (h0 + h2) + (h1 + h3);
+}
+// Terms [from, n) in order (the remainder of the lanes); f(q, p) writes term q's N products.
+template <int N, class F>
+void tail(uint32_t from, uint32_t n, const F& f, float out[N]) {
+    for (int i = 0; i < N; ++i) out[i] = 0;
+    float p[N];
+    for (uint32_t q = from; q < n; ++q) {
+        f(q, p);
+        for (int i = 0; i < N; ++i) out[i] += p[i];
+    }
+}
+template <int N, class F>
+void lanes_scalar(uint32_t n, const F& f, float out[N]) {
+    float acc[N][8] = {};
+    float p[N];
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8)
+        for (int j = 0; j < 8; ++j) {
+            f(q + j, p);
+            for (int i = 0; i < N; ++i) acc[i][j] += p[i];
+        }
+    tail<N>(q, n, f, out);
+    if (q)
+        for (int i = 0; i < N; ++i) out[i] = reduce8(acc[i]) + out[i];
+}
+template <class T>
+struct Sep1 {  // one tap, separable
+    const T& t;
+    const float *V1, *V2, *A, *B;
+    void operator()(uint32_t q, float p[1]) const { p[0] = t.s(q) * V1[t.o1(q)] * V2[t.o2(q)] * A[t.l3(q)] * B[t.l4(q)]; }
+};
+template <class T>
+struct Sep4 {  // taps (l0, v0), (l0, v1), (l1, v0), (l1, v1)
+    const T& t;
+    const float *V1, *V2, *A0, *A1, *B0, *B1;
+    void operator()(uint32_t q, float p[4]) const {
+        const uint32_t l3 = t.l3(q), l4 = t.l4(q);
+        const float b = t.s(q) * V1[t.o1(q)] * V2[t.o2(q)];
+        const float a0 = b * A0[l3], a1 = b * A1[l3];
+        p[0] = a0 * B0[l4];
+        p[1] = a0 * B1[l4];
+        p[2] = a1 * B0[l4];
+        p[3] = a1 * B1[l4];
+    }
+};
+template <class T>
+struct Joint1 {
+    const T& t;
+    const float *V1, *V2, *J;
+    void operator()(uint32_t q, float p[1]) const { p[0] = t.s(q) * V1[t.o1(q)] * V2[t.o2(q)] * J[t.l3(q)]; }
+};
+template <class T>
+struct Joint4 {
+    const T& t;
+    const float *V1, *V2;
+    const float* const* J;  // 4 rows
+    void operator()(uint32_t q, float p[4]) const {
+        const uint32_t l3 = t.l3(q);
+        const float b = t.s(q) * V1[t.o1(q)] * V2[t.o2(q)];
+        for (int i = 0; i < 4; ++i) p[i] = b * J[i][l3];
+    }
+};
+
+#ifdef BTFZ_EVAL_X86
+#define BTFZ_AVX2 __attribute__((target("avx2")))
+BTFZ_AVX2 inline __m256i idx8(const uint16_t* p) {
+    return _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p)));
+}
+BTFZ_AVX2 inline float lanes(__m256 a) {  // reduce8's order
+    const __m128 h = _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1));  // h_j = a_j + a_(j+4)
+    const __m128 g = _mm_add_ps(h, _mm_movehl_ps(h, h));                                   // h0 + h2, h1 + h3
+    return _mm_cvtss_f32(_mm_add_ss(g, _mm_shuffle_ps(g, g, 1)));
+}
+BTFZ_AVX2 void sep1_avx2(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* A, const float* B,
+                         float out[1]) {
+    __m256 acc = _mm256_setzero_ps();
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 x = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_i32gather_ps(V1, idx8(t.o1v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(V2, idx8(t.o2v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(A, idx8(t.l3v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(B, idx8(t.l4v + q), 4));
+        acc = _mm256_add_ps(acc, x);
+    }
+    const float a = lanes(acc);
+    _mm256_zeroupper();  // the remainder is SSE code: no AVX-SSE transition penalty
+    tail<1>(q, n, Sep1<SoaTerms>{t, V1, V2, A, B}, out);
+    if (q) out[0] = a + out[0];
+}
+BTFZ_AVX2 void sep4_avx2(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* A0, const float* A1,
+                         const float* B0, const float* B1, float out[4]) {
+    __m256 c00 = _mm256_setzero_ps(), c01 = c00, c10 = c00, c11 = c00;
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 b = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_i32gather_ps(V1, idx8(t.o1v + q), 4));
+        b = _mm256_mul_ps(b, _mm256_i32gather_ps(V2, idx8(t.o2v + q), 4));
+        const __m256i i3 = idx8(t.l3v + q), i4 = idx8(t.l4v + q);
+        const __m256 a0 = _mm256_mul_ps(b, _mm256_i32gather_ps(A0, i3, 4));
+        const __m256 a1 = _mm256_mul_ps(b, _mm256_i32gather_ps(A1, i3, 4));
+        const __m256 b0 = _mm256_i32gather_ps(B0, i4, 4), b1 = _mm256_i32gather_ps(B1, i4, 4);
+        c00 = _mm256_add_ps(c00, _mm256_mul_ps(a0, b0));
+        c01 = _mm256_add_ps(c01, _mm256_mul_ps(a0, b1));
+        c10 = _mm256_add_ps(c10, _mm256_mul_ps(a1, b0));
+        c11 = _mm256_add_ps(c11, _mm256_mul_ps(a1, b1));
+    }
+    const float a[4] = {lanes(c00), lanes(c01), lanes(c10), lanes(c11)};
+    _mm256_zeroupper();
+    tail<4>(q, n, Sep4<SoaTerms>{t, V1, V2, A0, A1, B0, B1}, out);
+    if (q)
+        for (int i = 0; i < 4; ++i) out[i] = a[i] + out[i];
+}
+BTFZ_AVX2 void joint1_avx2(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* J, float out[1]) {
+    __m256 acc = _mm256_setzero_ps();
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 x = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_i32gather_ps(V1, idx8(t.o1v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(V2, idx8(t.o2v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(J, idx8(t.l3v + q), 4));
+        acc = _mm256_add_ps(acc, x);
+    }
+    const float a = lanes(acc);
+    _mm256_zeroupper();
+    tail<1>(q, n, Joint1<SoaTerms>{t, V1, V2, J}, out);
+    if (q) out[0] = a + out[0];
+}
+BTFZ_AVX2 void joint4_avx2(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* const J[4], float out[4]) {
+    __m256 c0 = _mm256_setzero_ps(), c1 = c0, c2 = c0, c3 = c0;
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 b = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_i32gather_ps(V1, idx8(t.o1v + q), 4));
+        b = _mm256_mul_ps(b, _mm256_i32gather_ps(V2, idx8(t.o2v + q), 4));
+        const __m256i i3 = idx8(t.l3v + q);
+        c0 = _mm256_add_ps(c0, _mm256_mul_ps(b, _mm256_i32gather_ps(J[0], i3, 4)));
+        c1 = _mm256_add_ps(c1, _mm256_mul_ps(b, _mm256_i32gather_ps(J[1], i3, 4)));
+        c2 = _mm256_add_ps(c2, _mm256_mul_ps(b, _mm256_i32gather_ps(J[2], i3, 4)));
+        c3 = _mm256_add_ps(c3, _mm256_mul_ps(b, _mm256_i32gather_ps(J[3], i3, 4)));
+    }
+    const float a[4] = {lanes(c0), lanes(c1), lanes(c2), lanes(c3)};
+    _mm256_zeroupper();
+    tail<4>(q, n, Joint4<SoaTerms>{t, V1, V2, J}, out);
+    if (q)
+        for (int i = 0; i < 4; ++i) out[i] = a[i] + out[i];
+}
+#endif
+
+// pairs(): the last light and the last view searched on this thread, by evaluator and exact bits.
+struct PairMemo {
+    uint64_t owner = 0;
+    uint32_t bits[2] = {0, 0};
+    AngularPair pair;
+};
+thread_local PairMemo g_light_memo, g_view_memo;
+std::atomic<uint64_t> g_evaluators{0};
+
+AngularPair memo_nearest_two(PairMemo& memo, uint64_t owner, const std::vector<std::array<float, 3>>& table, Direction d) {
+    uint32_t b[2];
+    std::memcpy(&b[0], &d.theta, 4);
+    std::memcpy(&b[1], &d.phi, 4);
+    if (memo.owner != owner || memo.bits[0] != b[0] || memo.bits[1] != b[1]) {
+        memo.pair = nearest_two(table, d);
+        memo.owner = owner;
+        memo.bits[0] = b[0];
+        memo.bits[1] = b[1];
+    }
+    return memo.pair;
+}
+
+bool cpu_has_avx2() {
+#if defined(BTFZ_EVAL_X86) && defined(__GNUC__)
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+}  // namespace
+
 Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
     for (size_t c = 0; c < m.channels.size(); ++c) {
         const auto& counts = m.channels[c].counts;
@@ -45,18 +280,34 @@ Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
         const uint64_t bound = r ? uint64_t(m.m1) * m.m2 * r : m.shape().size();
         bool ok = terms_fit(m.shape(), r) && ch.locations.size() == ch.values.size();
         for (uint32_t x : ch.locations) ok = ok && x < bound;
-        std::vector<Term> t;
+        TermArrays a;
         if (ok) {
-            t.resize(ch.locations.size());
-            decode_terms(m.shape(), ch.locations.data(), ch.values.data(), t.size(), t.data(), r);
+            const size_t n = ch.locations.size();
+            std::vector<Term> t(n);
+            decode_terms(m.shape(), ch.locations.data(), ch.values.data(), n, t.data(), r);
+            a.s.resize(n);
+            a.o1.resize(n);
+            a.o2.resize(n);
+            a.l3.resize(n);
+            a.l4.resize(n);
+            for (size_t q = 0; q < n; ++q) {
+                a.s[q] = t[q].s;
+                a.o1[q] = t[q].o1;
+                a.o2[q] = t[q].o2;
+                a.l3[q] = t[q].l3;
+                a.l4[q] = t[q].l4;
+            }
         }
-        terms_.push_back(std::move(t));
+        terms_.push_back(std::move(a));
     }
 }
 
 Evaluator::Evaluator(const Material& m, PatchLookup lookup) : m_(m), lookup_(std::move(lookup)) { init(); }
 
 void Evaluator::init() {
+    id_ = ++g_evaluators;
+    // BTFZ_EVAL_SCALAR set: the scalar loops (the same floats; for comparisons and measurements).
+    simd_ = cpu_has_avx2() && !std::getenv("BTFZ_EVAL_SCALAR");
     const char* names = m_.pre.yuv ? "YUV" : "RGB";
     for (size_t c = 0; c < m_.channels.size(); ++c)
         for (int k = 0; k < 3; ++k)
@@ -109,8 +360,7 @@ PatchView Evaluator::view(size_t c, uint32_t p) const {
     pv.count = uint32_t(first_[c][p + 1] - q0);
     pv.locations = ch.locations.data() + q0;
     pv.values = ch.values.data() + q0;
-    if (c < terms_.size() && !terms_[c].empty()) pv.terms = terms_[c].data() + q0;
-    return pv;
+    return pv;  // the decoded terms: terms_[c] from q0 (sum1, sum4)
 }
 
 bool Evaluator::resident(uint32_t patch) const {
@@ -121,172 +371,116 @@ bool Evaluator::resident(uint32_t patch) const {
     return true;
 }
 
-float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
-    const SparseChannel& ch = m_.channels.at(c);
-    const Ensemble& e = ch.ensemble;
+float Evaluator::sum1(size_t c, uint32_t p, uint32_t i1, uint32_t i2, uint32_t l, uint32_t v) const {
+    const Ensemble& e = m_.channels[c].ensemble;
     const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
-    if (x >= m_.width || y >= m_.height || l >= nL || v >= nV) throw std::out_of_range("btfz: texel or direction index");
-    uint32_t p, i1, i2;
-    locate(x, y, p, i1, i2);
     const PatchView pv = view(c, p);
-    const uint32_t k = pv.k;
-    const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
-    const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
-    if (rank_[c]) return joint_value(c, pv, U1 + i1, U2 + i2, l + nL * v);
+    const uint32_t k = pv.k, n = pv.count, r = rank_[c];
+    const float* V1 = &e.mode[0][size_t(k) * m1 * m1] + i1;
+    const float* V2 = &e.mode[1][size_t(k) * m2 * m2] + i2;
+    const TermArrays* ta = lookup_ || terms_[c].s.empty() ? nullptr : &terms_[c];
+    const uint64_t q0 = ta ? first_[c][p] : 0;
+    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->o1.data() + q0, ta->o2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
+                           : SoaTerms{};
+    const AosTerms at{pv.terms};
+    const LocTerms lt{pv.locations, pv.values, div_m1_.inv, div_m2_.inv, r ? 1.0 : div_nL_.inv, m1, m2, r ? 1 : nL, r != 0};
+    float o[1];
+    if (r) {
+        const uint64_t A = uint64_t(nL) * nV;
+        const float* J = &t3_[c][(uint64_t(k) * A + l + uint64_t(nL) * v) * r];  // row j of J(k), r floats
+        if (!ta && pv.terms) lanes_scalar<1>(n, Joint1<AosTerms>{at, V1, V2, J}, o);
+        else if (!ta) lanes_scalar<1>(n, Joint1<LocTerms>{lt, V1, V2, J}, o);
+#ifdef BTFZ_EVAL_X86
+        else if (simd_) joint1_avx2(st, n, V1, V2, J, o);
+#endif
+        else lanes_scalar<1>(n, Joint1<SoaTerms>{st, V1, V2, J}, o);
+        return o[0];
+    }
     // Row l of U(3,k) and row v of U(4,k), contiguous (t3_, t4_).
     const float* U3l = &t3_[c][(size_t(k) * nL + l) * nL];
     const float* U4v = &t4_[c][(size_t(k) * nV + v) * nV];
-    float sum = 0;
-    if (pv.terms) {
-        const float* V1 = U1 + i1;
-        const float* V2 = U2 + i2;
-        for (uint32_t q = 0; q < pv.count; ++q) {
-            const Term& t = pv.terms[q];
-            sum += t.s * V1[t.o1] * V2[t.o2] * U3l[t.l3] * U4v[t.l4];  // the same products as below
-        }
-        return sum;
-    }
-    for (uint32_t q = 0; q < pv.count; ++q) {
-        const uint32_t idx = pv.locations[q];
-        const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
-        const uint32_t r2 = div_m2_.quot(r1), l2 = r1 - r2 * m2;
-        const uint32_t l4 = div_nL_.quot(r2), l3 = r2 - l4 * nL;
-        // Column-major U(j,k)[row, atom] = mode[j][k n^2 + atom n + row] (model.hpp).
-        sum += half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2] * U3l[l3] * U4v[l4];
-    }
-    return sum;
+    if (!ta && pv.terms) lanes_scalar<1>(n, Sep1<AosTerms>{at, V1, V2, U3l, U4v}, o);
+    else if (!ta) lanes_scalar<1>(n, Sep1<LocTerms>{lt, V1, V2, U3l, U4v}, o);
+#ifdef BTFZ_EVAL_X86
+    else if (simd_) sep1_avx2(st, n, V1, V2, U3l, U4v, o);
+#endif
+    else lanes_scalar<1>(n, Sep1<SoaTerms>{st, V1, V2, U3l, U4v}, o);
+    return o[0];
 }
 
-void Evaluator::values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], const uint32_t v[2], float out[2][2]) const {
-    const SparseChannel& ch = m_.channels.at(c);
-    const Ensemble& e = ch.ensemble;
+void Evaluator::sum4(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const uint32_t l[2], const uint32_t v[2],
+                     float out[2][2]) const {
+    const Ensemble& e = m_.channels[c].ensemble;
     const uint32_t m1 = m_.m1, m2 = m_.m2, nL = uint32_t(m_.lights.size()), nV = uint32_t(m_.views.size());
+    const PatchView pv = view(c, p);
+    const uint32_t k = pv.k, n = pv.count, r = rank_[c];
+    const float* V1 = &e.mode[0][size_t(k) * m1 * m1] + i1;
+    const float* V2 = &e.mode[1][size_t(k) * m2 * m2] + i2;
+    const TermArrays* ta = lookup_ || terms_[c].s.empty() ? nullptr : &terms_[c];
+    const uint64_t q0 = ta ? first_[c][p] : 0;
+    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->o1.data() + q0, ta->o2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
+                           : SoaTerms{};
+    const AosTerms at{pv.terms};
+    const LocTerms lt{pv.locations, pv.values, div_m1_.inv, div_m2_.inv, r ? 1.0 : div_nL_.inv, m1, m2, r ? 1 : nL, r != 0};
+    float o[4];
+    if (r) {
+        const uint64_t A = uint64_t(nL) * nV;
+        const float* Jk = &t3_[c][uint64_t(k) * A * r];
+        const float* const J[4] = {Jk + (l[0] + uint64_t(nL) * v[0]) * r, Jk + (l[0] + uint64_t(nL) * v[1]) * r,
+                                   Jk + (l[1] + uint64_t(nL) * v[0]) * r, Jk + (l[1] + uint64_t(nL) * v[1]) * r};
+        if (!ta && pv.terms) lanes_scalar<4>(n, Joint4<AosTerms>{at, V1, V2, J}, o);
+        else if (!ta) lanes_scalar<4>(n, Joint4<LocTerms>{lt, V1, V2, J}, o);
+#ifdef BTFZ_EVAL_X86
+        else if (simd_) joint4_avx2(st, n, V1, V2, J, o);
+#endif
+        else lanes_scalar<4>(n, Joint4<SoaTerms>{st, V1, V2, J}, o);
+    } else {
+        const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];
+        const float* U3b = &t3_[c][(size_t(k) * nL + l[1]) * nL];
+        const float* U4a = &t4_[c][(size_t(k) * nV + v[0]) * nV];
+        const float* U4b = &t4_[c][(size_t(k) * nV + v[1]) * nV];
+        if (!ta && pv.terms) lanes_scalar<4>(n, Sep4<AosTerms>{at, V1, V2, U3a, U3b, U4a, U4b}, o);
+        else if (!ta) lanes_scalar<4>(n, Sep4<LocTerms>{lt, V1, V2, U3a, U3b, U4a, U4b}, o);
+#ifdef BTFZ_EVAL_X86
+        else if (simd_) sep4_avx2(st, n, V1, V2, U3a, U3b, U4a, U4b, o);
+#endif
+        else lanes_scalar<4>(n, Sep4<SoaTerms>{st, V1, V2, U3a, U3b, U4a, U4b}, o);
+    }
+    out[0][0] = o[0];
+    out[0][1] = o[1];
+    out[1][0] = o[2];
+    out[1][1] = o[3];
+}
+
+float Evaluator::value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
+    m_.channels.at(c);
+    if (x >= m_.width || y >= m_.height || l >= m_.lights.size() || v >= m_.views.size())
+        throw std::out_of_range("btfz: texel or direction index");
     uint32_t p, i1, i2;
     locate(x, y, p, i1, i2);
-    const PatchView pv = view(c, p);
-    const uint32_t k = pv.k;
-    const float* U1 = &e.mode[0][size_t(k) * m1 * m1];
-    const float* U2 = &e.mode[1][size_t(k) * m2 * m2];
-    if (rank_[c]) {
-        const uint32_t j[2][2] = {{l[0] + nL * v[0], l[0] + nL * v[1]}, {l[1] + nL * v[0], l[1] + nL * v[1]}};
-        joint_values4(c, pv, U1 + i1, U2 + i2, j, out);
-        return;
-    }
-    const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];
-    const float* U3b = &t3_[c][(size_t(k) * nL + l[1]) * nL];
-    const float* U4a = &t4_[c][(size_t(k) * nV + v[0]) * nV];
-    const float* U4b = &t4_[c][(size_t(k) * nV + v[1]) * nV];
-    float s00 = 0, s01 = 0, s10 = 0, s11 = 0;
-    if (pv.terms) {
-        const float* V1 = U1 + i1;
-        const float* V2 = U2 + i2;
-        for (uint32_t q = 0; q < pv.count; ++q) {
-            const Term& t = pv.terms[q];
-            const float b = t.s * V1[t.o1] * V2[t.o2];
-            const float a0 = b * U3a[t.l3], a1 = b * U3b[t.l3];
-            s00 += a0 * U4a[t.l4];
-            s01 += a0 * U4b[t.l4];
-            s10 += a1 * U4a[t.l4];
-            s11 += a1 * U4b[t.l4];
-        }
-        out[0][0] = s00;
-        out[0][1] = s01;
-        out[1][0] = s10;
-        out[1][1] = s11;
-        return;
-    }
-    for (uint32_t q = 0; q < pv.count; ++q) {
-        const uint32_t idx = pv.locations[q];
-        const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
-        const uint32_t r2 = div_m2_.quot(r1), l2 = r1 - r2 * m2;
-        const uint32_t l4 = div_nL_.quot(r2), l3 = r2 - l4 * nL;
-        const float b = half_to_float(pv.values[q]) * U1[l1 * m1 + i1] * U2[l2 * m2 + i2];
-        const float a0 = b * U3a[l3], a1 = b * U3b[l3];
-        s00 += a0 * U4a[l4];
-        s01 += a0 * U4b[l4];
-        s10 += a1 * U4a[l4];
-        s11 += a1 * U4b[l4];
-    }
-    out[0][0] = s00;
-    out[0][1] = s01;
-    out[1][0] = s10;
-    out[1][1] = s11;
-}
-
-// Joint angular channel (spec 6.9): X = sum s U1[i1, l1] U2[i2, l2] J[l + nL v, l3]. V1 = U1 + i1,
-// V2 = U2 + i2 (column starts are the terms' o1, o2); the products are formed in the order of the
-// separable path's first three factors, so values4 and value agree bit for bit.
-float Evaluator::joint_value(size_t c, const PatchView& pv, const float* V1, const float* V2, uint32_t j) const {
-    const uint32_t m1 = m_.m1, m2 = m_.m2, r = rank_[c];
-    const uint64_t A = uint64_t(m_.lights.size()) * m_.views.size();
-    const float* Jj = &t3_[c][(uint64_t(pv.k) * A + j) * r];  // row j of J(k), r floats
-    float sum = 0;
-    if (pv.terms) {
-        for (uint32_t q = 0; q < pv.count; ++q) {
-            const Term& t = pv.terms[q];
-            sum += t.s * V1[t.o1] * V2[t.o2] * Jj[t.l3];
-        }
-        return sum;
-    }
-    for (uint32_t q = 0; q < pv.count; ++q) {
-        const uint32_t idx = pv.locations[q];  // l1 + m1 (l2 + m2 l3)
-        const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
-        const uint32_t l3 = div_m2_.quot(r1), l2 = r1 - l3 * m2;
-        sum += half_to_float(pv.values[q]) * V1[l1 * m1] * V2[l2 * m2] * Jj[l3];
-    }
-    return sum;
-}
-
-void Evaluator::joint_values4(size_t c, const PatchView& pv, const float* V1, const float* V2, const uint32_t j[2][2],
-                              float out[2][2]) const {
-    const uint32_t m1 = m_.m1, m2 = m_.m2, r = rank_[c];
-    const uint64_t A = uint64_t(m_.lights.size()) * m_.views.size();
-    const float* J = &t3_[c][uint64_t(pv.k) * A * r];
-    const float *J00 = J + uint64_t(j[0][0]) * r, *J01 = J + uint64_t(j[0][1]) * r;
-    const float *J10 = J + uint64_t(j[1][0]) * r, *J11 = J + uint64_t(j[1][1]) * r;
-    float s00 = 0, s01 = 0, s10 = 0, s11 = 0;
-    if (pv.terms) {
-        for (uint32_t q = 0; q < pv.count; ++q) {
-            const Term& t = pv.terms[q];
-            const float b = t.s * V1[t.o1] * V2[t.o2];
-            s00 += b * J00[t.l3];
-            s01 += b * J01[t.l3];
-            s10 += b * J10[t.l3];
-            s11 += b * J11[t.l3];
-        }
-    } else {
-        for (uint32_t q = 0; q < pv.count; ++q) {
-            const uint32_t idx = pv.locations[q];
-            const uint32_t r1 = div_m1_.quot(idx), l1 = idx - r1 * m1;
-            const uint32_t l3 = div_m2_.quot(r1), l2 = r1 - l3 * m2;
-            const float b = half_to_float(pv.values[q]) * V1[l1 * m1] * V2[l2 * m2];
-            s00 += b * J00[l3];
-            s01 += b * J01[l3];
-            s10 += b * J10[l3];
-            s11 += b * J11[l3];
-        }
-    }
-    out[0][0] = s00;
-    out[0][1] = s01;
-    out[1][0] = s10;
-    out[1][1] = s11;
+    return sum1(c, p, i1, i2, l, v);
 }
 
 bool Evaluator::has_rgb() const { return slot_[0] >= 0 && slot_[1] >= 0 && slot_[2] >= 0; }
 
-float Evaluator::log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
-    return denormalize(m_.pre, l + uint32_t(m_.lights.size()) * v, value(c, x, y, l, v));
-}
-
 void Evaluator::rgb(uint32_t x, uint32_t y, uint32_t l, uint32_t v, float out[3]) const {
+    const uint32_t nL = uint32_t(m_.lights.size());
+    if (x >= m_.width || y >= m_.height || l >= nL || v >= m_.views.size()) throw std::out_of_range("btfz: texel or direction index");
+    uint32_t p, i1, i2;
+    locate(x, y, p, i1, i2);  // once for the three channels (they share the patch grid)
     float c[3];
-    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? log_value(size_t(slot_[k]), x, y, l, v) : 0.f;
+    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? denormalize(m_.pre, l + nL * v, sum1(size_t(slot_[k]), p, i1, i2, l, v)) : 0.f;
     log_channels_to_rgb(m_.pre, c, out);
 }
 
-float Evaluator::log_value_pairs(size_t c, uint32_t x, uint32_t y, const AngularPair& pl, const AngularPair& pv) const {
+void Evaluator::pairs(Direction light, Direction view, AngularPair& pl, AngularPair& pv) const {
+    pl = memo_nearest_two(g_light_memo, id_, light_vec_, light);
+    pv = memo_nearest_two(g_view_memo, id_, view_vec_, view);
+}
+
+float Evaluator::log_value_pairs(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const AngularPair& pl, const AngularPair& pv) const {
     float X[2][2];
-    values4(c, x, y, pl.index, pv.index, X);
+    sum4(c, p, i1, i2, pl.index, pv.index, X);
     float sum = 0;
     for (int a = 0; a < 2; ++a)
         for (int b = 0; b < 2; ++b) {
@@ -297,16 +491,24 @@ float Evaluator::log_value_pairs(size_t c, uint32_t x, uint32_t y, const Angular
 }
 
 float Evaluator::log_value_at(size_t c, uint32_t x, uint32_t y, Direction light, Direction view) const {
+    m_.channels.at(c);
     if (x >= m_.width || y >= m_.height) throw std::out_of_range("btfz: texel index");
-    return log_value_pairs(c, x, y, nearest_two(light_vec_, light), nearest_two(view_vec_, view));
+    uint32_t p, i1, i2;
+    locate(x, y, p, i1, i2);
+    AngularPair pl, pv;
+    pairs(light, view, pl, pv);
+    return log_value_pairs(c, p, i1, i2, pl, pv);
 }
 
 void Evaluator::rgb_at(uint32_t x, uint32_t y, Direction light, Direction view, float out[3]) const {
     if (x >= m_.width || y >= m_.height) throw std::out_of_range("btfz: texel index");
-    // The nearest two samples depend on the directions only: once for all channels.
-    const AngularPair pl = nearest_two(light_vec_, light), pv = nearest_two(view_vec_, view);
+    // The nearest two samples depend on the directions only: once for all channels; the patch too.
+    AngularPair pl, pv;
+    pairs(light, view, pl, pv);
+    uint32_t p, i1, i2;
+    locate(x, y, p, i1, i2);
     float c[3];
-    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? log_value_pairs(size_t(slot_[k]), x, y, pl, pv) : 0.f;
+    for (int k = 0; k < 3; ++k) c[k] = slot_[k] >= 0 ? log_value_pairs(size_t(slot_[k]), p, i1, i2, pl, pv) : 0.f;
     log_channels_to_rgb(m_.pre, c, out);
 }
 

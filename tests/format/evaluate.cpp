@@ -2,8 +2,15 @@
 // the joint angular kind (spec 6.9) against the direct sum s U1 U2 J.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+#include <cstdlib>
+#include <memory>
+#include <random>
+
+#include "btfz/btfz.h"
 #include "btfz/colour.hpp"
 #include "btfz/evaluate.hpp"
+#include "btfz/format.hpp"
 #include "btfz/interp.hpp"
 #include "joint_decode_support.hpp"
 #include "support.hpp"
@@ -212,4 +219,239 @@ TEST_CASE("joint evaluator: per-patch lookups without terms (streaming path) giv
             whole.rgb_at(x, y, m.lights[l], m.views[v], b);
             for (int k = 0; k < 3; ++k) REQUIRE(b[k] == Approx(a[k]).epsilon(1e-6));
         }
+}
+
+// ---- The evaluator's term loops (8 lanes, AVX2 where the CPU has it) against the plain sums ----
+
+namespace {
+// The plain sum of spec 8.1 / 6.9 as the evaluator formed it before its 8-lane loops: products left
+// to right (s U1 U2 U3 U4, joint s U1 U2 J) in float, added in coefficient order; `abs` the sum of
+// the products' magnitudes (the scale of a reordered sum's rounding).
+float plain_sum(const Material& m, size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v, double& abs) {
+    const SparseChannel& ch = m.channels[c];
+    const Ensemble& e = ch.ensemble;
+    const uint32_t m1 = m.m1, m2 = m.m2, nL = uint32_t(m.lights.size()), nV = uint32_t(m.views.size());
+    const uint32_t p = x / m1 + m.patches_x() * (y / m2), i1 = x % m1, i2 = y % m2, k = ch.membership[p];
+    uint64_t q0 = 0;
+    for (uint32_t q = 0; q < p; ++q) q0 += ch.counts[q];
+    float sum = 0;
+    abs = 0;
+    for (uint64_t q = q0; q < q0 + ch.counts[p]; ++q) {
+        uint32_t idx = ch.locations[size_t(q)];
+        const uint32_t l1 = idx % m1; idx /= m1;
+        const uint32_t l2 = idx % m2; idx /= m2;
+        const float u1 = e.mode[0][size_t(k) * m1 * m1 + l1 * m1 + i1], u2 = e.mode[1][size_t(k) * m2 * m2 + l2 * m2 + i2];
+        float t = half_to_float(ch.values[size_t(q)]) * u1 * u2;
+        if (e.joint()) {
+            const uint64_t A = uint64_t(nL) * nV, r = e.joint_rank;
+            t = t * e.mode[2][size_t((k * r + idx) * A + l + nL * v)];
+        } else {
+            const uint32_t l3 = idx % nL, l4 = idx / nL;
+            t = t * e.mode[2][size_t(k) * nL * nL + l3 * nL + l] * e.mode[3][size_t(k) * nV * nV + l4 * nV + v];
+        }
+        sum += t;
+        abs += std::fabs(double(t));
+    }
+    return sum;
+}
+
+// Random materials of both kinds whose patches hold 0 to tau coefficients (below, at and across
+// multiples of 8: the lanes' remainder).
+Material loop_material(int trial, bool joint) {
+    std::mt19937_64 pick(5000 + trial);
+    test::Params p;
+    p.width = 4 + uint32_t(pick() % 20);
+    p.height = 3 + uint32_t(pick() % 12);
+    p.m1 = 1 + uint32_t(pick() % 6);
+    p.m2 = 1 + uint32_t(pick() % 6);
+    p.nL = 1 + uint32_t(pick() % 9);
+    p.nV = 1 + uint32_t(pick() % 7);
+    p.K = 1 + uint32_t(pick() % 3);
+    p.tau = 1 + uint32_t(pick() % 70);
+    p.full = trial % 3 == 0;
+    p.tau = std::min<uint32_t>(p.tau, p.m1 * p.m2 * p.nL * p.nV);
+    Material m = test::random_material(p, 6000 + trial);
+    if (joint) test::make_joint(m, 1 + uint32_t(pick() % (p.nL * p.nV)), 7000 + trial);
+    return m;
+}
+
+// An evaluator forced onto the scalar loops (BTFZ_EVAL_SCALAR is read at construction).
+std::unique_ptr<Evaluator> scalar_evaluator(const Material& m) {
+    setenv("BTFZ_EVAL_SCALAR", "1", 1);
+    auto e = std::make_unique<Evaluator>(m);
+    unsetenv("BTFZ_EVAL_SCALAR");
+    return e;
+}
+}  // namespace
+
+TEST_CASE("term loops: values within one rounding per term of the plain sums, both kinds, sampled and Eq. 1") {
+    for (int trial = 0; trial < 16; ++trial) {
+        const bool joint = trial % 2 == 1;
+        const Material m = loop_material(trial, joint);
+        const Evaluator ev(m);
+        INFO("trial " << trial << (joint ? " joint" : " separable") << " m1 " << m.m1 << " m2 " << m.m2 << " nL "
+                      << m.lights.size() << " nV " << m.views.size());
+        const uint32_t nL = uint32_t(m.lights.size()), nV = uint32_t(m.views.size());
+        size_t exact = 0, checked = 0;
+        for (size_t c = 0; c < m.channels.size(); ++c)
+            for (uint32_t y = 0; y < m.height; ++y)
+                for (uint32_t x = 0; x < m.width; ++x) {
+                    const uint32_t l = (x + 3 * y + uint32_t(c)) % nL, v = (2 * x + y) % nV;
+                    double abs = 0;
+                    const float want = plain_sum(m, c, x, y, l, v, abs);
+                    const float got = ev.value(c, x, y, l, v);
+                    const uint32_t p = ev.patch_of(x, y), n = m.channels[c].counts[p];
+                    // Two orders of the same n float additions differ by at most 2 (n - 1) 2^-24 sum |t|.
+                    REQUIRE(std::fabs(double(got) - want) <= double(n) * std::ldexp(abs, -23) + 1e-30);
+                    exact += got == want;
+                    ++checked;
+                }
+        CHECK(exact > 0);
+        // rgb and Eq. 1 against the plain sums through the same denormalisation and colour transform.
+        std::mt19937 dr(300 + trial);
+        std::uniform_real_distribution<float> th(0.f, 1.5f), ph(-3.1f, 3.1f);
+        for (int q = 0; q < 30 && ev.has_rgb(); ++q) {
+            const uint32_t x = dr() % m.width, y = dr() % m.height, l = dr() % nL, v = dr() % nV;
+            float lc[3], want[3], got[3];
+            double abs;
+            for (int k = 0; k < 3; ++k) lc[k] = denormalize(m.pre, l + nL * v, plain_sum(m, size_t(k), x, y, l, v, abs));
+            log_channels_to_rgb(m.pre, lc, want);
+            ev.rgb(x, y, l, v, got);
+            for (int k = 0; k < 3; ++k) REQUIRE(got[k] == Approx(want[k]).epsilon(1e-5).margin(1e-6));
+            const Direction ld{th(dr), ph(dr)}, vd{th(dr), ph(dr)};
+            const AngularPair pl = nearest_two(m.lights, ld), pv = nearest_two(m.views, vd);
+            for (int k = 0; k < 3; ++k) {
+                float s = 0;
+                for (int a = 0; a < 2; ++a)
+                    for (int b = 0; b < 2; ++b) {
+                        const float w = pl.weight[a] * pv.weight[b];
+                        if (w != 0.f)
+                            s += w * denormalize(m.pre, pl.index[a] + nL * pv.index[b], plain_sum(m, size_t(k), x, y, pl.index[a], pv.index[b], abs));
+                    }
+                lc[k] = s;
+            }
+            log_channels_to_rgb(m.pre, lc, want);
+            ev.rgb_at(x, y, ld, vd, got);
+            for (int k = 0; k < 3; ++k) REQUIRE(got[k] == Approx(want[k]).epsilon(1e-5).margin(1e-6));
+        }
+    }
+}
+
+TEST_CASE("term loops: the 8-wide (AVX2), scalar, decoded-term and location paths give the same floats") {
+    for (int trial = 0; trial < 12; ++trial) {
+        const bool joint = trial % 2 == 0;
+        const Material m = loop_material(100 + trial, joint);
+        INFO("trial " << trial << (joint ? " joint" : " separable"));
+        std::vector<std::vector<uint64_t>> first(m.channels.size());
+        std::vector<std::vector<Term>> terms(m.channels.size());
+        for (size_t c = 0; c < m.channels.size(); ++c) {
+            first[c].assign(1, 0);
+            for (uint16_t n : m.channels[c].counts) first[c].push_back(first[c].back() + n);
+            const SparseChannel& ch = m.channels[c];
+            terms[c].resize(ch.locations.size());
+            decode_terms(m.shape(), ch.locations.data(), ch.values.data(), terms[c].size(), terms[c].data(), ch.ensemble.joint_rank);
+        }
+        auto lookup = [&](bool with_terms) {
+            return [&, with_terms](size_t c, uint32_t patch, PatchView& pv) {
+                const SparseChannel& ch = m.channels[c];
+                pv.k = ch.membership[patch];
+                pv.count = uint32_t(first[c][patch + 1] - first[c][patch]);
+                pv.locations = ch.locations.data() + first[c][patch];
+                pv.values = ch.values.data() + first[c][patch];
+                pv.terms = with_terms ? terms[c].data() + first[c][patch] : nullptr;
+                return true;
+            };
+        };
+        const Evaluator wide(m), with_terms(m, lookup(true)), with_locations(m, lookup(false));
+        const auto scalar = scalar_evaluator(m);
+        const Evaluator* all[] = {scalar.get(), &with_terms, &with_locations};
+        std::mt19937 dr(400 + trial);
+        std::uniform_real_distribution<float> th(0.f, 1.5f), ph(-3.1f, 3.1f);
+        for (uint32_t y = 0; y < m.height; ++y)
+            for (uint32_t x = 0; x < m.width; ++x) {
+                const uint32_t l = dr() % m.lights.size(), v = dr() % m.views.size();
+                const Direction ld{th(dr), ph(dr)}, vd{th(dr), ph(dr)};
+                for (const Evaluator* e : all) {
+                    for (size_t c = 0; c < m.channels.size(); ++c) {
+                        REQUIRE(e->value(c, x, y, l, v) == wide.value(c, x, y, l, v));
+                        REQUIRE(e->log_value_at(c, x, y, ld, vd) == wide.log_value_at(c, x, y, ld, vd));
+                    }
+                    float a[3], b[3];
+                    e->rgb(x, y, l, v, a);
+                    wide.rgb(x, y, l, v, b);
+                    for (int k = 0; k < 3; ++k) REQUIRE(a[k] == b[k]);
+                    e->rgb_at(x, y, ld, vd, a);
+                    wide.rgb_at(x, y, ld, vd, b);
+                    for (int k = 0; k < 3; ++k) REQUIRE(a[k] == b[k]);
+                }
+                // Eq. 1 at a sampled pair is that pair's value bit for bit (the four-tap sums are
+                // formed as the one-tap sum).
+                for (size_t c = 0; c < m.channels.size(); ++c)
+                    REQUIRE(wide.log_value_at(c, x, y, m.lights[l], m.views[v]) ==
+                            denormalize(m.pre, l + uint32_t(m.lights.size()) * v, wide.value(c, x, y, l, v)));
+            }
+    }
+}
+
+TEST_CASE("Eq. 1: the remembered nearest pairs belong to their evaluator (two direction tables, one thread)") {
+    test::Params p;
+    p.nL = 7; p.nV = 5; p.tau = 20;
+    Material a = test::random_material(p, 51);
+    Material b = a;
+    for (Direction& d : b.lights) d.phi = -d.phi + 0.3f;  // another light table
+    for (Direction& d : b.views) d.theta *= 0.5f;
+    const Evaluator ea(a), eb(b);
+    const Direction ld{0.6f, 0.9f}, vd{0.4f, -1.2f};
+    for (int rep = 0; rep < 3; ++rep)
+        for (const Material* m : {&a, &b}) {
+            const Evaluator& e = m == &a ? ea : eb;
+            const AngularPair pl = nearest_two(m->lights, ld), pv = nearest_two(m->views, vd);
+            float X[2][2], want = 0;
+            for (int i = 0; i < 2; ++i)
+                for (int j = 0; j < 2; ++j) X[i][j] = e.value(0, 5, 4, pl.index[i], pv.index[j]);
+            for (int i = 0; i < 2; ++i)
+                for (int j = 0; j < 2; ++j) {
+                    const float w = pl.weight[i] * pv.weight[j];
+                    if (w != 0.f) want += w * denormalize(m->pre, pl.index[i] + p.nL * pv.index[j], X[i][j]);
+                }
+            REQUIRE(e.log_value_at(0, 5, 4, ld, vd) == want);
+        }
+}
+
+TEST_CASE("C API batch calls give the single calls' floats (both kinds, sampled and Eq. 1, 1 and 2 threads)") {
+    for (int kind = 0; kind < 2; ++kind) {
+        test::Params p;
+        p.width = 30; p.height = 21; p.m1 = 5; p.m2 = 3; p.nL = 6; p.nV = 5; p.tau = 37;
+        Material m = test::random_material(p, 61 + kind);
+        if (kind) test::make_joint(m, 11, 63);
+        const std::vector<uint8_t> bytes = write_material_memory(m);
+        btfz_file* f = nullptr;
+        REQUIRE(btfz_open_memory(bytes.data(), bytes.size(), nullptr, &f) == BTFZ_OK);
+        std::mt19937 rng(71);
+        std::uniform_real_distribution<float> th(0.f, 1.4f), ph(-3.1f, 3.1f);
+        std::vector<btfz_sample_query> sq(300);
+        std::vector<btfz_direction_query> dq(300);
+        for (size_t i = 0; i < sq.size(); ++i) {
+            sq[i] = btfz_sample_query{uint32_t(rng() % p.width), uint32_t(rng() % p.height), uint32_t(rng() % p.nL), uint32_t(rng() % p.nV)};
+            // Runs of equal directions (as a frame) and changes between them.
+            if (i % 7) dq[i] = dq[i - 1], dq[i].x = sq[i].x, dq[i].y = sq[i].y;
+            else dq[i] = btfz_direction_query{sq[i].x, sq[i].y, th(rng), ph(rng), th(rng), ph(rng)};
+        }
+        for (uint32_t threads : {1u, 2u}) {
+            std::vector<float> bs(3 * sq.size()), bd(3 * dq.size());
+            REQUIRE(btfz_eval_sampled_batch(f, sq.data(), sq.size(), bs.data(), threads) == BTFZ_OK);
+            REQUIRE(btfz_eval_direction_batch(f, dq.data(), dq.size(), bd.data(), threads) == BTFZ_OK);
+            for (size_t i = 0; i < sq.size(); ++i) {
+                float a[3], b[3];
+                REQUIRE(btfz_eval_sampled(f, sq[i].x, sq[i].y, sq[i].light, sq[i].view, a) == BTFZ_OK);
+                REQUIRE(btfz_eval_direction(f, dq[i].x, dq[i].y, dq[i].light_theta, dq[i].light_phi, dq[i].view_theta,
+                                            dq[i].view_phi, b) == BTFZ_OK);
+                for (int k = 0; k < 3; ++k) {
+                    REQUIRE(bs[3 * i + k] == a[k]);
+                    REQUIRE(bd[3 * i + k] == b[k]);
+                }
+            }
+        }
+        btfz_close(f);
+    }
 }

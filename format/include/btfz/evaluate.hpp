@@ -92,15 +92,16 @@ private:
         }
     }
     PatchView view(size_t c, uint32_t p) const;
-    // X at (l[a], v[b]) for a, b in {0, 1}, one pass over the coefficients; each sum is formed exactly
-    // as value() forms it.
-    void values4(size_t c, uint32_t x, uint32_t y, const uint32_t l[2], const uint32_t v[2], float out[2][2]) const;
-    // The joint angular kind (spec 6.9): V1 = U(1,k) + i1, V2 = U(2,k) + i2; j = l + nL v the pair(s).
-    float joint_value(size_t c, const PatchView& pv, const float* V1, const float* V2, uint32_t j) const;
-    void joint_values4(size_t c, const PatchView& pv, const float* V1, const float* V2, const uint32_t j[2][2],
-                       float out[2][2]) const;
-    float log_value(size_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const;
-    float log_value_pairs(size_t c, uint32_t x, uint32_t y, const AngularPair& pl, const AngularPair& pv) const;
+    // Channel c at patch p, texel place (i1, i2): X at sampled (l, v), and X at (l[a], v[b]) for
+    // a, b in {0, 1} in one pass over the coefficients (each of the four sums formed exactly as
+    // sum1 forms it, so Eq. 1 at a sampled direction is the sampled value bit for bit).
+    float sum1(size_t c, uint32_t p, uint32_t i1, uint32_t i2, uint32_t l, uint32_t v) const;
+    void sum4(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const uint32_t l[2], const uint32_t v[2],
+              float out[2][2]) const;
+    // nearest_two of a light and a view; the last of each per thread is kept (frames and batches
+    // repeat the same directions: the search reads every direction of the table).
+    void pairs(Direction light, Direction view, AngularPair& pl, AngularPair& pv) const;
+    float log_value_pairs(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const AngularPair& pl, const AngularPair& pv) const;
     const Material& m_;
     PatchLookup lookup_;                        // empty: the material's own streams
     std::vector<std::vector<uint64_t>> first_;  // per channel: first coefficient of each patch
@@ -117,7 +118,16 @@ private:
     // 10 x 10 x 151 x 151, r 64 and 256.
     std::vector<std::vector<float>> t3_, t4_;
     std::vector<uint32_t> rank_;  // per channel: its ensemble's joint rank (0 separable)
-    std::vector<std::vector<Term>> terms_;  // whole materials: per channel, in patch order (first_)
+    // Whole materials: per channel, the decoded terms (Term's fields) as a structure of arrays in
+    // patch order (first_), so that eight terms' indices are two vector loads and the 8-wide path
+    // gathers its dictionary entries directly (empty: the channel keeps the location decode).
+    struct TermArrays {
+        std::vector<float> s;
+        std::vector<uint16_t> o1, o2, l3, l4;
+    };
+    std::vector<TermArrays> terms_;
+    uint64_t id_ = 0;    // unique per evaluator (the keys of pairs()' per-thread memory)
+    bool simd_ = false;  // the CPU runs AVX2 (checked at construction): the 8-wide term loops
 };
 
 }  // namespace btfz
