@@ -104,15 +104,27 @@ Material bench_material(uint32_t size, const Shape& s, uint32_t K, const std::ve
     return m;
 }
 
-// Calls f(n) (n evaluations) with growing n until one call lasts min_s; evaluations per second.
+// Calls f(n) (n evaluations) with growing n until one call lasts min_s, then twice more at that n;
+// the best of the three in evaluations per second. Best of 3, as the multiply-add ceiling is
+// measured: on a shared machine a single run can lose half its time to other processes, and the
+// ratio to the bound then measures the load rather than the decoder.
 template <class F>
 double rate(F f, double min_s, size_t start, size_t most) {
     size_t n = start;
     for (;;) {
-        const auto t0 = Clock::now();
+        auto t0 = Clock::now();
         f(n);
-        const double s = seconds_since(t0);
-        if (s >= min_s || n >= most) return double(n) / s;
+        double s = seconds_since(t0);
+        if (s >= min_s || n >= most) {
+            double best = double(n) / s;
+            for (int rep = 0; rep < 2; ++rep) {
+                t0 = Clock::now();
+                f(n);
+                s = seconds_since(t0);
+                best = std::max(best, double(n) / s);
+            }
+            return best;
+        }
         n = std::min(most, size_t(double(n) * std::max(2.0, 1.2 * min_s / std::max(s, 1e-6))));
     }
 }
@@ -141,6 +153,7 @@ int bench_decode(const Argv& argv) {
                     "(FLOP: 5 per coefficient term sampled, 12 per term with Eq. 1's taps), the bound from the\n"
                     "ceilings measured in this run (CPU: scalar multiply+add rate of one core x threads; device:\n"
                     "the engine's GEMM GFLOP/s), the ratio, and milliseconds per 1920x1080 frame of evaluations.\n"
+                    "Each rate is the best of 3 runs of at least --seconds (as the ceilings are best of 3).\n"
                     "Queries: random texels; --queries frame (default) keeps the light and view of 4096 queries in\n"
                     "a row, as a frame lit by one light and seen from afar does; random draws them per query (every\n"
                     "term then reads dictionary rows that are rarely in cache: the worst case).\n");

@@ -3,11 +3,20 @@
 // and the nearest-two angular interpolation of SparseBTF supplement Eq. 1 (spec 8.3).
 #include "btfz/evaluate.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <string>
+
+// No fused multiply-adds anywhere in this file: every product and sum rounds on its own, so the
+// scalar, AVX2 and AVX-512 loops (whose targets allow FMA) give the same floats.
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#endif
 
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
@@ -51,7 +60,8 @@ struct AosTerms {  // decoded Term records (streaming tiles)
     uint32_t l3(uint32_t q) const { return t[q].l3; }
     uint32_t l4(uint32_t q) const { return t[q].l4; }
 };
-struct SoaTerms {  // decoded terms as arrays (whole materials), what the 8-wide loops read
+struct SoaTerms {  // decoded terms as arrays (whole materials), what the 8-wide loops read: the
+    // first two "offsets" are l1, l2 (V1, V2 then point at the texel's rows of the transposed U1, U2)
     const float* sv;
     const uint16_t *o1v, *o2v, *l3v, *l4v;
     float s(uint32_t q) const { return sv[q]; }
@@ -232,6 +242,84 @@ BTFZ_AVX2 void joint4_avx2(const SoaTerms& t, uint32_t n, const float* V1, const
     if (q)
         for (int i = 0; i < 4; ++i) out[i] = a[i] + out[i];
 }
+// With m1, m2 <= 16 (rows of 16 floats, t1_, t2_) and AVX-512 VL: the same loops with the U1, U2
+// entries taken from two registers by a permute (16-entry table) instead of a gather from memory.
+// The same products and additions: the same floats.
+#define BTFZ_AVX512 __attribute__((target("avx2,avx512f,avx512vl")))
+BTFZ_AVX512 void sep1_512(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* A, const float* B,
+                         float out[1]) {
+    const __m256 v1a = _mm256_loadu_ps(V1), v1b = _mm256_loadu_ps(V1 + 8), v2a = _mm256_loadu_ps(V2), v2b = _mm256_loadu_ps(V2 + 8);
+    __m256 acc = _mm256_setzero_ps();
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 x = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_permutex2var_ps(v1a, idx8(t.o1v + q), v1b));
+        x = _mm256_mul_ps(x, _mm256_permutex2var_ps(v2a, idx8(t.o2v + q), v2b));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(A, idx8(t.l3v + q), 4));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(B, idx8(t.l4v + q), 4));
+        acc = _mm256_add_ps(acc, x);
+    }
+    const float a = lanes(acc);
+    _mm256_zeroupper();  // the remainder is SSE code: no AVX-SSE transition penalty
+    tail<1>(q, n, Sep1<SoaTerms>{t, V1, V2, A, B}, out);
+    if (q) out[0] = a + out[0];
+}
+BTFZ_AVX512 void sep4_512(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* A0, const float* A1,
+                         const float* B0, const float* B1, float out[4]) {
+    const __m256 v1a = _mm256_loadu_ps(V1), v1b = _mm256_loadu_ps(V1 + 8), v2a = _mm256_loadu_ps(V2), v2b = _mm256_loadu_ps(V2 + 8);
+    __m256 c00 = _mm256_setzero_ps(), c01 = c00, c10 = c00, c11 = c00;
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 b = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_permutex2var_ps(v1a, idx8(t.o1v + q), v1b));
+        b = _mm256_mul_ps(b, _mm256_permutex2var_ps(v2a, idx8(t.o2v + q), v2b));
+        const __m256i i3 = idx8(t.l3v + q), i4 = idx8(t.l4v + q);
+        const __m256 a0 = _mm256_mul_ps(b, _mm256_i32gather_ps(A0, i3, 4));
+        const __m256 a1 = _mm256_mul_ps(b, _mm256_i32gather_ps(A1, i3, 4));
+        const __m256 b0 = _mm256_i32gather_ps(B0, i4, 4), b1 = _mm256_i32gather_ps(B1, i4, 4);
+        c00 = _mm256_add_ps(c00, _mm256_mul_ps(a0, b0));
+        c01 = _mm256_add_ps(c01, _mm256_mul_ps(a0, b1));
+        c10 = _mm256_add_ps(c10, _mm256_mul_ps(a1, b0));
+        c11 = _mm256_add_ps(c11, _mm256_mul_ps(a1, b1));
+    }
+    const float a[4] = {lanes(c00), lanes(c01), lanes(c10), lanes(c11)};
+    _mm256_zeroupper();
+    tail<4>(q, n, Sep4<SoaTerms>{t, V1, V2, A0, A1, B0, B1}, out);
+    if (q)
+        for (int i = 0; i < 4; ++i) out[i] = a[i] + out[i];
+}
+BTFZ_AVX512 void joint1_512(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* J, float out[1]) {
+    const __m256 v1a = _mm256_loadu_ps(V1), v1b = _mm256_loadu_ps(V1 + 8), v2a = _mm256_loadu_ps(V2), v2b = _mm256_loadu_ps(V2 + 8);
+    __m256 acc = _mm256_setzero_ps();
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 x = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_permutex2var_ps(v1a, idx8(t.o1v + q), v1b));
+        x = _mm256_mul_ps(x, _mm256_permutex2var_ps(v2a, idx8(t.o2v + q), v2b));
+        x = _mm256_mul_ps(x, _mm256_i32gather_ps(J, idx8(t.l3v + q), 4));
+        acc = _mm256_add_ps(acc, x);
+    }
+    const float a = lanes(acc);
+    _mm256_zeroupper();
+    tail<1>(q, n, Joint1<SoaTerms>{t, V1, V2, J}, out);
+    if (q) out[0] = a + out[0];
+}
+BTFZ_AVX512 void joint4_512(const SoaTerms& t, uint32_t n, const float* V1, const float* V2, const float* const J[4], float out[4]) {
+    const __m256 v1a = _mm256_loadu_ps(V1), v1b = _mm256_loadu_ps(V1 + 8), v2a = _mm256_loadu_ps(V2), v2b = _mm256_loadu_ps(V2 + 8);
+    __m256 c0 = _mm256_setzero_ps(), c1 = c0, c2 = c0, c3 = c0;
+    uint32_t q = 0;
+    for (; q + 8 <= n; q += 8) {
+        __m256 b = _mm256_mul_ps(_mm256_loadu_ps(t.sv + q), _mm256_permutex2var_ps(v1a, idx8(t.o1v + q), v1b));
+        b = _mm256_mul_ps(b, _mm256_permutex2var_ps(v2a, idx8(t.o2v + q), v2b));
+        const __m256i i3 = idx8(t.l3v + q);
+        c0 = _mm256_add_ps(c0, _mm256_mul_ps(b, _mm256_i32gather_ps(J[0], i3, 4)));
+        c1 = _mm256_add_ps(c1, _mm256_mul_ps(b, _mm256_i32gather_ps(J[1], i3, 4)));
+        c2 = _mm256_add_ps(c2, _mm256_mul_ps(b, _mm256_i32gather_ps(J[2], i3, 4)));
+        c3 = _mm256_add_ps(c3, _mm256_mul_ps(b, _mm256_i32gather_ps(J[3], i3, 4)));
+    }
+    const float a[4] = {lanes(c0), lanes(c1), lanes(c2), lanes(c3)};
+    _mm256_zeroupper();
+    tail<4>(q, n, Joint4<SoaTerms>{t, V1, V2, J}, out);
+    if (q)
+        for (int i = 0; i < 4; ++i) out[i] = a[i] + out[i];
+}
 #endif
 
 // pairs(): the last light and the last view searched on this thread, by evaluator and exact bits.
@@ -256,11 +344,12 @@ AngularPair memo_nearest_two(PairMemo& memo, uint64_t owner, const std::vector<s
     return memo.pair;
 }
 
-bool cpu_has_avx2() {
+int cpu_simd() {
 #if defined(BTFZ_EVAL_X86) && defined(__GNUC__)
-    return __builtin_cpu_supports("avx2");
+    if (!__builtin_cpu_supports("avx2")) return 0;
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") ? 2 : 1;
 #else
-    return false;
+    return 0;
 #endif
 }
 
@@ -286,14 +375,14 @@ Evaluator::Evaluator(const Material& m) : m_(m), first_(m.channels.size()) {
             std::vector<Term> t(n);
             decode_terms(m.shape(), ch.locations.data(), ch.values.data(), n, t.data(), r);
             a.s.resize(n);
-            a.o1.resize(n);
-            a.o2.resize(n);
+            a.l1.resize(n);
+            a.l2.resize(n);
             a.l3.resize(n);
             a.l4.resize(n);
             for (size_t q = 0; q < n; ++q) {
                 a.s[q] = t[q].s;
-                a.o1[q] = t[q].o1;
-                a.o2[q] = t[q].o2;
+                a.l1[q] = uint16_t(t[q].o1 / m.m1);
+                a.l2[q] = uint16_t(t[q].o2 / m.m2);
                 a.l3[q] = t[q].l3;
                 a.l4[q] = t[q].l4;
             }
@@ -306,8 +395,24 @@ Evaluator::Evaluator(const Material& m, PatchLookup lookup) : m_(m), lookup_(std
 
 void Evaluator::init() {
     id_ = ++g_evaluators;
-    // BTFZ_EVAL_SCALAR set: the scalar loops (the same floats; for comparisons and measurements).
-    simd_ = cpu_has_avx2() && !std::getenv("BTFZ_EVAL_SCALAR");
+    // BTFZ_EVAL_SIMD=0 or 1 caps the loops at scalar or AVX2 (the same floats; for comparisons and
+    // measurements).
+    simd_ = cpu_simd();
+    if (const char* cap = std::getenv("BTFZ_EVAL_SIMD"))
+        if (cap[0] >= '0' && cap[0] <= '2' && cap[1] == 0) simd_ = std::min(simd_, cap[0] - '0');
+    w1_ = std::max<uint32_t>(16, m_.m1);
+    w2_ = std::max<uint32_t>(16, m_.m2);
+    for (const SparseChannel& ch : m_.channels) {
+        const Ensemble& e = ch.ensemble;
+        for (int j = 0; j < 2; ++j) {
+            const uint64_t n = j ? m_.m2 : m_.m1, w = j ? w2_ : w1_;
+            std::vector<float> a(size_t(e.K * n * w), 0.f);
+            for (uint64_t k = 0; k < e.K && (k + 1) * n * n <= e.mode[j].size(); ++k)
+                for (uint64_t i = 0; i < n; ++i)
+                    for (uint64_t l = 0; l < n; ++l) a[(k * n + i) * w + l] = e.mode[j][k * n * n + l * n + i];
+            (j ? t2_ : t1_).push_back(std::move(a));
+        }
+    }
     const char* names = m_.pre.yuv ? "YUV" : "RGB";
     for (size_t c = 0; c < m_.channels.size(); ++c)
         for (int k = 0; k < 3; ++k)
@@ -378,9 +483,12 @@ float Evaluator::sum1(size_t c, uint32_t p, uint32_t i1, uint32_t i2, uint32_t l
     const uint32_t k = pv.k, n = pv.count, r = rank_[c];
     const float* V1 = &e.mode[0][size_t(k) * m1 * m1] + i1;
     const float* V2 = &e.mode[1][size_t(k) * m2 * m2] + i2;
+    const float* W1 = t1_[c].data() + (size_t(k) * m1 + i1) * w1_;  // the same rows, contiguous (decoded terms)
+    const float* W2 = t2_[c].data() + (size_t(k) * m2 + i2) * w2_;
+    const bool perm = simd_ == 2 && w1_ == 16 && w2_ == 16;
     const TermArrays* ta = lookup_ || terms_[c].s.empty() ? nullptr : &terms_[c];
     const uint64_t q0 = ta ? first_[c][p] : 0;
-    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->o1.data() + q0, ta->o2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
+    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->l1.data() + q0, ta->l2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
                            : SoaTerms{};
     const AosTerms at{pv.terms};
     const LocTerms lt{pv.locations, pv.values, div_m1_.inv, div_m2_.inv, r ? 1.0 : div_nL_.inv, m1, m2, r ? 1 : nL, r != 0};
@@ -391,9 +499,10 @@ float Evaluator::sum1(size_t c, uint32_t p, uint32_t i1, uint32_t i2, uint32_t l
         if (!ta && pv.terms) lanes_scalar<1>(n, Joint1<AosTerms>{at, V1, V2, J}, o);
         else if (!ta) lanes_scalar<1>(n, Joint1<LocTerms>{lt, V1, V2, J}, o);
 #ifdef BTFZ_EVAL_X86
-        else if (simd_) joint1_avx2(st, n, V1, V2, J, o);
+        else if (perm) joint1_512(st, n, W1, W2, J, o);
+        else if (simd_) joint1_avx2(st, n, W1, W2, J, o);
 #endif
-        else lanes_scalar<1>(n, Joint1<SoaTerms>{st, V1, V2, J}, o);
+        else lanes_scalar<1>(n, Joint1<SoaTerms>{st, W1, W2, J}, o);
         return o[0];
     }
     // Row l of U(3,k) and row v of U(4,k), contiguous (t3_, t4_).
@@ -402,9 +511,10 @@ float Evaluator::sum1(size_t c, uint32_t p, uint32_t i1, uint32_t i2, uint32_t l
     if (!ta && pv.terms) lanes_scalar<1>(n, Sep1<AosTerms>{at, V1, V2, U3l, U4v}, o);
     else if (!ta) lanes_scalar<1>(n, Sep1<LocTerms>{lt, V1, V2, U3l, U4v}, o);
 #ifdef BTFZ_EVAL_X86
-    else if (simd_) sep1_avx2(st, n, V1, V2, U3l, U4v, o);
+    else if (perm) sep1_512(st, n, W1, W2, U3l, U4v, o);
+    else if (simd_) sep1_avx2(st, n, W1, W2, U3l, U4v, o);
 #endif
-    else lanes_scalar<1>(n, Sep1<SoaTerms>{st, V1, V2, U3l, U4v}, o);
+    else lanes_scalar<1>(n, Sep1<SoaTerms>{st, W1, W2, U3l, U4v}, o);
     return o[0];
 }
 
@@ -416,9 +526,12 @@ void Evaluator::sum4(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const uint3
     const uint32_t k = pv.k, n = pv.count, r = rank_[c];
     const float* V1 = &e.mode[0][size_t(k) * m1 * m1] + i1;
     const float* V2 = &e.mode[1][size_t(k) * m2 * m2] + i2;
+    const float* W1 = t1_[c].data() + (size_t(k) * m1 + i1) * w1_;  // the same rows, contiguous (decoded terms)
+    const float* W2 = t2_[c].data() + (size_t(k) * m2 + i2) * w2_;
+    const bool perm = simd_ == 2 && w1_ == 16 && w2_ == 16;
     const TermArrays* ta = lookup_ || terms_[c].s.empty() ? nullptr : &terms_[c];
     const uint64_t q0 = ta ? first_[c][p] : 0;
-    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->o1.data() + q0, ta->o2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
+    const SoaTerms st = ta ? SoaTerms{ta->s.data() + q0, ta->l1.data() + q0, ta->l2.data() + q0, ta->l3.data() + q0, ta->l4.data() + q0}
                            : SoaTerms{};
     const AosTerms at{pv.terms};
     const LocTerms lt{pv.locations, pv.values, div_m1_.inv, div_m2_.inv, r ? 1.0 : div_nL_.inv, m1, m2, r ? 1 : nL, r != 0};
@@ -431,9 +544,10 @@ void Evaluator::sum4(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const uint3
         if (!ta && pv.terms) lanes_scalar<4>(n, Joint4<AosTerms>{at, V1, V2, J}, o);
         else if (!ta) lanes_scalar<4>(n, Joint4<LocTerms>{lt, V1, V2, J}, o);
 #ifdef BTFZ_EVAL_X86
-        else if (simd_) joint4_avx2(st, n, V1, V2, J, o);
+        else if (perm) joint4_512(st, n, W1, W2, J, o);
+        else if (simd_) joint4_avx2(st, n, W1, W2, J, o);
 #endif
-        else lanes_scalar<4>(n, Joint4<SoaTerms>{st, V1, V2, J}, o);
+        else lanes_scalar<4>(n, Joint4<SoaTerms>{st, W1, W2, J}, o);
     } else {
         const float* U3a = &t3_[c][(size_t(k) * nL + l[0]) * nL];
         const float* U3b = &t3_[c][(size_t(k) * nL + l[1]) * nL];
@@ -442,9 +556,10 @@ void Evaluator::sum4(size_t c, uint32_t p, uint32_t i1, uint32_t i2, const uint3
         if (!ta && pv.terms) lanes_scalar<4>(n, Sep4<AosTerms>{at, V1, V2, U3a, U3b, U4a, U4b}, o);
         else if (!ta) lanes_scalar<4>(n, Sep4<LocTerms>{lt, V1, V2, U3a, U3b, U4a, U4b}, o);
 #ifdef BTFZ_EVAL_X86
-        else if (simd_) sep4_avx2(st, n, V1, V2, U3a, U3b, U4a, U4b, o);
+        else if (perm) sep4_512(st, n, W1, W2, U3a, U3b, U4a, U4b, o);
+        else if (simd_) sep4_avx2(st, n, W1, W2, U3a, U3b, U4a, U4b, o);
 #endif
-        else lanes_scalar<4>(n, Sep4<SoaTerms>{st, V1, V2, U3a, U3b, U4a, U4b}, o);
+        else lanes_scalar<4>(n, Sep4<SoaTerms>{st, W1, W2, U3a, U3b, U4a, U4b}, o);
     }
     out[0][0] = o[0];
     out[0][1] = o[1];

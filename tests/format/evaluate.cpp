@@ -257,13 +257,14 @@ float plain_sum(const Material& m, size_t c, uint32_t x, uint32_t y, uint32_t l,
 
 // Random materials of both kinds whose patches hold 0 to tau coefficients (below, at and across
 // multiples of 8: the lanes' remainder).
-Material loop_material(int trial, bool joint) {
+Material loop_material(int trial, bool joint, uint32_t m1 = 0) {
     std::mt19937_64 pick(5000 + trial);
     test::Params p;
     p.width = 4 + uint32_t(pick() % 20);
     p.height = 3 + uint32_t(pick() % 12);
-    p.m1 = 1 + uint32_t(pick() % 6);
+    p.m1 = m1 ? m1 : 1 + uint32_t(pick() % 6);
     p.m2 = 1 + uint32_t(pick() % 6);
+    if (m1) p.width = 2 * m1 + 3;
     p.nL = 1 + uint32_t(pick() % 9);
     p.nV = 1 + uint32_t(pick() % 7);
     p.K = 1 + uint32_t(pick() % 3);
@@ -275,11 +276,12 @@ Material loop_material(int trial, bool joint) {
     return m;
 }
 
-// An evaluator forced onto the scalar loops (BTFZ_EVAL_SCALAR is read at construction).
-std::unique_ptr<Evaluator> scalar_evaluator(const Material& m) {
-    setenv("BTFZ_EVAL_SCALAR", "1", 1);
+// An evaluator whose loops are capped at `level` (0 scalar, 1 AVX2 gathers; BTFZ_EVAL_SIMD is read
+// at construction). Without the instructions the evaluator runs the lower level anyway.
+std::unique_ptr<Evaluator> capped_evaluator(const Material& m, const char* level) {
+    setenv("BTFZ_EVAL_SIMD", level, 1);
     auto e = std::make_unique<Evaluator>(m);
-    unsetenv("BTFZ_EVAL_SCALAR");
+    unsetenv("BTFZ_EVAL_SIMD");
     return e;
 }
 }  // namespace
@@ -337,10 +339,11 @@ TEST_CASE("term loops: values within one rounding per term of the plain sums, bo
     }
 }
 
-TEST_CASE("term loops: the 8-wide (AVX2), scalar, decoded-term and location paths give the same floats") {
-    for (int trial = 0; trial < 12; ++trial) {
+TEST_CASE("term loops: the 8-wide (AVX-512 permutes, AVX2 gathers), scalar, decoded-term and location paths give the same floats") {
+    for (int trial = 0; trial < 14; ++trial) {
         const bool joint = trial % 2 == 0;
-        const Material m = loop_material(100 + trial, joint);
+        // The last two: m1 > 16, rows wider than the permutes' 16 entries (the gathers then).
+        const Material m = loop_material(100 + trial, joint, trial >= 12 ? 17 + trial % 3 : 0);
         INFO("trial " << trial << (joint ? " joint" : " separable"));
         std::vector<std::vector<uint64_t>> first(m.channels.size());
         std::vector<std::vector<Term>> terms(m.channels.size());
@@ -363,8 +366,8 @@ TEST_CASE("term loops: the 8-wide (AVX2), scalar, decoded-term and location path
             };
         };
         const Evaluator wide(m), with_terms(m, lookup(true)), with_locations(m, lookup(false));
-        const auto scalar = scalar_evaluator(m);
-        const Evaluator* all[] = {scalar.get(), &with_terms, &with_locations};
+        const auto scalar = capped_evaluator(m, "0"), gathers = capped_evaluator(m, "1");
+        const Evaluator* all[] = {scalar.get(), gathers.get(), &with_terms, &with_locations};
         std::mt19937 dr(400 + trial);
         std::uniform_real_distribution<float> th(0.f, 1.5f), ph(-3.1f, 3.1f);
         for (uint32_t y = 0; y < m.height; ++y)

@@ -121,13 +121,20 @@ private:
     // Whole materials: per channel, the decoded terms (Term's fields) as a structure of arrays in
     // patch order (first_), so that eight terms' indices are two vector loads and the 8-wide path
     // gathers its dictionary entries directly (empty: the channel keeps the location decode).
+    // Here the first two indices are l1, l2 themselves: the terms read U(1,k), U(2,k) through t1_, t2_.
     struct TermArrays {
         std::vector<float> s;
-        std::vector<uint16_t> o1, o2, l3, l4;
+        std::vector<uint16_t> l1, l2, l3, l4;
     };
     std::vector<TermArrays> terms_;
+    // Per channel, modes 1 and 2 transposed: t1_[c][(k m1 + i1) w1_ + l1] = U(1,k)[i1, l1] (the same
+    // floats), rows of w1_ = max(16, m1) floats (zeros after m1): a texel's row is contiguous, and
+    // with m1 <= 16 it is two 8-float registers that the AVX-512 loops index with a permute instead
+    // of a gather. t2_, w2_ the same for mode 2.
+    std::vector<std::vector<float>> t1_, t2_;
+    uint32_t w1_ = 16, w2_ = 16;
     uint64_t id_ = 0;    // unique per evaluator (the keys of pairs()' per-thread memory)
-    bool simd_ = false;  // the CPU runs AVX2 (checked at construction): the 8-wide term loops
+    int simd_ = 0;  // the 8-wide term loops (CPU checked at construction): 1 AVX2, 2 AVX-512 VL as well; 0 scalar
 };
 
 }  // namespace btfz
