@@ -28,9 +28,10 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-// Multiply-add pairs per second of one core in scalar float code, the kind of code the evaluator is
-// (every term gathers its four dictionary entries, so it does not vectorise): eight independent
-// chains so that latency does not bind. Not vectorised, so the figure is the scalar ceiling.
+// Multiply-add pairs per second of one core in scalar float code: eight independent chains so that
+// latency does not bind. Not vectorised, so the figure is the scalar ceiling. The bound is
+// stated against it; the evaluator's term loops are 8 lanes wide where the CPU has AVX2 (gathers,
+// format/src/evaluate.cpp), so vector_madd_per_s below is the stricter bound, reported beside it.
 #if defined(__GNUC__) && !defined(__clang__)
 __attribute__((optimize("no-tree-vectorize")))
 #endif
@@ -51,6 +52,35 @@ double scalar_madd_per_s() {
     seed = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7;  // keeps the chains alive
     return best;
 }
+
+// The same with 8-float vectors (AVX2, the evaluator's lane count), 8 independent chains; 0 where
+// the CPU has no AVX2 (the evaluator then runs its scalar loop, and the scalar bound applies).
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+typedef float v8f __attribute__((vector_size(32)));
+__attribute__((target("avx2"))) double vector_madd_avx2() {
+    volatile float seed = 1.f, mul = 0.9999999f, add = 1e-7f;
+    v8f a[8];
+    for (int j = 0; j < 8; ++j)
+        for (int l = 0; l < 8; ++l) a[j][l] = seed + float(j * 8 + l);
+    const v8f m = v8f{} + float(mul), c = v8f{} + float(add);
+    double best = 0;
+    for (int rep = 0; rep < 3; ++rep) {
+        const uint64_t n = 20'000'000;
+        const auto t0 = Clock::now();
+        for (uint64_t i = 0; i < n; ++i)
+            for (int j = 0; j < 8; ++j) a[j] = a[j] * m + c;
+        best = std::max(best, 64.0 * double(n) / seconds_since(t0));
+    }
+    float sum = 0;
+    for (int j = 0; j < 8; ++j)
+        for (int l = 0; l < 8; ++l) sum += a[j][l];
+    seed = sum;  // keeps the chains alive
+    return best;
+}
+double vector_madd_per_s() { return __builtin_cpu_supports("avx2") ? vector_madd_avx2() : 0.0; }
+#else
+double vector_madd_per_s() { return 0.0; }
+#endif
 
 // A material of the given shape with every patch holding exactly tau_c coefficients (the most work
 // a decoder can meet at that tau; real encodes stop earlier on easy patches).
@@ -175,6 +205,7 @@ int bench_decode(const Argv& argv) {
     BenchTargets t = bench_targets(a);
     const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
     const double madd = scalar_madd_per_s();
+    const double vmadd = vector_madd_per_s();  // 0: no AVX2
     const double gemm = t.vulkan ? engine::gemm_gflops(*t.vulkan) : 0.0;
     const std::string dev = t.vulkan ? t.vulkan->info().name : "none (" + t.why_no_vulkan + ")";
     const double frame = 1920.0 * 1080.0;
@@ -182,8 +213,8 @@ int bench_decode(const Argv& argv) {
     std::vector<std::vector<uint32_t>> taus = {{32, 32, 32}, {885, 64, 64}};
     std::string json_rows;
     if (!json)
-        std::printf("decode of %ux%u texels, shape %ux%ux%ux%u, K = %u, %s queries\nCPU: %u threads, scalar multiply+add %.2f GFLOP/s per core; device: %s%s\n",
-                    size, size, s.m1, s.m2, s.nL, s.nV, K, qmode.c_str(), hw, 2.0 * madd * 1e-9, dev.c_str(),
+        std::printf("decode of %ux%u texels, shape %ux%ux%ux%u, K = %u, %s queries\nCPU: %u threads, scalar multiply+add %.2f GFLOP/s per core (8-lane vector %.2f); device: %s%s\n",
+                    size, size, s.m1, s.m2, s.nL, s.nV, K, qmode.c_str(), hw, 2.0 * madd * 1e-9, 2.0 * vmadd * 1e-9, dev.c_str(),
                     t.vulkan ? (", GEMM " + std::to_string(gemm).substr(0, 6) + " GFLOP/s").c_str() : "");
     for (const auto& tau : taus) {
         for (uint32_t x : tau)
@@ -274,6 +305,7 @@ int bench_decode(const Argv& argv) {
             // term in both modes (one generic two-by-two-tap loop), so the device ratio is conservative.
             const uint64_t ops = terms * (mode ? 12 : 5);
             const double cpu_bound = 2.0 * madd / double(ops), threads_bound = cpu_bound * hw;
+            const double vector_bound = 2.0 * vmadd / double(ops);
             const double gpu_bound = gemm * 1e9 / double(ops);
             const Row& w = r[mode];
             const char* name = mode ? "eq1" : "sampled";
@@ -284,17 +316,22 @@ int bench_decode(const Argv& argv) {
                               "\"cpu_evals_per_s\": %.1f, \"cpu_batch_evals_per_s\": %.1f, \"cpu_threads_evals_per_s\": %.1f, "
                               "\"gpu_evals_per_s\": %.1f, \"cpu_bound_evals_per_s\": %.1f, \"cpu_threads_bound_evals_per_s\": %.1f, "
                               "\"gpu_bound_evals_per_s\": %.1f, \"ratio_to_bound\": {\"cpu\": %.4f, \"cpu_batch\": %.4f, "
-                              "\"cpu_threads\": %.4f, \"gpu\": %.4f}, \"ms_per_1080p_frame\": {\"cpu_threads\": %.2f, \"gpu\": %.2f}}",
+                              "\"cpu_threads\": %.4f, \"gpu\": %.4f}, \"cpu_vector_bound_evals_per_s\": %.1f, "
+                              "\"ratio_to_vector_bound\": {\"cpu\": %.4f, \"cpu_batch\": %.4f}, \"ms_per_1080p_frame\": {\"cpu_threads\": %.2f, \"gpu\": %.2f}}",
                               json_rows.empty() ? "" : ", ", tau[0], tau[1], tau[2], name, qmode.c_str(), (unsigned long long)ops, w.single,
                               w.batch, w.threads, w.gpu, cpu_bound, threads_bound, gpu_bound, w.single / cpu_bound,
                               w.batch / cpu_bound, w.threads / threads_bound, gemm > 0 ? w.gpu / gpu_bound : 0.0,
-                              1e3 * frame / w.threads, w.gpu > 0 ? 1e3 * frame / w.gpu : 0.0);
+                              vector_bound, vector_bound > 0 ? w.single / vector_bound : 0.0,
+                              vector_bound > 0 ? w.batch / vector_bound : 0.0, 1e3 * frame / w.threads, w.gpu > 0 ? 1e3 * frame / w.gpu : 0.0);
                 json_rows += buf;
             } else {
                 std::printf("\ntau %u,%u,%u %s: %llu FLOP per evaluation\n", tau[0], tau[1], tau[2],
                             mode ? "Eq. 1 (4 taps)" : "sampled", (unsigned long long)ops);
                 std::printf("  CPU single calls, 1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.single, cpu_bound, w.single / cpu_bound);
                 std::printf("  CPU batch,        1 thread  %12.0f evals/s  bound %12.0f  ratio %.3f\n", w.batch, cpu_bound, w.batch / cpu_bound);
+                if (vector_bound > 0)
+                    std::printf("  against the 8-lane vector multiply+add bound %12.0f: single %.3f, batch %.3f\n", vector_bound,
+                                w.single / vector_bound, w.batch / vector_bound);
                 std::printf("  CPU batch, %2u threads       %12.0f evals/s  bound %12.0f  ratio %.3f  %.1f ms per 1920x1080\n", hw,
                             w.threads, threads_bound, w.threads / threads_bound, 1e3 * frame / w.threads);
                 if (t.vulkan)
@@ -304,9 +341,9 @@ int bench_decode(const Argv& argv) {
         }
     }
     if (json)
-        std::printf("{\"device\": \"%s\", \"cpu_threads\": %u, \"cpu_flops_per_s\": %.4g, \"gpu_gemm_gflops\": %.3f, "
+        std::printf("{\"device\": \"%s\", \"cpu_threads\": %u, \"cpu_flops_per_s\": %.4g, \"cpu_vector_flops_per_s\": %.4g, \"gpu_gemm_gflops\": %.3f, "
                     "\"shape\": [%u, %u, %u, %u], \"dicts\": %u, \"size\": %u, \"queries\": \"%s\", \"results\": [%s]}\n",
-                    cli::json_escape(dev).c_str(), hw, 2.0 * madd, gemm, s.m1, s.m2, s.nL, s.nV, K, size, qmode.c_str(), json_rows.c_str());
+                    cli::json_escape(dev).c_str(), hw, 2.0 * madd, 2.0 * vmadd, gemm, s.m1, s.m2, s.nL, s.nV, K, size, qmode.c_str(), json_rows.c_str());
     return 0;
 }
 
