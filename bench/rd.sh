@@ -10,6 +10,11 @@
 #
 # usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
 #                    [--space log|linear] [--latents "8 16 32 64"] [--presets "leather fabric ..."]
+#                    [--joint-rank R] [--link] [--name NAME]
+#   --joint-rank R  train a joint angular ensemble (spec 6.9) of rank R instead of a separable one
+#   --link          compress with --link-ensemble: the ensemble is shared and not counted, so the
+#                   bytes (and PCA's) are the material's alone
+#   --name NAME     write bench/out/NAME.{json,md,svg} (default rd)
 # Cost on the 2-core CI machine (native backend): training the K = 4 ensemble about 2 min; the
 # default sweep (4 presets x 4 budgets at 100 x 100) about 35 min, mostly compare and PCA.
 set -euo pipefail
@@ -17,6 +22,7 @@ cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
 sampling=rings:4; size=100; dicts=4; ensemble=""; space=log
 latents="8 16 32 64"; presets="leather fabric brushed_metal stone"
+joint=0; link=""; name=rd
 while [ $# -gt 0 ]; do
   case "$1" in
     --sampling) sampling=$2; shift 2 ;;
@@ -26,7 +32,10 @@ while [ $# -gt 0 ]; do
     --space) space=$2; shift 2 ;;
     --latents) latents=$2; shift 2 ;;
     --presets) presets=$2; shift 2 ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --joint-rank) joint=$2; shift 2 ;;
+    --link) link="--link-ensemble"; shift ;;
+    --name) name=$2; shift 2 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "bench/rd.sh: unknown option $1" >&2; exit 1 ;;
   esac
 done
@@ -34,38 +43,43 @@ case "$space" in log) pre="" ;; linear) pre="--no-log" ;; *) echo "bench/rd.sh: 
 out=bench/out; mkdir -p "$out"
 opt=",size=$size,sampling=$sampling"
 if [ -z "$ensemble" ]; then
-  ensemble="$out/rd_ensemble_${space}_K${dicts}.btfz"
+  kind=""; jopt=""
+  if [ "$joint" != 0 ]; then kind="_J$joint"; jopt="--joint-rank $joint"; fi
+  ensemble="$out/rd_ensemble_${space}_K${dicts}${kind}.btfz"
   if [ ! -f "$ensemble" ]; then
     inputs=(); for p in $presets; do inputs+=(--input "synth:$p$opt,seed=1"); done
     echo "training $ensemble on ${presets} (seed 1) ..." >&2
-    "$BTFZ" train "${inputs[@]//size=$size/size=40}" $pre --dicts "$dicts" --tau 560,48,48 --max-iterations 4 --max-rounds 16 \
+    "$BTFZ" train "${inputs[@]//size=$size/size=40}" $pre --dicts "$dicts" --tau 560,48,48 --max-iterations 4 --max-rounds 16 $jopt \
       --out "$ensemble" >&2
   fi
 fi
-rows="$out/rd_rows.jsonl"; : > "$rows"
+rows="$out/${name}_rows.jsonl"; : > "$rows"
 for p in $presets; do
   src="synth:$p$opt,seed=7"
   sizes=""; last=""
   for n in $latents; do
-    f="$out/rd_${p}_${n}.btfz"
+    f="$out/${name}_${p}_${n}.btfz"
     t0=$(date +%s.%N)
-    "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" --quiet --out "$f" >/dev/null
+    "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" $link --quiet --out "$f" >/dev/null
     t1=$(date +%s.%N)
-    echo "$t0 $t1" > "$out/rd_${p}_${n}.time"
+    echo "$t0 $t1" > "$out/${name}_${p}_${n}.time"
     sizes="$sizes${sizes:+,}$(stat -c %s "$f")"; last=$f
   done
   # One PCA analysis per preset, at exactly the bytes of each btfz file (dictionaries counted).
-  "$BTFZ" compare "$src" "$last" --baseline pca --baseline-bytes "$sizes" --json --quiet > "$out/rd_${p}_pca.json"
+  "$BTFZ" compare "$src" "$last" --baseline pca --baseline-bytes "$sizes" --json --quiet > "$out/${name}_${p}_pca.json"
   for n in $latents; do
-    f="$out/rd_${p}_${n}.btfz"
-    "$BTFZ" compare "$src" "$f" --json --quiet > "$out/rd_${p}_${n}.json"
-    python3 - "$p" "$n" "$out/rd_${p}_${n}.json" "$out/rd_${p}_pca.json" $(cat "$out/rd_${p}_${n}.time") >> "$rows" <<'PY'
+    f="$out/${name}_${p}_${n}.btfz"
+    "$BTFZ" compare "$src" "$f" --json --quiet > "$out/${name}_${p}_${n}.json"
+    python3 - "$p" "$n" "$out/${name}_${p}_${n}.json" "$out/${name}_${p}_pca.json" $(cat "$out/${name}_${p}_${n}.time") >> "$rows" <<'PY'
 import json, sys
 p, n, path, pca_path = sys.argv[1], float(sys.argv[2]), sys.argv[3], sys.argv[4]
 secs = float(sys.argv[6]) - float(sys.argv[5])
 d = json.load(open(path)); sweep = json.load(open(pca_path))["baseline_sweep"]
-b = min(sweep, key=lambda s: abs(s["budget"] - d["bytes"]))
-print(json.dumps({"preset": p, "latents": n, "bytes": d["bytes"], "bytes_per_texel": d["bytes_per_texel"],
+# A linked file (spec 6.4) is priced alone: compare's "bytes" adds the external dictionaries.
+nb = d["file_bytes"] if d.get("external_dictionary_bytes") else d["bytes"]
+b = min(sweep, key=lambda s: abs(s["budget"] - nb))
+print(json.dumps({"preset": p, "latents": n, "bytes": nb, "bytes_per_texel": nb / (d["width"] * d["height"]),
+                  "dictionary_bytes": d.get("external_dictionary_bytes", 0),
                   "psnr_rgb": d["psnr_rgb"], "psnr_log": d["psnr_log"], "seam_score": d.get("seam_score"),
                   "colour_error": d.get("colour_error"), "pca_psnr_rgb": b["psnr_rgb"],
                   "pca_psnr_log": b["psnr_log"], "pca_bytes": b["budget"], "pca_transform": b["transform"],
@@ -73,15 +87,18 @@ print(json.dumps({"preset": p, "latents": n, "bytes": d["bytes"], "bytes_per_tex
 PY
   done
 done
-python3 - "$rows" "$out" "$sampling" "$size" "$dicts" "$space" "$ensemble" <<'PY'
+python3 - "$rows" "$out" "$sampling" "$size" "$dicts" "$space" "$ensemble" "$name" "$joint" "${link:+linked}" <<'PY'
 import json, sys, math
 rows = [json.loads(l) for l in open(sys.argv[1])]
-out, sampling, size, dicts, space, ens = sys.argv[2:8]
+out, sampling, size, dicts, space, ens, name, joint = sys.argv[2:10]
+linked = len(sys.argv) > 10 and sys.argv[10] == "linked"
+counted = "ensemble shared, not counted (material bytes only)" if linked else "dictionaries counted"
+kind = f"joint angular, rank {joint}" if joint != "0" else "separable"
 json.dump({"sampling": sampling, "size": int(size), "dicts": int(dicts), "space": space, "ensemble": ens,
-           "rows": rows}, open(out + "/rd.json", "w"), indent=1)
-with open(out + "/rd.md", "w") as f:
-    f.write(f"btfz vs PCA at equal bytes: {sampling}, {size}x{size} texels, K = {dicts}, {space} space, "
-            "held-out seed 7, dictionaries counted\n\n")
+           "joint_rank": int(joint), "linked": linked, "rows": rows}, open(out + f"/{name}.json", "w"), indent=1)
+with open(out + f"/{name}.md", "w") as f:
+    f.write(f"btfz vs PCA at equal bytes: {sampling}, {size}x{size} texels, K = {dicts} ({kind}), {space} space, "
+            f"held-out seed 7, {counted}\n\n")
     f.write("| preset | latents | bytes/texel | btfz PSNR | PCA PSNR | btfz - PCA | btfz log PSNR | PCA log PSNR |\n")
     f.write("|---|---|---|---|---|---|---|---|\n")
     for r in rows:
@@ -113,6 +130,6 @@ for i, p in enumerate(dict.fromkeys(r["preset"] for r in rows)):
         s.append(f'<polyline points="{pts}" fill="none" stroke="{c}" stroke-width="2"{dash}/>')
     s.append(f'<text x="{W-m+4}" y="{Y(pr[-1]["psnr_rgb"])+4}" fill="{c}">{p}</text>')
 s.append("</svg>")
-open(out + "/rd.svg", "w").write("\n".join(s))
-print(open(out + "/rd.md").read())
+open(out + f"/{name}.svg", "w").write("\n".join(s))
+print(open(out + f"/{name}.md").read())
 PY
