@@ -18,10 +18,6 @@ using namespace btfz;
 namespace lay = btfz::layout;
 
 namespace {
-uint16_t minor_of(const std::vector<uint8_t>& f) { return uint16_t(f[14] | f[15] << 8); }
-uint32_t u32_at(const std::vector<uint8_t>& f, uint64_t o) {
-    return uint32_t(f[o]) | uint32_t(f[o + 1]) << 8 | uint32_t(f[o + 2]) << 16 | uint32_t(f[o + 3]) << 24;
-}
 
 void require_same_ensemble(const Ensemble& a, const Ensemble& b) {
     REQUIRE(a.K == b.K);
@@ -64,22 +60,6 @@ std::vector<uint8_t> dicj_bytes(const Ensemble& e) {
             b.push_back(uint8_t(h >> 8));
         }
     return b;
-}
-
-// A small joint material: 3 channels, 9 x 7 texels in 3 x 3 patches (3 x 3 patches, tiles of
-// 2 x 2: 4 tiles), 3 lights x 2 views (A = 6), rank r.
-test::Params small_params() {
-    test::Params p;
-    p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 6;
-    return p;
-}
-WriteOptions small_options(StreamEncoding s, bool compress) {
-    WriteOptions o;
-    o.tile_patches_x = 2;
-    o.tile_patches_y = 2;
-    o.streams = s;
-    o.compress = compress;
-    return o;
 }
 
 const ChunkInfo& chunk_named(const Reader& r, const char* type, int channel = -1) {
@@ -127,11 +107,11 @@ TEST_CASE("joint: random materials round-trip through memory, plain and layered,
         for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered})
             for (bool z : {false, true}) {
                 INFO("trial " << trial << " r " << r << " layered " << (s == StreamEncoding::Layered) << " zstd " << z);
-                WriteOptions o = small_options(s, z);
+                WriteOptions o = test::small_joint_options(s, z);
                 o.tile_patches_x = 1 + pick() % 3;
                 o.tile_patches_y = 1 + pick() % 3;
                 const std::vector<uint8_t> f = write_material_memory(m, o);
-                REQUIRE(minor_of(f) == lay::kVersionMinorJoint);  // 1.2, layered or not
+                REQUIRE(test::minor_of(f) == lay::kVersionMinorJoint);  // 1.2, layered or not
                 REQUIRE(validate_memory(f.data(), f.size()).valid());
                 const Material back = read_material_memory(f.data(), f.size());
                 require_same(m, back);
@@ -166,14 +146,14 @@ TEST_CASE("joint: random materials round-trip through memory, plain and layered,
 }
 
 TEST_CASE("joint: META joint_rank, DICJ layout and size, info's kind and formula") {
-    const Material m = test::random_joint_material(small_params(), 4, 7);
-    const std::vector<uint8_t> f = write_material_memory(m, small_options(StreamEncoding::Plain, false));
+    const Material m = test::random_joint_material(test::small_joint_params(), 4, 7);
+    const std::vector<uint8_t> f = write_material_memory(m, test::small_joint_options(StreamEncoding::Plain, false));
     auto r = Reader::open_memory(f.data(), f.size());
     const ChunkInfo& meta = chunk_named(*r, "META");
     // Spec 6.9: each channel record's u32 at offset 12; META offsets 56 and 60 stay reserved.
-    for (uint32_t c = 0; c < 3; ++c) REQUIRE(u32_at(f, meta.offset + 64 + 16 * c + lay::channel::joint_rank) == 4);
-    REQUIRE(u32_at(f, meta.offset + lay::meta::reserved0) == 0);
-    REQUIRE(u32_at(f, meta.offset + lay::meta::reserved) == 0);
+    for (uint32_t c = 0; c < 3; ++c) REQUIRE(test::u32_at(f, meta.offset + 64 + 16 * c + lay::channel::joint_rank) == 4);
+    REQUIRE(test::u32_at(f, meta.offset + lay::meta::reserved0) == 0);
+    REQUIRE(test::u32_at(f, meta.offset + lay::meta::reserved) == 0);
     size_t dicts = 0;
     for (const auto& c : r->chunks()) {
         REQUIRE(c.type_name() != "DICT");
@@ -204,14 +184,14 @@ TEST_CASE("joint: META joint_rank, DICJ layout and size, info's kind and formula
 }
 
 TEST_CASE("joint: separable files keep minor 0 or 1, zero reserved fields, DICT, and kind separable") {
-    const Material m = test::random_material(small_params(), 7);
+    const Material m = test::random_material(test::small_joint_params(), 7);
     for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered}) {
-        const std::vector<uint8_t> f = write_material_memory(m, small_options(s, false));
-        REQUIRE(minor_of(f) == (s == StreamEncoding::Layered ? 1 : 0));
+        const std::vector<uint8_t> f = write_material_memory(m, test::small_joint_options(s, false));
+        REQUIRE(test::minor_of(f) == (s == StreamEncoding::Layered ? 1 : 0));
         auto r = Reader::open_memory(f.data(), f.size());
         const ChunkInfo& meta = chunk_named(*r, "META");
-        REQUIRE(u32_at(f, meta.offset + 56) == 0);
-        REQUIRE(u32_at(f, meta.offset + 60) == 0);
+        REQUIRE(test::u32_at(f, meta.offset + 56) == 0);
+        REQUIRE(test::u32_at(f, meta.offset + 60) == 0);
         for (const auto& c : r->chunks()) REQUIRE(c.type_name() != "DICJ");
         REQUIRE(r->material().channels[0].ensemble.joint_rank == 0);
         REQUIRE(info_text_memory(f.data(), f.size()).find("dictionary kind: separable\n") != std::string::npos);
@@ -220,15 +200,15 @@ TEST_CASE("joint: separable files keep minor 0 or 1, zero reserved fields, DICT,
     WriteOptions raw;
     raw.compress = false;
     const std::vector<uint8_t> e = write_ensemble_memory(test::ensemble_of(m), raw);
-    REQUIRE(minor_of(e) == 0);
-    REQUIRE(u32_at(e, Reader::open_memory(e.data(), e.size())->chunks()[0].offset + 24) == 0);
+    REQUIRE(test::minor_of(e) == 0);
+    REQUIRE(test::u32_at(e, Reader::open_memory(e.data(), e.size())->chunks()[0].offset + 24) == 0);
 }
 
 TEST_CASE("joint: ensemble files and external references round-trip, plain and layered") {
     const std::string dir = test::temp_dir("joint_external");
     std::mt19937 pick(77);
     for (int trial = 0; trial < 6; ++trial) {
-        test::Params p = small_params();
+        test::Params p = test::small_joint_params();
         p.channels = trial % 3 == 0 ? "Y" : trial % 3 == 1 ? "YU" : "YUV";
         p.nL = 1 + pick() % 4;
         p.nV = 1 + pick() % 3;
@@ -250,7 +230,7 @@ TEST_CASE("joint: ensemble files and external references round-trip, plain and l
             REQUIRE(Reader::open_memory(plain.data(), plain.size())->ensemble_hash() == er->ensemble_hash());
         }
         for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered}) {
-            WriteOptions o = small_options(s, trial % 2 == 0);
+            WriteOptions o = test::small_joint_options(s, trial % 2 == 0);
             o.external_ensemble = ens;
             Material bare = m;  // the writer takes the kind from the ensemble file
             for (auto& ch : bare.channels) ch.ensemble = Ensemble{};
@@ -266,8 +246,8 @@ TEST_CASE("joint: ensemble files and external references round-trip, plain and l
 }
 
 TEST_CASE("joint: the writer refuses what the spec forbids") {
-    const Material m = test::random_joint_material(small_params(), 4, 9);
-    const WriteOptions o = small_options(StreamEncoding::Layered, false);
+    const Material m = test::random_joint_material(test::small_joint_params(), 4, 9);
+    const WriteOptions o = test::small_joint_options(StreamEncoding::Layered, false);
     std::mt19937 rng(1);
     Material bad = m;
     bad.channels[1].ensemble.joint_rank = 7;  // > nL nV = 6, one channel only
@@ -301,8 +281,8 @@ TEST_CASE("joint: the writer refuses what the spec forbids") {
 }
 
 TEST_CASE("joint: each new check is found with its id and position") {
-    const Material m = test::random_joint_material(small_params(), 4, 11);
-    const std::vector<RawChunk> chunks = material_chunks(m, small_options(StreamEncoding::Plain, false));
+    const Material m = test::random_joint_material(test::small_joint_params(), 4, 11);
+    const std::vector<RawChunk> chunks = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     auto file = [&](const std::vector<RawChunk>& c, uint16_t minor = lay::kVersionMinorJoint) {
         return assemble(c, AssembleOptions{lay::kKindMaterial, minor, false, 0});
     };
@@ -412,7 +392,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
         REQUIRE(first_error(f, &off) == issue::kLocationRange);
         REQUIRE(off == int64_t(payload_offset(f, l) + 3));
 
-        std::vector<RawChunk> y = material_chunks(m, small_options(StreamEncoding::Layered, false));
+        std::vector<RawChunk> y = material_chunks(m, test::small_joint_options(StreamEncoding::Layered, false));
         size_t k = 0;
         while (!(y[k].type == lay::kLAYL && y[k].payload.size() >= 3)) ++k;
         const size_t N = y[k].payload.size() / 3;
@@ -426,7 +406,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
     SECTION("7008: the referenced ensemble has another joint rank") {
         const std::string dir = test::temp_dir("joint_7008");
         write_ensemble(dir + "/ens.btfz", test::ensemble_of(m));
-        WriteOptions o = small_options(StreamEncoding::Plain, false);
+        WriteOptions o = test::small_joint_options(StreamEncoding::Plain, false);
         o.external_ensemble = dir + "/ens.btfz";
         std::vector<RawChunk> c = material_chunks(m, o);
         REQUIRE(first_error(file(c), nullptr, dir) == 0);
@@ -435,7 +415,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
         const ValidationResult v = validate_memory(f.data(), f.size(), {}, dir);
         REQUIRE(reports(v, issue::kEnsembleMismatch));
         // A separable ensemble of the same shape named by a joint material.
-        write_ensemble(dir + "/sep.btfz", test::ensemble_of(test::random_material(small_params(), 11)));
+        write_ensemble(dir + "/sep.btfz", test::ensemble_of(test::random_material(test::small_joint_params(), 11)));
         o.external_ensemble = dir + "/sep.btfz";
         Material bare = m;
         for (auto& ch : bare.channels) ch.ensemble = Ensemble{};
@@ -455,8 +435,8 @@ TEST_CASE("joint: each new check is found with its id and position") {
 }
 
 TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004, and minor 3 warns") {
-    const Material m = test::random_joint_material(small_params(), 2, 5);
-    const std::vector<RawChunk> c = material_chunks(m, small_options(StreamEncoding::Plain, false));
+    const Material m = test::random_joint_material(test::small_joint_params(), 2, 5);
+    const std::vector<RawChunk> c = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     const std::vector<uint8_t> f = assemble(c, AssembleOptions{lay::kKindMaterial, 2, false, 0});
     REQUIRE(validate_memory(f.data(), f.size()).messages.empty());
     const std::vector<uint8_t> g = assemble(c, AssembleOptions{lay::kKindMaterial, 3, false, 0});

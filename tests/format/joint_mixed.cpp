@@ -20,27 +20,10 @@ using namespace btfz;
 namespace lay = btfz::layout;
 
 namespace {
-uint16_t minor_of(const std::vector<uint8_t>& f) { return uint16_t(f[14] | f[15] << 8); }
-uint32_t u32_at(const std::vector<uint8_t>& f, uint64_t o) {
-    return uint32_t(f[o]) | uint32_t(f[o + 1]) << 8 | uint32_t(f[o + 2]) << 16 | uint32_t(f[o + 3]) << 24;
-}
-test::Params small_params() {
-    test::Params p;
-    p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 6;
-    return p;
-}
-WriteOptions small_options(StreamEncoding s, bool compress) {
-    WriteOptions o;
-    o.tile_patches_x = 2;
-    o.tile_patches_y = 2;
-    o.streams = s;
-    o.compress = compress;
-    return o;
-}
 // Y joint of rank 4 (core m1 m2 r = 36), U and V separable (core m1 m2 nL nV = 54).
 Material mixed_material(uint32_t seed, uint32_t r = 4) {
-    Material m = test::random_material(small_params(), seed);
-    m.channels[0] = test::random_joint_material(small_params(), r, seed + 1).channels[0];
+    Material m = test::random_material(test::small_joint_params(), seed);
+    m.channels[0] = test::random_joint_material(test::small_joint_params(), r, seed + 1).channels[0];
     return m;
 }
 void require_same(const Material& a, const Material& b) {
@@ -82,17 +65,17 @@ TEST_CASE("mixed kinds: Y joint and U V separable round-trip plain and layered (
     const Material m = mixed_material(21);
     for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered})
         for (bool compress : {false, true}) {
-            const std::vector<uint8_t> f = write_material_memory(m, small_options(s, compress));
-            REQUIRE(minor_of(f) == lay::kVersionMinorJoint);
+            const std::vector<uint8_t> f = write_material_memory(m, test::small_joint_options(s, compress));
+            REQUIRE(test::minor_of(f) == lay::kVersionMinorJoint);
             REQUIRE(validate_memory(f.data(), f.size()).messages.empty());
             auto r = Reader::open_memory(f.data(), f.size());
             const ChunkInfo& meta = r->chunks()[0];
             REQUIRE(meta.type_name() == "META");
             if (!compress) {
-                REQUIRE(u32_at(f, meta.offset + 56) == 0);  // reserved again (was the per-file rank)
-                REQUIRE(u32_at(f, meta.offset + 64 + 12) == 4);
-                REQUIRE(u32_at(f, meta.offset + 64 + 16 + 12) == 0);
-                REQUIRE(u32_at(f, meta.offset + 64 + 32 + 12) == 0);
+                REQUIRE(test::u32_at(f, meta.offset + 56) == 0);  // reserved again (was the per-file rank)
+                REQUIRE(test::u32_at(f, meta.offset + 64 + 12) == 4);
+                REQUIRE(test::u32_at(f, meta.offset + 64 + 16 + 12) == 0);
+                REQUIRE(test::u32_at(f, meta.offset + 64 + 32 + 12) == 0);
             }
             int dicj = 0, dict = 0;
             for (const auto& c : r->chunks()) {
@@ -111,7 +94,7 @@ TEST_CASE("mixed kinds: Y joint and U V separable round-trip plain and layered (
             REQUIRE(dict == 2);
             require_same(m, read_material_memory(f.data(), f.size()));
         }
-    const std::vector<uint8_t> f = write_material_memory(m, small_options(StreamEncoding::Plain, false));
+    const std::vector<uint8_t> f = write_material_memory(m, test::small_joint_options(StreamEncoding::Plain, false));
     const std::string text = info_text_memory(f.data(), f.size());
     REQUIRE(text.find("dictionary kind: mixed per channel: Y joint rank 4, U separable, V separable (nL x nV = 6 (light, view) pairs)\n") !=
             std::string::npos);
@@ -131,20 +114,20 @@ TEST_CASE("mixed kinds: a separable location bound on U and V and the joint one 
         m.channels[1].locations[0] = 40;
         break;
     }
-    const std::vector<uint8_t> f = write_material_memory(m, small_options(StreamEncoding::Plain, false));
+    const std::vector<uint8_t> f = write_material_memory(m, test::small_joint_options(StreamEncoding::Plain, false));
     REQUIRE(validate_memory(f.data(), f.size()).valid());
     Material bad = m;
     REQUIRE(!bad.channels[0].locations.empty());
     bad.channels[0].locations[0] = 40;
-    REQUIRE_THROWS_WITH(write_material_memory(bad, small_options(StreamEncoding::Plain, false)), Catch::Contains("channel Y: a location is >= m1*m2*r"));
+    REQUIRE_THROWS_WITH(write_material_memory(bad, test::small_joint_options(StreamEncoding::Plain, false)), Catch::Contains("channel Y: a location is >= m1*m2*r"));
     bad = m;
     bad.channels[2].ensemble.joint_rank = 7;  // > nL nV = 6
-    REQUIRE_THROWS_WITH(write_material_memory(bad, small_options(StreamEncoding::Plain, false)), Catch::Contains("channel V: joint rank 7 exceeds nL*nV"));
+    REQUIRE_THROWS_WITH(write_material_memory(bad, test::small_joint_options(StreamEncoding::Plain, false)), Catch::Contains("channel V: joint rank 7 exceeds nL*nV"));
 }
 
 TEST_CASE("mixed kinds: each per-channel check with its id and position") {
     const Material m = mixed_material(25);
-    const std::vector<RawChunk> chunks = material_chunks(m, small_options(StreamEncoding::Plain, false));
+    const std::vector<RawChunk> chunks = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     REQUIRE(first_error(file_of(chunks)) == 0);
     const std::vector<uint8_t> good = file_of(chunks);
     auto payload_offset = [](const std::vector<uint8_t>& f, size_t i) {
@@ -217,14 +200,14 @@ TEST_CASE("mixed kinds: ensemble files and their identity and external reference
         raw.compress = false;
         const std::vector<uint8_t> plain = write_ensemble_memory(es, raw);
         const ChunkInfo& emet = Reader::open_memory(plain.data(), plain.size())->chunks()[0];
-        REQUIRE(u32_at(plain, emet.offset + 24) == 0);  // reserved again
-        REQUIRE(u32_at(plain, emet.offset + 32 + 12) == 4);
-        REQUIRE(u32_at(plain, emet.offset + 48 + 12) == 0);
+        REQUIRE(test::u32_at(plain, emet.offset + 24) == 0);  // reserved again
+        REQUIRE(test::u32_at(plain, emet.offset + 32 + 12) == 4);
+        REQUIRE(test::u32_at(plain, emet.offset + 48 + 12) == 0);
         REQUIRE(Reader::open_memory(plain.data(), plain.size())->ensemble_hash() == er->ensemble_hash());
         const std::string text = info_text(dir + "/ens.btfz");
         REQUIRE(text.find("dictionary kind: mixed per channel: Y joint rank 4, U separable, V separable") != std::string::npos);
     }
-    WriteOptions o = small_options(StreamEncoding::Layered, true);
+    WriteOptions o = test::small_joint_options(StreamEncoding::Layered, true);
     o.external_ensemble = dir + "/ens.btfz";
     Material bare = m;  // the kinds come from the ensemble file, channel by name
     for (auto& ch : bare.channels) ch.ensemble = Ensemble{};
@@ -232,7 +215,7 @@ TEST_CASE("mixed kinds: ensemble files and their identity and external reference
     REQUIRE(validate_file(dir + "/mat.btfz").valid());
     require_same(m, read_material(dir + "/mat.btfz"));
     // 7008: U's record says joint rank 2 while the ensemble's U is separable.
-    WriteOptions p = small_options(StreamEncoding::Plain, false);
+    WriteOptions p = test::small_joint_options(StreamEncoding::Plain, false);
     p.external_ensemble = dir + "/ens.btfz";
     std::vector<RawChunk> c = material_chunks(bare, p);
     REQUIRE(first_error(file_of(c), nullptr, dir) == 0);
@@ -245,7 +228,7 @@ TEST_CASE("mixed kinds: ensemble files and their identity and external reference
 }
 
 TEST_CASE("mixed kinds: the evaluator equals the direct sums channel by channel and the C API reports each channel") {
-    const Material sep = test::random_material(small_params(), 29);
+    const Material sep = test::random_material(test::small_joint_params(), 29);
     Material joint = sep;
     test::make_joint(joint, 5, 30);
     Material m = sep;  // Y joint (rank 5), U and V separable
@@ -260,7 +243,7 @@ TEST_CASE("mixed kinds: the evaluator equals the direct sums channel by channel 
                     REQUIRE(ev.value(1, x, y, l, v) == evs.value(1, x, y, l, v));
                     REQUIRE(ev.value(2, x, y, l, v) == evs.value(2, x, y, l, v));
                 }
-    const std::vector<uint8_t> bytes = write_material_memory(m, small_options(StreamEncoding::Layered, false));
+    const std::vector<uint8_t> bytes = write_material_memory(m, test::small_joint_options(StreamEncoding::Layered, false));
     btfz_file* f = nullptr;
     REQUIRE(btfz_open_memory(bytes.data(), bytes.size(), nullptr, &f) == BTFZ_OK);
     const uint32_t want[3] = {5, 0, 0};

@@ -6,27 +6,25 @@
 
 namespace btfz::test {
 
-// n x cols (cols <= n) with orthonormal columns (Gram-Schmidt), column-major, fp16-representable.
-inline std::vector<float> orthonormal_columns(uint32_t n, uint32_t cols, std::mt19937& rng) {
-    std::normal_distribution<double> g;
-    std::vector<double> a(size_t(n) * cols);
-    for (auto& x : a) x = g(rng);
-    for (uint32_t c = 0; c < cols; ++c) {
-        double* col = &a[size_t(c) * n];
-        for (uint32_t d = 0; d < c; ++d) {
-            const double* q = &a[size_t(d) * n];
-            double dot = 0;
-            for (uint32_t r = 0; r < n; ++r) dot += col[r] * q[r];
-            for (uint32_t r = 0; r < n; ++r) col[r] -= dot * q[r];
-        }
-        double norm = 0;
-        for (uint32_t r = 0; r < n; ++r) norm += col[r] * col[r];
-        norm = std::sqrt(norm);
-        for (uint32_t r = 0; r < n; ++r) col[r] /= norm;
-    }
-    std::vector<float> f(a.size());
-    for (size_t i = 0; i < a.size(); ++i) f[i] = half_to_float(float_to_half(float(a[i])));
-    return f;
+// The small joint material both joint test files use: 9 x 7 texels in 3 x 3 patches (3 x 3
+// patches, tiles of 2 x 2: 4 tiles), 3 lights x 2 views (A = 6), K = 2, tau 6.
+inline Params small_joint_params() {
+    Params p;
+    p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 6;
+    return p;
+}
+inline WriteOptions small_joint_options(StreamEncoding s, bool compress) {
+    WriteOptions o;
+    o.tile_patches_x = 2;
+    o.tile_patches_y = 2;
+    o.streams = s;
+    o.compress = compress;
+    return o;
+}
+// The header's minor version (spec 3, offset 14) and a little-endian u32 of a file image.
+inline uint16_t minor_of(const std::vector<uint8_t>& f) { return uint16_t(f[14] | f[15] << 8); }
+inline uint32_t u32_at(const std::vector<uint8_t>& f, uint64_t o) {
+    return uint32_t(f[o]) | uint32_t(f[o + 1]) << 8 | uint32_t(f[o + 2]) << 16 | uint32_t(f[o + 3]) << 24;
 }
 
 // Joint kind of rank r: U1 m1 x m1, U2 m2 x m2, J (nL nV) x r; mode[3] empty.

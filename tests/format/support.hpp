@@ -13,12 +13,13 @@
 
 namespace btfz::test {
 
-// Random orthonormal n x n matrix (Gram-Schmidt of a random one), column-major.
-inline std::vector<float> orthonormal(uint32_t n, std::mt19937& rng) {
+// n x cols (cols <= n) with orthonormal columns (Gram-Schmidt of a random matrix), column-major,
+// stored as the file stores it: fp16-representable values.
+inline std::vector<float> orthonormal_columns(uint32_t n, uint32_t cols, std::mt19937& rng) {
     std::normal_distribution<double> g;
-    std::vector<double> a(size_t(n) * n);
+    std::vector<double> a(size_t(n) * cols);
     for (auto& x : a) x = g(rng);
-    for (uint32_t c = 0; c < n; ++c) {
+    for (uint32_t c = 0; c < cols; ++c) {
         double* col = &a[size_t(c) * n];
         for (uint32_t d = 0; d < c; ++d) {
             const double* q = &a[size_t(d) * n];
@@ -31,11 +32,13 @@ inline std::vector<float> orthonormal(uint32_t n, std::mt19937& rng) {
         norm = std::sqrt(norm);
         for (uint32_t r = 0; r < n; ++r) col[r] /= norm;
     }
-    // Stored as the file stores it: fp16-representable values.
     std::vector<float> f(a.size());
     for (size_t i = 0; i < a.size(); ++i) f[i] = half_to_float(float_to_half(float(a[i])));
     return f;
 }
+
+// Random orthonormal n x n matrix, column-major.
+inline std::vector<float> orthonormal(uint32_t n, std::mt19937& rng) { return orthonormal_columns(n, n, rng); }
 
 inline Ensemble random_ensemble(const Shape& s, uint32_t K, std::mt19937& rng) {
     Ensemble e;
