@@ -17,25 +17,7 @@ namespace {
 // coefficients of |s| in [1, 5], plus noise.
 test::Planted planted_joint(uint32_t K, const Shape& s, uint32_t r, uint32_t count, uint32_t nnz, double noise,
                             uint64_t seed) {
-    test::Planted pl;
-    pl.truth = engine::random_orthonormal_ensemble(K, s, seed, r);
-    const uint64_t N = s.size(), C = pl.truth.core_size();
-    engine::Rng rng(seed * 7919 + 1);
-    std::vector<float> S(count * C, 0.f);
-    pl.dict.resize(count);
-    for (uint32_t p = 0; p < count; ++p) {
-        pl.dict[p] = uint8_t(p % K);
-        for (uint32_t z = 0; z < nnz; ++z) {
-            const double mag = 1.0 + 4.0 * rng.uniform();
-            S[p * C + rng.next() % C] = float(rng.uniform() < 0.5 ? -mag : mag);
-        }
-    }
-    auto ref = engine::make_reference_kernels();
-    ref->set_ensemble(pl.truth);
-    pl.X.resize(count * N);
-    ref->reconstruct(S.data(), pl.dict.data(), count, pl.X.data());
-    for (auto& v : pl.X) v += float(noise * rng.normal());
-    return pl;
+    return test::planted(K, s, count, nnz, noise, seed, r);
 }
 
 // Mean squared cosine of the principal angles between the column spaces of two A x r orthonormal

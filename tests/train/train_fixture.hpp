@@ -31,19 +31,21 @@ struct Planted {
 };
 
 // count points; point p belongs to dictionary p % K and has nnz random coefficients
-// (|s| in [1, 5], random sign) plus Gaussian noise of standard deviation `noise`.
-inline Planted planted(uint32_t K, const Shape& s, uint32_t count, uint32_t nnz, double noise, uint64_t seed) {
+// (|s| in [1, 5], random sign) plus Gaussian noise of standard deviation `noise`. joint_rank > 0:
+// the truth is of the joint angular kind (spec 6.9), coefficients in its m1 m2 r core.
+inline Planted planted(uint32_t K, const Shape& s, uint32_t count, uint32_t nnz, double noise, uint64_t seed,
+                       uint32_t joint_rank = 0) {
     Planted pl;
-    pl.truth = engine::random_orthonormal_ensemble(K, s, seed);
-    const uint64_t N = s.size();
+    pl.truth = engine::random_orthonormal_ensemble(K, s, seed, joint_rank);
+    const uint64_t N = s.size(), C = pl.truth.core_size();
     engine::Rng rng(seed * 7919 + 1);
-    std::vector<float> S(count * N, 0.f);
+    std::vector<float> S(count * C, 0.f);
     pl.dict.resize(count);
     for (uint32_t p = 0; p < count; ++p) {
         pl.dict[p] = uint8_t(p % K);
         for (uint32_t z = 0; z < nnz; ++z) {
             const double mag = 1.0 + 4.0 * rng.uniform();
-            S[p * N + rng.next() % N] = float(rng.uniform() < 0.5 ? -mag : mag);
+            S[p * C + rng.next() % C] = float(rng.uniform() < 0.5 ? -mag : mag);
         }
     }
     auto ref = engine::make_reference_kernels();
