@@ -7,6 +7,7 @@
 
 #include "btfz/json_text.hpp"
 #include "btfz/pipeline/compress_pick.hpp"
+#include "btfz/pipeline/params.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 #include "cli.hpp"
 #include "commands.hpp"
@@ -167,10 +168,7 @@ int compress(const Argv& argv) {
     }
     // --ensemble A,B,...: each at the budget, the best decoded file kept (pipeline/compress_pick.hpp).
     pipeline::PickParams pick;
-    for (size_t b = 0, e; b <= p.ensemble.size() && p.ensemble.find(',') != std::string::npos; b = e + 1) {
-        e = std::min(p.ensemble.find(',', b), p.ensemble.size());
-        pick.ensembles.push_back(p.ensemble.substr(b, e - b));
-    }
+    if (p.ensemble.find(',') != std::string::npos) pick.ensembles = pipeline::split(p.ensemble, ',');
     pipeline::PickReport picked;
     if (!pick.ensembles.empty()) {
         picked = pipeline::compress_pick(a.positional()[0], out_path, p, pick, hooks);
