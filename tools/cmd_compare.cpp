@@ -58,6 +58,10 @@ const char* kHelp =
     "              source's, patch grid of FILE.btfz; 0 = no seams beyond the material's own\n"
     "  colour_error  mean CIE u'v' distance (linear Rec. 709 RGB) where both have luminance\n"
     "              >= peak / 1000, and the worst pair's mean\n"
+    "  colour_error_weighted  the same distances weighted by the source's luminance\n"
+    "  delta_e00  mean CIEDE2000 between tone-mapped renders (clip(x) / peak, CIELAB, D65 white\n"
+    "              = peak), over every texel and pair; delta_e00_chroma without the lightness\n"
+    "              term; 1 is about a just-noticeable difference\n"
     "  bytes     size of FILE.btfz (+ its fp16 dictionaries when it names an external ensemble)\n"
     "Exit: 0 done, 1 usage, 2 cannot read a file, 3 invalid .btfz, 4 mismatch or other error.\n";
 
@@ -69,8 +73,10 @@ void figures_text(const char* name, const engine::QualityFigures& f) {
     std::printf("         %llu bytes, %.3f bytes/texel (%.2f fp16 latents), seam score %+.4f (decoded %.4f, source %.4f)\n",
                 (unsigned long long)f.bytes, f.bytes_per_texel, f.latents_per_texel, f.seam_score, f.seam_decoded,
                 f.seam_source);
-    std::printf("         colour error (u'v') mean %.5f, worst pair %.5f (light %u, view %u)%s, %.1f s\n",
-                f.colour_error, f.colour_error_worst, f.worst_light, f.worst_view,
+    std::printf("         colour error (u'v') mean %.5f, luminance-weighted %.5f, worst pair %.5f (light %u, view %u)\n",
+                f.colour_error, f.colour_error_weighted, f.colour_error_worst, f.worst_light, f.worst_view);
+    std::printf("         CIEDE2000 of tone-mapped renders mean %.3f, colour part %.3f, worst pair %.3f (light %u, view %u)%s, %.1f s\n",
+                f.delta_e00, f.delta_e00_chroma, f.delta_e00_worst, f.de_worst_light, f.de_worst_view,
                 f.nonfinite ? (", " + std::to_string(f.nonfinite) + " non-finite decoded values").c_str() : "",
                 f.seconds);
 }
@@ -204,11 +210,12 @@ int compare(const Argv& argv) {
         figures_text("pca", r.baseline);
         for (const auto& sp : r.sweep)
             std::printf("pca at %llu bytes (%.2f latents/texel): %s, %s, ranks %u/%u/%u: PSNR %.2f dB (log %.2f dB), "
-                        "seam %+.4f, u'v' %.5f\n",
+                        "seam %+.4f, u'v' %.5f, dE00 %.3f\n",
                         (unsigned long long)sp.budget, double(sp.budget) / (2.0 * r.width * r.height),
                         engine::pca_transform_name(sp.model.transform), engine::pca_allocation_name(sp.model.allocation),
                         sp.model.ranks[0], sp.model.ranks[1], sp.model.ranks[2], sp.figures.psnr_rgb,
-                        sp.figures.psnr_log, sp.figures.seam_score, sp.figures.colour_error);
+                        sp.figures.psnr_log, sp.figures.seam_score, sp.figures.colour_error,
+                        sp.figures.delta_e00);
     }
     if (p.heatmap) std::printf("heatmap: %s\n", heatmap.c_str());
     return cli::kOk;

@@ -79,6 +79,61 @@ bool chromaticity_uv(const float rgb[3], double& u, double& v) {
     return true;
 }
 
+std::array<double, 3> lab_of_linear_rgb(const double rgb[3]) {
+    const double r = rgb[0], g = rgb[1], b = rgb[2];
+    const double X = 0.4124 * r + 0.3576 * g + 0.1805 * b;
+    const double Y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    const double Z = 0.0193 * r + 0.1192 * g + 0.9505 * b;
+    // The white: XYZ of RGB (1, 1, 1) by the same matrix.
+    constexpr double Xn = 0.4124 + 0.3576 + 0.1805, Yn = 0.2126 + 0.7152 + 0.0722, Zn = 0.0193 + 0.1192 + 0.9505;
+    auto f = [](double t) {
+        constexpr double e = 6.0 / 29.0;
+        return t > e * e * e ? std::cbrt(t) : t / (3 * e * e) + 4.0 / 29.0;
+    };
+    const double fx = f(X / Xn), fy = f(Y / Yn), fz = f(Z / Zn);
+    return {116 * fy - 16, 500 * (fx - fy), 200 * (fy - fz)};
+}
+
+double ciede2000(const std::array<double, 3>& lab1, const std::array<double, 3>& lab2, bool chroma_only) {
+    // Sharma, Wu and Dalal (2005), equations 1-21, with kL = kC = kH = 1; angles in degrees.
+    constexpr double deg = M_PI / 180, p25_7 = 6103515625.0;  // 25^7
+    const double L1 = lab1[0], a1 = lab1[1], b1 = lab1[2], L2 = lab2[0], a2 = lab2[1], b2 = lab2[2];
+    const double Cbar = (std::hypot(a1, b1) + std::hypot(a2, b2)) / 2, Cbar7 = std::pow(Cbar, 7);
+    const double G = 0.5 * (1 - std::sqrt(Cbar7 / (Cbar7 + p25_7)));
+    const double a1p = (1 + G) * a1, a2p = (1 + G) * a2;
+    const double C1p = std::hypot(a1p, b1), C2p = std::hypot(a2p, b2);
+    auto hue = [](double b, double a) {
+        if (a == 0 && b == 0) return 0.0;
+        const double h = std::atan2(b, a) / deg;
+        return h < 0 ? h + 360 : h;
+    };
+    const double h1p = hue(b1, a1p), h2p = hue(b2, a2p);
+    const double dLp = L2 - L1, dCp = C2p - C1p;
+    double dhp = 0;
+    if (C1p * C2p != 0) {
+        dhp = h2p - h1p;
+        if (dhp > 180) dhp -= 360;
+        else if (dhp < -180) dhp += 360;
+    }
+    const double dHp = 2 * std::sqrt(C1p * C2p) * std::sin(dhp / 2 * deg);
+    const double Lbarp = (L1 + L2) / 2, Cbarp = (C1p + C2p) / 2;
+    double hbarp = h1p + h2p;
+    if (C1p * C2p != 0) {
+        if (std::fabs(h1p - h2p) <= 180) hbarp = (h1p + h2p) / 2;
+        else if (h1p + h2p < 360) hbarp = (h1p + h2p + 360) / 2;
+        else hbarp = (h1p + h2p - 360) / 2;
+    }
+    const double T = 1 - 0.17 * std::cos((hbarp - 30) * deg) + 0.24 * std::cos(2 * hbarp * deg) +
+                     0.32 * std::cos((3 * hbarp + 6) * deg) - 0.20 * std::cos((4 * hbarp - 63) * deg);
+    const double dtheta = 30 * std::exp(-((hbarp - 275) / 25) * ((hbarp - 275) / 25));
+    const double Cbarp7 = std::pow(Cbarp, 7), RC = 2 * std::sqrt(Cbarp7 / (Cbarp7 + p25_7));
+    const double l50 = (Lbarp - 50) * (Lbarp - 50);
+    const double SL = 1 + 0.015 * l50 / std::sqrt(20 + l50), SC = 1 + 0.045 * Cbarp, SH = 1 + 0.015 * Cbarp * T;
+    const double RT = -std::sin(2 * dtheta * deg) * RC;
+    const double tl = chroma_only ? 0.0 : dLp / SL, tc = dCp / SC, th = dHp / SH;
+    return std::sqrt(std::max(0.0, tl * tl + tc * tc + th * th + RT * tc * th));
+}
+
 std::vector<uint32_t> choose_pairs(uint32_t total, uint64_t n, uint64_t seed) {
     std::vector<uint32_t> all(total);
     for (uint32_t j = 0; j < total; ++j) all[j] = j;
@@ -133,10 +188,11 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
     double sse = 0, sse_log = 0, mre = 0, sig[3] = {0, 0, 0}, err[3] = {0, 0, 0};
     double border[2] = {0, 0}, inside[2] = {0, 0};  // [0] decoded, [1] source
     uint64_t border_n = 0, inside_n = 0;
-    double colour_sum = 0;
+    double colour_sum = 0, colour_wsum = 0, colour_w = 0, de_sum = 0, dec_sum = 0;
     std::vector<double> heat;
     if (heatmap) heat.assign(T, 0.0);
     f.colour_error_worst = -1;
+    f.delta_e00_worst = -1;
     for (uint32_t j : pairs) {
         img.image(j, S.data());
         decode(j, S.data(), D.data());
@@ -194,8 +250,26 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
             double ua, va, ub, vb;
             if (ya < 1e-3 * peak || yb < 1e-3 * peak || !chromaticity_uv(a, ua, va) || !chromaticity_uv(b, ub, vb))
                 continue;
-            pair_sum += std::hypot(ub - ua, vb - va);
+            const double duv = std::hypot(ub - ua, vb - va);
+            pair_sum += duv;
             ++pair_n;
+            colour_wsum += ya * duv;
+            colour_w += ya;
+        }
+        // CIEDE2000 between the tone-mapped renders (white = peak) at every texel.
+        double pair_de = 0;
+        for (uint64_t t = 0; t < T; ++t) {
+            const double a[3] = {cs[t] / peak, cs[T + t] / peak, cs[2 * T + t] / peak};
+            const double b[3] = {cd[t] / peak, cd[T + t] / peak, cd[2 * T + t] / peak};
+            const std::array<double, 3> la = lab_of_linear_rgb(a), lb = lab_of_linear_rgb(b);
+            pair_de += ciede2000(la, lb);
+            dec_sum += ciede2000(la, lb, true);
+        }
+        de_sum += pair_de;
+        if (T > 0 && pair_de / double(T) > f.delta_e00_worst) {
+            f.delta_e00_worst = pair_de / double(T);
+            f.de_worst_light = j % img.nL();
+            f.de_worst_view = j / img.nL();
         }
         colour_sum += pair_sum;
         f.colour_samples += pair_n;
@@ -230,8 +304,16 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
     }
     if (f.colour_samples > 0) {
         f.colour_error = colour_sum / double(f.colour_samples);
+        f.colour_error_weighted = colour_wsum / colour_w;
     } else {
-        f.colour_error = f.colour_error_worst = nan;
+        f.colour_error = f.colour_error_worst = f.colour_error_weighted = nan;
+    }
+    const double samples = double(T) * double(pairs.size());
+    if (samples > 0) {
+        f.delta_e00 = de_sum / samples;
+        f.delta_e00_chroma = dec_sum / samples;
+    } else {
+        f.delta_e00 = f.delta_e00_chroma = f.delta_e00_worst = nan;
     }
     if (heatmap) {
         heatmap->resize(T);

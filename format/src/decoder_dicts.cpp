@@ -9,6 +9,7 @@
 
 #include "btfz/half.hpp"
 #include "sha256.hpp"
+#include "orthonormal_check.hpp"
 
 namespace btfz {
 using namespace decoding;
@@ -119,31 +120,15 @@ void Decoder::parse_ensr() {
 }
 
 void Decoder::check_orthonormality() {
-    // Columns orthonormal: max |U^T U - I| over the atoms (spec 6.3; for the joint mode, J^T J - I_r, 6.9).
+    // Columns orthonormal: max |U^T U - I| over the atoms (spec 6.3; for the joint mode, J^T J - I_r, 6.9),
+    // all entries or, for a large mode, the sample of orthonormal_check.hpp (spec section 10).
     auto check = [&](const Ensemble& e, char name) {
         for (int j = 0; j < e.mode_count(); ++j) {
             const uint64_t n = e.rows(j), atoms = e.atoms(j);
             if (e.mode[j].size() != uint64_t(e.K) * n * atoms) return;
             for (uint32_t k = 0; k < e.K; ++k) {
                 const float* U = &e.mode[j][size_t(k * n * atoms)];
-                double worst = 0;
-                for (uint64_t a = 0; a < atoms; ++a)
-                    for (uint64_t b = a; b < atoms; ++b) {
-                        // Four partial sums: a joint mode has A = nL nV rows (22,801 for 151 x 151).
-                        const float* x = U + a * n;
-                        const float* y = U + b * n;
-                        double p0 = 0, p1 = 0, p2 = 0, p3 = 0;
-                        uint64_t r = 0;
-                        for (; r + 4 <= n; r += 4) {
-                            p0 += double(x[r]) * y[r];
-                            p1 += double(x[r + 1]) * y[r + 1];
-                            p2 += double(x[r + 2]) * y[r + 2];
-                            p3 += double(x[r + 3]) * y[r + 3];
-                        }
-                        for (; r < n; ++r) p0 += double(x[r]) * y[r];
-                        const double s = (p0 + p1) + (p2 + p3);
-                        worst = std::max(worst, std::fabs(s - (a == b ? 1.0 : 0.0)));
-                    }
+                const double worst = detail::orthonormality_error(U, n, atoms);
                 if (worst > 1e-2) {
                     char buf[200];
                     if (e.joint() && j == 2)

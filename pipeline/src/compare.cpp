@@ -29,6 +29,11 @@ std::string figures_json(const engine::QualityFigures& f, const std::string& in)
       << in << "\"colour_error\": " << num(f.colour_error) << ",\n"
       << in << "\"colour_error_worst\": {\"value\": " << num(f.colour_error_worst) << ", \"light\": " << f.worst_light
       << ", \"view\": " << f.worst_view << "},\n"
+      << in << "\"colour_error_weighted\": " << num(f.colour_error_weighted) << ",\n"
+      << in << "\"delta_e00\": " << num(f.delta_e00) << ",\n"
+      << in << "\"delta_e00_chroma\": " << num(f.delta_e00_chroma) << ",\n"
+      << in << "\"delta_e00_worst\": {\"value\": " << num(f.delta_e00_worst) << ", \"light\": " << f.de_worst_light
+      << ", \"view\": " << f.de_worst_view << "},\n"
       << in << "\"nonfinite\": " << f.nonfinite << ",\n"
       << in << "\"seconds\": " << num(f.seconds);
     return o.str();

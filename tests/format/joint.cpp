@@ -5,7 +5,9 @@
 
 #include <cstring>
 #include <filesystem>
+#include <random>
 
+#include "../format/src/orthonormal_check.hpp"
 #include "btfz/container.hpp"
 #include "btfz/info.hpp"
 #include "btfz/layout.hpp"
@@ -445,4 +447,37 @@ TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004, an
     REQUIRE(v.messages.size() == 1);
     REQUIRE(v.messages[0].id == issue::kNewerMinor);
     require_same(m, read_material_memory(g.data(), g.size()));  // the channel joint_rank still read
+}
+
+TEST_CASE("joint: 7004's check of a large mode is bounded and still finds broken columns") {
+    // n rows, a atoms: columns e_(p(c)), distinct unit vectors, are exactly orthonormal.
+    const uint64_t n = 4000, a = 300;  // 4000 x 300 x 299 / 2 = 1.8e8 products: above 2^26
+    std::vector<float> U(n * a, 0.0f);
+    for (uint64_t c = 0; c < a; ++c) U[c * n + (c * 13) % n] = 1.0f;
+    CHECK(detail::orthonormality_error(U.data(), n, a) == 0.0);
+    SECTION("a column of norm 1.1 is found (diagonals are all checked)") {
+        U[250 * n + (250 * 13) % n] = 1.1f;
+        CHECK(detail::orthonormality_error(U.data(), n, a) == Approx(0.21).margin(1e-6));
+    }
+    SECTION("two neighbouring columns that overlap are found") {
+        U[101 * n + (100 * 13) % n] = 0.05f;  // column 101 leans on column 100's row
+        CHECK(detail::orthonormality_error(U.data(), n, a) >= 0.05 - 1e-7);
+    }
+    SECTION("an error spread over every column is found") {
+        for (uint64_t c = 0; c < a; ++c) U[c * n + 3999] += 0.2f;  // row 3999 unused by the e_(p(c))
+        CHECK(detail::orthonormality_error(U.data(), n, a) >= 0.04 - 1e-6);
+    }
+    SECTION("the full and sampled checks agree on a small mode, and the sample is a subset") {
+        std::mt19937_64 rng(5);
+        std::normal_distribution<float> g(0.0f, 1e-3f);
+        std::vector<float> V(64 * 40);
+        for (uint64_t c = 0; c < 40; ++c)
+            for (uint64_t r = 0; r < 64; ++r) V[c * 64 + r] = (r == c ? 1.0f : 0.0f) + g(rng);
+        const double full = detail::orthonormality_error(V.data(), 64, 40);
+        const double sampled = detail::orthonormality_error(V.data(), 64, 40, 64 * 100);
+        CHECK(full > 0);
+        CHECK(sampled <= full);
+        CHECK(sampled > 0);
+        CHECK(detail::orthonormality_error(V.data(), 64, 40, 64 * 40 * 39 / 2) == full);  // at the bound: all
+    }
 }

@@ -66,7 +66,50 @@ TEST_CASE("compare: PSNR, log PSNR, MRE, SNR and colour error of a 2x2 material 
     CHECK(r.btfz.colour_samples == 4);
     CHECK(r.btfz.colour_error == Approx((std::hypot(u1 - u0, v1 - v0) + std::hypot(u2 - u0, v2 - v0)) / 4));
     CHECK(r.btfz.colour_error_worst == Approx(r.btfz.colour_error));
+    // Weighted by the source luminance: t1 is grey 1 (Y = 1), t2 grey 0.25; t0, t3 add no distance.
+    const double Y3 = 0.2126 * 2 + 0.7152 * 1 + 0.0722 * 0.5;
+    CHECK(r.btfz.colour_error_weighted ==
+          Approx((1.0 * std::hypot(u1 - u0, v1 - v0) + 0.25 * std::hypot(u2 - u0, v2 - v0)) / (0.5 + 1 + 0.25 + Y3)));
+    // CIEDE2000 of the renders x / peak: t1 (0.5, 0.5, 0.5) -> (0.75, 0.5, 0.5), t2 (0.125, 0.125,
+    // 0.125) -> (0.125, 0, 0.125); both other texels are exact. Mean over the 4 texels.
+    auto de = [](double r0, double g0, double b0, double r1, double g1, double b1, bool chroma) {
+        const double a[3] = {r0, g0, b0}, b[3] = {r1, g1, b1};
+        return engine::ciede2000(engine::lab_of_linear_rgb(a), engine::lab_of_linear_rgb(b), chroma);
+    };
+    CHECK(r.btfz.delta_e00 == Approx((de(.5, .5, .5, .75, .5, .5, false) + de(.125, .125, .125, .125, 0, .125, false)) / 4));
+    CHECK(r.btfz.delta_e00_chroma ==
+          Approx((de(.5, .5, .5, .75, .5, .5, true) + de(.125, .125, .125, .125, 0, .125, true)) / 4));
+    CHECK(r.btfz.delta_e00 > r.btfz.delta_e00_chroma);
+    CHECK(r.btfz.delta_e00_worst == Approx(r.btfz.delta_e00));
     CHECK(r.btfz.nonfinite == 0);
+}
+
+TEST_CASE("compare: CIEDE2000 against Sharma, Wu and Dalal's test pairs, and CIELAB of white and grey") {
+    // Pairs 1, 2, 3, 7, 17, 18 and 25 of the published test data (Color Res. Appl. 30, 2005, Table 1).
+    struct Case { std::array<double, 3> a, b; double de; };
+    const Case cases[] = {
+        {{50.0000, 2.6772, -79.7751}, {50.0000, 0.0000, -82.7485}, 2.0425},
+        {{50.0000, 3.1571, -77.2803}, {50.0000, 0.0000, -82.7485}, 2.8615},
+        {{50.0000, 2.8361, -74.0200}, {50.0000, 0.0000, -82.7485}, 3.4412},
+        {{50.0000, 0.0000, 0.0000}, {50.0000, -1.0000, 2.0000}, 2.3669},
+        {{50.0000, 2.5000, 0.0000}, {73.0000, 25.0000, -18.0000}, 27.1492},
+        {{50.0000, 2.5000, 0.0000}, {61.0000, -5.0000, 29.0000}, 22.8977},
+        {{60.2574, -34.0099, 36.2677}, {60.4626, -34.1751, 39.4387}, 1.2644},
+    };
+    for (const Case& c : cases) {
+        CHECK(engine::ciede2000(c.a, c.b) == Approx(c.de).margin(1e-4));
+        CHECK(engine::ciede2000(c.b, c.a) == Approx(c.de).margin(1e-4));
+    }
+    // Same lightness: the colour part is the whole difference.
+    CHECK(engine::ciede2000(cases[0].a, cases[0].b, true) == Approx(2.0425).margin(1e-4));
+    const double white[3] = {1, 1, 1}, grey[3] = {0.18, 0.18, 0.18};
+    const auto w = engine::lab_of_linear_rgb(white), g = engine::lab_of_linear_rgb(grey);
+    CHECK(w[0] == Approx(100.0));
+    CHECK(std::fabs(w[1]) < 1e-9);
+    CHECK(std::fabs(w[2]) < 1e-9);
+    CHECK(g[0] == Approx(116 * std::cbrt(0.18) - 16));  // 49.5
+    CHECK(std::fabs(g[1]) < 1e-9);
+    CHECK(engine::ciede2000(w, w) == 0.0);
 }
 
 TEST_CASE("compare: chromaticity of the sRGB primaries") {
@@ -150,6 +193,8 @@ TEST_CASE("compare: seam score 0 for a source against itself, large for planted 
     CHECK(self.seam_source < 2.0);
     CHECK(std::isinf(self.psnr_rgb));
     CHECK(self.colour_error == 0.0);
+    CHECK(self.colour_error_weighted == 0.0);
+    CHECK(self.delta_e00 == 0.0);
 
     // Each 10 x 10 patch gets its own brightness step of +-10% of the peak.
     std::vector<float> offset(6);

@@ -24,6 +24,17 @@
 //              mean Euclidean u'v' distance over samples whose luminance Y is at least 1e-3 peak in
 //              both S and D (darker ones have no meaningful chromaticity); the worst pair is the
 //              evaluated pair with the largest such mean.
+//   colour_error_weighted  the same distances weighted by the source luminance Y of each sample,
+//              sum Y |duv| / sum Y: the tint of what carries light. A dark texel's chromaticity
+//              moves with tiny absolute errors (on a grey at Y = 1e-3 peak, an error of 1e-4 peak
+//              in R alone moves u'v' by 0.005, above the 0.004 threshold), which the eye does not
+//              see there.
+//   delta_e00  CIEDE2000 (Sharma, Wu and Dalal 2005) between the tone-mapped renders of S and D:
+//              each colour is clip(x) / peak (white = the peak), XYZ by the sRGB matrix, CIELAB
+//              relative to the D65 white XYZ(1, 1, 1); the mean over every texel and pair, and the
+//              worst pair's mean. delta_e00_chroma is the same formula without its lightness term
+//              (only dC' and dH' and their rotation term): the colour part of the difference.
+//              A difference of 1 is the usual just-noticeable difference for CIEDE2000.
 //   bytes      the .btfz file's size, plus its fp16 dictionaries (2 bytes per element) when it names
 //              an external ensemble file; bytes_per_texel = bytes / texels, latents = that / 2.
 #pragma once
@@ -50,6 +61,10 @@ struct QualityFigures {
     double colour_error_worst = 0;  // mean of the worst pair
     uint32_t worst_light = 0, worst_view = 0;
     uint64_t colour_samples = 0;
+    double colour_error_weighted = 0;  // luminance-weighted mean u'v' distance (NaN as colour_error)
+    double delta_e00 = 0, delta_e00_chroma = 0;  // means over every texel and pair
+    double delta_e00_worst = 0;        // the worst pair's mean delta_e00
+    uint32_t de_worst_light = 0, de_worst_view = 0;
     uint64_t nonfinite = 0;        // decoded values that were NaN or infinite
     double seconds = 0;            // decoding and measuring
 };
@@ -133,5 +148,12 @@ QualityFigures measure(const PairImages& images, const std::vector<uint32_t>& pa
 
 // CIE 1976 u'v' of linear Rec. 709 RGB; returns false when X + 15Y + 3Z is not positive.
 bool chromaticity_uv(const float rgb[3], double& u, double& v);
+
+// CIELAB (D65 white XYZ of RGB (1, 1, 1)) of linear Rec. 709 RGB in [0, 1].
+std::array<double, 3> lab_of_linear_rgb(const double rgb[3]);
+
+// CIEDE2000 colour difference (kL = kC = kH = 1) of two CIELAB colours; with `chroma_only` the
+// lightness term (dL' / SL)^2 is left out.
+double ciede2000(const std::array<double, 3>& lab1, const std::array<double, 3>& lab2, bool chroma_only = false);
 
 }  // namespace btfz::engine
