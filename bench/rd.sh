@@ -10,11 +10,13 @@
 #
 # usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
 #                    [--space log|linear] [--latents "8 16 32 64"] [--presets "leather fabric ..."]
-#                    [--joint-rank R] [--link] [--name NAME]
+#                    [--joint-rank R] [--link] [--name NAME] [--pairs N]
 #   --joint-rank R  train a joint angular ensemble (spec 6.9) of rank R instead of a separable one
 #   --link          compress with --link-ensemble: the ensemble is shared and not counted, so the
 #                   bytes (and PCA's) are the material's alone
 #   --name NAME     write bench/out/NAME.{json,md,svg} (default rd)
+#   --pairs N       measure on N random (light, view) pairs (compare --pairs N, seed 1) instead of
+#                   all; the PCA baseline is still fitted on every pair and priced for all of them
 # Cost on the 2-core CI machine (native backend): training the K = 4 ensemble about 2 min; the
 # default sweep (4 presets x 4 budgets at 100 x 100) about 35 min, mostly compare and PCA.
 set -euo pipefail
@@ -22,7 +24,7 @@ cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
 sampling=rings:4; size=100; dicts=4; ensemble=""; space=log
 latents="8 16 32 64"; presets="leather fabric brushed_metal stone"
-joint=0; link=""; name=rd
+joint=0; link=""; name=rd; pairs=all
 while [ $# -gt 0 ]; do
   case "$1" in
     --sampling) sampling=$2; shift 2 ;;
@@ -35,7 +37,8 @@ while [ $# -gt 0 ]; do
     --joint-rank) joint=$2; shift 2 ;;
     --link) link="--link-ensemble"; shift ;;
     --name) name=$2; shift 2 ;;
-    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
+    --pairs) pairs=$2; shift 2 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) echo "bench/rd.sh: unknown option $1" >&2; exit 1 ;;
   esac
 done
@@ -66,10 +69,10 @@ for p in $presets; do
     sizes="$sizes${sizes:+,}$(stat -c %s "$f")"; last=$f
   done
   # One PCA analysis per preset, at exactly the bytes of each btfz file (dictionaries counted).
-  "$BTFZ" compare "$src" "$last" --baseline pca --baseline-bytes "$sizes" --json --quiet > "$out/${name}_${p}_pca.json"
+  "$BTFZ" compare "$src" "$last" --baseline pca --baseline-bytes "$sizes" --pairs "$pairs" --json --quiet > "$out/${name}_${p}_pca.json"
   for n in $latents; do
     f="$out/${name}_${p}_${n}.btfz"
-    "$BTFZ" compare "$src" "$f" --json --quiet > "$out/${name}_${p}_${n}.json"
+    "$BTFZ" compare "$src" "$f" --pairs "$pairs" --json --quiet > "$out/${name}_${p}_${n}.json"
     python3 - "$p" "$n" "$out/${name}_${p}_${n}.json" "$out/${name}_${p}_pca.json" $(cat "$out/${name}_${p}_${n}.time") >> "$rows" <<'PY'
 import json, sys
 p, n, path, pca_path = sys.argv[1], float(sys.argv[2]), sys.argv[3], sys.argv[4]
@@ -81,7 +84,10 @@ b = min(sweep, key=lambda s: abs(s["budget"] - nb))
 print(json.dumps({"preset": p, "latents": n, "bytes": nb, "bytes_per_texel": nb / (d["width"] * d["height"]),
                   "dictionary_bytes": d.get("external_dictionary_bytes", 0),
                   "psnr_rgb": d["psnr_rgb"], "psnr_log": d["psnr_log"], "seam_score": d.get("seam_score"),
-                  "colour_error": d.get("colour_error"), "pca_psnr_rgb": b["psnr_rgb"],
+                  "colour_error": d.get("colour_error"), "colour_error_weighted": d.get("colour_error_weighted"),
+                  "delta_e00": d.get("delta_e00"), "delta_e00_chroma": d.get("delta_e00_chroma"),
+                  "pca_colour_error_weighted": b.get("colour_error_weighted"), "pca_delta_e00": b.get("delta_e00"),
+                  "pca_psnr_rgb": b["psnr_rgb"],
                   "pca_psnr_log": b["psnr_log"], "pca_bytes": b["budget"], "pca_transform": b["transform"],
                   "compress_seconds": secs}))
 PY
@@ -97,14 +103,17 @@ kind = f"joint angular, rank {joint}" if joint != "0" else "separable"
 json.dump({"sampling": sampling, "size": int(size), "dicts": int(dicts), "space": space, "ensemble": ens,
            "joint_rank": int(joint), "linked": linked, "rows": rows}, open(out + f"/{name}.json", "w"), indent=1)
 with open(out + f"/{name}.md", "w") as f:
-    f.write(f"btfz vs PCA at equal bytes: {sampling}, {size}x{size} texels, K = {dicts} ({kind}), {space} space, "
-            f"held-out seed 7, {counted}\n\n")
-    f.write("| preset | latents | bytes/texel | btfz PSNR | PCA PSNR | btfz - PCA | btfz log PSNR | PCA log PSNR |\n")
-    f.write("|---|---|---|---|---|---|---|---|\n")
+    f.write(f"btfz vs PCA at equal bytes: {sampling}, {size}x{size} texels, ensemble {ens.split('/')[-1]} "
+            f"(K = {dicts} unless the file says otherwise; {kind}), {space} space, held-out seed 7, {counted}\n\n")
+    f.write("| preset | latents | bytes/texel | btfz PSNR | PCA PSNR | btfz - PCA | btfz log PSNR | PCA log PSNR "
+            "| seam | u'v' | u'v' weighted | dE00 (colour part) |\n")
+    f.write("|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+    g = lambda r, k, fmt: format(r[k], fmt) if r.get(k) is not None else "-"
     for r in rows:
         f.write(f"| {r['preset']} | {r['latents']:g} | {r['bytes_per_texel']:.1f} | {r['psnr_rgb']:.2f} | "
                 f"{r['pca_psnr_rgb']:.2f} | {r['psnr_rgb'] - r['pca_psnr_rgb']:+.2f} | {r['psnr_log']:.2f} | "
-                f"{r['pca_psnr_log']:.2f} |\n")
+                f"{r['pca_psnr_log']:.2f} | {g(r, 'seam_score', '.3f')} | {g(r, 'colour_error', '.4f')} | "
+                f"{g(r, 'colour_error_weighted', '.4f')} | {g(r, 'delta_e00', '.2f')} ({g(r, 'delta_e00_chroma', '.2f')}) |\n")
 # SVG plot: PSNR against bytes per texel, one colour per preset, solid btfz, dashed PCA.
 W, H, m = 640, 420, 56
 xs = [r["bytes_per_texel"] for r in rows]; ys = [v for r in rows for v in (r["psnr_rgb"], r["pca_psnr_rgb"])]

@@ -258,6 +258,7 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
              p.budget_weights = std::array<double, 3>{as_number(w[0], "budget_weights"), as_number(w[1], "budget_weights"),
                                                       as_number(w[2], "budget_weights")};
          }},
+        {"budget_chroma", [&](py::handle v) { p.budget_chroma = as_number(v, "budget_chroma"); }},
         {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},
         {"epsilon", [&](py::handle v) { p.epsilon = as_number(v, "epsilon"); }},
         {"channels", [&](py::handle v) { p.channels = as_channels(v, "channels"); }},

@@ -93,6 +93,7 @@ void CompressParams::validate() const {
         if (budget_weights) throw ParamError("budget_weights", "{budget_weights} needs {budget_latents} or {budget_bytes}");
         if (budget_tau_max) throw ParamError("budget_tau_max", "{budget_tau_max} needs {budget_latents} or {budget_bytes}");
         if (!budget_space.empty()) throw ParamError("budget_space", "{budget_space} needs {budget_latents} or {budget_bytes}");
+        if (budget_chroma != 1) throw ParamError("budget_chroma", "{budget_chroma} needs {budget_latents} or {budget_bytes}");
     }
     if (budget_weights) {
         if (!budget_space.empty())
@@ -103,6 +104,11 @@ void CompressParams::validate() const {
                 v << w;
                 throw ParamError("budget_weights", "{budget_weights}: '" + v.str() + "' must be a finite number > 0");
             }
+    }
+    if (!(budget_chroma > 0) || !std::isfinite(budget_chroma)) {
+        std::ostringstream v;
+        v << budget_chroma;
+        throw ParamError("budget_chroma", "{budget_chroma} " + v.str() + " must be a finite number > 0");
     }
     if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
         throw ParamError("budget_space", "{budget_space} '" + budget_space + "': expected log-rgb, normalised or linear-rgb");
@@ -286,6 +292,11 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                 for (int c = 0; c < 3; ++c) weights[c] += w[c] / double(patch_weights.size());
         } else {
             weights = engine::log_rgb_channel_weights(pre);
+        }
+        if (prm.budget_chroma != 1 && pre.yuv) {  // chroma slots only exist in YUV
+            for (int c = 1; c < 3; ++c) weights[c] *= prm.budget_chroma;
+            for (auto& w : patch_weights)
+                for (int c = 1; c < 3; ++c) w[c] *= prm.budget_chroma;
         }
     }
 

@@ -110,6 +110,25 @@ TEST_CASE("pipeline compress: a budget is met and the file is written atomically
     CHECK(std::distance(fs::directory_iterator(d), fs::directory_iterator()) == 1);
 }
 
+TEST_CASE("pipeline compress: budget_chroma moves bytes from Y to U and V at the same budget", "[pipeline]") {
+    const auto d = scratch("chroma");
+    auto p = small_params();
+    p.tau.reset();
+    p.budget_latents = 24;
+    auto chroma_share = [&](double w, const char* name) {
+        p.budget_chroma = w;
+        const auto r = pipeline::compress("synth:leather,size=30,sampling=rings:2", (d / name).string(), p);
+        CHECK(r.bytes <= r.budget_bytes);
+        uint64_t y = 0, uv = 0;
+        for (const auto& c : r.channels) (c.slot == 0 ? y : uv) += c.coefficients;
+        REQUIRE(y > 0);
+        CHECK(r.weights[1] / r.weights[0] == Approx(w * 4.2852197 / 3).epsilon(1e-6));
+        return double(uv) / double(y + uv);
+    };
+    const double one = chroma_share(1, "w1.btfz"), four = chroma_share(4, "w4.btfz");
+    CHECK(four > one * 1.2);
+}
+
 TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pipeline]") {
     const auto d = scratch("params");
     const std::string out = (d / "x.btfz").string();
@@ -126,6 +145,10 @@ TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pi
          "--tau and --budget-latents are exclusive"},
         {[](auto& p) { p.budget_weights = std::array<double, 3>{1, 1, 1}; }, "budget_weights",
          "budget_weights needs budget_latents or budget_bytes", "--budget-weights needs --budget-latents"},
+        {[](auto& p) { p.budget_chroma = 2; }, "budget_chroma", "budget_chroma needs budget_latents",
+         "--budget-chroma needs --budget-latents"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.budget_chroma = 0; }, "budget_chroma",
+         "budget_chroma 0 must be a finite number > 0", "--budget-chroma 0 must be"},
         {[](auto& p) { p.patch = {0, 4}; }, "patch", "patch 0x4", "--patch 0x4"},
         {[](auto& p) { p.channels = "Y,Q"; }, "channels", "'Q' is not one of YUV", "--channels: 'Q'"},
         {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},

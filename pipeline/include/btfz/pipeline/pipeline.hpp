@@ -58,6 +58,9 @@ struct CompressParams {
     std::optional<uint64_t> budget_bytes;
     std::string budget_space;                          // log-rgb (default), normalised, linear-rgb
     std::optional<std::array<double, 3>> budget_weights;  // instead of budget_space
+    // Issue 14's chroma budget: the U and V weights (of any space above, per patch too) times this,
+    // so that colour errors count more than their squared linear-RGB size. 1: off; > 0.
+    double budget_chroma = 1;
     uint32_t budget_tau_max = 0;                       // 0: derived from the budget
     double epsilon = 1e-5;                // error threshold per element, normalised space
     std::string channels = "YUV";
