@@ -56,6 +56,8 @@ const char* kHelp =
     "  --budget-weights Y,U,V  explicit squared-error weight per channel instead of --budget-space\n"
     "  --budget-chroma W    U and V weights times W (default 1): more bytes to colour. At 32 latents\n"
     "                       W = 4 lowered u'v' error 10-20% for 0.06-0.3 dB PSNR (README, colour)\n"
+    "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
+    "                       (default 0), against patch seams (README, seams)\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
     "                       patch and channel, at least 16, at most the data-point size and 65535)\n"
     "  --link-ensemble      with --ensemble: the file names the ensemble file (spec section 6.4) instead of\n"
@@ -93,7 +95,7 @@ int compress(const Argv& argv) {
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
-                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-tau-max", "budget-space",
+                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
@@ -125,6 +127,7 @@ int compress(const Argv& argv) {
         for (int i = 0; i < 3; ++i) (*p.budget_weights)[i] = pipeline::parse_number("budget_weights", w[i]);
     }
     if (a.has("budget-chroma")) p.budget_chroma = pipeline::parse_number("budget_chroma", a.get("budget-chroma"));
+    if (a.has("budget-border")) p.budget_border = pipeline::parse_number("budget_border", a.get("budget-border"));
     if (a.has("budget-tau-max")) {
         const long long t = pipeline::parse_int("budget_tau_max", a.get("budget-tau-max"));
         if (t < 1 || t > pipeline::kTauMax)

@@ -161,10 +161,39 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
     // One key per candidate: its weighted error reduction. The value stored is fp16, and with
     // orthonormal dictionaries the reduction of keeping the rounded value h of a coefficient s is
     // 2 h s - h^2 = h^2 + O(rounding), so h^2 ranks as well as s^2 and stays non-increasing in a list.
-    auto key_of = [&](size_t c, uint32_t p, uint16_t v) {
-        const double h = half_to_float(v);
+    if (!(prm.border >= 0) || !std::isfinite(prm.border))
+        throw std::invalid_argument("fit_budget: border weight must be finite and >= 0");
+    const bool border = prm.border > 0;
+    // Per channel, dictionary k and spatial atoms (a1, a2): the interior energies in1, in2.
+    std::vector<std::vector<double>> in1(C), in2(C);
+    if (border)
+        for (size_t c = 0; c < C; ++c) {
+            const Ensemble& e = pool.channels[c].ensemble;
+            const uint32_t m[2] = {e.shape.m1, e.shape.m2};
+            for (int j = 0; j < 2; ++j) {
+                std::vector<double>& in = j == 0 ? in1[c] : in2[c];
+                in.assign(size_t(e.K) * m[j], 0.0);
+                if (e.mode[j].size() != size_t(e.K) * m[j] * m[j])
+                    throw std::invalid_argument("fit_budget: border weights need the pool's dictionaries");
+                for (uint32_t k = 0; k < e.K; ++k)
+                    for (uint32_t a = 0; a < m[j]; ++a)
+                        for (uint32_t r = 1; r + 1 < m[j]; ++r) {
+                            const double u = e.at(j, k, r, a);
+                            in[size_t(k) * m[j] + a] += u * u;
+                        }
+            }
+        }
+    auto border_factor = [&](size_t c, uint32_t p, uint32_t loc) {
+        const SparseChannel& ch = pool.channels[c];
+        const uint32_t m1 = ch.ensemble.shape.m1, m2 = ch.ensemble.shape.m2, k = ch.membership[p];
+        const double b = 1 - in1[c][size_t(k) * m1 + loc % m1] * in2[c][size_t(k) * m2 + (loc / m1) % m2];
+        return 1 + prm.border * std::max(0.0, b);
+    };
+    auto key_at = [&](size_t c, uint32_t p, uint64_t i) {
+        const SparseChannel& ch = pool.channels[c];
+        const double h = half_to_float(ch.values[i]);
         const double w = per_patch ? prm.patch_weight[p][slot[c]] : prm.weight[slot[c]] * inside[p];
-        return float(w * h * h);
+        return float(w * h * h * (border ? border_factor(c, p, ch.locations[i]) : 1.0));
     };
     std::vector<std::vector<uint64_t>> start(C);
     std::vector<float> keys;
@@ -184,7 +213,7 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
             throw std::invalid_argument(std::string("fit_budget: channel ") + ch.name +
                                         ": counts do not add up to the coefficients");
         for (uint32_t p = 0; p < P; ++p)
-            for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i) keys.push_back(key_of(c, p, ch.values[i]));
+            for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i) keys.push_back(key_at(c, p, i));
     }
     std::sort(keys.begin(), keys.end(), std::greater<float>());
     const uint64_t total = keys.size();
@@ -198,6 +227,32 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
     auto allocate = [&](uint64_t T) {
         uint64_t kept = 0;
         const float lambda = T == 0 ? 0.f : keys[T - 1];
+        if (border) {
+            // Every candidate at or above the threshold, in its list's (magnitude) order.
+            for (size_t c = 0; c < C; ++c) {
+                const SparseChannel& in = pool.channels[c];
+                SparseChannel& o = m.channels[c];
+                o.locations.clear();
+                o.values.clear();
+                uint16_t most = 0;
+                for (uint32_t p = 0; p < P; ++p) {
+                    uint16_t n = 0;
+                    if (T > 0)
+                        for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i)
+                            if (key_at(c, p, i) >= lambda) {
+                                o.locations.push_back(in.locations[i]);
+                                o.values.push_back(in.values[i]);
+                                ++n;
+                            }
+                    counts[c][p] = n;
+                    most = std::max(most, n);
+                    kept += n;
+                }
+                o.counts = counts[c];
+                o.tau = most;
+            }
+            return kept;
+        }
         for (size_t c = 0; c < C; ++c) {
             const SparseChannel& ch = pool.channels[c];
             for (uint32_t p = 0; p < P; ++p) {
@@ -207,7 +262,7 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
                     uint64_t lo = start[c][p], hi = start[c][p + 1];
                     while (lo < hi) {
                         const uint64_t mid = lo + (hi - lo) / 2;
-                        if (key_of(c, p, ch.values[mid]) >= lambda) lo = mid + 1;
+                        if (key_at(c, p, mid) >= lambda) lo = mid + 1;
                         else hi = mid;
                     }
                     n = lo - start[c][p];

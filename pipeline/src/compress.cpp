@@ -94,6 +94,7 @@ void CompressParams::validate() const {
         if (budget_tau_max) throw ParamError("budget_tau_max", "{budget_tau_max} needs {budget_latents} or {budget_bytes}");
         if (!budget_space.empty()) throw ParamError("budget_space", "{budget_space} needs {budget_latents} or {budget_bytes}");
         if (budget_chroma != 1) throw ParamError("budget_chroma", "{budget_chroma} needs {budget_latents} or {budget_bytes}");
+        if (budget_border != 0) throw ParamError("budget_border", "{budget_border} needs {budget_latents} or {budget_bytes}");
     }
     if (budget_weights) {
         if (!budget_space.empty())
@@ -109,6 +110,11 @@ void CompressParams::validate() const {
         std::ostringstream v;
         v << budget_chroma;
         throw ParamError("budget_chroma", "{budget_chroma} " + v.str() + " must be a finite number > 0");
+    }
+    if (!(budget_border >= 0) || !std::isfinite(budget_border)) {
+        std::ostringstream v;
+        v << budget_border;
+        throw ParamError("budget_border", "{budget_border} " + v.str() + " must be a finite number >= 0");
     }
     if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
         throw ParamError("budget_space", "{budget_space} '" + budget_space + "': expected log-rgb, normalised or linear-rgb");
@@ -464,6 +470,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         bp.budget_bytes = budget;
         bp.weight = weights;
         bp.patch_weight = patch_weights;
+        bp.border = prm.budget_border;
         bp.write = wo;
         std::vector<uint32_t> slots;
         for (const auto& cp : plan) slots.push_back(cp.slot);

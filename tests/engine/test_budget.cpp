@@ -378,3 +378,66 @@ TEST_CASE("budget: per-patch weights steer the allocation to the heavier patch")
     bp.patch_weight = {{1, 1, 1}};
     CHECK_THROWS_WITH(engine::fit_budget(pool, {0}, bp), Catch::Contains("1 patch weights for 2 patches"));
 }
+
+TEST_CASE("budget: border-aware allocation keeps border atoms first and every list in magnitude order") {
+    // One 4 x 4 patch, identity dictionaries: the atom of location l1 + 4 l2 (+ 16 l3) is the texel
+    // (l1, l2), on the border unless both are 1 or 2. Values: 4 (texel (1, 1), inside), 3 ((0, 0),
+    // border), 2.5 ((2, 1), inside), 2 ((3, 3), border).
+    Material pool;
+    pool.width = pool.height = 4;
+    pool.m1 = pool.m2 = 4;
+    pool.lights = {Direction{0, 0}, Direction{0.5f, 1}};
+    pool.views = {Direction{0, 0}};
+    pool.pre.normalize = false;
+    pool.K = 1;
+    SparseChannel ch;
+    ch.name = 'Y';
+    ch.tau = 4;
+    ch.ensemble.K = 1;
+    ch.ensemble.shape = pool.shape();
+    for (int j = 0; j < 4; ++j) {
+        const uint32_t n = ch.ensemble.shape.dim(j);
+        ch.ensemble.mode[j].assign(size_t(n) * n, 0.0f);
+        for (uint32_t i = 0; i < n; ++i) ch.ensemble.mode[j][i * n + i] = 1.0f;
+    }
+    ch.membership = {0};
+    ch.counts = {4};
+    ch.locations = {1 + 4 * 1, 0, 2 + 4 * 1, 3 + 4 * 3};
+    for (float v : {4.0f, 3.0f, 2.5f, 2.0f}) ch.values.push_back(float_to_half(v));
+    pool.channels = {ch};
+
+    engine::BudgetParams bp;
+    bp.write.compress = false;
+    // Sizes of the files with 0..4 coefficients (the size depends on the count only).
+    std::vector<uint64_t> size;
+    for (uint16_t n = 0; n <= 4; ++n) {
+        Material m = pool;
+        m.channels[0].counts = {n};
+        m.channels[0].locations.resize(n);
+        m.channels[0].values.resize(n);
+        m.channels[0].tau = std::max<uint16_t>(n, 1);
+        size.push_back(write_material_memory(m, bp.write).size());
+    }
+    auto kept = [&](double border, uint16_t n) {
+        bp.border = border;
+        bp.budget_bytes = size[n];
+        const auto fit = engine::fit_budget(pool, {0}, bp);
+        REQUIRE(fit.material.channels[0].counts == std::vector<uint16_t>{n});
+        std::vector<float> v;
+        for (uint16_t h : fit.material.channels[0].values) v.push_back(half_to_float(h));
+        CHECK(std::is_sorted(v.rbegin(), v.rend()));  // non-increasing
+        return fit.material.channels[0].locations;
+    };
+    // Off: prefixes of the magnitude order.
+    CHECK(kept(0, 1) == std::vector<uint32_t>{5});
+    CHECK(kept(0, 2) == std::vector<uint32_t>{5, 0});
+    // Border 1: keys 16, 9 x 2 = 18, 6.25, 4 x 2 = 8: the border texel (0, 0) first, then (1, 1),
+    // then (3, 3) before (2, 1); the file lists them by magnitude.
+    CHECK(kept(1, 1) == std::vector<uint32_t>{0});
+    CHECK(kept(1, 2) == std::vector<uint32_t>{5, 0});
+    CHECK(kept(1, 3) == std::vector<uint32_t>{5, 0, 15});
+    CHECK(kept(1, 4) == std::vector<uint32_t>{5, 0, 6, 15});
+    bp.border = -1;
+    bp.budget_bytes = size[4];
+    CHECK_THROWS_WITH(engine::fit_budget(pool, {0}, bp), Catch::Contains("border"));
+}

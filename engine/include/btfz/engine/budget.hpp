@@ -56,6 +56,15 @@ struct BudgetParams {
     std::array<double, 3> weight{1, 1, 1};     // per channel slot (the slot of channel c is "YUV" or "RGB" index)
     // Optional: one weight per patch and channel slot, used instead of weight x inside fraction.
     std::vector<std::array<double, 3>> patch_weight;
+    // Issue 14's border-aware allocation: a coefficient's key is weighted error reduction times
+    // (1 + border x b), b the share of its atom's energy on the patch's border texels (the first
+    // and last row and column, where seams are: b = 1 - in1 in2, in_j the energy of the spatial
+    // atom's column on rows 1 .. m_j - 2 of U(j, k); the angular part does not change it). That is
+    // the reduction of interior error + (1 + border) x border error, cross terms between atoms on
+    // the border left out. A list is then no longer non-increasing in its key, so the kept set of
+    // a patch is every candidate above the threshold, kept in magnitude order (a subset of a
+    // magnitude-ordered list is one). 0: off (prefixes, as above).
+    double border = 0;
     WriteOptions write;                        // tiles, zstd level, external ensemble
     uint32_t max_files = 64;                   // files assembled while searching (each is measured)
 };

@@ -61,6 +61,9 @@ struct CompressParams {
     // Issue 14's chroma budget: the U and V weights (of any space above, per patch too) times this,
     // so that colour errors count more than their squared linear-RGB size. 1: off; > 0.
     double budget_chroma = 1;
+    // Issue 14's border-aware allocation (engine::BudgetParams::border): errors on a patch's border
+    // texels count (1 + budget_border) times. 0: off; >= 0.
+    double budget_border = 0;
     uint32_t budget_tau_max = 0;                       // 0: derived from the budget
     double epsilon = 1e-5;                // error threshold per element, normalised space
     std::string channels = "YUV";
