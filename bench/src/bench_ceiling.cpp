@@ -42,13 +42,16 @@ const char* kHelp =
     "  --no-pca         skip the PCA baseline\n"
     "  --no-dictionaries  skip the second table (all bytes counted: each basis truncated to the columns\n"
     "                   the kept coefficients use, fp16, counted in the budget)\n"
-    "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n";
+    "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n"
+    "  --space S        log, linear or both (default) working spaces\n"
+    "  --ratio-chroma   both working spaces with ratio chroma: f(Y), U / (Y + e), V / (Y + e) of linear\n"
+    "                   RGB's YUV (f = ln(Y + e) in the log space), e = 1e-5, in place of YUV\n";
 
 }  // namespace
 
 int bench_ceiling(const Argv& argv) {
-    cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb"});
+    cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -80,6 +83,11 @@ int bench_ceiling(const Argv& argv) {
     else if (wt == "none") p.weighting = engine::CeilingWeighting::None;
     else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
     p.pca = !a.has("no-pca");
+    p.ratio_chroma = a.has("ratio-chroma");
+    const std::string sp = a.get("space", "both");
+    if (sp != "both" && sp != "log" && sp != "linear") throw cli::UsageError("--space " + sp + ": expected log, linear or both");
+    p.log_space = sp != "linear";
+    p.linear_space = sp != "log";
     p.count_dictionaries = !a.has("no-dictionaries");
     const long long cache_mb = a.get_int("cache-mb", 1024);
     if (cache_mb < 0) throw cli::UsageError("--cache-mb must be >= 0");
@@ -109,14 +117,17 @@ int bench_ceiling(const Argv& argv) {
                         ", \"m1\": " + std::to_string(r.m1) + ", \"m2\": " + std::to_string(r.m2) +
                         ", \"patches\": " + std::to_string(r.patches) + ", \"peak\": " + json::num(r.peak) +
                         ", \"overhead_bytes\": " + std::to_string(r.overhead_bytes) +
-                        ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) + ", \"seconds\": " + json::num(r.seconds) +
+                        ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) +
+                        ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
                         ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";
         for (size_t i = 0; i < r.pca.size(); ++i) {
             const auto& q = r.pca[i];
             o += std::string(i ? ", " : "") + "{\"latents\": " + std::to_string(q.latents) +
                  ", \"budget\": " + std::to_string(q.budget) + ", \"bytes\": " + std::to_string(q.model.bytes) +
                  ", \"psnr_rgb\": " + json::num(q.figures.psnr_rgb) +
-                 ", \"psnr_log\": " + json::num(q.figures.psnr_log) + ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
+                 ", \"psnr_log\": " + json::num(q.figures.psnr_log) + ", \"colour_error\": " + json::num(q.figures.colour_error) +
+                 ", \"colour_error_weighted\": " + json::num(q.figures.colour_error_weighted) +
+                 ", \"delta_e00\": " + json::num(q.figures.delta_e00) + ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
                  ", \"allocation\": " + json::str(engine::pca_allocation_name(q.model.allocation)) +
                  ", \"ranks\": [" + std::to_string(q.model.ranks[0]) + ", " + std::to_string(q.model.ranks[1]) +
                  ", " + std::to_string(q.model.ranks[2]) + "]}";
@@ -141,7 +152,9 @@ int bench_ceiling(const Argv& argv) {
                          ", \"coefficients\": " + std::to_string(pt.coefficients) + ", \"per_channel\": [" +
                          std::to_string(pt.per_channel[0]) + ", " + std::to_string(pt.per_channel[1]) + ", " +
                          std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) +
-                         ", \"psnr_log\": " + json::num(pt.psnr_log) + ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
+                         ", \"psnr_log\": " + json::num(pt.psnr_log) + ", \"colour_error\": " + json::num(pt.colour_error) +
+                         ", \"colour_error_weighted\": " + json::num(pt.colour_error_weighted) +
+                         ", \"delta_e00\": " + json::num(pt.delta_e00) + ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
                          ", \"truncated_dictionary_bytes\": " + std::to_string(pt.truncated_dictionary_bytes) +
                          ", \"used_columns\": [";
                     for (int c = 0; c < 3; ++c)

@@ -247,6 +247,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
         const double t_space = now();
         io::PreprocessOptions opt;
         opt.log = is_log;
+        opt.ratio_chroma = p.ratio_chroma;
         const Preprocess pre = io::compute_statistics(src, opt);
         io::PatchStream ps(src, pre, p.m1, p.m2);
         std::array<std::vector<float>, 3> X;
@@ -277,6 +278,21 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 const double sd = pre.normalize ? pre.stddev[j] : 1.0;
                 for (uint64_t t = 0; t < T; ++t) {
                     double js[3] = {0, 0, 0};
+                    if (pre.ratio_chroma) {
+                        // rgb_i = Y + d (u M_i1 + v M_i2), d = Y + e, u = U / d, v = V / d, channel 0
+                        // f(Y) (ln d with log): d rgb_i / d c_0 = (1 + u M_i1 + v M_i2) (d with log),
+                        // d rgb_i / d c_k = d M_ik (k = 1, 2); times the pair's std.
+                        const float px[3] = {im[t], im[T + t], im[2 * T + t]};
+                        float yuv[3];
+                        rgb_to_yuv(px, yuv);
+                        const double d = double(yuv[0]) + pre.log_epsilon, u = yuv[1] / d, v = yuv[2] / d;
+                        for (int i = 0; i < 3; ++i) {
+                            if (!(px[i] < r.peak)) continue;
+                            const double j0 = (1 + u * kYuvToRgb[i][1] + v * kYuvToRgb[i][2]) * (is_log ? d : 1.0);
+                            const double jk[3] = {j0, d * kYuvToRgb[i][1], d * kYuvToRgb[i][2]};
+                            for (int k = 0; k < 3; ++k) js[k] += (sd * jk[k]) * (sd * jk[k]);
+                        }
+                    } else
                     for (int i = 0; i < 3; ++i) {
                         const double v = im[i * T + t];
                         if (!(v < r.peak)) continue;
@@ -454,6 +470,9 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                     });
                 pt.psnr_rgb = f.psnr_rgb;
                 pt.psnr_log = f.psnr_log;
+                pt.colour_error = f.colour_error;
+                pt.colour_error_weighted = f.colour_error_weighted;
+                pt.delta_e00 = f.delta_e00;
                 pt.mse = f.mse;
                 log(std::string(ceiling_representation_name(R)) + (is_log ? " log" : " linear") + " " +
                     std::to_string(pt.coefficients) + " coefficients" + (tg.counted ? " (dictionaries counted)" : "") + ": PSNR " + std::to_string(pt.psnr_rgb) + " dB");

@@ -37,6 +37,10 @@ uint32_t dict_type(uint32_t joint_rank) { return joint_rank ? kDICJ : kDICT; }
 
 // ranks: each channel's joint_rank (spec 6.9: the channel record's u32 at offset 12, v1.2).
 std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
+    // The ratio-chroma working space (Preprocess::ratio_chroma) is measured by `btfz bench ceiling`
+    // only; the container has no field for it yet, and a file without one would decode wrong.
+    if (m.pre.ratio_chroma)
+        throw std::invalid_argument("the ratio-chroma working space cannot be stored in a .btfz file yet");
     bytes::Out o;
     o.u32(m.width); o.u32(m.height); o.u32(m.m1); o.u32(m.m2);
     o.u32(uint32_t(m.lights.size())); o.u32(uint32_t(m.views.size())); o.u32(m.K);

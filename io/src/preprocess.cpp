@@ -46,6 +46,17 @@ const ExactYuv kYuv;
 }  // namespace
 
 void forward_sample(const Preprocess& pre, uint32_t j, const float rgb[3], float c[3]) {
+    if (pre.yuv && pre.ratio_chroma) {
+        double yuv[3];
+        for (int i = 0; i < 3; ++i) yuv[i] = kYuv.m[i][0] * rgb[0] + kYuv.m[i][1] * rgb[1] + kYuv.m[i][2] * rgb[2];
+        // The decoder computes d in float from c[0]; the encoder's d is the same to rounding.
+        const double d = yuv[0] + double(pre.log_epsilon);
+        c[0] = float(pre.log ? std::log(d) : yuv[0]);
+        c[1] = float(yuv[1] / d);
+        c[2] = float(yuv[2] / d);
+        for (int i = 0; i < 3; ++i) c[i] = normalize(pre, j, c[i]);
+        return;
+    }
     double t[3] = {rgb[0], rgb[1], rgb[2]};
     if (pre.log)
         for (double& x : t) x = std::log(x + double(pre.log_epsilon));
@@ -89,6 +100,9 @@ Preprocess compute_statistics(const Source& src, const PreprocessOptions& opt) {
     pre.log = opt.log;
     pre.log_epsilon = opt.log_epsilon;
     pre.yuv = opt.yuv;
+    pre.ratio_chroma = opt.ratio_chroma;
+    if (pre.ratio_chroma && !pre.yuv) throw std::invalid_argument("ratio chroma needs the YUV transform");
+    if (pre.ratio_chroma && !(pre.log_epsilon > 0)) throw std::invalid_argument("ratio chroma needs log_epsilon > 0");
     pre.normalize = false;  // statistics are of the values before normalisation
     if (!opt.normalize) return pre;
 

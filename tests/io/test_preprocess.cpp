@@ -63,6 +63,59 @@ TEST_CASE("preprocess: forward then inverse agrees within 1e-6, every switch com
     }
 }
 
+TEST_CASE("preprocess: ratio chroma is f(Y), U / (Y + e), V / (Y + e) and inverts", "[io][pre]") {
+    const auto s = open_source("synth:leather,size=16,sampling=rings:2");
+    const uint32_t nL = 7, nV = 7, w = 10, h = 10;
+    std::vector<float> block(3 * w * h * nL * nV);
+    s->read_rgb(3, 2, w, h, block.data());
+    const uint64_t stride = uint64_t(nL) * nV * w * h;
+    for (int lg = 0; lg < 2; ++lg) {
+        PreprocessOptions opt;
+        opt.log = lg;
+        opt.ratio_chroma = true;
+        opt.normalize = false;
+        const Preprocess pre = compute_statistics(*s, opt);
+        CHECK(pre.ratio_chroma);
+        auto t = block;
+        forward(pre, nL, nV, w * h, t.data());
+        // By hand for every sample: BT.601 of linear RGB, then the ratios.
+        double worst_fwd = 0;
+        for (uint64_t i = 0; i < stride; ++i) {
+            const double r = block[i], g = block[i + stride], b = block[i + 2 * stride];
+            const double Y = 0.299 * r + 0.587 * g + 0.114 * b, U = -0.14713 * r - 0.28886 * g + 0.436 * b,
+                         V = 0.615 * r - 0.51499 * g - 0.10001 * b, d = Y + 1e-5;
+            const double want[3] = {lg ? std::log(d) : Y, U / d, V / d};
+            for (int c = 0; c < 3; ++c)
+                worst_fwd = std::max(worst_fwd, std::abs(t[i + c * stride] - want[c]) / std::max(1.0, std::abs(want[c])));
+        }
+        CHECK(worst_fwd < 1e-4);  // the rounded forward constants against the exact inverse (< 3e-5 each)
+        inverse(pre, nL, nV, w * h, t.data());
+        double worst = 0;
+        for (size_t i = 0; i < t.size(); ++i)
+            worst = std::max(worst, std::abs(double(t[i]) - block[i]) / std::max(1.0, double(std::abs(block[i]))));
+        CHECK(worst < 2e-6);
+    }
+    // A luminance error leaves the chromaticity alone: scale channel 0's d by 1.5.
+    Preprocess pre;
+    pre.log = false;
+    pre.normalize = false;
+    pre.ratio_chroma = true;
+    const float rgb[3] = {0.4f, 0.3f, 0.2f};
+    float c[3], a[3], b[3];
+    rgb_to_log_channels(pre, rgb, c);
+    log_channels_to_rgb(pre, c, a);
+    c[0] = 1.5f * (c[0] + pre.log_epsilon) - pre.log_epsilon;
+    log_channels_to_rgb(pre, c, b);
+    for (int i = 0; i < 3; ++i) {
+        CHECK(a[i] == Approx(rgb[i]).epsilon(1e-4));
+        CHECK(b[i] == Approx(1.5 * a[i]).epsilon(1e-4));
+    }
+    PreprocessOptions bad;
+    bad.ratio_chroma = true;
+    bad.yuv = false;
+    CHECK_THROWS_WITH(compute_statistics(*s, bad), Catch::Contains("ratio chroma needs the YUV"));
+}
+
 TEST_CASE("preprocess: patch stream data points, normalised statistics", "[io][pre]") {
     const auto s = open_source("synth:stone,size=40x30,sampling=rings:2");
     const Preprocess pre = compute_statistics(*s, PreprocessOptions{});

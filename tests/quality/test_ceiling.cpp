@@ -104,11 +104,12 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 // The direct computation: PSNR of the ceiling with n coefficients, for the separable (joint = false)
 // or joint representation, working space log or linear.
 double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
-                   engine::CeilingWeighting wt = engine::CeilingWeighting::Channel) {
+                   engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
     const int px = W / m1, P = px * (H / m2), D = m1 * m2 * A;
     io::PreprocessOptions opt;
     opt.log = log_space;
+    opt.ratio_chroma = ratio;
     const Preprocess pre = io::compute_statistics(src, opt);
     auto rgb_at = [&](int x, int y, int j, float rgb[3]) {
         for (int c = 0; c < 3; ++c) rgb[c] = TinySource::value(x, y, j % nL, j / nL, c);
@@ -311,6 +312,29 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
                           .margin(0.01));
             }
     }
+    // Ratio chroma (issue 13's working space), unweighted ranking: the same direct computation in
+    // the ratio space.
+    p.weighting = engine::CeilingWeighting::None;
+    p.ratio_chroma = true;
+    const engine::CeilingResult rr = engine::ceiling(src, p);
+    for (const auto& s : rr.series)
+        for (size_t i = 0; i < 4; ++i) {
+            INFO("ratio" << (s.log ? " log " : " linear ") << engine::ceiling_representation_name(s.representation)
+                         << " n " << p.counts[i]);
+            CHECK(s.points[i].psnr_rgb ==
+                  Approx(direct_psnr(src, s.log, s.representation == engine::CeilingRepresentation::JointAngular,
+                                     p.counts[i], engine::CeilingWeighting::None, true))
+                      .margin(0.01));
+        }
+    // ... and it is a different space: some point differs from the YUV one.
+    double most = 0;
+    for (const auto& s : rr.series)
+        for (size_t i = 0; i < 4; ++i)
+            most = std::max(most, std::fabs(s.points[i].psnr_rgb -
+                                            direct_psnr(src, s.log, s.representation == engine::CeilingRepresentation::JointAngular,
+                                                        p.counts[i], engine::CeilingWeighting::None, false)));
+    CHECK(most > 0.1);
+    p.ratio_chroma = false;
     p.weighting = engine::CeilingWeighting::Channel;
     // Every coefficient kept: only fp16 rounding is left.
     p.counts = {216};

@@ -33,6 +33,13 @@ inline float normalize(const Preprocess& pre, uint32_t j, float c) {
 
 // Log-YUV (already denormalised) -> linear RGB: undo the colour transform, then the log.
 inline void log_channels_to_rgb(const Preprocess& pre, const float c[3], float rgb[3]) {
+    if (pre.yuv && pre.ratio_chroma) {
+        // c = (f(Y), U / d, V / d), d = Y + e, f = ln d with log, else Y.
+        const float d = pre.log ? std::exp(c[0]) : c[0] + pre.log_epsilon;
+        const float yuv[3] = {d - pre.log_epsilon, c[1] * d, c[2] * d};
+        yuv_to_rgb(yuv, rgb);
+        return;
+    }
     if (pre.yuv) {
         yuv_to_rgb(c, rgb);
     } else {
@@ -43,6 +50,15 @@ inline void log_channels_to_rgb(const Preprocess& pre, const float c[3], float r
 }
 // Linear RGB -> log-YUV (before normalisation).
 inline void rgb_to_log_channels(const Preprocess& pre, const float rgb[3], float c[3]) {
+    if (pre.yuv && pre.ratio_chroma) {
+        float yuv[3];
+        rgb_to_yuv(rgb, yuv);
+        const float d = yuv[0] + pre.log_epsilon;
+        c[0] = pre.log ? std::log(d) : yuv[0];
+        c[1] = yuv[1] / d;
+        c[2] = yuv[2] / d;
+        return;
+    }
     float t[3] = {rgb[0], rgb[1], rgb[2]};
     if (pre.log)
         for (int i = 0; i < 3; ++i) t[i] = std::log(t[i] + pre.log_epsilon);

@@ -95,6 +95,10 @@ struct Preprocess {
     bool log = true;              // c' = log(c + log_epsilon)
     float log_epsilon = 1e-5f;
     bool yuv = true;              // BT.601 analog RGB -> YUV
+    // Ratio chroma (with yuv; issue 13's DFMF-style working space): the channels are f(Y),
+    // U / (Y + log_epsilon), V / (Y + log_epsilon) of linear RGB's YUV, f = ln(Y + log_epsilon) with
+    // log, else Y, so a luminance error leaves the chromaticity alone.
+    bool ratio_chroma = false;
     bool normalize = true;        // per (light, view): (c - mean_j) / std_j
     std::vector<float> mean;      // nL * nV, j = l + nL * v   (empty when !normalize)
     std::vector<float> stddev;    // nL * nV

@@ -57,6 +57,7 @@ struct CeilingParams {
     std::vector<uint32_t> latents{8, 16, 32, 64};  // budgets: 2 x texels x L bytes each
     std::vector<uint64_t> counts;  // more points at exactly these coefficient counts (no budget; for tests)
     bool log_space = true, linear_space = true;
+    bool ratio_chroma = false;     // both spaces with ratio chroma (Preprocess::ratio_chroma) instead of YUV
     bool separable = true, joint = true;
     CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
@@ -80,6 +81,7 @@ struct CeilingPoint {
     bool dictionary_counted = false;  // bytes include truncated_dictionary_bytes (counted_points)
     double psnr_rgb = 0;
     double psnr_log = 0;           // compare.hpp's psnr_log (the error of ln(clip(x) + 1e-3 peak))
+    double colour_error = 0, colour_error_weighted = 0, delta_e00 = 0;  // compare.hpp's colour figures
     double mse = 0;
 };
 

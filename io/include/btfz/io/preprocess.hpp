@@ -15,6 +15,7 @@ struct PreprocessOptions {
     bool log = true;
     float log_epsilon = 1e-5f;
     bool yuv = true;
+    bool ratio_chroma = false;  // Preprocess::ratio_chroma (needs yuv)
     bool normalize = true;
 };
 
