@@ -205,9 +205,16 @@ float btfz_value(uint slot, uint x, uint y, uint l, uint v) {
     return sum;
 }
 
-// Log-space channels -> linear RGB (undo YUV, then the log), spec section 8.2.
+// Log-space channels -> linear RGB (undo YUV, then the log), spec section 8.2; with ratio chroma
+// (spec 6.11) c = (f(Y), U / d, V / d), d = Y + e, f = ln d with log, else Y.
 vec3 btfz_to_rgb(vec3 c) {
     uint flags = BTFZ_WORD(BTFZ_GPU_FLAGS);
+    if ((flags & BTFZ_GPU_FLAG_RATIO) != 0u) {
+        float e = btfz_f(BTFZ_GPU_LOG_EPSILON);
+        float d = (flags & BTFZ_GPU_FLAG_LOG) != 0u ? exp(c.x) : c.x + e;
+        vec3 yuv = vec3(d - e, c.y * d, c.z * d);
+        return vec3(yuv.x + 1.13983 * yuv.z, yuv.x - 0.39465 * yuv.y - 0.58060 * yuv.z, yuv.x + 2.03211 * yuv.y);
+    }
     vec3 rgb = c;
     if ((flags & BTFZ_GPU_FLAG_YUV) != 0u)
         rgb = vec3(c.x + 1.13983 * c.z, c.x - 0.39465 * c.y - 0.58060 * c.z, c.x + 2.03211 * c.y);

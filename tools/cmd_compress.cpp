@@ -56,6 +56,8 @@ const char* kHelp =
     "  --budget-weights Y,U,V  explicit squared-error weight per channel instead of --budget-space\n"
     "  --budget-chroma W    U and V weights times W (default 1): more bytes to colour. At 32 latents\n"
     "                       W = 4 lowered u'v' error 10-20% for 0.06-0.3 dB PSNR (README, colour)\n"
+    "  --ratio-chroma       working space Y, U / (Y + e), V / (Y + e) (spec 6.11, a v1.3 file; DFMF's\n"
+    "                       chroma): luminance errors keep the colour; budgets then weigh linear RGB\n"
     "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
     "                       (default 0), against patch seams (README, seams)\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
@@ -87,14 +89,14 @@ std::string num(double v) { return json::num(v); }
 }  // namespace
 
 int compress(const Argv& argv) {
-    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "no-early-stop", "reference", "quiet", "json",
+    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "ratio-chroma", "no-early-stop", "reference", "quiet", "json",
                        "no-default-ensemble", "link-ensemble"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
-                  "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
+                  "no-log", "no-yuv", "no-normalize", "ratio-chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
@@ -146,6 +148,7 @@ int compress(const Argv& argv) {
     if (a.has("no-log")) p.log = false;
     if (a.has("no-yuv")) p.yuv = false;
     if (a.has("no-normalize")) p.normalize = false;
+    if (a.has("ratio-chroma")) p.ratio_chroma = true;
     p.early_stop = !a.has("no-early-stop");
     const std::string enc = a.get("stream-encoding", "layered");
     if (enc != "layered" && enc != "plain")

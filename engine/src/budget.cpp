@@ -7,6 +7,7 @@
 #include <functional>
 #include <stdexcept>
 
+#include "btfz/colour.hpp"
 #include "btfz/half.hpp"
 
 namespace btfz::engine {
@@ -56,6 +57,24 @@ std::vector<std::array<double, 3>> linear_rgb_patch_weights(const io::Source& sr
                 for (uint32_t ty = 0; ty < wy; ++ty)
                     for (uint32_t tx = 0; tx < wx; ++tx) {
                         const uint64_t t = uint64_t(ty) * m1 + tx;
+                        if (pre.yuv && pre.ratio_chroma) {
+                            // Spec 6.11: rgb_k = Y + d (u M_k1 + v M_k2), d = Y + e. d rgb_k / d c_0 =
+                            // 1 + u M_k1 + v M_k2 (times d with log), d rgb_k / d c_1,2 = d M_k1,2.
+                            const float px[3] = {buf[(0 * pairs + j) * n + t], buf[(1 * pairs + j) * n + t],
+                                                 buf[(2 * pairs + j) * n + t]};
+                            float yuv[3];
+                            rgb_to_yuv(px, yuv);
+                            const double M[3][3] = {{1, 0, 1.13983}, {1, -0.39465, -0.58060}, {1, 2.03211, 0}};
+                            const double d = double(yuv[0]) + pre.log_epsilon, u = yuv[1] / d, v = yuv[2] / d;
+                            for (int k = 0; k < 3; ++k) {
+                                const double j0 = (1 + u * M[k][1] + v * M[k][2]) * (pre.log ? d : 1.0);
+                                const double j1 = d * M[k][1], j2 = d * M[k][2];
+                                a[0] += s2 * j0 * j0;
+                                a[1] += s2 * j1 * j1;
+                                a[2] += s2 * j2 * j2;
+                            }
+                            continue;
+                        }
                         double g[3];
                         for (int k = 0; k < 3; ++k) {
                             const double v = pre.log ? std::max(0.0, double(buf[(k * pairs + j) * n + t])) + pre.log_epsilon : 1.0;

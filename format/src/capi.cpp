@@ -135,7 +135,9 @@ void describe(btfz_file& f, const btfz::Reader& r) {
     f.info = btfz_info{m.width, m.height, m.m1, m.m2, m.patches_x(), m.patches_y(), r.tile_patches_x(), r.tile_patches_y(),
                        r.tiles_x(), r.tiles_y(), uint32_t(m.lights.size()), uint32_t(m.views.size()), m.K,
                        uint32_t(m.channels.size()),
-                       (m.pre.log ? 1u : 0u) | (m.pre.yuv ? 2u : 0u) | (m.pre.normalize ? 4u : 0u), m.pre.log_epsilon};
+                       (m.pre.log ? 1u : 0u) | (m.pre.yuv ? 2u : 0u) | (m.pre.normalize ? 4u : 0u) |
+                           (m.pre.ratio_chroma ? 8u : 0u),
+                       m.pre.log_epsilon};
     for (const auto& ch : m.channels) {
         std::vector<uint16_t> d;
         for (int j = 0; j < 4; ++j)

@@ -74,6 +74,7 @@ void Decoder::open() {
     if (hdr.kind == kKindMaterial) {
         parse_meta();
         parse_norm();
+        parse_chrm();
         std::vector<Ensemble*> into;
         for (auto& ch : mat.channels) into.push_back(&ch.ensemble);
         if (external) {

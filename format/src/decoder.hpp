@@ -78,6 +78,7 @@ private:
     void parse_index();
     void parse_meta();
     void parse_norm();
+    void parse_chrm();  // spec 6.11
     void parse_dicts(size_t channels, uint32_t K, const Shape& s, std::vector<Ensemble*> into);
     void parse_ensr();
     void build_stream_table();

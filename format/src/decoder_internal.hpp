@@ -56,7 +56,7 @@ inline std::string hash_hex_u32(uint32_t v) {
 
 inline bool material_type(uint32_t t) {
     return t == kMETA || t == kNORM || t == kDICT || t == kDICJ || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS ||
-           t == kVALS || t == kLAYL || t == kLAYV;
+           t == kVALS || t == kLAYL || t == kLAYV || t == kCHRM;
 }
 inline bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT || t == kDICJ; }
 inline bool dict_type(uint32_t t) { return t == kDICT || t == kDICJ; }

@@ -169,6 +169,33 @@ void Decoder::parse_meta() {
     }
 }
 
+void Decoder::parse_chrm() {
+    // Spec 6.11: at most one CHRM; model 1 = ratio chroma, which needs YUV and a positive log_epsilon.
+    const std::vector<size_t> cs = of_type(kCHRM);
+    if (cs.empty()) return;
+    if (cs.size() > 1)
+        rep.add(issue::kChroma, Severity::Error, "CHRM", int64_t(chunks[cs[1]].entry_offset),
+                num(cs.size()) + " CHRM chunks, expected at most 1");
+    const size_t i = cs[0];
+    std::vector<uint8_t> b;
+    if (!load(i, kChrmBytes, issue::kChroma, Severity::Error, "8 bytes (u32 model, u32 reserved)", b)) return;
+    const uint32_t model = u32(&b[0]);
+    if (model != kChrmRatio) {
+        rep.add(issue::kChroma, Severity::Error, label(i), at(i, 0),
+                "colour model " + num(model) + ", expected 1 (ratio chroma)" + where(i, 0));
+        return;
+    }
+    if (u32(&b[4]) != 0)
+        rep.add(issue::kChroma, Severity::Error, label(i), at(i, 4), "reserved field is not 0" + where(i, 4));
+    if (!mat.pre.yuv)
+        rep.add(issue::kChroma, Severity::Error, label(i), at(i, 0),
+                "ratio chroma (CHRM) needs the YUV transform, and META's pre-processing bit 1 is clear" + where(i, 0));
+    if (!(std::isfinite(mat.pre.log_epsilon) && mat.pre.log_epsilon > 0))
+        rep.add(issue::kChroma, Severity::Error, label(i), at(i, 0),
+                "ratio chroma (CHRM) needs META's log_epsilon finite and > 0" + where(i, 0));
+    mat.pre.ratio_chroma = true;
+}
+
 void Decoder::parse_norm() {
     const std::vector<size_t> norms = of_type(kNORM);
     if (!mat.pre.normalize) {

@@ -43,7 +43,8 @@ std::vector<uint32_t> pack_gpu_material(const Material& m) {
     for (const auto& c : m.channels) present[slot_of(c.name)] = true;
     w[kGpuFlags] = (m.pre.log ? BTFZ_GPU_FLAG_LOG : 0u) | (m.pre.yuv ? BTFZ_GPU_FLAG_YUV : 0u) |
                    (m.pre.normalize ? BTFZ_GPU_FLAG_NORMALIZE : 0u) |
-                   (present[0] && present[1] && present[2] ? BTFZ_GPU_FLAG_RGB : 0u);
+                   (present[0] && present[1] && present[2] ? BTFZ_GPU_FLAG_RGB : 0u) |
+                   (m.pre.ratio_chroma ? BTFZ_GPU_FLAG_RATIO : 0u);
     w[kGpuLogEpsilon] = float_bits(m.pre.log_epsilon);
     auto push_dirs = [&w](const std::vector<Direction>& d) {
         const uint32_t off = uint32_t(w.size());

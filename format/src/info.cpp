@@ -125,7 +125,8 @@ std::string text(const Reader& r) {
                  r.tile_count());
         o += fmt("directions %zu light x %zu view, K = %u, interpolation nearest-two\n", m.lights.size(), m.views.size(), m.K);
         o += std::string("pre-processing: ") + (m.pre.log ? "log (epsilon " + json::num(m.pre.log_epsilon) + ")" : "no log") + ", " +
-             (m.pre.yuv ? "YUV" : "RGB") + ", " + (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
+             (m.pre.yuv ? (m.pre.ratio_chroma ? "YUV, ratio chroma U/Y, V/Y" : "YUV") : "RGB") + ", " +
+             (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
         o += r.has_external_ensemble() ? "ensemble: external " + hash_hex(r.external_ensemble_hash()) + " (" + r.external_ensemble_name() + ")\n"
                                        : std::string("ensemble: embedded\n");
         o += kind_line(r, s);
@@ -177,7 +178,8 @@ std::string json_of(const Reader& r) {
         o += fmt("  \"lights\": %zu, \"views\": %zu, \"K\": %u, \"tile_patches\": [%u, %u], \"tiles\": [%u, %u], \"interpolation\": \"nearest-two\",\n",
                  m.lights.size(), m.views.size(), m.K, r.tile_patches_x(), r.tile_patches_y(), r.tiles_x(), r.tiles_y());
         o += std::string("  \"preprocess\": {\"log\": ") + (m.pre.log ? "true" : "false") + ", \"log_epsilon\": " + json::num(m.pre.log_epsilon) +
-             ", \"yuv\": " + (m.pre.yuv ? "true" : "false") + ", \"normalize\": " + (m.pre.normalize ? "true" : "false") + "},\n";
+             ", \"yuv\": " + (m.pre.yuv ? "true" : "false") + ", \"normalize\": " + (m.pre.normalize ? "true" : "false") +
+             ", \"ratio_chroma\": " + (m.pre.ratio_chroma ? "true" : "false") + "},\n";
         o += r.has_external_ensemble() ? "  \"ensemble\": {\"embedded\": false, \"hash\": \"" + hash_hex(r.external_ensemble_hash()) +
                                              "\", \"name\": " + json::str(r.external_ensemble_name()) + "},\n"
                                        : std::string("  \"ensemble\": {\"embedded\": true, \"hash\": null, \"name\": null},\n");

@@ -32,7 +32,8 @@ inline Tiling material_tiling(const Material& m, const WriteOptions& opt) {
     return Tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
 }
 bool any_joint(const std::vector<uint32_t>& ranks);
-uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks);  // 1.0 plain, 1.1 layered, 1.2 any channel joint
+// 1.0 plain, 1.1 layered, 1.2 any channel joint, 1.3 ratio chroma (CHRM)
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma);
 // Locations are < this (spec 6.6, 6.9): m1 m2 nL nV separable, m1 m2 r joint.
 uint64_t core_size(const Shape& s, uint32_t joint_rank);
 

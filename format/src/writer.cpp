@@ -37,10 +37,6 @@ uint32_t dict_type(uint32_t joint_rank) { return joint_rank ? kDICJ : kDICT; }
 
 // ranks: each channel's joint_rank (spec 6.9: the channel record's u32 at offset 12, v1.2).
 std::vector<uint8_t> meta_payload(const Material& m, const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
-    // The ratio-chroma working space (Preprocess::ratio_chroma) is measured by `btfz bench ceiling`
-    // only; the container has no field for it yet, and a file without one would decode wrong.
-    if (m.pre.ratio_chroma)
-        throw std::invalid_argument("the ratio-chroma working space cannot be stored in a .btfz file yet");
     bytes::Out o;
     o.u32(m.width); o.u32(m.height); o.u32(m.m1); o.u32(m.m2);
     o.u32(uint32_t(m.lights.size())); o.u32(uint32_t(m.views.size())); o.u32(m.K);
@@ -116,7 +112,8 @@ bool any_joint(const std::vector<uint32_t>& ranks) {
     return std::any_of(ranks.begin(), ranks.end(), [](uint32_t r) { return r != 0; });
 }
 
-uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma) {
+    if (ratio_chroma) return kVersionMinorChroma;
     return any_joint(ranks) ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
 }
 
@@ -188,6 +185,15 @@ std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, 
     }
     if (ranks_out) *ranks_out = ranks;
     out.push_back({kMETA, kNoChannel, kNoTile, meta_payload(m, opt, ranks), true});
+    if (m.pre.ratio_chroma) {  // spec 6.11
+        if (!m.pre.yuv) bad("the ratio-chroma working space needs the YUV transform");
+        if (!(std::isfinite(m.pre.log_epsilon) && m.pre.log_epsilon > 0))
+            bad("the ratio-chroma working space needs log_epsilon finite and > 0");
+        bytes::Out o;
+        o.u32(kChrmRatio);
+        o.u32(0);
+        out.push_back({kCHRM, kNoChannel, kNoTile, std::move(o.b), true});
+    }
     if (m.pre.normalize) {
         bytes::Out o;
         for (float f : m.pre.mean) o.f32(f);

@@ -114,6 +114,7 @@ Material make_material(const Base& b) {
     m.K = num_param(b, "K", 2);
     m.pre.normalize = str_param(b, "normalize", "yes") == "yes";
     m.pre.yuv = str_param(b, "yuv", "yes") == "yes";
+    m.pre.ratio_chroma = str_param(b, "chroma", "yuv") == "ratio";  // spec 6.11: CHRM, a 1.3 file
     if (m.pre.normalize)
         for (uint32_t j = 0; j < nL * nV; ++j) {
             m.pre.mean.push_back(float(-1.0 + 0.125 * j));
@@ -412,8 +413,9 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     } else {
         chunks = ensemble_chunks(make_ensemble(*base));
     }
-    // joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
-    const uint16_t minor = any_joint_param(*base)                ? layout::kVersionMinorJoint
+    // chroma=ratio (spec 6.11): 1.3; joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
+    const uint16_t minor = material && str_param(*base, "chroma", "yuv") == "ratio" ? layout::kVersionMinorChroma
+                           : any_joint_param(*base)              ? layout::kVersionMinorJoint
                            : material && encoding == "layered" ? layout::kVersionMinorLayered
                                                                : layout::kVersionMinor;
     AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, minor, compress, 19};

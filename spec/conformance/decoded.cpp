@@ -26,7 +26,8 @@ namespace {
 const char* const kMaterials[] = {"valid_tiny", "valid_tiled_zstd", "valid_sparse_edge_tiles", "valid_rgb_unnormalised",
                                   "valid_external", "valid_layered", "valid_layered_zstd",
                                   "valid_joint", "valid_joint_layered", "valid_joint_external",
-                                  "valid_joint_mixed"};  // Y joint, U and V separable (kinds per channel)
+                                  "valid_joint_mixed",   // Y joint, U and V separable (kinds per channel)
+                                  "valid_ratio"};        // ratio chroma (spec 6.11)
 bool optional_material(const std::string& name) { return name.rfind("valid_joint", 0) == 0; }
 
 // Tolerance of every value v: |decoded - v| <= kRelative |v| + kAbsolute. fp32 decoders differ in
@@ -146,6 +147,14 @@ struct SpecDecoder {
     }
     // Spec 8.2 steps 2 and 3 on log-space channels in slot order (Y, U, V or R, G, B; absent 0).
     void to_rgb(const double ch[3], double rgb[3]) const {
+        if ((in.preprocess_flags & 8u) && (in.preprocess_flags & 2u)) {  // ratio chroma, spec 6.11
+            const double d = (in.preprocess_flags & 1u) ? std::exp(ch[0]) : ch[0] + in.log_epsilon;
+            const double Y = d - in.log_epsilon, U = ch[1] * d, V = ch[2] * d;
+            rgb[0] = Y + 1.13983 * V;
+            rgb[1] = Y - 0.39465 * U - 0.58060 * V;
+            rgb[2] = Y + 2.03211 * U;
+            return;
+        }
         if (in.preprocess_flags & 2u) {
             rgb[0] = ch[0] + 1.13983 * ch[2];
             rgb[1] = ch[0] - 0.39465 * ch[1] - 0.58060 * ch[2];

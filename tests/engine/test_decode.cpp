@@ -198,3 +198,45 @@ TEST_CASE("GPU decode: a joint slot beside separable slots decodes each by its o
     }
     CHECK(test::context().validation_errors() == 0);
 }
+
+TEST_CASE("GPU decode of ratio-chroma materials (spec 6.11) equals the CPU evaluator, linear and log") {
+    std::random_device rd;
+    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
+    INFO("seed " << seed);
+    for (bool log : {false, true}) {
+        Material m = test::random_material(13, 7, 4, 3, 5, 6, 2, 20, seed + log);
+        m.pre.log = log;
+        m.pre.ratio_chroma = true;
+        Material plain = m;
+        plain.pre.ratio_chroma = false;
+        const Evaluator ev(m), ep(plain);
+        engine::GpuDecoder dec(test::context(), m);
+        engine::Rng rng(seed ^ 77);
+        std::vector<engine::TexelQuery> q(120);
+        for (auto& t : q) {
+            t.x = uint32_t(rng.next() % 13);
+            t.y = uint32_t(rng.next() % 7);
+            t.light = uint32_t(rng.next() % 5);
+            t.view = uint32_t(rng.next() % 6);
+            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+        }
+        const auto rgbs = dec.rgb_sampled(q);
+        const auto rgbd = dec.rgb(q);
+        double differs = 0;
+        for (size_t n = 0; n < q.size(); ++n) {
+            const auto& t = q[n];
+            float a[3], b[3], c[3];
+            ev.rgb(t.x, t.y, t.light, t.view, a);
+            ev.rgb_at(t.x, t.y, t.light_dir, t.view_dir, b);
+            ep.rgb(t.x, t.y, t.light, t.view, c);
+            for (int ch = 0; ch < 3; ++ch) {
+                CHECK(rgbs[3 * n + ch] == Approx(a[ch]).epsilon(1e-4).margin(1e-5));
+                CHECK(rgbd[3 * n + ch] == Approx(b[ch]).epsilon(1e-3).margin(1e-5));
+                differs = std::max(differs, double(std::fabs(a[ch] - c[ch])));
+            }
+        }
+        CHECK(differs > 1e-3);  // the ratio transform is in effect
+    }
+    CHECK(test::context().validation_errors() == 0);
+}

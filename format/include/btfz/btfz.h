@@ -101,7 +101,8 @@ BTFZ_API const char* btfz_result_name(int code);
 BTFZ_API const char* btfz_version(void);
 BTFZ_API int btfz_c_api_version(void);
 
-/* Material layout. Flags: bit 0 log, bit 1 YUV, bit 2 per-angle normalisation (META preprocess). */
+/* Material layout. Flags: bit 0 log, bit 1 YUV, bit 2 per-angle normalisation (META preprocess),
+ * bit 3 ratio chroma (v1.3 CHRM, spec 6.11: channels f(Y), U / (Y + e), V / (Y + e)). */
 typedef struct btfz_info {
     uint32_t width, height;            /* texels */
     uint32_t m1, m2;                   /* patch size */

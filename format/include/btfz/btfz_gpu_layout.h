@@ -48,11 +48,12 @@
  *   separable: mode 3: K (m1^2 + m2^2) + k nL^2,  mode 4: K (m1^2 + m2^2 + nL^2) + k nV^2
  *   joint:     J:      K (m1^2 + m2^2) + k A r,   J(k)[j, a] at that offset + a A + j, j = l + nL v */
 /* BTFZ_GPU_FLAGS bits: 0 log, 1 YUV, 2 per-angle normalisation (as META, spec 6.1), 3 all three
- * colour channels present. */
+ * colour channels present, 4 ratio chroma (CHRM, spec 6.11). */
 #define BTFZ_GPU_FLAG_LOG 1u
 #define BTFZ_GPU_FLAG_YUV 2u
 #define BTFZ_GPU_FLAG_NORMALIZE 4u
 #define BTFZ_GPU_FLAG_RGB 8u
+#define BTFZ_GPU_FLAG_RATIO 16u
 
 #define BTFZ_GPU_MAGIC_VALUE 0x7a667462u
 

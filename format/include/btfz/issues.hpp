@@ -52,6 +52,7 @@ constexpr int kMetaInterpolation = 5008;    // error
 constexpr int kMetaEpsilon = 5009;          // error
 constexpr int kMetaEnsembleSource = 5010;   // fatal
 constexpr int kMetaText = 5011;             // warning: writer or settings not valid UTF-8
+constexpr int kChroma = 5013;              // error: CHRM repeated, of the wrong size, unknown model, nonzero reserved, or without YUV / log_epsilon (spec 6.11)
 constexpr int kJointRank = 5012;            // fatal: joint_rank > nL*nV (spec 6.9)
 // 6xxx normalisation
 constexpr int kNormPresence = 6001;         // error

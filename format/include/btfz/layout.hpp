@@ -18,7 +18,8 @@ constexpr uint16_t kVersionMajor = 1;
 constexpr uint16_t kVersionMinor = 0;
 constexpr uint16_t kVersionMinorLayered = 1;
 constexpr uint16_t kVersionMinorJoint = 2;
-constexpr uint16_t kReaderMinor = 2;
+constexpr uint16_t kVersionMinorChroma = 3;  // CHRM (section 6.11): the ratio-chroma working space
+constexpr uint16_t kReaderMinor = 3;
 
 enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
 
@@ -62,6 +63,10 @@ constexpr uint32_t kLAYL = fourcc('L', 'A', 'Y', 'L');  // layered location stre
 constexpr uint32_t kLAYV = fourcc('L', 'A', 'Y', 'V');  // layered value stream, one tile
 // v1.2 (section 6.9): joint angular dictionaries of one channel, in place of DICT.
 constexpr uint32_t kDICJ = fourcc('D', 'I', 'C', 'J');
+// v1.3 (section 6.11): the colour model of the working space, whole file.
+constexpr uint32_t kCHRM = fourcc('C', 'H', 'R', 'M');
+constexpr uint32_t kChrmBytes = 8;              // u32 model, u32 reserved
+constexpr uint32_t kChrmRatio = 1;              // model 1: f(Y), U / (Y + e), V / (Y + e)
 constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
 constexpr uint32_t ktrai = fourcc('t', 'r', 'a', 'i');  // training metadata JSON (skippable)
 

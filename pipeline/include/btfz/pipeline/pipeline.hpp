@@ -72,6 +72,10 @@ struct CompressParams {
     uint32_t batch = 0;                     // patches per engine batch; 0: as many as fit 64 MiB
     // Pre-processing; unset: as the ensemble was trained (its training JSON), else on.
     std::optional<bool> log, yuv, normalize;
+    // The ratio-chroma working space (spec 6.11, a v1.3 file): f(Y), U / (Y + e), V / (Y + e).
+    // Needs yuv; the budget allocation then weighs errors in linear RGB per patch (its default
+    // log-rgb weights assume plain YUV).
+    bool ratio_chroma = false;
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
