@@ -56,8 +56,9 @@ const char* kHelp =
     "  --budget-weights Y,U,V  explicit squared-error weight per channel instead of --budget-space\n"
     "  --budget-chroma W    U and V weights times W (default 1): more bytes to colour. At 32 latents\n"
     "                       W = 4 lowered u'v' error 10-20% for 0.06-0.3 dB PSNR (README, colour)\n"
-    "  --ratio-chroma       working space Y, U / (Y + e), V / (Y + e) (spec 6.11, a v1.3 file; DFMF's\n"
-    "                       chroma): luminance errors keep the colour; budgets then weigh linear RGB\n"
+    "  --chroma yuv|ratio|auto  working space: yuv (default), ratio = Y, U / (Y + e), V / (Y + e) (spec\n"
+    "                       6.11, a v1.3 file; DFMF's chroma: a luminance error keeps the colour; budgets\n"
+    "                       then weigh linear RGB), auto = both at the budget, the better decoded file kept\n"
     "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
     "                       (default 0), against patch seams (README, seams)\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
@@ -89,14 +90,14 @@ std::string num(double v) { return json::num(v); }
 }  // namespace
 
 int compress(const Argv& argv) {
-    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "ratio-chroma", "no-early-stop", "reference", "quiet", "json",
+    cli::Args a(argv, {"help", "no-log", "no-yuv", "no-normalize", "no-early-stop", "reference", "quiet", "json",
                        "no-default-ensemble", "link-ensemble"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
-                  "no-log", "no-yuv", "no-normalize", "ratio-chroma", "no-early-stop", "tile", "reference", "device", "quiet",
+                  "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
@@ -148,7 +149,10 @@ int compress(const Argv& argv) {
     if (a.has("no-log")) p.log = false;
     if (a.has("no-yuv")) p.yuv = false;
     if (a.has("no-normalize")) p.normalize = false;
-    if (a.has("ratio-chroma")) p.ratio_chroma = true;
+    const std::string chroma = a.get("chroma", "yuv");
+    if (chroma != "yuv" && chroma != "ratio" && chroma != "auto")
+        throw cli::UsageError("--chroma '" + chroma + "': expected yuv, ratio or auto");
+    p.ratio_chroma = chroma == "ratio";
     p.early_stop = !a.has("no-early-stop");
     const std::string enc = a.get("stream-encoding", "layered");
     if (enc != "layered" && enc != "plain")
@@ -178,13 +182,15 @@ int compress(const Argv& argv) {
     // --ensemble A,B,...: each at the budget, the best decoded file kept (pipeline/compress_pick.hpp).
     pipeline::PickParams pick;
     if (p.ensemble.find(',') != std::string::npos) pick.ensembles = pipeline::split(p.ensemble, ',');
+    pick.chroma = chroma == "auto";
+    if (pick.chroma && pick.ensembles.empty() && !p.ensemble.empty()) pick.ensembles = {p.ensemble};
+    const bool picking = !pick.ensembles.empty() || pick.chroma;
     pipeline::PickReport picked;
-    if (!pick.ensembles.empty()) {
+    if (picking) {
         picked = pipeline::compress_pick(a.positional()[0], out_path, p, pick, hooks);
         p.ensemble = picked.candidates[picked.picked].ensemble;
     }
-    const pipeline::CompressReport r =
-        pick.ensembles.empty() ? pipeline::compress(a.positional()[0], out_path, p, hooks) : picked.report;
+    const pipeline::CompressReport r = !picking ? pipeline::compress(a.positional()[0], out_path, p, hooks) : picked.report;
     if (p.link_ensemble && !quiet) {
         const auto od = std::filesystem::absolute(out_path).parent_path();
         const auto ed = std::filesystem::absolute(p.ensemble).parent_path();
@@ -193,12 +199,15 @@ int compress(const Argv& argv) {
                          std::filesystem::path(p.ensemble).filename().c_str(), od.c_str());
     }
     if (a.has("json")) {
-        std::printf("%s", pick.ensembles.empty() ? r.json().c_str() : picked.json().c_str());
+        std::printf("%s", !picking ? r.json().c_str() : picked.json().c_str());
         return 0;
     }
-    if (!pick.ensembles.empty())
-        std::printf("picked %s of %zu candidate ensembles (linear-RGB PSNR over %llu random pairs)\n",
-                    p.ensemble.c_str(), pick.ensembles.size(), (unsigned long long)pick.pairs);
+    if (picking) {
+        const auto& c = picked.candidates[picked.picked];
+        std::printf("picked %s%s of %zu candidates (linear-RGB PSNR over %llu random pairs)\n",
+                    c.ensemble.empty() ? "the own dictionaries" : c.ensemble.c_str(), c.ratio_chroma ? ", ratio chroma" : ", YUV",
+                    picked.candidates.size(), (unsigned long long)pick.pairs);
+    }
     const double texels = double(r.width) * r.height;
     std::printf("%s: %u x %u texels, %u patches of %ux%u, %u lights x %u views, K = %u\n", out_path.c_str(), r.width,
                 r.height, r.patches, r.m1, r.m2, r.nL, r.nV, r.K);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "btfz/format.hpp"
+#include "btfz/reader.hpp"
 #include "btfz/json_text.hpp"
 #include "btfz/pipeline/params.hpp"
 
@@ -16,12 +17,14 @@ namespace btfz::pipeline {
 namespace fs = std::filesystem;
 
 void PickParams::validate(const CompressParams& base) const {
-    if (ensembles.size() < 2) throw ParamError("ensemble", "{ensemble}: picking needs two or more ensemble files");
+    if (ensembles.size() < 2 && !chroma)
+        throw ParamError("ensemble", "{ensemble}: picking needs two or more ensemble files");
     for (const auto& e : ensembles)
         if (e.empty() || !fs::is_regular_file(e)) throw ParamError("ensemble", "{ensemble} " + e + ": no such file");
     if (!base.budgeted())
-        throw ParamError("ensemble", "{ensemble} with several files needs {budget_latents} or {budget_bytes}, so the "
-                                     "candidates are compared at equal bytes");
+        throw ParamError(chroma ? "ratio_chroma" : "ensemble",
+                         std::string(chroma ? "choosing the working space" : "{ensemble} with several files") +
+                             " needs {budget_latents} or {budget_bytes}, so the candidates are compared at equal bytes");
     if (pairs == 0) throw ParamError("pairs", "{pairs} must be at least 1");
 }
 
@@ -30,7 +33,8 @@ std::string PickReport::json() const {
     o << "{\n  \"picked\": " << picked << ",\n  \"candidates\": [";
     for (size_t i = 0; i < candidates.size(); ++i) {
         const Candidate& c = candidates[i];
-        o << (i ? "," : "") << "\n    {\"ensemble\": " << json::str(c.ensemble) << ", \"joint_rank\": " << c.joint_rank
+        o << (i ? "," : "") << "\n    {\"ensemble\": " << json::str(c.ensemble)
+          << ", \"ratio_chroma\": " << (c.ratio_chroma ? "true" : "false") << ", \"joint_rank\": " << c.joint_rank
           << ", \"bytes\": " << c.bytes << ", \"psnr_rgb\": " << json::num(c.psnr_rgb)
           << ", \"error\": " << json::str(c.error) << "}";
     }
@@ -41,8 +45,14 @@ std::string PickReport::json() const {
 PickReport compress_pick(const std::string& source, const std::string& out, const CompressParams& base,
                          const PickParams& pick, const CompressHooks& hooks) {
     pick.validate(base);
+    // Candidates: each ensemble (or the base's own dictionaries), in one or both working spaces.
+    std::vector<std::pair<std::string, bool>> cands;
+    const std::vector<std::string> ens = pick.ensembles.empty() ? std::vector<std::string>{base.ensemble} : pick.ensembles;
+    for (const auto& e : ens)
+        for (bool ratio : pick.chroma ? std::vector<bool>{false, true} : std::vector<bool>{base.ratio_chroma})
+            cands.push_back({e, ratio});
     CompressParams first_params = base;
-    first_params.ensemble = pick.ensembles[0];
+    first_params.ensemble = cands[0].first;
     first_params.validate();
     PickReport r;
     std::vector<std::string> temps;
@@ -53,13 +63,15 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
         for (const auto& t : temps) fs::remove(t, ec);
     };
     try {
-        for (size_t i = 0; i < pick.ensembles.size(); ++i) {
+        for (size_t i = 0; i < cands.size(); ++i) {
             PickReport::Candidate c;
-            c.ensemble = pick.ensembles[i];
+            c.ensemble = cands[i].first;
+            c.ratio_chroma = cands[i].second;
             // Beside `out`, so a linked file resolves its ensemble from the same folder (spec 7.4).
             const std::string tmp = out + ".pick" + std::to_string(i) + ".tmp";
             CompressParams p = base;
             p.ensemble = c.ensemble;
+            p.ratio_chroma = c.ratio_chroma;
             try {
                 temps.push_back(tmp);
                 reports.push_back(compress(source, tmp, p, hooks));
@@ -68,7 +80,7 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
                 cp.engine.pairs = pick.pairs;
                 const CompareReport cr = compare(source, tmp, cp);
                 c.psnr_rgb = cr.result.btfz.psnr_rgb;
-                for (const auto& ch : read_ensemble(c.ensemble).channels)
+                for (const auto& ch : Reader::open_file(tmp)->material().channels)  // META's joint_rank
                     c.joint_rank = std::max(c.joint_rank, ch.ensemble.joint_rank);
             } catch (const ParamError&) {
                 throw;  // the same for every candidate: the user's parameters
@@ -79,7 +91,8 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
                 if (hooks.note) hooks.note("candidate " + c.ensemble + ": " + c.error);
             }
             if (hooks.note && c.error.empty())
-                hooks.note("candidate " + c.ensemble + (c.joint_rank ? " (joint, rank " + std::to_string(c.joint_rank) + ")" : " (separable)") +
+                hooks.note("candidate " + (c.ensemble.empty() ? std::string("(own dictionaries)") : c.ensemble) +
+                           (c.ratio_chroma ? ", ratio chroma" : "") + (c.joint_rank ? " (joint, rank " + std::to_string(c.joint_rank) + ")" : " (separable)") +
                            ": " + std::to_string(c.bytes) + " bytes, " + json::num(c.psnr_rgb) + " dB");
             r.candidates.push_back(c);
         }

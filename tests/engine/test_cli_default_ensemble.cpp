@@ -99,6 +99,33 @@ TEST_CASE("cli: compress writes v1.1 layered streams by default and v1.0 with --
     fs::remove_all(d);
 }
 
+TEST_CASE("cli: compress --chroma ratio writes a 1.3 file with CHRM, --chroma auto picks, bad values refused", "[cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_chroma_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    const std::string src = "synth:leather,size=20,sampling=rings:2", opts = " --no-log --joint-rank 16 --budget-latents 16 --quiet --out ";
+    const std::string r = (d / "r.btfz").string(), a = (d / "a.btfz").string();
+    REQUIRE(btfz_cmd("compress " + src + " --chroma ratio" + opts + r).rc == 0);
+    const std::string info = btfz_cmd("info " + r).out;
+    CHECK(info.find("btfz 1.3 material") != std::string::npos);
+    CHECK(info.find("ratio chroma") != std::string::npos);
+    CHECK(read_material(r).pre.ratio_chroma);
+    const Result pick = btfz_cmd("compress " + src + " --chroma auto --no-log --joint-rank 16 --budget-latents 16 --out " + a);
+    REQUIRE(pick.rc == 0);
+    CHECK(pick.out.find("of 2 candidates") != std::string::npos);
+    const Result bad = btfz_cmd("compress " + src + " --chroma lab" + opts + (d / "x.btfz").string());
+    CHECK(bad.rc == 1);
+    CHECK(bad.out.find("--chroma 'lab'") != std::string::npos);
+    const Result nobudget = btfz_cmd("compress " + src + " --chroma auto --no-log --joint-rank 16 --tau 20 --quiet --out " +
+                                     (d / "y.btfz").string());
+    CHECK(nobudget.rc != 0);
+    CHECK(nobudget.out.find("budget") != std::string::npos);
+    CHECK(!fs::exists(d / "x.btfz"));
+    CHECK(!fs::exists(d / "y.btfz"));
+    fs::remove_all(d);
+}
+
 TEST_CASE("cli: compress refuses conflicting options before any work and logs progress by lines", "[cli]") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const fs::path d = fs::temp_directory_path() / ("btfz_cli_conflicts_" + std::to_string(::getpid()));

@@ -108,3 +108,39 @@ TEST_CASE("compress_pick: refusals name the parameter and leave nothing", "[pipe
     CHECK_THROWS(pipeline::compress_pick(kSource, out, tiny, pick));
     CHECK(entries(d) == 2);
 }
+
+TEST_CASE("compress_pick with chroma tries both working spaces and keeps the better, recorded in the file",
+          "[pipeline][pick]") {
+    const auto d = scratch("chroma");
+    pipeline::CompressParams p;
+    p.budget_latents = 16;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{32, 32, 32};  // the material's own dictionaries, no ensemble
+    pipeline::PickParams pick;
+    pick.chroma = true;
+    const std::string out = (d / "m.btfz").string();
+    const char* src = "synth:leather,size=40,sampling=rings:2,seed=7";
+    const auto r = pipeline::compress_pick(src, out, p, pick);
+    REQUIRE(r.candidates.size() == 2);
+    CHECK(!r.candidates[0].ratio_chroma);
+    CHECK(r.candidates[1].ratio_chroma);
+    for (const auto& c : r.candidates) {
+        CHECK(c.error.empty());
+        CHECK(c.ensemble.empty());
+        CHECK(c.joint_rank == 32);
+        CHECK(c.bytes <= 16u * 2 * 40 * 40);
+    }
+    const auto& best = r.candidates[r.picked];
+    CHECK(best.psnr_rgb >= r.candidates[1 - r.picked].psnr_rgb);
+    const Material m = read_material(out);
+    CHECK(m.pre.ratio_chroma == best.ratio_chroma);
+    // On this leather the ratio space wins clearly (measured: 38.0 against 32.9 dB).
+    CHECK(r.candidates[1].psnr_rgb > r.candidates[0].psnr_rgb + 2);
+    CHECK(entries(d) == 1);
+    CHECK(r.json().find("\"ratio_chroma\": true") != std::string::npos);
+    // Without a budget the spaces cannot be compared at equal bytes.
+    p.budget_latents.reset();
+    p.tau = std::array<uint32_t, 3>{20, 4, 4};
+    CHECK_THROWS_WITH(pipeline::compress_pick(src, (d / "x.btfz").string(), p, pick), Catch::Contains("budget"));
+    CHECK(entries(d) == 1);
+}

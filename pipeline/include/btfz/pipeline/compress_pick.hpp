@@ -13,14 +13,20 @@
 namespace btfz::pipeline {
 
 struct PickParams {
-    std::vector<std::string> ensembles;  // two or more ensemble .btfz files (btfz train)
+    // Two or more ensemble .btfz files (btfz train); with `chroma` one or none is enough (none: the
+    // base parameters' own dictionaries, e.g. joint_rank's HOSVD or the default ensemble).
+    std::vector<std::string> ensembles;
+    // Also try each candidate in both working spaces, YUV and ratio chroma (spec 6.11), and keep
+    // the better: the working space chosen per material by the budget (issue 13).
+    bool chroma = false;
     uint64_t pairs = 100;                // linear-RGB PSNR over this many random pairs (compare, seed 1)
     void validate(const CompressParams& base) const;  // ParamError "ensemble" / "pairs"
 };
 
 struct PickReport {
     struct Candidate {
-        std::string ensemble;
+        std::string ensemble;     // empty: the base parameters' dictionaries
+        bool ratio_chroma = false;
         uint32_t joint_rank = 0;  // 0: separable (the channels' largest rank otherwise)
         uint64_t bytes = 0;
         double psnr_rgb = 0;
