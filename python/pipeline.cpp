@@ -259,7 +259,7 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
                                                       as_number(w[2], "budget_weights")};
          }},
         {"budget_chroma", [&](py::handle v) { p.budget_chroma = as_number(v, "budget_chroma"); }},
-        {"ratio_chroma", [&](py::handle v) { p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
+        {"ratio_chroma", [&](py::handle v) { if (v.is_none()) p.ratio_chroma.reset(); else p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
         {"budget_border", [&](py::handle v) { p.budget_border = as_number(v, "budget_border"); }},
         {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},
         {"epsilon", [&](py::handle v) { p.epsilon = as_number(v, "epsilon"); }},
@@ -358,6 +358,7 @@ py::object train(py::handle inputs_h, py::handle out_h, py::handle lights, py::h
         {"log", [&](py::handle v) { p.log = as_bool(v, "log"); }},
         {"yuv", [&](py::handle v) { p.yuv = as_bool(v, "yuv"); }},
         {"normalize", [&](py::handle v) { p.normalize = as_bool(v, "normalize"); }},
+        {"ratio_chroma", [&](py::handle v) { p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
         {"cache_mb", [&](py::handle v) { p.cache_mb = as_count(v, "cache_mb"); }},
         {"checkpoint", [&](py::handle v) { p.checkpoint = v.is_none() ? "" : path_arg(v, "checkpoint"); }},
         {"resume", [&](py::handle v) { p.resume = v.is_none() ? "" : path_arg(v, "resume"); }},

@@ -152,7 +152,7 @@ int compress(const Argv& argv) {
     const std::string chroma = a.get("chroma", "yuv");
     if (chroma != "yuv" && chroma != "ratio" && chroma != "auto")
         throw cli::UsageError("--chroma '" + chroma + "': expected yuv, ratio or auto");
-    p.ratio_chroma = chroma == "ratio";
+    if (a.has("chroma") && chroma != "auto") p.ratio_chroma = chroma == "ratio";
     p.early_stop = !a.has("no-early-stop");
     const std::string enc = a.get("stream-encoding", "layered");
     if (enc != "layered" && enc != "plain")

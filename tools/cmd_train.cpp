@@ -60,7 +60,7 @@ const char* kTrainHelp =
     "           [--max-iterations 30] [--max-rounds 24] [--dict-tol 1e-4] [--binary-tol 1e-6]\n"
     "           [--checkpoint FILE] [--resume FILE] [--cache-mb 1024] [--device SEL]\n"
     "           [--error-scale total|per-element] [--beta-start auto|B] [--beta-scale 1] [--perturb 0.02]\n"
-    "           [--joint-rank R[,R,R]] [--no-log] [--no-yuv] [--no-normalize] [--quiet] [--json]\n"
+    "           [--joint-rank R[,R,R]] [--no-log] [--no-yuv] [--no-normalize] [--chroma yuv|ratio] [--quiet] [--json]\n"
     "Trains K 4D dictionaries per channel (SparseBTF Algorithm 1: deterministic annealing, beta\n"
     "doubling each round; soft memberships; orthogonal Procrustes updates) on the patches of all\n"
     "inputs, and writes an ensemble-only .btfz for `btfz compress --ensemble`.\n"
@@ -99,7 +99,7 @@ int train_rank(const Argv& argv) {
     a.allow_only({"help", "input", "dicts", "tau", "epsilon", "out", "channels", "seed", "max-points", "patch",
                   "batch", "max-iterations", "max-rounds", "dict-tol", "binary-tol", "checkpoint", "resume",
                   "cache-mb", "device", "error-scale", "beta-start", "beta-scale", "perturb", "joint-rank", "no-log",
-                  "no-yuv", "no-normalize", "quiet", "json"});
+                  "no-yuv", "no-normalize", "chroma", "quiet", "json"});
     const bool json = a.has("json"), quiet = a.has("quiet") || json;
     if (a.has("help")) {
         std::printf("%s", kTrainHelp);
@@ -140,6 +140,9 @@ int train_rank(const Argv& argv) {
     p.log = !a.has("no-log");
     p.yuv = !a.has("no-yuv");
     p.normalize = !a.has("no-normalize");
+    const std::string chroma = a.get("chroma", "yuv");
+    if (chroma != "yuv" && chroma != "ratio") throw cli::UsageError("--chroma '" + chroma + "': expected yuv or ratio");
+    p.ratio_chroma = chroma == "ratio";
     p.cache_mb = uint64_t(int_flag("cache-mb", "cache_mb", 1024, 0));
     p.checkpoint = a.get("checkpoint");
     p.resume = a.get("resume");

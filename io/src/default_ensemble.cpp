@@ -65,6 +65,7 @@ std::optional<PreprocessOptions> ensemble_preprocess(const std::string& training
     o.log = log->num != 0;
     o.yuv = flag("yuv", true);
     o.normalize = flag("normalize", true);
+    o.ratio_chroma = flag("ratio_chroma", false);
     return o;
 }
 

@@ -252,11 +252,12 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             po.log = ep->log;
             po.yuv = ep->yuv;
             po.normalize = ep->normalize;
+            po.ratio_chroma = ep->ratio_chroma;
         }
     }
     const uint64_t patches64 = uint64_t((src.width() + m1 - 1) / m1) * ((src.height() + m2 - 1) / m2);
     if (patches64 > 0xffffffffull) throw std::invalid_argument(src.describe() + ": more than 2^32 patches");
-    po.ratio_chroma = prm.ratio_chroma;
+    if (prm.ratio_chroma) po.ratio_chroma = *prm.ratio_chroma;
     if (po.ratio_chroma && !po.yuv) throw ParamError("ratio_chroma", "{ratio_chroma} needs the YUV transform (leave {yuv} on)");
     note(src.describe() + ", statistics pass...");
     const Preprocess pre = io::compute_statistics(src, po);
@@ -288,7 +289,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     std::vector<std::array<double, 3>> patch_weights;
     const std::string space = prm.budget_weights      ? "custom"
                               : !prm.budget_space.empty() ? prm.budget_space
-                              : prm.ratio_chroma          ? "linear-rgb"
+                              : po.ratio_chroma           ? "linear-rgb"
                                                           : "log-rgb";
     if (budgeted) {
         if (prm.budget_weights) {

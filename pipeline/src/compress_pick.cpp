@@ -49,7 +49,7 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
     std::vector<std::pair<std::string, bool>> cands;
     const std::vector<std::string> ens = pick.ensembles.empty() ? std::vector<std::string>{base.ensemble} : pick.ensembles;
     for (const auto& e : ens)
-        for (bool ratio : pick.chroma ? std::vector<bool>{false, true} : std::vector<bool>{base.ratio_chroma})
+        for (bool ratio : pick.chroma ? std::vector<bool>{false, true} : std::vector<bool>{base.ratio_chroma.value_or(false)})
             cands.push_back({e, ratio});
     CompressParams first_params = base;
     first_params.ensemble = cands[0].first;

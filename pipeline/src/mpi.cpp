@@ -300,12 +300,14 @@ bool any(bool flag) {
 void broadcast(Preprocess& p) {
     const World w = world();
     if (!w.active || w.size == 1) return;
-    double head[5] = {double(p.log), double(p.log_epsilon), double(p.yuv), double(p.normalize), double(p.mean.size())};
-    bcast(head, 5, MPI_DOUBLE, "Bcast of the statistics");
+    double head[6] = {double(p.log), double(p.log_epsilon), double(p.yuv), double(p.normalize), double(p.mean.size()),
+                      double(p.ratio_chroma)};
+    bcast(head, 6, MPI_DOUBLE, "Bcast of the statistics");
     p.log = head[0] != 0;
     p.log_epsilon = float(head[1]);
     p.yuv = head[2] != 0;
     p.normalize = head[3] != 0;
+    p.ratio_chroma = head[5] != 0;
     const uint64_t n = uint64_t(head[4]);
     p.mean.resize(n);
     p.stddev.resize(n);

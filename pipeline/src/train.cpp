@@ -54,6 +54,7 @@ void TrainParams::validate() const {
         if (!src) throw ParamError("inputs", "{inputs}: a null source");
     check_K("dicts", dicts);
     if (tau.empty()) throw ParamError("tau", "{tau} is required (one value, or one per channel)");
+    if (ratio_chroma && !yuv) throw ParamError("ratio_chroma", "{ratio_chroma} needs the YUV transform (leave {yuv} on)");
     for (uint32_t t : tau) check_tau("tau", t);
     if (!(epsilon >= 0) || !std::isfinite(epsilon)) throw ParamError("epsilon", "{epsilon} must be a finite number >= 0");
     if (!channels.empty()) parse_channels("channels", channels);
@@ -86,6 +87,7 @@ std::string TrainParams::canonical_json() const {
        << ",\"binary_tol\":" << binary_tol << ",\"error_scale\":\"" << engine::error_scale_name(error_scale)
        << "\",\"beta_start\":" << beta_start << ",\"beta_scale\":" << beta_scale << ",\"perturb\":" << perturb
        << ",\"log\":" << log << ",\"yuv\":" << yuv << ",\"normalize\":" << normalize;
+    if (ratio_chroma) pj << ",\"ratio_chroma\":1";  // absent when off: older checkpoints resume
     // Absent when every channel is separable (older checkpoints resume), one number when all
     // channels have the same rank (as before the per-channel kind), else one per channel.
     bool same = true, any = false;
@@ -115,6 +117,7 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
     po.log = prm.log;
     po.yuv = prm.yuv;
     po.normalize = prm.normalize;
+    po.ratio_chroma = prm.ratio_chroma;
 
     // Sources: all must share the light and view samples (one data point shape).
     std::vector<TrainingInput> in;

@@ -218,3 +218,32 @@ TEST_CASE("pipeline compare: figures of a file against its source", "[pipeline]"
     CHECK_THROWS_AS(pipeline::compare("synth:stone,size=20,sampling=rings:2", out, cp), pipeline::ParamError);
     CHECK_THROWS_AS(pipeline::compare("synth:stone,size=20,sampling=rings:2", (d / "none.btfz").string(), {}), IoError);
 }
+
+TEST_CASE("pipeline: an ensemble trained with ratio chroma records it, and compress follows it", "[pipeline]") {
+    const auto d = scratch("ratio_train");
+    pipeline::TrainParams tp;
+    tp.inputs = {"synth:leather,size=20,sampling=rings:2,seed=1"};
+    tp.dicts = 2;
+    tp.tau = {24, 6, 6};
+    tp.max_iterations = 1;
+    tp.max_rounds = 1;
+    tp.log = false;
+    tp.ratio_chroma = true;
+    const std::string ens = (d / "r.btfz").string();
+    REQUIRE(pipeline::train(tp, ens).finished);
+    CHECK(read_ensemble(ens).training_json.find("\"ratio_chroma\":1") != std::string::npos);
+    pipeline::CompressParams p;
+    p.ensemble = ens;
+    p.tau = std::array<uint32_t, 3>{20, 4, 4};
+    const std::string out = (d / "m.btfz").string();
+    pipeline::compress("synth:leather,size=20,sampling=rings:2,seed=7", out, p);
+    CHECK(read_material(out).pre.ratio_chroma);
+    CHECK(!read_material(out).pre.log);  // the ensemble's pre-processing, followed
+    // Asked explicitly, the working space can differ from the ensemble's.
+    p.ratio_chroma = false;
+    pipeline::compress("synth:leather,size=20,sampling=rings:2,seed=7", out, p);
+    CHECK(!read_material(out).pre.ratio_chroma);
+    tp.yuv = false;
+    CHECK_THROWS_AS(pipeline::train(tp, (d / "x.btfz").string()), pipeline::ParamError);
+    CHECK(!fs::exists(d / "x.btfz"));
+}

@@ -74,8 +74,8 @@ struct CompressParams {
     std::optional<bool> log, yuv, normalize;
     // The ratio-chroma working space (spec 6.11, a v1.3 file): f(Y), U / (Y + e), V / (Y + e).
     // Needs yuv; the budget allocation then weighs errors in linear RGB per patch (its default
-    // log-rgb weights assume plain YUV).
-    bool ratio_chroma = false;
+    // log-rgb weights assume plain YUV). Unset: as the ensemble was trained (its training JSON), else off.
+    std::optional<bool> ratio_chroma;
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
@@ -161,6 +161,7 @@ struct TrainParams {
     double beta_start = 0;            // 0 = auto (beta_scale / e0)
     double beta_scale = 1.0, perturb = 0.02;
     bool log = true, yuv = true, normalize = true;
+    bool ratio_chroma = false;  // train in the ratio-chroma working space (spec 6.11); recorded in the training JSON
     uint64_t cache_mb = 1024;         // training set held in memory up to this size
     std::string checkpoint;           // "" = OUT.ckpt (removed after success)
     std::string resume;               // a checkpoint to continue from (same parameters)
