@@ -44,6 +44,7 @@ const char* kHelp =
     "                   the kept coefficients use, fp16, counted in the budget)\n"
     "  --cache-mb N     keep the source's images in memory up to N MiB (default 1024)\n"
     "  --space S        log, linear or both (default) working spaces\n"
+    "  --epsilon E      the offset e of the log and of ratio chroma (default 1e-5)\n"
     "  --ratio-chroma   both working spaces with ratio chroma: f(Y), U / (Y + e), V / (Y + e) of linear\n"
     "                   RGB's YUV (f = ln(Y + e) in the log space), e = 1e-5, in place of YUV\n";
 
@@ -51,7 +52,7 @@ const char* kHelp =
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -84,6 +85,10 @@ int bench_ceiling(const Argv& argv) {
     else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
     p.pca = !a.has("no-pca");
     p.ratio_chroma = a.has("ratio-chroma");
+    if (a.has("epsilon")) {
+        p.epsilon = float(pipeline::parse_number("epsilon", a.get("epsilon")));
+        if (!(p.epsilon > 0) || !std::isfinite(p.epsilon)) throw cli::UsageError("--epsilon must be a finite number > 0");
+    }
     const std::string sp = a.get("space", "both");
     if (sp != "both" && sp != "log" && sp != "linear") throw cli::UsageError("--space " + sp + ": expected log, linear or both");
     p.log_space = sp != "linear";

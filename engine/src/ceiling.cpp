@@ -248,6 +248,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
         io::PreprocessOptions opt;
         opt.log = is_log;
         opt.ratio_chroma = p.ratio_chroma;
+        opt.log_epsilon = p.epsilon;
         const Preprocess pre = io::compute_statistics(src, opt);
         io::PatchStream ps(src, pre, p.m1, p.m2);
         std::array<std::vector<float>, 3> X;

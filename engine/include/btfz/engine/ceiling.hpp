@@ -58,6 +58,7 @@ struct CeilingParams {
     std::vector<uint64_t> counts;  // more points at exactly these coefficient counts (no budget; for tests)
     bool log_space = true, linear_space = true;
     bool ratio_chroma = false;     // both spaces with ratio chroma (Preprocess::ratio_chroma) instead of YUV
+    float epsilon = 1e-5f;         // Preprocess::log_epsilon: the log's offset, and ratio chroma's
     bool separable = true, joint = true;
     CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
