@@ -92,7 +92,7 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-tau-max", "budget-space",
-                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -145,6 +145,11 @@ int compress(const Argv& argv) {
     if (enc != "layered" && enc != "plain")
         throw cli::UsageError("--stream-encoding '" + enc + "': expected layered (v1.1) or plain (v1.0)");
     p.stream_encoding = enc == "plain" ? StreamEncoding::Plain : StreamEncoding::Layered;
+    if (a.has("value-drop-bits")) {
+        const long long d = pipeline::parse_int("value_drop_bits", a.get("value-drop-bits"));
+        if (d < 0 || d > 10) throw cli::UsageError("--value-drop-bits " + a.get("value-drop-bits") + ": expected 0..10");
+        p.value_drop_bits = uint32_t(d);
+    }
     p.device = a.get("device");
     p.reference = a.has("reference");
     p.validate();

@@ -56,12 +56,15 @@ inline std::string hash_hex_u32(uint32_t v) {
 
 inline bool material_type(uint32_t t) {
     return t == kMETA || t == kNORM || t == kDICT || t == kDICJ || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS ||
-           t == kVALS || t == kLAYL || t == kLAYV;
+           t == kVALS || t == kLAYL || t == kLAYV || t == kLAYQ;
 }
 inline bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT || t == kDICJ; }
 inline bool dict_type(uint32_t t) { return t == kDICT || t == kDICJ; }
-inline bool stream_type(uint32_t t) { return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS || t == kLAYL || t == kLAYV; }
-// LAYL and LAYV (spec 6.8) take the slots of LOCS and VALS: a tile has one location and one value chunk.
+inline bool stream_type(uint32_t t) {
+    return t == kMEMB || t == kCNTS || t == kLOCS || t == kVALS || t == kLAYL || t == kLAYV || t == kLAYQ;
+}
+// LAYL and LAYV (spec 6.8) or LAYQ (6.10) take the slots of LOCS and VALS: a tile has one location
+// and one value chunk.
 inline int stream_of(uint32_t t) {
     return t == kMEMB ? kStreamMemb : t == kCNTS ? kStreamCnts : (t == kLOCS || t == kLAYL) ? kStreamLocs : kStreamVals;
 }

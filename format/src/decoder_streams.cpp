@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "layered.hpp"
+#include "quantised.hpp"
 
 namespace btfz {
 using namespace decoding;
@@ -27,6 +28,12 @@ void Decoder::build_stream_table() {
         if ((c.type == kLAYL || c.type == kLAYV) && hdr.minor < kVersionMinorLayered && !old_minor_reported) {
             rep.add(issue::kMinorTooOld, Severity::Error, label(i), int64_t(c.entry_offset),
                     fourcc_name(c.type) + " (layered stream encoding, v1.1) in a file of minor version " + num(hdr.minor));
+            old_minor_reported = true;
+        }
+        // Spec 4 and 6.10: quantised values came with 1.3.
+        if (c.type == kLAYQ && hdr.minor < kVersionMinorQuantised && !old_minor_reported) {
+            rep.add(issue::kMinorTooOld, Severity::Error, label(i), int64_t(c.entry_offset),
+                    "LAYQ (quantised values, v1.3) in a file of minor version " + num(hdr.minor));
             old_minor_reported = true;
         }
         if (c.channel >= C || c.tile >= T) {
@@ -89,16 +96,28 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
             reported = true;
         }
     }
-    // Spec 6.8: LAYL goes with LAYV and LOCS with VALS, since the layered order pairs them.
+    // Spec 6.8, 6.10: LAYL goes with LAYV or LAYQ and LOCS with VALS, since the layered order pairs them.
     const bool lay = chunks[li].type == kLAYL;
-    if (lay != (chunks[vi].type == kLAYV)) {
+    const bool quant = chunks[vi].type == kLAYQ;
+    if (lay != (chunks[vi].type == kLAYV || quant)) {
         rep.add(issue::kLayeredMixed, Severity::Error, label(vi), int64_t(chunks[vi].entry_offset),
-                label(li) + " and " + label(vi) + " use different stream encodings (LAYL pairs with LAYV, LOCS with VALS)");
+                label(li) + " and " + label(vi) + " use different stream encodings (LAYL pairs with LAYV" +
+                    (quant ? " or LAYQ" : "") + ", LOCS with VALS)");
         return false;
     }
     if (!load(li, 3 * total, issue::kCoefficientSize, Severity::Error, "3 bytes x " + num(total) + " coefficients", b)) return false;
     std::vector<uint8_t> vb;
-    if (!load(vi, 2 * total, issue::kCoefficientSize, Severity::Error, "2 bytes x " + num(total) + " coefficients", vb)) return false;
+    // LAYQ (spec 6.10): 4 header bytes, an f16 scale per patch with a count > 0, a u8 code per coefficient.
+    uint64_t scaled = 0;
+    for (uint64_t k = 0; k < n; ++k) scaled += out.counts[k] > 0;
+    const uint64_t codes_at = kLayqHeaderBytes + 2 * scaled;
+    if (quant) {
+        if (!load(vi, codes_at + total, issue::kCoefficientSize, Severity::Error,
+                  "4 + 2 bytes x " + num(scaled) + " patches with coefficients + 1 byte x " + num(total) + " coefficients", vb))
+            return false;
+    } else if (!load(vi, 2 * total, issue::kCoefficientSize, Severity::Error, "2 bytes x " + num(total) + " coefficients", vb)) {
+        return false;
+    }
     out.locations.resize(size_t(total));
     out.values.resize(size_t(total));
     // Byte offset (low byte) of the q-th coefficient in its payloads, for messages.
@@ -108,7 +127,62 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
     const std::string bound = ch.ensemble.joint() ? " is not < m1*m2*r = " : " is not < m1*m2*nL*nV = ";
     bool bad_range = false, bad_dup = false, bad_order = false, bad_value = false;
     auto lpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 3 * q; };
-    auto vpos = [&](uint64_t q) { return lay ? uint64_t(stored[q]) : 2 * q; };
+    auto vpos = [&](uint64_t q) { return quant ? codes_at + stored[q] : lay ? uint64_t(stored[q]) : 2 * q; };
+    // The values in element order: LAYV planes, or LAYQ codes decoded against their patch's scale.
+    std::vector<uint16_t> elem;
+    if (lay && !quant) {
+        elem.resize(size_t(total));
+        for (uint64_t q = 0; q < total; ++q) elem[q] = uint16_t(vb[q] | vb[total + q] << 8);
+    } else if (quant) {
+        elem.assign(size_t(total), 0);
+        const unsigned d = vb[0];
+        if (d < kLayqMinDrop || d > kLayqMaxDrop) {
+            rep.add(issue::kQuantHeader, Severity::Error, label(vi), at(vi, 0),
+                    "drop_bits " + num(d) + " is not 1..10" + where(vi, 0));
+            return false;
+        }
+        for (uint64_t j = 1; j < kLayqHeaderBytes; ++j)
+            if (vb[j] && !newer_minor) {
+                rep.add(issue::kQuantHeader, Severity::Error, label(vi), at(vi, j),
+                        "reserved byte " + num(j) + " is " + num(vb[j]) + ", not 0" + where(vi, j));
+                break;
+            }
+        bool bad_scale = false, bad_code = false, bad_min = false;
+        uint64_t start = 0, sj = 0;
+        for (uint64_t k = 0; k < n; ++k) {
+            const uint64_t cnt = out.counts[k];
+            if (!cnt) continue;
+            const uint64_t spos = kLayqHeaderBytes + 2 * sj++;
+            const uint16_t scale = u16(&vb[spos]);
+            if ((scale == 0 || scale >= 0x7c00) && !bad_scale) {
+                rep.add(issue::kQuantHeader, Severity::Error, label(vi), at(vi, spos),
+                        "scale 0x" + hash_hex_u32(scale).substr(6) + " of patch " + num(out.patches[k]) +
+                            (scale == 0 ? " is 0" : scale & 0x8000 ? " is negative" : " is Inf or NaN") + where(vi, spos));
+                bad_scale = true;
+            }
+            unsigned kmin = 0xFF;
+            for (uint64_t q = start; q < start + cnt; ++q) {
+                const uint8_t c = vb[codes_at + q];
+                kmin = std::min(kmin, unsigned(c & 0x7F));
+                const int32_t v = quantised::decode(scale, d, c);
+                if (v < 0 && !bad_code && scale && scale < 0x7c00) {
+                    rep.add(issue::kQuantCode, Severity::Error, label(vi), at(vi, codes_at + q),
+                            "code " + num(c) + " (k = " + num(c & 0x7F) + ") of patch " + num(out.patches[k]) + ": k << " + num(d) +
+                                " is not < the scale " + num(scale) + " (the magnitude would be <= 0)" + where(vi, codes_at + q));
+                    bad_code = true;
+                }
+                elem[q] = v < 0 ? 0 : uint16_t(v);
+            }
+            if (kmin != 0 && !bad_min && !bad_scale) {
+                rep.add(issue::kQuantScale, Severity::Error, label(vi), at(vi, codes_at + start),
+                        "no code of patch " + num(out.patches[k]) + " has k = 0 (its smallest k is " + num(kmin) +
+                            "): the scale must be the patch's largest magnitude" + where(vi, codes_at + start));
+                bad_min = true;
+            }
+            start += cnt;
+        }
+        if (bad_scale || bad_code) return false;
+    }
     if (!lay) {
         for (uint64_t k = 0; k < total; ++k) out.locations[k] = bytes::u24(&b[3 * k]);
         for (uint64_t k = 0; k < total; ++k) out.values[k] = u16(&vb[2 * k]);
@@ -117,7 +191,7 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
         // after the first of a layer a delta of 0 would repeat a location (8011). A sum past the
         // data-point size (8006) is reported at the first delta that reaches it.
         std::vector<uint32_t> loc(static_cast<size_t>(total));
-        std::vector<uint16_t> val(static_cast<size_t>(total));
+        const std::vector<uint16_t>& val = elem;
         stored.resize(size_t(total));
         bool bad_layer = false;
         uint64_t start = 0;
@@ -142,7 +216,6 @@ bool Decoder::tile(size_t c, uint32_t t, TileData& out) {
                         bad_range = true;
                     }
                     loc[q] = uint32_t(std::min<uint64_t>(prev, 0xFFFFFFFFu));
-                    val[q] = uint16_t(vb[q] | vb[total + q] << 8);
                     stored[q] = uint32_t(q);
                 }
                 // Back to the canonical magnitude order within the layer (spec 6.8).

@@ -25,6 +25,7 @@ struct ChannelInfo {
     uint64_t coefficients = 0;
     Sizes stream[4], dict;
     uint32_t joint_rank = 0;  // spec 6.9: the channel record's kind, 0 separable
+    bool quantised = false;   // spec 6.10: some tile's values are LAYQ codes
 };
 const char* kStreamNames[4] = {"membership", "counts", "locations", "values"};
 
@@ -58,7 +59,8 @@ struct Summary {
             else if (c.type == kCNTS && has_ch) add(ch[c.channel].stream[1], c);
             // The layered encoding (spec 6.8) stores the same streams, exactly as large uncompressed.
             else if ((c.type == kLOCS || c.type == kLAYL) && has_ch) add(ch[c.channel].stream[2], c), ch[c.channel].coefficients += c.uncompressed_bytes / 3;
-            else if ((c.type == kVALS || c.type == kLAYV) && has_ch) add(ch[c.channel].stream[3], c);
+            // Quantised values (spec 6.10) are smaller uncompressed too: 4 + 2 P' + N bytes, not 2 N.
+            else if ((c.type == kVALS || c.type == kLAYV || c.type == kLAYQ) && has_ch) add(ch[c.channel].stream[3], c), ch[c.channel].quantised |= c.type == kLAYQ;
             else if ((c.type == kDICT || c.type == kDICJ) && has_ch) add(ch[c.channel].dict, c);
             else if (c.type == kNORM) norm += c.stored_bytes;
             else if (c.type == kMETA) {
@@ -141,8 +143,8 @@ std::string text(const Reader& r) {
         o += fmt("%c tau %u epsilon %s, %llu coefficients\n", c.name, c.tau, json::num(c.epsilon).c_str(), ull(c.coefficients));
         if (r.is_material())
             for (int k = 0; k < 4; ++k)
-                o += fmt("         %-12s %13llu %13llu %13llu\n", kStreamNames[k], ull(c.stream[k].uncompressed), ull(c.stream[k].stored),
-                         ull(c.stream[k].formula));
+                o += fmt("         %-12s %13llu %13llu %13llu\n", k == 3 && c.quantised ? "values LAYQ" : kStreamNames[k],
+                         ull(c.stream[k].uncompressed), ull(c.stream[k].stored), ull(c.stream[k].formula));
         o += fmt("         %-12s %13llu %13llu %13llu\n", "dictionary", ull(c.dict.uncompressed), ull(c.dict.stored), ull(c.dict.formula));
     }
     o += fmt("\nstorage formula %llu bytes (dictionaries %llu)%s; file %llu bytes\n", ull(s.formula), ull(s.dict_formula),
@@ -194,7 +196,8 @@ std::string json_of(const Reader& r) {
              json::num(c.epsilon) + ", \"coefficients\": " + std::to_string(c.coefficients) + ", \"dictionary_kind\": \"" +
              (c.joint_rank ? "joint" : "separable") + "\", \"joint_rank\": " + std::to_string(c.joint_rank) + ",\n     ";
         if (r.is_material()) {
-            o += "\"streams\": {";
+            // Only with LAYQ (spec 6.10), so files without it report as before.
+            o += std::string(c.quantised ? "\"value_encoding\": \"quantised\", " : "") + "\"streams\": {";
             for (int k = 0; k < 4; ++k) o += std::string(k ? ", " : "") + "\"" + kStreamNames[k] + "\": " + sizes(c.stream[k], true);
             o += "},\n     ";
         }

@@ -31,6 +31,7 @@ struct MaterialStreamWriter::Impl {
     std::vector<uint8_t>* memory = nullptr;
     Tiling tiling;
     bool layered = false;
+    unsigned drop_bits = 0;  // spec 6.10: LAYQ when > 0
     AssembleOptions aopt;
     uint32_t K = 0;
     Shape shape;
@@ -56,6 +57,7 @@ struct MaterialStreamWriter::Impl {
         std::vector<RawChunk> head = detail::header_chunks(h, opt, &ranks);
         tiling = detail::material_tiling(h, opt);
         layered = opt.streams == StreamEncoding::Layered;
+        drop_bits = opt.value_drop_bits;
         K = h.K;
         shape = h.shape();
         for (const SparseChannel& ch : h.channels) {
@@ -189,7 +191,7 @@ EncodedTile MaterialStreamWriter::encode_tile(uint32_t tile, const std::vector<T
         w.bad("tile " + std::to_string(tile) + " does not exist (the material has " + std::to_string(w.tiling.count()) + " tiles)");
     w.check_tile(tile, channels);
     std::vector<RawChunk> chunks;
-    detail::TileEncoder enc(w.layered);
+    detail::TileEncoder enc(w.layered, w.drop_bits);
     for (size_t c = 0; c < channels.size(); ++c) {
         const TileData& d = channels[c];
         uint64_t first = 0;
@@ -271,7 +273,7 @@ struct MaterialStreamWriterAccess {
         std::vector<RawChunk> chunks;
         for (uint32_t t = 0; t < s.tiling.count(); ++t) {
             chunks.clear();
-            detail::material_tile_chunks(m, s.tiling, first, opt.streams == StreamEncoding::Layered, t, chunks);
+            detail::material_tile_chunks(m, s.tiling, first, opt, t, chunks);
             s.write(chunks);
             ++s.next;
         }

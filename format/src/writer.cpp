@@ -11,6 +11,7 @@
 #include "bytes.hpp"
 #include "layered.hpp"
 #include "material_writer.hpp"
+#include "quantised.hpp"
 #include "tiling.hpp"
 
 namespace btfz {
@@ -113,6 +114,7 @@ bool any_joint(const std::vector<uint32_t>& ranks) {
 }
 
 uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks) {
+    if (opt.value_drop_bits) return kVersionMinorQuantised;  // spec 6.10: LAYQ needs 1.3 (which covers 1.1 and 1.2)
     return any_joint(ranks) ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
 }
 
@@ -129,6 +131,11 @@ void check_material_header(const Material& m, const WriteOptions& opt) {
     if (m.K == 0 || m.K > kMaxK) bad("K must be 1..256");
     if (m.channels.empty() || m.channels.size() > kMaxChannels) bad("1..3 channels");
     if (opt.tile_patches_x == 0 || opt.tile_patches_y == 0) bad("tile size must be positive");
+    if (opt.value_drop_bits > kLayqMaxDrop)
+        bad("value_drop_bits " + std::to_string(opt.value_drop_bits) + " is not 0 (exact f16) or 1..10 (spec 6.10)");
+    if (opt.value_drop_bits && opt.streams != StreamEncoding::Layered)
+        bad("quantised values (value_drop_bits " + std::to_string(opt.value_drop_bits) +
+            ", spec 6.10) need the layered stream encoding, not plain");
     if (m.pre.normalize && (m.pre.mean.size() != uint64_t(s.nL) * s.nV || m.pre.stddev.size() != uint64_t(s.nL) * s.nV))
         bad("normalisation needs nL*nV means and standard deviations");
     for (size_t c = 0; c < m.channels.size(); ++c) {
@@ -213,8 +220,35 @@ std::vector<RawChunk> extra_chunks(const Material& m) {
     return out;
 }
 
+uint16_t quantise_patch(unsigned d, uint32_t count, const uint32_t* loc, const uint16_t* val, std::vector<uint32_t>& out_loc,
+                        std::vector<uint16_t>& out_val, std::vector<uint8_t>& out_code) {
+    out_loc.clear();
+    out_val.clear();
+    out_code.clear();
+    uint16_t scale = 0;
+    for (uint32_t i = 0; i < count; ++i) scale = std::max<uint16_t>(scale, val[i] & 0x7fff);
+    if (scale == 0) return 0;
+    for (uint32_t i = 0; i < count; ++i) {
+        const int c = quantised::encode(scale, d, val[i]);
+        if (c < 0) continue;
+        out_loc.push_back(loc[i]);
+        out_val.push_back(uint16_t(quantised::decode(scale, d, uint8_t(c))));
+        out_code.push_back(uint8_t(c));
+    }
+    return scale;  // the largest magnitude has k = 0: always kept
+}
+
 void TileEncoder::patch(uint8_t membership, uint16_t count, const uint32_t* loc, const uint16_t* val) {
     memb_.u8(membership);
+    uint16_t scale = 0;
+    if (drop_) {
+        // Spec 6.10: quantise first (ties appear), then the canonical order, then the layers.
+        scale = quantise_patch(drop_, count, loc, val, qloc_, qval_, qcode_);
+        count = uint16_t(qloc_.size());
+        loc = qloc_.data();
+        val = qval_.data();
+        if (count) scales_.u16(scale);
+    }
     cnts_.u16(count);
     // Decreasing |value| (spec "Progressive order"); stable, so ties keep the encoder's order.
     order_.resize(count);
@@ -243,7 +277,8 @@ void TileEncoder::patch(uint8_t membership, uint16_t count, const uint32_t* loc,
             const size_t n = locs_.grow(3);
             bytes::set_u24(&locs_.b[n], l - prev);
             prev = l;
-            vals_.u16(val[order_[q]]);
+            if (drop_) codes_.u8(qcode_[order_[q]]);
+            else vals_.u16(val[order_[q]]);
         }
     }
 }
@@ -255,9 +290,19 @@ void TileEncoder::emit(uint8_t c, uint32_t t, std::vector<RawChunk>& out) {
         std::vector<uint8_t> planes;
         layered::to_planes(locs_.b, 3, planes);
         out.push_back({kLAYL, c, t, std::move(planes), true});
-        planes.clear();
-        layered::to_planes(vals_.b, 2, planes);
-        out.push_back({kLAYV, c, t, std::move(planes), true});
+        if (drop_) {
+            // Spec 6.10: u8 drop_bits, u8[3] reserved, the scales of the patches with a count > 0, the codes.
+            bytes::Out q;
+            q.b.reserve(kLayqHeaderBytes + scales_.b.size() + codes_.b.size());
+            q.u8(uint8_t(drop_)); q.u8(0); q.u8(0); q.u8(0);
+            q.raw(scales_.b.data(), scales_.b.size());
+            q.raw(codes_.b.data(), codes_.b.size());
+            out.push_back({kLAYQ, c, t, std::move(q.b), true});
+        } else {
+            planes.clear();
+            layered::to_planes(vals_.b, 2, planes);
+            out.push_back({kLAYV, c, t, std::move(planes), true});
+        }
     } else {
         out.push_back({kLOCS, c, t, std::move(locs_.b), true});
         out.push_back({kVALS, c, t, std::move(vals_.b), true});
@@ -266,13 +311,15 @@ void TileEncoder::emit(uint8_t c, uint32_t t, std::vector<RawChunk>& out) {
     cnts_.b.clear();
     locs_.b.clear();
     vals_.b.clear();
+    scales_.b.clear();
+    codes_.b.clear();
 }
 
 // The chunks of tile t of a whole material (checked already).
 void material_tile_chunks(const Material& m, const Tiling& tiling, const std::vector<std::vector<uint64_t>>& first,
-                          bool layered, uint32_t t, std::vector<RawChunk>& out) {
+                          const WriteOptions& opt, uint32_t t, std::vector<RawChunk>& out) {
     const std::vector<uint32_t> patches = tiling.patches(t);
-    TileEncoder enc(layered);
+    TileEncoder enc(opt.streams == StreamEncoding::Layered, opt.value_drop_bits);
     for (size_t c = 0; c < m.channels.size(); ++c) {
         const SparseChannel& ch = m.channels[c];
         for (uint32_t p : patches)
@@ -302,8 +349,40 @@ std::vector<RawChunk> material_chunks(const Material& m, const WriteOptions& opt
     const Tiling tiling = detail::material_tiling(m, opt);
     const auto first = detail::first_coefficients(m);
     for (uint32_t t = 0; t < tiling.count(); ++t)
-        detail::material_tile_chunks(m, tiling, first, opt.streams == StreamEncoding::Layered, t, out);
+        detail::material_tile_chunks(m, tiling, first, opt, t, out);
     for (RawChunk& x : detail::extra_chunks(m)) out.push_back(std::move(x));
+    return out;
+}
+
+Material quantise_values(const Material& m, unsigned d) {
+    if (d > kLayqMaxDrop) bad("value_drop_bits " + std::to_string(d) + " is not 0 (exact f16) or 1..10 (spec 6.10)");
+    if (d == 0) return m;
+    Material out = m;
+    std::vector<uint32_t> loc, order;
+    std::vector<uint16_t> val;
+    std::vector<uint8_t> code;
+    for (SparseChannel& ch : out.channels) {
+        if (ch.locations.size() != ch.values.size()) bad("locations and values need sum(counts) entries");
+        const SparseChannel src = ch;
+        ch.locations.clear();
+        ch.values.clear();
+        uint64_t first = 0;
+        for (size_t p = 0; p < src.counts.size(); ++p) {
+            const uint32_t n = src.counts[p];
+            if (first + n > src.locations.size()) bad("locations and values need sum(counts) entries");
+            detail::quantise_patch(d, n, src.locations.data() + first, src.values.data() + first, loc, val, code);
+            first += n;
+            order.resize(loc.size());
+            std::iota(order.begin(), order.end(), 0u);
+            std::sort(order.begin(), order.end(),
+                      [&](uint32_t a, uint32_t b) { return layered::canonical_before(val[a], loc[a], val[b], loc[b]); });
+            for (uint32_t i : order) {
+                ch.locations.push_back(loc[i]);
+                ch.values.push_back(val[i]);
+            }
+            ch.counts[p] = uint16_t(loc.size());
+        }
+    }
     return out;
 }
 

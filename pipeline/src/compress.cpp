@@ -82,6 +82,12 @@ void CompressParams::validate() const {
         }
     }
     if (budget_bytes && *budget_bytes == 0) throw ParamError("budget_bytes", "{budget_bytes} 0 must be > 0");
+    if (value_drop_bits > 10)
+        throw ParamError("value_drop_bits", "{value_drop_bits} " + std::to_string(value_drop_bits) +
+                                                " must be 0 (exact f16 values) or 1..10 (spec 6.10)");
+    if (value_drop_bits && stream_encoding != StreamEncoding::Layered)
+        throw ParamError("value_drop_bits", "{value_drop_bits} quantises the layered value stream (LAYQ, spec 6.10); "
+                                            "it does not apply to plain streams");
     if (joint_rank) {
         if (!ensemble.empty())
             throw ParamError("joint_rank", "{joint_rank} fits the material's own dictionaries; with {ensemble} the "
@@ -357,6 +363,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     wo.tile_patches_y = prm.tile[1];
     if (prm.link_ensemble) wo.external_ensemble = prm.ensemble;
     wo.streams = prm.stream_encoding;
+    wo.value_drop_bits = prm.value_drop_bits;
 
     uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
     batch = std::min(batch, P);
@@ -382,6 +389,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                  : prm.joint_rank ? hosvd_text() : "random orthonormal, seed " + std::to_string(seed))
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
+        if (prm.value_drop_bits) o << ", \"value_drop_bits\": " << prm.value_drop_bits;  // spec 6.10
         if (budgeted)
             o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
               << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "
@@ -448,6 +456,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     std::vector<uint32_t> channel_tau(plan.size(), 0);
     if (budgeted) {
         m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality);
+        // Spec 6.10: the allocation sees the values a reader decodes, and only the coefficients the
+        // codes can hold (the file's writer would drop the rest, so the search could not fill the budget).
+        if (prm.value_drop_bits) m = quantise_values(m, prm.value_drop_bits);
         note("allocating candidates to " + std::to_string(budget) + " bytes...");
         engine::BudgetParams bp;
         bp.budget_bytes = budget;

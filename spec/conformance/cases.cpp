@@ -405,6 +405,9 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     const std::string encoding = str_param(*base, "encoding", "plain");
     if (encoding != "plain" && encoding != "layered") fail(c, "encoding is plain or layered");
     wo.streams = encoding == "layered" ? StreamEncoding::Layered : StreamEncoding::Plain;
+    // drop=D (spec 6.10): layered values as LAYQ codes with D dropped bits, a 1.3 file.
+    wo.value_drop_bits = unsigned(parse_u64(c, str_param(*base, "drop", "0")));
+    if (wo.value_drop_bits > 10 || (wo.value_drop_bits && encoding != "layered")) fail(c, "drop is 0..10 and needs encoding=layered");
     if (material) {
         const std::string ext = str_param(*base, "external", "");
         if (!ext.empty()) wo.external_ensemble = files_dir + "/" + ext + ".btfz";
@@ -412,8 +415,9 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     } else {
         chunks = ensemble_chunks(make_ensemble(*base));
     }
-    // joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
-    const uint16_t minor = any_joint_param(*base)                ? layout::kVersionMinorJoint
+    // drop=D (spec 6.10): 1.3; joint=R (spec 6.9): 1.2 whatever the streams; layered streams alone: 1.1.
+    const uint16_t minor = wo.value_drop_bits                    ? layout::kVersionMinorQuantised
+                           : any_joint_param(*base)              ? layout::kVersionMinorJoint
                            : material && encoding == "layered" ? layout::kVersionMinorLayered
                                                                : layout::kVersionMinor;
     AssembleOptions ao{material ? layout::kKindMaterial : layout::kKindEnsemble, minor, compress, 19};

@@ -26,7 +26,8 @@ namespace {
 const char* const kMaterials[] = {"valid_tiny", "valid_tiled_zstd", "valid_sparse_edge_tiles", "valid_rgb_unnormalised",
                                   "valid_external", "valid_layered", "valid_layered_zstd",
                                   "valid_joint", "valid_joint_layered", "valid_joint_external",
-                                  "valid_joint_mixed"};  // Y joint, U and V separable (kinds per channel)
+                                  "valid_joint_mixed",   // Y joint, U and V separable (kinds per channel)
+                                  "valid_quantised"};    // LAYQ values (spec 6.10), decoded by the library
 bool optional_material(const std::string& name) { return name.rfind("valid_joint", 0) == 0; }
 
 // Tolerance of every value v: |decoded - v| <= kRelative |v| + kAbsolute. fp32 decoders differ in

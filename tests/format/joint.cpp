@@ -436,12 +436,12 @@ TEST_CASE("joint: each new check is found with its id and position") {
     }
 }
 
-TEST_CASE("joint: a 1.2 file is read by this 1.2 reader without warning 2004, and minor 3 warns") {
+TEST_CASE("joint: a 1.2 file is read by this reader without warning 2004, and a minor newer than the reader's warns") {
     const Material m = test::random_joint_material(test::small_joint_params(), 2, 5);
     const std::vector<RawChunk> c = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     const std::vector<uint8_t> f = assemble(c, AssembleOptions{lay::kKindMaterial, 2, false, 0});
     REQUIRE(validate_memory(f.data(), f.size()).messages.empty());
-    const std::vector<uint8_t> g = assemble(c, AssembleOptions{lay::kKindMaterial, 3, false, 0});
+    const std::vector<uint8_t> g = assemble(c, AssembleOptions{lay::kKindMaterial, lay::kReaderMinor + 1, false, 0});
     const ValidationResult v = validate_memory(g.data(), g.size());
     REQUIRE(v.valid());
     REQUIRE(v.messages.size() == 1);

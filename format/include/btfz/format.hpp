@@ -43,6 +43,12 @@ enum class StreamEncoding { Plain, Layered };
 struct WriteOptions {
     uint32_t tile_patches_x = 8, tile_patches_y = 8;  // spatial tile size, in patches
     StreamEncoding streams = StreamEncoding::Layered;
+    // Spec 6.10 (v1.3): 0 stores values as exact f16 (LAYV or VALS); d = 1..10 stores each layered
+    // value as a u8 code, its f16 bit pattern rounded to a multiple of 2^d below the patch's largest
+    // |value| (LAYQ, a 1.3 file; needs streams = Layered). The decoded values are what
+    // quantise_values(m, d) gives: the relative error of a value is at most 2^(d - 10) (normal f16),
+    // and values below the patch's range (about scale 2^-(127 2^d / 1024)), and zeros, are dropped.
+    unsigned value_drop_bits = 0;
     int zstd_level = 6;
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written
@@ -63,6 +69,13 @@ struct ReadLimits {
 // by tile, so an encoder need not hold all its streams: the same bytes either way.
 void write_material(const std::string& path, const Material& m, const WriteOptions& opt = {});  // atomic
 std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions& opt = {});
+
+// Spec 6.10: the material a reader decodes from a file written with value_drop_bits = drop_bits
+// (1..10; 0 gives the material back unchanged): per patch, values quantised in the f16 bit domain
+// against the patch's largest |value|, coefficients the codes cannot hold dropped (counts shrink),
+// each patch in the canonical order of spec 6.8 (non-increasing |value|, ties by ascending
+// location). Idempotent; writing the result gives the same file as writing m.
+Material quantise_values(const Material& m, unsigned drop_bits);
 
 // Whole material, all tiles. A material that names an external ensemble is resolved from the
 // file's folder (the file name recorded in ENSR first, then every .btfz there) by content hash.

@@ -21,7 +21,7 @@ constexpr int kTruncated = 2006;            // fatal: file shorter than file_byt
 constexpr int kTrailingBytes = 2007;        // error: file longer than file_bytes
 constexpr int kHeaderReserved = 2008;       // error
 constexpr int kUnknownKind = 2009;          // fatal
-constexpr int kMinorTooOld = 2010;          // error: a chunk type newer than the file's minor version (LAYL/LAYV, DICJ)
+constexpr int kMinorTooOld = 2010;          // error: a chunk type newer than the file's minor version (LAYL/LAYV, DICJ, LAYQ)
 // 3xxx chunk index
 constexpr int kIndexBounds = 3001;          // fatal: index outside the file or too many chunks
 constexpr int kIndexChecksum = 3002;        // fatal
@@ -78,6 +78,9 @@ constexpr int kValueOrder = 8008;           // error: not by decreasing |value|
 constexpr int kValueFinite = 8009;          // error
 constexpr int kLayeredMixed = 8010;         // error: a tile's location and value chunks differ in encoding
 constexpr int kLayeredOrder = 8011;         // error: layered locations not increasing within a layer
+constexpr int kQuantHeader = 8012;          // error: LAYQ drop_bits not 1..10, reserved byte not 0, or a scale 0, negative, Inf or NaN
+constexpr int kQuantCode = 8013;            // error: a LAYQ code whose k << drop_bits is not < its patch's scale (magnitude <= 0)
+constexpr int kQuantScale = 8014;           // error: no code of a LAYQ patch has k = 0 (the scale is not the patch's largest magnitude)
 }  // namespace issue
 
 }  // namespace btfz

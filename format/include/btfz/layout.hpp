@@ -14,11 +14,13 @@ constexpr uint8_t kIdentifier[12] = {0xAB, 'B', 'T', 'F', 'Z', ' ', '1', 0xBB, 0
 constexpr uint16_t kVersionMajor = 1;
 // Files without v1.1 features are written as 1.0 (byte-identical to v1.0 writers); files with the
 // layered stream encoding (section 6.8) as 1.1; files with joint angular dictionaries (section 6.9,
-// layered or not) as 1.2. This reader implements up to kReaderMinor.
+// layered or not) as 1.2; files with quantised values (LAYQ, section 6.10) as 1.3. This reader
+// implements up to kReaderMinor.
 constexpr uint16_t kVersionMinor = 0;
 constexpr uint16_t kVersionMinorLayered = 1;
 constexpr uint16_t kVersionMinorJoint = 2;
-constexpr uint16_t kReaderMinor = 2;
+constexpr uint16_t kVersionMinorQuantised = 3;
+constexpr uint16_t kReaderMinor = 3;
 
 enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
 
@@ -60,6 +62,8 @@ constexpr uint32_t kVALS = fourcc('V', 'A', 'L', 'S');  // value stream, one til
 // v1.1 (section 6.8): the layered encoding of LOCS and VALS, critical so a 1.0 reader refuses it.
 constexpr uint32_t kLAYL = fourcc('L', 'A', 'Y', 'L');  // layered location stream, one tile
 constexpr uint32_t kLAYV = fourcc('L', 'A', 'Y', 'V');  // layered value stream, one tile
+// v1.3 (section 6.10): quantised values (u8 codes, a per-patch f16 scale), in place of LAYV with LAYL.
+constexpr uint32_t kLAYQ = fourcc('L', 'A', 'Y', 'Q');
 // v1.2 (section 6.9): joint angular dictionaries of one channel, in place of DICT.
 constexpr uint32_t kDICJ = fourcc('D', 'I', 'C', 'J');
 constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
@@ -96,6 +100,11 @@ namespace emet {
 constexpr uint32_t m1 = 0, m2 = 4, nL = 8, nV = 12, K = 16, channel_count = 20, reserved0 = 24, reserved = 28;
 }
 constexpr uint32_t kEmetChannelBytes = 16;
+
+// Section 6.10 "LAYQ": u8 drop_bits (1..10), u8[3] reserved, f16 scale per patch with a count > 0,
+// u8 code per coefficient (bit 7 sign, bits 0..6 k).
+constexpr uint32_t kLayqHeaderBytes = 4;
+constexpr unsigned kLayqMinDrop = 1, kLayqMaxDrop = 10, kLayqMaxK = 127;
 
 // Section "ENSR".
 constexpr uint32_t kHashBytes = 32;  // SHA-256

@@ -68,6 +68,9 @@ struct CompressParams {
     std::optional<bool> log, yuv, normalize;
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
+    // Spec 6.10: low f16 mantissa bits dropped from each value (LAYQ codes, a v1.3 file); 0 = exact
+    // f16 values, 1..10 (layered streams only).
+    uint32_t value_drop_bits = 0;
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
     bool reference = false;  // the plain C++ reference kernels
 
