@@ -426,7 +426,11 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                  "; raise the budget" +
                                  (prm.link_ensemble ? "" : ", use fewer {dicts} or {link_ensemble}"));
         }
-        const double mean = double(budget - empty_bytes) / (5.0 * double(P) * double(plan.size()));
+        // The formula's 5 bytes a coefficient. With quantised values (spec 6.10) a coefficient is
+        // stored in about 1.5 bytes instead of 2.5, and 6x the formula mean capped Y in every patch
+        // (leather at 32 latents, d = 7: 29.03 dB at tau_max 1976, 29.49 at 4000): twice the candidates.
+        const double per_coefficient = prm.value_drop_bits ? 2.5 : 5.0;
+        const double mean = double(budget - empty_bytes) / (per_coefficient * double(P) * double(plan.size()));
         tau_max = prm.budget_tau_max ? prm.budget_tau_max
                                      : uint32_t(std::max(16.0, std::min(double(kTauMax), std::ceil(6.0 * mean))));
         uint64_t core = 0;  // the largest channel core: N, or m1 m2 r (joint); each channel is capped at its own
