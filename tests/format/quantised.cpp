@@ -242,7 +242,7 @@ TEST_CASE("quantised: the error of a kept value is at most 2^(d-1) bit patterns,
     }
 }
 
-TEST_CASE("quantised: minor 3 only with LAYQ; plain streams and d > 10 are refused") {
+TEST_CASE("quantised: minor 3 only with LAYQ, plain streams and d > 10 are refused") {
     const Material m = test::random_material(test::Params{}, 3);
     WriteOptions o = qopt(0);
     CHECK(test::minor_of(write_material_memory(m, o)) == lay::kVersionMinorLayered);
