@@ -8,6 +8,7 @@
 #include <cstring>
 #include <random>
 
+#include "btfz/btfz.h"
 #include "btfz/container.hpp"
 #include "btfz/info.hpp"
 #include "btfz/reader.hpp"
@@ -427,4 +428,35 @@ TEST_CASE("quantised: damage to LAYQ payloads, checksums resealed, never crashes
         CHECK(tried > 100);
         CHECK(rejected > 0);
     }
+}
+
+TEST_CASE("quantised: the C API, whole and tile by tile (streaming), gives the quantised values") {
+    test::Params p;
+    p.tau = 30;
+    const Material m = test::random_material(p, 55);
+    const Material q = quantise_values(m, 8);
+    const std::vector<uint8_t> f = write_material_memory(m, qopt(8, 2, 2, true));
+    btfz_file* whole = nullptr;
+    btfz_file* st = nullptr;
+    REQUIRE(btfz_open_memory(f.data(), f.size(), nullptr, &whole) == BTFZ_OK);
+    REQUIRE(btfz_open_memory_streaming(f.data(), f.size(), nullptr, &st) == BTFZ_OK);
+    uint32_t tiles = 0;
+    REQUIRE(btfz_tile_count(st, &tiles) == BTFZ_OK);
+    for (uint32_t t = 0; t < tiles; ++t) REQUIRE(btfz_load_tile(st, t, BTFZ_ALL_COEFFICIENTS) == BTFZ_OK);
+    for (uint32_t c = 0; c < 3; ++c) {
+        for (btfz_file* h : {whole, st}) {
+            const void* v = nullptr;
+            const void* l = nullptr;
+            uint64_t nv = 0, nl = 0;
+            REQUIRE(btfz_get_stream(h, c, BTFZ_STREAM_VALUES, &v, &nv) == BTFZ_OK);
+            REQUIRE(btfz_get_stream(h, c, BTFZ_STREAM_LOCATIONS, &l, &nl) == BTFZ_OK);
+            REQUIRE(nv == 2 * q.channels[c].values.size());
+            REQUIRE(std::memcmp(v, q.channels[c].values.data(), size_t(nv)) == 0);
+            const uint8_t* lb = static_cast<const uint8_t*>(l);
+            for (size_t i = 0; i < q.channels[c].locations.size(); ++i)
+                REQUIRE((lb[3 * i] | lb[3 * i + 1] << 8 | lb[3 * i + 2] << 16) == int(q.channels[c].locations[i]));
+        }
+    }
+    btfz_close(whole);
+    btfz_close(st);
 }
