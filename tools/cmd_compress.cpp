@@ -62,7 +62,8 @@ const char* kHelp =
     "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
     "                       (default 0), against patch seams (README, seams)\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
-    "                       patch and channel, at least 16, at most the data-point size and 65535)\n"
+    "                       patch and channel, twice that with --value-drop-bits, at least 16, at\n"
+    "                       most the data-point size and 65535)\n"
     "  --link-ensemble      with --ensemble: the file names the ensemble file (spec section 6.4) instead of\n"
     "                       embedding its dictionaries; readers look for it in the output's folder\n"
     "  --epsilon E          error threshold per element in the normalised space (default 1e-5)\n"
@@ -99,7 +100,7 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
-                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -158,6 +159,11 @@ int compress(const Argv& argv) {
     if (enc != "layered" && enc != "plain")
         throw cli::UsageError("--stream-encoding '" + enc + "': expected layered (v1.1) or plain (v1.0)");
     p.stream_encoding = enc == "plain" ? StreamEncoding::Plain : StreamEncoding::Layered;
+    if (a.has("value-drop-bits")) {
+        const long long d = pipeline::parse_int("value_drop_bits", a.get("value-drop-bits"));
+        if (d < 0 || d > 10) throw cli::UsageError("--value-drop-bits " + a.get("value-drop-bits") + ": expected 0..10");
+        p.value_drop_bits = uint32_t(d);
+    }
     p.device = a.get("device");
     p.reference = a.has("reference");
     p.validate();

@@ -27,7 +27,8 @@ const char* const kMaterials[] = {"valid_tiny", "valid_tiled_zstd", "valid_spars
                                   "valid_external", "valid_layered", "valid_layered_zstd",
                                   "valid_joint", "valid_joint_layered", "valid_joint_external",
                                   "valid_joint_mixed",   // Y joint, U and V separable (kinds per channel)
-                                  "valid_ratio"};        // ratio chroma (spec 6.11)
+                                  "valid_ratio",         // ratio chroma (spec 6.11)
+                                  "valid_quantised"};    // LAYQ values (spec 6.10), decoded by the library
 bool optional_material(const std::string& name) { return name.rfind("valid_joint", 0) == 0; }
 
 // Tolerance of every value v: |decoded - v| <= kRelative |v| + kAbsolute. fp32 decoders differ in

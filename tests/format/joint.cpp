@@ -436,7 +436,7 @@ TEST_CASE("joint: each new check is found with its id and position") {
     }
 }
 
-TEST_CASE("joint: a 1.2 file is read by this reader without warning 2004, and a newer minor warns") {
+TEST_CASE("joint: a 1.2 file is read by this reader without warning 2004, and a minor newer than the reader's warns") {
     const Material m = test::random_joint_material(test::small_joint_params(), 2, 5);
     const std::vector<RawChunk> c = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     const std::vector<uint8_t> f = assemble(c, AssembleOptions{lay::kKindMaterial, 2, false, 0});
