@@ -10,13 +10,14 @@
 #
 # usage: bench/rd.sh [--sampling rings:4|ubo2014] [--size N] [--dicts K] [--ensemble E.btfz]
 #                    [--space log|linear] [--latents "8 16 32 64"] [--presets "leather fabric ..."]
-#                    [--joint-rank R] [--link] [--name NAME] [--pairs N]
+#                    [--joint-rank R] [--link] [--name NAME] [--pairs N] [--extra "OPTIONS"]
 #   --joint-rank R  train a joint angular ensemble (spec 6.9) of rank R instead of a separable one
 #   --link          compress with --link-ensemble: the ensemble is shared and not counted, so the
 #                   bytes (and PCA's) are the material's alone
 #   --name NAME     write bench/out/NAME.{json,md,svg} (default rd)
 #   --pairs N       measure on N random (light, view) pairs (compare --pairs N, seed 1) instead of
 #                   all; the PCA baseline is still fitted on every pair and priced for all of them
+#   --extra "OPT"   more btfz compress options, e.g. "--value-drop-bits 8" or "--chroma auto"
 # Cost on the 2-core CI machine (native backend): training the K = 4 ensemble about 2 min; the
 # default sweep (4 presets x 4 budgets at 100 x 100) about 35 min, mostly compare and PCA.
 set -euo pipefail
@@ -24,7 +25,7 @@ cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
 sampling=rings:4; size=100; dicts=4; ensemble=""; space=log
 latents="8 16 32 64"; presets="leather fabric brushed_metal stone"
-joint=0; link=""; name=rd; pairs=all
+joint=0; link=""; name=rd; pairs=all; extra=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --sampling) sampling=$2; shift 2 ;;
@@ -38,7 +39,8 @@ while [ $# -gt 0 ]; do
     --link) link="--link-ensemble"; shift ;;
     --name) name=$2; shift 2 ;;
     --pairs) pairs=$2; shift 2 ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    --extra) extra=$2; shift 2 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "bench/rd.sh: unknown option $1" >&2; exit 1 ;;
   esac
 done
@@ -63,7 +65,7 @@ for p in $presets; do
   for n in $latents; do
     f="$out/${name}_${p}_${n}.btfz"
     t0=$(date +%s.%N)
-    "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" $link --quiet --out "$f" >/dev/null
+    "$BTFZ" compress "$src" $pre --ensemble "$ensemble" --budget-latents "$n" $link $extra --quiet --out "$f" >/dev/null
     t1=$(date +%s.%N)
     echo "$t0 $t1" > "$out/${name}_${p}_${n}.time"
     sizes="$sizes${sizes:+,}$(stat -c %s "$f")"; last=$f
