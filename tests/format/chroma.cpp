@@ -36,15 +36,7 @@ WriteOptions plain() {
     return o;
 }
 
-int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr) {
-    const ValidationResult r = validate_memory(f.data(), f.size());
-    for (const auto& m : r.messages)
-        if (m.severity != Severity::Warning) {
-            if (offset) *offset = m.offset;
-            return m.id;
-        }
-    return 0;
-}
+using test::first_error;
 
 size_t index_of(const std::vector<RawChunk>& c, uint32_t type) {
     for (size_t i = 0; i < c.size(); ++i)

@@ -71,15 +71,7 @@ const ChunkInfo& chunk_named(const Reader& r, const char* type, int channel = -1
     return r.chunks()[0];
 }
 
-int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr, const std::string& dir = "") {
-    const ValidationResult r = validate_memory(f.data(), f.size(), {}, dir);
-    for (const auto& m : r.messages)
-        if (m.severity != Severity::Warning) {
-            if (offset) *offset = m.offset;
-            return m.id;
-        }
-    return 0;
-}
+using test::first_error;
 bool reports(const ValidationResult& r, int id) {
     for (const auto& m : r.messages)
         if (m.id == id) return true;

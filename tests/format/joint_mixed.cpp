@@ -47,15 +47,7 @@ size_t index_of(const std::vector<RawChunk>& c, uint32_t type, uint8_t channel) 
     FAIL("no chunk");
     return 0;
 }
-int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr, const std::string& dir = "") {
-    const ValidationResult r = validate_memory(f.data(), f.size(), {}, dir);
-    for (const auto& m : r.messages)
-        if (m.severity != Severity::Warning) {
-            if (offset) *offset = m.offset;
-            return m.id;
-        }
-    return 0;
-}
+using test::first_error;
 std::vector<uint8_t> file_of(const std::vector<RawChunk>& c) {
     return assemble(c, AssembleOptions{lay::kKindMaterial, lay::kVersionMinorJoint, false, 0});
 }

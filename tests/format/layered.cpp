@@ -13,6 +13,7 @@
 #include "btfz/info.hpp"
 #include "btfz/reader.hpp"
 #include "btfz/validate.hpp"
+#include "stream_support.hpp"
 #include "support.hpp"
 
 using namespace btfz;
@@ -68,67 +69,18 @@ Material prefix(Material m, uint32_t z) {
     return m;
 }
 
-void require_same_streams(const Material& a, const Material& b) {
-    REQUIRE(a.channels.size() == b.channels.size());
-    for (size_t c = 0; c < a.channels.size(); ++c) {
-        INFO("channel " << a.channels[c].name);
-        REQUIRE(a.channels[c].membership == b.channels[c].membership);
-        REQUIRE(a.channels[c].counts == b.channels[c].counts);
-        REQUIRE(a.channels[c].locations == b.channels[c].locations);
-        REQUIRE(a.channels[c].values == b.channels[c].values);
-    }
-}
-
-// Index entry of the first chunk of `type` (spec 5.1): its payload offset and uncompressed size.
-struct Entry { uint64_t entry = 0, offset = 0, bytes = 0; };
-Entry find(const std::vector<uint8_t>& f, const char* type) {
-    uint32_t count;
-    std::memcpy(&count, &f[40], 4);
-    for (uint32_t i = 0; i < count; ++i) {
-        const size_t e = 64 + 40 * size_t(i);
-        if (std::memcmp(&f[e], type, 4) == 0) {
-            Entry r;
-            r.entry = e;
-            std::memcpy(&r.offset, &f[e + 16], 8);
-            std::memcpy(&r.bytes, &f[e + 32], 8);
-            return r;
-        }
-    }
-    FAIL("no chunk " << type);
-    return {};
-}
-RawChunk* chunk_of(std::vector<RawChunk>& chunks, uint32_t type) {
-    for (auto& c : chunks)
-        if (c.type == type) return &c;
-    return nullptr;
-}
 std::vector<uint8_t> assemble_raw(const std::vector<RawChunk>& chunks, uint16_t minor = layout::kVersionMinorLayered) {
     return assemble(chunks, AssembleOptions{layout::kKindMaterial, minor, false, 0});
 }
 // Header field version_minor (spec 3, offset 14).
 uint16_t minor_of(const std::vector<uint8_t>& f) { return uint16_t(f[14] | f[15] << 8); }
-int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr) {
-    const ValidationResult r = validate_memory(f.data(), f.size());
-    for (const auto& m : r.messages)
-        if (m.severity != Severity::Warning) {
-            if (offset) *offset = m.offset;
-            return m.id;
-        }
-    return 0;
-}
+using test::first_error;
+using test::require_same_streams;
+using test::find;
+using test::chunk_of;
+using test::Entry;
 
-// One patch (1 x 1 texel material, one channel) with the given coefficients, in magnitude order.
-Material one_patch(const std::vector<uint32_t>& locs, const std::vector<uint16_t>& vals, uint32_t nL = 8, uint32_t nV = 8) {
-    test::Params p;
-    p.width = 2; p.height = 2; p.m1 = 2; p.m2 = 2; p.nL = nL; p.nV = nV; p.K = 1;
-    p.channels = "Y";
-    p.tau = uint32_t(locs.size());
-    p.full = true;
-    Material m = test::random_material(p, 5);
-    m.channels[0].locations = locs;
-    m.channels[0].values = vals;
-    return m;
-}
+using test::one_patch;
 }  // namespace
 
 TEST_CASE("layered: LAYL and LAYV payloads equal a hand computation of spec 6.8") {

@@ -15,6 +15,7 @@
 #include "btfz/stream_writer.hpp"
 #include "btfz/validate.hpp"
 #include "joint_support.hpp"
+#include "stream_support.hpp"
 
 using namespace btfz;
 namespace lay = btfz::layout;
@@ -30,64 +31,16 @@ WriteOptions qopt(unsigned d, uint32_t tx = 2, uint32_t ty = 2, bool compress = 
     return o;
 }
 
-void require_same_streams(const Material& a, const Material& b) {
-    REQUIRE(a.channels.size() == b.channels.size());
-    for (size_t c = 0; c < a.channels.size(); ++c) {
-        INFO("channel " << a.channels[c].name);
-        REQUIRE(a.channels[c].membership == b.channels[c].membership);
-        REQUIRE(a.channels[c].counts == b.channels[c].counts);
-        REQUIRE(a.channels[c].locations == b.channels[c].locations);
-        REQUIRE(a.channels[c].values == b.channels[c].values);
-    }
-}
-
-struct Entry { uint64_t entry = 0, offset = 0, bytes = 0; };
-Entry find(const std::vector<uint8_t>& f, const char* type) {
-    uint32_t count;
-    std::memcpy(&count, &f[40], 4);
-    for (uint32_t i = 0; i < count; ++i) {
-        const size_t e = 64 + 40 * size_t(i);
-        if (std::memcmp(&f[e], type, 4) == 0) {
-            Entry r;
-            r.entry = e;
-            std::memcpy(&r.offset, &f[e + 16], 8);
-            std::memcpy(&r.bytes, &f[e + 32], 8);
-            return r;
-        }
-    }
-    FAIL("no chunk " << type);
-    return {};
-}
-RawChunk* chunk_of(std::vector<RawChunk>& chunks, uint32_t type) {
-    for (auto& c : chunks)
-        if (c.type == type) return &c;
-    return nullptr;
-}
 std::vector<uint8_t> assemble_raw(const std::vector<RawChunk>& chunks, uint16_t minor = lay::kVersionMinorQuantised) {
     return assemble(chunks, AssembleOptions{lay::kKindMaterial, minor, false, 0});
 }
-int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr) {
-    const ValidationResult r = validate_memory(f.data(), f.size());
-    for (const auto& m : r.messages)
-        if (m.severity != Severity::Warning) {
-            if (offset) *offset = m.offset;
-            return m.id;
-        }
-    return 0;
-}
+using test::first_error;
+using test::require_same_streams;
+using test::find;
+using test::chunk_of;
+using test::Entry;
 
-// One patch (2 x 2 texels in one 2 x 2 patch, channel Y) with the given coefficients.
-Material one_patch(const std::vector<uint32_t>& locs, const std::vector<uint16_t>& vals) {
-    test::Params p;
-    p.width = 2; p.height = 2; p.m1 = 2; p.m2 = 2; p.nL = 8; p.nV = 8; p.K = 1;
-    p.channels = "Y";
-    p.tau = uint32_t(locs.size());
-    p.full = true;
-    Material m = test::random_material(p, 5);
-    m.channels[0].locations = locs;
-    m.channels[0].values = vals;
-    return m;
-}
+using test::one_patch;
 
 // Spec 6.10 written out again here: the decoded f16 bits of a code.
 uint16_t decode(uint16_t scale, unsigned d, uint8_t c) { return uint16_t((c & 0x80) << 8 | (scale - ((c & 0x7F) << d))); }

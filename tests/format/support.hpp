@@ -10,6 +10,7 @@
 
 #include "btfz/format.hpp"
 #include "btfz/half.hpp"
+#include "btfz/validate.hpp"
 
 namespace btfz::test {
 
@@ -130,6 +131,17 @@ inline std::string temp_dir(const std::string& name) {
     std::filesystem::remove_all(d);
     std::filesystem::create_directories(d);
     return d.string();
+}
+
+// The id of the first issue that is not a warning (0: none), and its offset.
+inline int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr, const std::string& dir = "") {
+    const ValidationResult r = validate_memory(f.data(), f.size(), {}, dir);
+    for (const auto& m : r.messages)
+        if (m.severity != Severity::Warning) {
+            if (offset) *offset = m.offset;
+            return m.id;
+        }
+    return 0;
 }
 
 }  // namespace btfz::test
