@@ -79,8 +79,12 @@ struct CompressParams {
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
     // Spec 6.10: low f16 mantissa bits dropped from each value (LAYQ codes, a v1.3 file); 0 = exact
-    // f16 values, 1..10 (layered streams only).
-    uint32_t value_drop_bits = 0;
+    // f16 values, 1..10 (layered streams only). Unset: 8 with a budget and layered streams (it buys
+    // 0.6-2 dB at equal bytes, README "Quantised values"), else 0.
+    std::optional<uint32_t> value_drop_bits;
+    uint32_t drop_bits() const {
+        return value_drop_bits.value_or(budgeted() && stream_encoding == StreamEncoding::Layered ? 8u : 0u);
+    }
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
     bool reference = false;  // the plain C++ reference kernels
 
