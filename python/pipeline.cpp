@@ -259,6 +259,10 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
                                                       as_number(w[2], "budget_weights")};
          }},
         {"budget_chroma", [&](py::handle v) { p.budget_chroma = as_number(v, "budget_chroma"); }},
+        {"value_drop_bits", [&](py::handle v) {
+             if (v.is_none()) p.value_drop_bits.reset();
+             else p.value_drop_bits = uint32_t(as_count(v, "value_drop_bits", 0, 10));
+         }},
         {"ratio_chroma", [&](py::handle v) { if (v.is_none()) p.ratio_chroma.reset(); else p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
         {"budget_border", [&](py::handle v) { p.budget_border = as_number(v, "budget_border"); }},
         {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},

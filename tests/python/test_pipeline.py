@@ -160,3 +160,18 @@ def test_readme_python_block_runs_as_written(tmp_path, monkeypatch):
     assert scope["rgb"].shape == (4, 3) and scope["img"].shape == (24, 24, 3)
     assert btfz.open("fabric.btfz").info["channels"][1]["tau"] == 16
     assert scope["ens"]["finished"] and scope["q"]["pairs"] == 200
+
+
+def test_budget_quantises_values_by_default_and_chroma_ratio(tmp_path):
+    # A budget with layered streams stores quantised values (LAYQ, a 1.3 file) unless told otherwise.
+    q = tmp_path / "q.btfz"
+    btfz.compress(SYNTH, q, budget_latents=400)  # above the embedded default ensemble
+    assert open(q, "rb").read()[14] == 3
+    f = tmp_path / "f.btfz"
+    btfz.compress(SYNTH, f, budget_latents=400, value_drop_bits=0)
+    assert open(f, "rb").read()[14] < 3
+    r = tmp_path / "r.btfz"
+    btfz.compress(SYNTH, r, tau=8, ratio_chroma=True, log=False)
+    assert b"CHRM" in open(r, "rb").read()
+    with pytest.raises(btfz.ParamError):
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, value_drop_bits=11)
