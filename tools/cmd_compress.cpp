@@ -192,7 +192,6 @@ int compress(const Argv& argv) {
     pipeline::PickParams pick;
     if (p.ensemble.find(',') != std::string::npos) pick.ensembles = pipeline::split(p.ensemble, ',');
     pick.chroma = chroma == "auto";
-    if (pick.chroma && pick.ensembles.empty() && !p.ensemble.empty()) pick.ensembles = {p.ensemble};
     const bool picking = !pick.ensembles.empty() || pick.chroma;
     pipeline::PickReport picked;
     if (picking) {

@@ -37,13 +37,6 @@ std::vector<std::array<double, 3>> linear_rgb_patch_weights(const io::Source& sr
     const uint64_t pairs = uint64_t(nL) * nV, n = uint64_t(m1) * m2;
     if (pre.normalize && pre.stddev.size() != pairs)
         throw std::invalid_argument("linear_rgb_patch_weights: normalisation statistics do not match the source");
-    // M_kc^2: squared entries of the YUV -> RGB matrix (btfz/colour.hpp), row k = R, G, B.
-    double M2[3][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-    if (pre.yuv) {
-        const double M[3][3] = {{1, 0, 1.13983}, {1, -0.39465, -0.58060}, {1, 2.03211, 0}};
-        for (int k = 0; k < 3; ++k)
-            for (int c = 0; c < 3; ++c) M2[k][c] = M[k][c] * M[k][c];
-    }
     const uint32_t px_count = (W + m1 - 1) / m1, py_count = (H + m2 - 1) / m2;
     std::vector<std::array<double, 3>> w(uint64_t(px_count) * py_count);
     std::vector<float> buf(3 * n * pairs);
@@ -57,30 +50,13 @@ std::vector<std::array<double, 3>> linear_rgb_patch_weights(const io::Source& sr
                 for (uint32_t ty = 0; ty < wy; ++ty)
                     for (uint32_t tx = 0; tx < wx; ++tx) {
                         const uint64_t t = uint64_t(ty) * m1 + tx;
-                        if (pre.yuv && pre.ratio_chroma) {
-                            // Spec 6.11: rgb_k = Y + d (u M_k1 + v M_k2), d = Y + e. d rgb_k / d c_0 =
-                            // 1 + u M_k1 + v M_k2 (times d with log), d rgb_k / d c_1,2 = d M_k1,2.
-                            const float px[3] = {buf[(0 * pairs + j) * n + t], buf[(1 * pairs + j) * n + t],
-                                                 buf[(2 * pairs + j) * n + t]};
-                            float yuv[3];
-                            rgb_to_yuv(px, yuv);
-                            const double M[3][3] = {{1, 0, 1.13983}, {1, -0.39465, -0.58060}, {1, 2.03211, 0}};
-                            const double d = double(yuv[0]) + pre.log_epsilon, u = yuv[1] / d, v = yuv[2] / d;
-                            for (int k = 0; k < 3; ++k) {
-                                const double j0 = (1 + u * M[k][1] + v * M[k][2]) * (pre.log ? d : 1.0);
-                                const double j1 = d * M[k][1], j2 = d * M[k][2];
-                                a[0] += s2 * j0 * j0;
-                                a[1] += s2 * j1 * j1;
-                                a[2] += s2 * j2 * j2;
-                            }
-                            continue;
-                        }
-                        double g[3];
-                        for (int k = 0; k < 3; ++k) {
-                            const double v = pre.log ? std::max(0.0, double(buf[(k * pairs + j) * n + t])) + pre.log_epsilon : 1.0;
-                            g[k] = v * v;
-                        }
-                        for (int c = 0; c < 3; ++c) a[c] += s2 * (g[0] * M2[0][c] + g[1] * M2[1][c] + g[2] * M2[2][c]);
+                        // a_c += std^2 sum_k (d rgb_k / d c)^2 (btfz/colour.hpp, both colour models).
+                        const float rgb[3] = {buf[(0 * pairs + j) * n + t], buf[(1 * pairs + j) * n + t],
+                                              buf[(2 * pairs + j) * n + t]};
+                        double J[3][3];
+                        channel_jacobian(pre, rgb, J);
+                        for (int c = 0; c < 3; ++c)
+                            a[c] += s2 * (J[0][c] * J[0][c] + J[1][c] * J[1][c] + J[2][c] * J[2][c]);
                     }
             }
             for (int c = 0; c < 3; ++c) a[c] /= double(n * pairs);
@@ -234,6 +210,14 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
         for (uint32_t p = 0; p < P; ++p)
             for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i) keys.push_back(key_at(c, p, i));
     }
+    // With border weights a list's keys are not ordered, so allocate() reads each candidate's own
+    // key: kept unsorted (candidate order: channel by channel, each channel's lists in patch order).
+    std::vector<float> own_keys;
+    std::vector<uint64_t> channel_base(C, 0);
+    if (border) {
+        own_keys = keys;
+        for (size_t c = 1; c < C; ++c) channel_base[c] = channel_base[c - 1] + start[c - 1][P];
+    }
     std::sort(keys.begin(), keys.end(), std::greater<float>());
     const uint64_t total = keys.size();
 
@@ -258,7 +242,7 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
                     uint16_t n = 0;
                     if (T > 0)
                         for (uint64_t i = start[c][p]; i < start[c][p + 1]; ++i)
-                            if (key_at(c, p, i) >= lambda) {
+                            if (own_keys[channel_base[c] + i] >= lambda) {
                                 o.locations.push_back(in.locations[i]);
                                 o.values.push_back(in.values[i]);
                                 ++n;
@@ -273,7 +257,6 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
             return kept;
         }
         for (size_t c = 0; c < C; ++c) {
-            const SparseChannel& ch = pool.channels[c];
             for (uint32_t p = 0; p < P; ++p) {
                 uint64_t n = 0;
                 if (T > 0) {

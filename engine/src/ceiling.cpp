@@ -23,8 +23,6 @@ double now() {
     return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
-// BT.601 YUV -> RGB (the inverse colour.hpp's yuv_to_rgb applies): J[i][k] = d rgb_i / d yuv_k.
-constexpr double kYuvToRgb[3][3] = {{1., 0., 1.13983}, {1., -0.39465, -0.58060}, {1., 2.03211, 0.}};
 
 // A tensor of up to five modes, mode 0 fastest; the last mode is the patch.
 struct Dims {
@@ -279,29 +277,12 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 const double sd = pre.normalize ? pre.stddev[j] : 1.0;
                 for (uint64_t t = 0; t < T; ++t) {
                     double js[3] = {0, 0, 0};
-                    if (pre.ratio_chroma) {
-                        // rgb_i = Y + d (u M_i1 + v M_i2), d = Y + e, u = U / d, v = V / d, channel 0
-                        // f(Y) (ln d with log): d rgb_i / d c_0 = (1 + u M_i1 + v M_i2) (d with log),
-                        // d rgb_i / d c_k = d M_ik (k = 1, 2); times the pair's std.
-                        const float px[3] = {im[t], im[T + t], im[2 * T + t]};
-                        float yuv[3];
-                        rgb_to_yuv(px, yuv);
-                        const double d = double(yuv[0]) + pre.log_epsilon, u = yuv[1] / d, v = yuv[2] / d;
-                        for (int i = 0; i < 3; ++i) {
-                            if (!(px[i] < r.peak)) continue;
-                            const double j0 = (1 + u * kYuvToRgb[i][1] + v * kYuvToRgb[i][2]) * (is_log ? d : 1.0);
-                            const double jk[3] = {j0, d * kYuvToRgb[i][1], d * kYuvToRgb[i][2]};
-                            for (int k = 0; k < 3; ++k) js[k] += (sd * jk[k]) * (sd * jk[k]);
-                        }
-                    } else
+                    const float px[3] = {im[t], im[T + t], im[2 * T + t]};
+                    double J[3][3];
+                    channel_jacobian(pre, px, J);
                     for (int i = 0; i < 3; ++i) {
-                        const double v = im[i * T + t];
-                        if (!(v < r.peak)) continue;
-                        const double g = sd * (is_log ? std::max(v, 0.0) + pre.log_epsilon : 1.0);
-                        for (int k = 0; k < 3; ++k) {
-                            const double J = g * (pre.yuv ? kYuvToRgb[i][k] : double(i == k));
-                            js[k] += J * J;
-                        }
+                        if (!(px[i] < r.peak)) continue;
+                        for (int k = 0; k < 3; ++k) js[k] += (sd * J[i][k]) * (sd * J[i][k]);
                     }
                     for (int k = 0; k < 3; ++k) w[k] += js[k];
                     if (p.weighting == CeilingWeighting::Coefficient) {

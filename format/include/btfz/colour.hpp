@@ -2,6 +2,7 @@
 // encoder's pre-processing (io/) and every decoder (format/ evaluator, shaders/btfz_decode.glsl).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -66,6 +67,30 @@ inline void rgb_to_log_channels(const Preprocess& pre, const float rgb[3], float
         rgb_to_yuv(t, c);
     } else {
         c[0] = t[0]; c[1] = t[1]; c[2] = t[2];
+    }
+}
+
+// d rgb_k / d c_i at linear RGB `rgb`, the channels c before normalisation (spec 8.2, 6.11):
+// J[k][i], k = R, G, B. Plain: (rgb_k + e) M_ki with the log (negative rgb counted as 0), else
+// M_ki (M = YUV -> RGB, or I without YUV). Ratio chroma, with d = Y + e, u = U / d, v = V / d:
+// rgb_k = Y + d (u M_k1 + v M_k2), so J[k][0] = 1 + u M_k1 + v M_k2 (times d with the log) and
+// J[k][i] = d M_ki for i = 1, 2.
+inline void channel_jacobian(const Preprocess& pre, const float rgb[3], double J[3][3]) {
+    constexpr double M[3][3] = {{1, 0, 1.13983}, {1, -0.39465, -0.58060}, {1, 2.03211, 0}};
+    if (pre.yuv && pre.ratio_chroma) {
+        float yuv[3];
+        rgb_to_yuv(rgb, yuv);
+        const double d = double(yuv[0]) + pre.log_epsilon, u = yuv[1] / d, v = yuv[2] / d;
+        for (int k = 0; k < 3; ++k) {
+            J[k][0] = (1 + u * M[k][1] + v * M[k][2]) * (pre.log ? d : 1.0);
+            J[k][1] = d * M[k][1];
+            J[k][2] = d * M[k][2];
+        }
+        return;
+    }
+    for (int k = 0; k < 3; ++k) {
+        const double g = pre.log ? std::max(double(rgb[k]), 0.0) + pre.log_epsilon : 1.0;
+        for (int i = 0; i < 3; ++i) J[k][i] = g * (pre.yuv ? M[k][i] : double(k == i));
     }
 }
 

@@ -90,9 +90,11 @@ uint64_t empty_file_bytes(const Material& m, const WriteOptions& w);
 // Searches the global threshold with the real file size (zstd included) and keeps the largest
 // number of coefficients whose file fits. Throws std::invalid_argument when even the empty file
 // exceeds the budget. Memory besides the pool (6 bytes a candidate: 4-byte location, fp16 value):
-// one truncated copy (at most 6 bytes a candidate), one float key per candidate, and two files
+// one truncated copy (at most 6 bytes a candidate), one float key per candidate (two with border
+// weights: the unsorted ones too), and two files
 // (the best so far and the one being measured, each at most a little over the budget): at most
-// 16 bytes per candidate with the pool, i.e. patches x channels x tau_max x 16 bytes, plus 2 budgets.
+// 16 bytes per candidate with the pool (20 with border weights), i.e. patches x channels x tau_max x
+// 16 bytes, plus 2 budgets.
 BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, const BudgetParams& p);
 
 // The error of the decoded file against the data points, per channel, in the normalised space:
