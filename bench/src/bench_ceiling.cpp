@@ -22,7 +22,7 @@ namespace btfz::cmd {
 namespace {
 
 const char* kHelp =
-    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--weighting coefficient|channel|none] [--no-pca] [--json]\n"
+    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--overlap O] [--weighting coefficient|channel|none] [--no-pca] [--json]\n"
     "The fitted single-dictionary bound (issue 13): per channel the material's own HOSVD (K = 1, an\n"
     "orthonormal basis per mode fitted to all its patches), coefficients kept globally by the largest\n"
     "sqrt(w) |s| over all patches and channels (w: the channel's mean linear-RGB sensitivity, or each\n"
@@ -36,6 +36,9 @@ const char* kHelp =
     "  PCA              compare's baseline at the same bytes (best transform x allocation)\n"
     "  --latents L,..   fp16 latents per texel (default 8,16,32,64)\n"
     "  --patch AxB      patch size (default 10x10)\n"
+    "  --overlap O      overlapping patches (issue 14): origins every A - O (B - O) texels, a texel blends\n"
+    "                   the patches that cover it with a linear window over the O shared texels (a\n"
+    "                   partition of unity); the seam score then looks at every patch edge. 2 O <= A, B\n"
     "  --weighting W    channel (default): w = the channel's mean |d rgb / d c|^2; coefficient: w = the\n"
     "                   sum over the patch's samples of |d rgb / d c|^2 times the basis function squared;\n"
     "                   none: w = 1 (|s| in the normalised working space)\n"
@@ -52,7 +55,7 @@ const char* kHelp =
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon", "overlap"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -78,6 +81,9 @@ int bench_ceiling(const Argv& argv) {
         p.m1 = uint32_t(m1);
         p.m2 = uint32_t(m2);
     }
+    const long long overlap = a.get_int("overlap", 0);
+    if (overlap < 0 || overlap > 32) throw cli::UsageError("--overlap must be 0..32 texels");
+    p.overlap = uint32_t(overlap);
     const std::string wt = a.get("weighting", "channel");
     if (wt == "coefficient") p.weighting = engine::CeilingWeighting::Coefficient;
     else if (wt == "channel") p.weighting = engine::CeilingWeighting::Channel;
@@ -120,7 +126,9 @@ int bench_ceiling(const Argv& argv) {
                         ", \"width\": " + std::to_string(r.width) + ", \"height\": " + std::to_string(r.height) +
                         ", \"nL\": " + std::to_string(r.nL) + ", \"nV\": " + std::to_string(r.nV) +
                         ", \"m1\": " + std::to_string(r.m1) + ", \"m2\": " + std::to_string(r.m2) +
-                        ", \"patches\": " + std::to_string(r.patches) + ", \"peak\": " + json::num(r.peak) +
+                        ", \"patches\": " + std::to_string(r.patches) + ", \"overlap\": " + std::to_string(r.overlap) +
+                        ", \"stride\": [" + std::to_string(r.stride_x) + ", " + std::to_string(r.stride_y) +
+                        "], \"taps_per_texel\": " + json::num(r.taps_per_texel) + ", \"peak\": " + json::num(r.peak) +
                         ", \"overhead_bytes\": " + std::to_string(r.overhead_bytes) +
                         ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) +
                         ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
@@ -132,7 +140,7 @@ int bench_ceiling(const Argv& argv) {
                  ", \"psnr_rgb\": " + json::num(q.figures.psnr_rgb) +
                  ", \"psnr_log\": " + json::num(q.figures.psnr_log) + ", \"colour_error\": " + json::num(q.figures.colour_error) +
                  ", \"colour_error_weighted\": " + json::num(q.figures.colour_error_weighted) +
-                 ", \"delta_e00\": " + json::num(q.figures.delta_e00) + ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
+                 ", \"delta_e00\": " + json::num(q.figures.delta_e00) + ", \"seam_score\": " + json::num(q.figures.seam_score) + ", \"transform\": " + json::str(engine::pca_transform_name(q.model.transform)) +
                  ", \"allocation\": " + json::str(engine::pca_allocation_name(q.model.allocation)) +
                  ", \"ranks\": [" + std::to_string(q.model.ranks[0]) + ", " + std::to_string(q.model.ranks[1]) +
                  ", " + std::to_string(q.model.ranks[2]) + "]}";
@@ -159,7 +167,8 @@ int bench_ceiling(const Argv& argv) {
                          std::to_string(pt.per_channel[2]) + "], \"psnr_rgb\": " + json::num(pt.psnr_rgb) +
                          ", \"psnr_log\": " + json::num(pt.psnr_log) + ", \"colour_error\": " + json::num(pt.colour_error) +
                          ", \"colour_error_weighted\": " + json::num(pt.colour_error_weighted) +
-                         ", \"delta_e00\": " + json::num(pt.delta_e00) + ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
+                         ", \"delta_e00\": " + json::num(pt.delta_e00) + ", \"seam_score\": " + json::num(pt.seam_score) +
+                         ", \"dictionary_counted\": " + (pt.dictionary_counted ? "true" : "false") +
                          ", \"truncated_dictionary_bytes\": " + std::to_string(pt.truncated_dictionary_bytes) +
                          ", \"used_columns\": [";
                     for (int c = 0; c < 3; ++c)
@@ -180,6 +189,9 @@ int bench_ceiling(const Argv& argv) {
     }
     std::printf("ceiling of %s: %u x %u texels, %u x %u directions, %ux%u patches (%u), peak %.6g; %s\n",
                 r.source.c_str(), r.width, r.height, r.nL, r.nV, r.m1, r.m2, r.patches, r.peak, machine.c_str());
+    if (r.overlap)
+        std::printf("overlapping patches: overlap %u, stride %u x %u, %.3f taps per texel (decode cost: taps x terms)\n",
+                    r.overlap, r.stride_x, r.stride_y, r.taps_per_texel);
     std::printf("K = 1 fitted HOSVD, global allocation (%s), bytes = %llu (membership + counts) + 5 per coefficient,"
                 " dictionaries not counted\n",
                 p.weighting == engine::CeilingWeighting::Coefficient ? "weighted by each coefficient's linear-RGB energy"
@@ -231,6 +243,13 @@ int bench_ceiling(const Argv& argv) {
                     (unsigned long long)s.dictionary_bytes_per_channel,
                     (unsigned long long)(3 * s.dictionary_bytes_per_channel), s.weights[0], s.weights[1], s.weights[2],
                     s.seconds);
+    for (const auto& s : r.series) {
+        std::printf("%s %s: seam score", engine::ceiling_representation_name(s.representation), s.log ? "log" : "linear");
+        for (const auto& pt : s.points) std::printf(" %.4f", pt.seam_score);
+        std::printf(", u'v' error");
+        for (const auto& pt : s.points) std::printf(" %.4f", pt.colour_error);
+        std::printf(" (one per budget)\n");
+    }
     for (const auto& s : r.series)
         for (const auto* pts : {&s.points, &s.counted_points})
             for (const auto& pt : *pts)

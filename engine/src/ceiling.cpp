@@ -145,6 +145,35 @@ void joint_decode(const std::vector<std::pair<uint64_t, float>>& kept, float* R,
     mode_product(tmp.data(), R, dm, 1, b.U[1].data());
 }
 
+// Patch origins along an axis of n texels, patch side m, overlap o: every m (o = 0; the last patch
+// may leave the image, as io::PatchStream's edge patches do), or every m - o with the last origin at
+// n - m (o > 0, n >= m).
+std::vector<uint32_t> patch_origins(uint32_t n, uint32_t m, uint32_t o) {
+    std::vector<uint32_t> v;
+    if (o == 0) {
+        for (uint32_t x = 0; x < n; x += m) v.push_back(x);
+        return v;
+    }
+    for (uint32_t x = 0;; x += m - o) {
+        if (x + m >= n) {
+            v.push_back(n - m);
+            return v;
+        }
+        v.push_back(x);
+    }
+}
+
+// The window of ceiling.hpp at index i of a side of m texels with overlap o.
+double window(uint32_t i, uint32_t m, uint32_t o) {
+    return std::min({1.0, double(i + 1) / (o + 1), double(m - i) / (o + 1)});
+}
+
+// One patch's share of a texel: the patch, the texel's offset lx + m1 ly in it, and a_p.
+struct Tap {
+    uint32_t patch, local;
+    float a;
+};
+
 }  // namespace
 
 const char* ceiling_weighting_name(CeilingWeighting w) {
@@ -210,10 +239,60 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
     r.m2 = p.m2;
     const uint32_t W = r.width, H = r.height, nL = r.nL, nV = r.nV, A = nL * nV;
     if (W == 0 || H == 0 || A == 0) throw std::invalid_argument(r.source + ": the source is empty");
-    const uint32_t px_count = (W + p.m1 - 1) / p.m1;
-    r.patches = px_count * ((H + p.m2 - 1) / p.m2);
+    const uint32_t o = p.overlap;
+    const std::string patch_name = std::to_string(p.m1) + " x " + std::to_string(p.m2) + " patch";
+    if (o > 0 && (2 * o > p.m1 || 2 * o > p.m2))
+        throw std::invalid_argument("ceiling: an overlap of " + std::to_string(o) + " texels is more than half the " +
+                                    patch_name);
+    if (o > 0 && (W < p.m1 || H < p.m2))
+        throw std::invalid_argument("ceiling: the " + std::to_string(W) + " x " + std::to_string(H) +
+                                    " source is smaller than one " + patch_name + ", which overlapping patches need");
+    const std::vector<uint32_t> xs = patch_origins(W, p.m1, o), ys = patch_origins(H, p.m2, o);
+    const uint32_t px_count = uint32_t(xs.size());
+    r.patches = px_count * uint32_t(ys.size());
+    r.overlap = o;
+    r.stride_x = p.m1 - o;
+    r.stride_y = p.m2 - o;
     const uint64_t P = r.patches, T = uint64_t(W) * H;
     const uint64_t D = uint64_t(p.m1) * p.m2 * A;
+    // Overlapping patches: every texel's taps (tap_start[t] .. tap_start[t + 1]) and the seam borders
+    // at every patch edge.
+    std::vector<uint32_t> tap_start;
+    std::vector<Tap> taps;
+    SeamBorders borders;
+    if (o > 0) {
+        tap_start.reserve(T + 1);
+        for (uint32_t y = 0; y < H; ++y)
+            for (uint32_t x = 0; x < W; ++x) {
+                tap_start.push_back(uint32_t(taps.size()));
+                double sum = 0;
+                const size_t first = taps.size();
+                for (uint32_t iy = 0; iy < ys.size(); ++iy) {
+                    if (y < ys[iy] || y >= ys[iy] + p.m2) continue;
+                    for (uint32_t ix = 0; ix < xs.size(); ++ix) {
+                        if (x < xs[ix] || x >= xs[ix] + p.m1) continue;
+                        const uint32_t lx = x - xs[ix], ly = y - ys[iy];
+                        const double w = window(lx, p.m1, o) * window(ly, p.m2, o);
+                        taps.push_back({ix + px_count * iy, lx + p.m1 * ly, float(w)});
+                        sum += w;
+                    }
+                }
+                for (size_t q = first; q < taps.size(); ++q) taps[q].a = float(taps[q].a / sum);
+            }
+        tap_start.push_back(uint32_t(taps.size()));
+        r.taps_per_texel = double(taps.size()) / double(T);
+        borders.x.assign(W - 1, 0);
+        borders.y.assign(H - 1, 0);
+        for (uint32_t x0 : xs) {
+            if (x0 > 0) borders.x[x0 - 1] = 1;
+            if (x0 + p.m1 < W) borders.x[x0 + p.m1 - 1] = 1;
+        }
+        for (uint32_t y0 : ys) {
+            if (y0 > 0) borders.y[y0 - 1] = 1;
+            if (y0 + p.m2 < H) borders.y[y0 + p.m2 - 1] = 1;
+        }
+    }
+    const bool squared_keys = p.weighting == CeilingWeighting::Coefficient || o > 0;
     r.overhead_bytes = 9 * P;
     for (uint32_t L : p.latents) {
         if (L == 0) throw std::invalid_argument("ceiling: a latent budget of 0");
@@ -248,27 +327,23 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
         opt.ratio_chroma = p.ratio_chroma;
         opt.log_epsilon = p.epsilon;
         const Preprocess pre = io::compute_statistics(src, opt);
-        io::PatchStream ps(src, pre, p.m1, p.m2);
         std::array<std::vector<float>, 3> X;
         for (auto& x : X) x.resize(P * D);
-        const uint32_t batch = 16;
-        for (uint32_t q = 0; q < P; q += batch) {
-            const uint32_t k = std::min<uint32_t>(batch, uint32_t(P) - q);
-            ps.read(q, k, X[0].data() + q * D, X[1].data() + q * D, X[2].data() + q * D);
-        }
-        for (int c = 0; c < 3; ++c)
-            for (uint64_t i = 0; i < P * D; ++i)
-                if (!std::isfinite(X[c][i]))
-                    throw std::runtime_error(r.source + ": a non-finite value in the " +
-                                             std::string(is_log ? "log" : "linear") + " working space (patch " +
-                                             std::to_string(i / D) + ", channel " + std::to_string(c) +
-                                             "): negative or zero reflectance?");
+        if (o == 0) {
+            io::PatchStream ps(src, pre, p.m1, p.m2);
+            const uint32_t batch = 16;
+            for (uint32_t q = 0; q < P; q += batch) {
+                const uint32_t k = std::min<uint32_t>(batch, uint32_t(P) - q);
+                ps.read(q, k, X[0].data() + q * D, X[1].data() + q * D, X[2].data() + q * D);
+            }
+        }  // else the overlapping patches are filled from the pair images below
         // w_c: mean over the samples of sum_i (d rgb_i / d c)^2, outputs at or above the peak skipped.
         // J2[c] (per coefficient weighting): the same sum per sample, in the patches' layout (0 for
         // texels outside the image, which edge patches repeat).
         std::array<double, 3> w{0, 0, 0};
+        // Overlapping patches: J2 also carries a_p^2 (times w_c, applied below, for the channel weighting).
         std::array<std::vector<float>, 3> J2;
-        if (p.weighting == CeilingWeighting::Coefficient)
+        if (squared_keys)
             for (auto& x : J2) x.assign(P * D, 0.f);
         {
             std::vector<float> im(3 * T);
@@ -285,7 +360,20 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                         for (int k = 0; k < 3; ++k) js[k] += (sd * J[i][k]) * (sd * J[i][k]);
                     }
                     for (int k = 0; k < 3; ++k) w[k] += js[k];
-                    if (p.weighting == CeilingWeighting::Coefficient) {
+                    if (o > 0) {
+                        float cv[3];
+                        io::forward_sample(pre, j, px, cv);
+                        const bool coef = p.weighting == CeilingWeighting::Coefficient;
+                        for (uint32_t q = tap_start[t]; q < tap_start[t + 1]; ++q) {
+                            const uint64_t idx =
+                                uint64_t(taps[q].patch) * D + taps[q].local + uint64_t(p.m1) * p.m2 * j;
+                            const double a2 = double(taps[q].a) * taps[q].a;
+                            for (int k = 0; k < 3; ++k) {
+                                X[k][idx] = cv[k];
+                                J2[k][idx] = float(a2 * (coef ? js[k] : 1.0));
+                            }
+                        }
+                    } else if (p.weighting == CeilingWeighting::Coefficient) {
                         const uint32_t x = uint32_t(t % W), y = uint32_t(t / W);
                         const uint64_t idx = (x / p.m1 + uint64_t(px_count) * (y / p.m2)) * D + (x % p.m1) +
                                              uint64_t(p.m1) * ((y % p.m2) + uint64_t(p.m2) * j);
@@ -294,7 +382,17 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 }
             }
             for (double& x : w) x /= double(T) * A;
+            if (o > 0 && p.weighting == CeilingWeighting::Channel)
+                for (int k = 0; k < 3; ++k)
+                    for (float& x : J2[k]) x = float(x * w[k]);
         }
+        for (int c = 0; c < 3; ++c)
+            for (uint64_t i = 0; i < P * D; ++i)
+                if (!std::isfinite(X[c][i]))
+                    throw std::runtime_error(r.source + ": a non-finite value in the " +
+                                             std::string(is_log ? "log" : "linear") + " working space (patch " +
+                                             std::to_string(i / D) + ", channel " + std::to_string(c) +
+                                             "): negative or zero reflectance?");
         log(std::string(is_log ? "log" : "linear") + " space read, weights " + std::to_string(w[0]) + ", " +
             std::to_string(w[1]) + ", " + std::to_string(w[2]));
 
@@ -329,7 +427,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 transform(X[c].data(), S[c].data(), tmp, dm, basis[c], false);
             }
             std::vector<float> keys(3 * P * D);
-            if (p.weighting == CeilingWeighting::Coefficient) {
+            if (squared_keys) {
                 // Per coefficient: sum over the samples of J2 (x) b_o(x)^2, b_o = the product of the
                 // modes' columns, i.e. J2 transformed by the elementwise squares of U^T.
                 std::vector<float> wc(P * D);
@@ -438,6 +536,20 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 }
                 const QualityFigures f = measure(
                     img, pairs, r.peak, p.m1, p.m2, pt.bytes, [&](uint32_t j, const float*, float* out) {
+                        if (o > 0) {
+                            const uint64_t pj = uint64_t(p.m1) * p.m2 * j;
+                            for (uint64_t t = 0; t < T; ++t) {
+                                float cv[3] = {0, 0, 0};
+                                for (uint32_t q = tap_start[t]; q < tap_start[t + 1]; ++q) {
+                                    const uint64_t idx = uint64_t(taps[q].patch) * D + taps[q].local + pj;
+                                    for (int c = 0; c < 3; ++c) cv[c] += taps[q].a * Rc[c][idx];
+                                }
+                                float rgb[3];
+                                io::inverse_sample(pre, j, cv, rgb);
+                                for (int i = 0; i < 3; ++i) out[i * T + t] = rgb[i];
+                            }
+                            return;
+                        }
                         for (uint32_t y = 0; y < H; ++y)
                             for (uint32_t x = 0; x < W; ++x) {
                                 const uint64_t patch = x / p.m1 + uint64_t(px_count) * (y / p.m2);
@@ -449,8 +561,9 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                                 const uint64_t t = uint64_t(y) * W + x;
                                 for (int i = 0; i < 3; ++i) out[i * T + t] = rgb[i];
                             }
-                    });
+                    }, nullptr, o > 0 ? &borders : nullptr);
                 pt.psnr_rgb = f.psnr_rgb;
+                pt.seam_score = f.seam_score;
                 pt.psnr_log = f.psnr_log;
                 pt.colour_error = f.colour_error;
                 pt.colour_error_weighted = f.colour_error_weighted;

@@ -178,9 +178,15 @@ double source_percentile(const PairImages& img, const std::vector<uint32_t>& pai
 }
 
 QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs, double peak, uint32_t m1,
-                       uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap) {
+                       uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap,
+                       const SeamBorders* borders) {
     const double t0 = now();
     const uint32_t W = img.width(), H = img.height();
+    if (borders && (borders->x.size() + 1 != std::max<uint32_t>(W, 1) || borders->y.size() + 1 != std::max<uint32_t>(H, 1)))
+        throw std::invalid_argument("measure: the seam borders do not match the " + std::to_string(W) + " x " +
+                                    std::to_string(H) + " image");
+    auto border_x = [&](uint32_t x) { return borders ? borders->x[x] != 0 : (x + 1) % m1 == 0; };
+    auto border_y = [&](uint32_t y) { return borders ? borders->y[y] != 0 : (y + 1) % m2 == 0; };
     const uint64_t T = img.texels();
     const double delta = 1e-3 * peak, log_range = std::log((peak + delta) / delta);
     QualityFigures f;
@@ -226,12 +232,12 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
                         const float v = p[uint64_t(y) * W + x];
                         if (x + 1 < W) {
                             const double dd = std::fabs(p[uint64_t(y) * W + x + 1] - v);
-                            if ((x + 1) % m1 == 0) bsum += dd, ++bn;
+                            if (border_x(x)) bsum += dd, ++bn;
                             else isum += dd, ++in;
                         }
                         if (y + 1 < H) {
                             const double dd = std::fabs(p[uint64_t(y + 1) * W + x] - v);
-                            if ((y + 1) % m2 == 0) bsum += dd, ++bn;
+                            if (border_y(y)) bsum += dd, ++bn;
                             else isum += dd, ++in;
                         }
                     }

@@ -102,11 +102,25 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 }
 
 // The direct computation: PSNR of the ceiling with n coefficients, for the separable (joint = false)
-// or joint representation, working space log or linear.
+// or joint representation, working space log or linear; overlap o > 0: 2 x 2 patches at origins every
+// 2 - o = 1 texel (the last at W - 2), blended with the header's window (here a = 1/2 where two
+// patches cover a texel along an axis, 1 where one does).
 double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
-                   engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false) {
+                   engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false,
+                   int overlap = 0) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
-    const int px = W / m1, P = px * (H / m2), D = m1 * m2 * A;
+    const int stride = overlap ? 1 : 2;
+    const int px = (W - m1) / stride + 1, P = px * ((H - m2) / stride + 1), D = m1 * m2 * A;
+    // Origins of patch p and each texel's blend weights per patch.
+    auto x0 = [&](int p) { return (p % px) * stride; };
+    auto y0 = [&](int p) { return (p / px) * stride; };
+    auto axis_weight = [&](int x, int origin, int side, int n_tex) {
+        if (x < origin || x >= origin + side) return 0.0;
+        int cover = 0;
+        for (int o2 = 0; o2 + side <= n_tex; o2 += stride) cover += (x >= o2 && x < o2 + side);
+        return 1.0 / cover;
+    };
+    auto blend = [&](int p, int x, int y) { return axis_weight(x, x0(p), m1, W) * axis_weight(y, y0(p), m2, H); };
     io::PreprocessOptions opt;
     opt.log = log_space;
     opt.ratio_chroma = ratio;
@@ -122,7 +136,7 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
             for (int i2 = 0; i2 < m2; ++i2)
                 for (int i1 = 0; i1 < m1; ++i1) {
                     float rgb[3], cv[3];
-                    rgb_at((p % px) * m1 + i1, (p / px) * m2 + i2, j, rgb);
+                    rgb_at(x0(p) + i1, y0(p) + i2, j, rgb);
                     io::forward_sample(pre, j, rgb, cv);
                     for (int c = 0; c < 3; ++c) at(c, p, i1 + m1 * (i2 + m2 * j)) = cv[c];
                 }
@@ -161,17 +175,28 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
             for (int x = 0; x < W; ++x) {
                 float rgb[3];
                 rgb_at(x, y, j, rgb);
-                const int p = x / m1 + px * (y / m2), i = x % m1 + m1 * (y % m2 + m2 * j);
+                std::array<double, 3> js{0, 0, 0};
                 for (int i_out = 0; i_out < 3; ++i_out) {
                     if (!(rgb[i_out] < peak)) continue;
                     const double g = pre.stddev[j] * (log_space ? double(rgb[i_out]) + 1e-5 : 1.0);
-                    for (int k = 0; k < 3; ++k) {
-                        w[k] += g * M[i_out][k] * g * M[i_out][k];
-                        J2[(k * P + p) * D + i] += g * M[i_out][k] * g * M[i_out][k];
-                    }
+                    for (int k = 0; k < 3; ++k) js[k] += g * M[i_out][k] * g * M[i_out][k];
+                }
+                for (int k = 0; k < 3; ++k) w[k] += js[k];
+                for (int p = 0; p < P; ++p) {
+                    const double a = blend(p, x, y);
+                    if (a == 0) continue;
+                    const int i = (x - x0(p)) + m1 * ((y - y0(p)) + m2 * j);
+                    for (int k = 0; k < 3; ++k) J2[(k * P + p) * D + i] = (overlap ? a * a : 1.0) * js[k];
                 }
             }
     for (double& x : w) x /= double(W) * H * A;
+    if (overlap && wt != engine::CeilingWeighting::Coefficient)  // a^2 times w_c (channel) or 1 (none)
+        for (int k = 0; k < 3; ++k)
+            for (int q = 0; q < P * D; ++q) {
+                const int p = q / D, i = q % D, i1 = i % m1, i2 = (i / m1) % m2;
+                const double a = blend(p, x0(p) + i1, y0(p) + i2);
+                J2[k * P * D + q] = a * a * (wt == engine::CeilingWeighting::Channel ? w[k] : 1.0);
+            }
 
     std::vector<double> S(3 * P * D);
     std::array<std::vector<std::vector<double>>, 3> U;
@@ -211,7 +236,7 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
             for (int o = 0; o < D; ++o) {
                 const int q = (c * P + p) * D + o;
                 double wo = wt == engine::CeilingWeighting::Channel ? w[c] : 1.0;
-                if (wt == engine::CeilingWeighting::Coefficient) {  // sum_x J2(x) b_o(x)^2
+                if (wt == engine::CeilingWeighting::Coefficient || overlap) {  // sum_x J2(x) b_o(x)^2
                     wo = 0;
                     const auto ko = split(o);
                     for (int i = 0; i < D; ++i) {
@@ -228,14 +253,12 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
     std::vector<double> core(3 * P * D, 0.0);
     for (uint64_t k = 0; k < std::min<uint64_t>(n, idx.size()); ++k)
         core[idx[k]] = half_to_float(float_to_half(float(S[idx[k]])));
-    // Decode and measure.
-    double se = 0;
-    uint64_t count = 0;
-    for (int p = 0; p < P; ++p)
-        for (int i = 0; i < D; ++i) {
-            const auto ki = split(i);
-            float cv[3];
-            for (int c = 0; c < 3; ++c) {
+    // Decode every patch, blend per texel and measure.
+    std::vector<double> R(3 * P * D, 0.0);
+    for (int c = 0; c < 3; ++c)
+        for (int p = 0; p < P; ++p)
+            for (int i = 0; i < D; ++i) {
+                const auto ki = split(i);
                 double r = 0;
                 for (int o = 0; o < D; ++o) {
                     const double s = core[(c * P + p) * D + o];
@@ -245,12 +268,23 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
                     for (size_t d = 0; d < dims.size(); ++d) f *= U[c][d][ki[d] + dims[d] * ko[d]];
                     r += f;
                 }
-                cv[c] = float(r);
+                R[(c * P + p) * D + i] = r;
             }
-            const int i1 = i % m1, i2 = (i / m1) % m2, j = i / (m1 * m2);
+    double se = 0;
+    uint64_t count = 0;
+    for (int j = 0; j < A; ++j)
+        for (int y = 0; y < H; ++y)
+            for (int x = 0; x < W; ++x) {
+            float cv[3] = {0, 0, 0};
+            for (int p = 0; p < P; ++p) {
+                const double a = blend(p, x, y);
+                if (a == 0) continue;
+                const int i = (x - x0(p)) + m1 * ((y - y0(p)) + m2 * j);
+                for (int c = 0; c < 3; ++c) cv[c] += float(a * R[(c * P + p) * D + i]);
+            }
             float rgb[3], src_rgb[3];
             io::inverse_sample(pre, uint32_t(j), cv, rgb);
-            rgb_at((p % px) * m1 + i1, (p / px) * m2 + i2, j, src_rgb);
+            rgb_at(x, y, j, src_rgb);
             for (int c = 0; c < 3; ++c) {
                 const double a = std::clamp(double(src_rgb[c]), 0.0, peak), b = std::clamp(double(rgb[c]), 0.0, peak);
                 se += (a - b) * (a - b);
@@ -438,4 +472,50 @@ TEST_CASE("ceiling: the PCA points are the baseline sweep of compare", "[ceiling
         CHECK(r.pca[i].model.ranks == c.sweep[i].model.ranks);
     }
     CHECK(r.pca[0].model.bytes == 34);
+}
+
+TEST_CASE("ceiling: overlapping patches equal the direct computation of the blend", "[ceiling]") {
+    // 4 x 2 texels, 2 x 2 patches, overlap 1: origins 0, 1, 2 in x and 0 in y, so 3 patches; the
+    // texels in columns 1 and 2 blend two patches with a = 1/2 each: (1 + 2 + 2 + 1) / 4 taps.
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.overlap = 1;
+    p.latents.clear();
+    p.counts = {5, 20, 60, 150};
+    p.pca = false;
+    const engine::CeilingResult r = engine::ceiling(src, p);
+    CHECK(r.patches == 3);
+    CHECK(r.overhead_bytes == 27);
+    CHECK(r.stride_x == 1);
+    CHECK(r.taps_per_texel == Approx(1.5));
+    for (auto wt : {engine::CeilingWeighting::Channel, engine::CeilingWeighting::None,
+                    engine::CeilingWeighting::Coefficient}) {
+        p.weighting = wt;
+        const engine::CeilingResult rw = engine::ceiling(src, p);
+        REQUIRE(rw.series.size() == 4);
+        for (const auto& s : rw.series)
+            for (size_t i = 0; i < 4; ++i) {
+                INFO(engine::ceiling_weighting_name(wt) << (s.log ? " log " : " linear ")
+                                                        << engine::ceiling_representation_name(s.representation)
+                                                        << " n " << p.counts[i]);
+                CHECK(s.points[i].bytes == 27 + 5 * p.counts[i]);
+                CHECK(std::isfinite(s.points[i].seam_score));
+                CHECK(s.points[i].psnr_rgb ==
+                      Approx(direct_psnr(src, s.log, s.representation == engine::CeilingRepresentation::JointAngular,
+                                         p.counts[i], wt, false, 1))
+                          .margin(0.01));
+            }
+    }
+    // Every coefficient of the three patches kept: the blend is a partition of unity, so only fp16
+    // rounding is left.
+    p.weighting = engine::CeilingWeighting::Channel;
+    p.counts = {3 * 3 * 36};
+    for (const auto& s : engine::ceiling(src, p).series) CHECK(s.points[0].psnr_rgb > 60);
+    // The overlap must leave each patch a middle, and the source must hold a whole patch.
+    p.overlap = 2;
+    CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("more than half"));
+    p.overlap = 1;
+    p.m1 = p.m2 = 4;
+    CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("smaller than one 4 x 4 patch"));
 }

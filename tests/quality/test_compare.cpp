@@ -216,6 +216,34 @@ TEST_CASE("compare: seam score 0 for a source against itself, large for planted 
                                       [&](uint32_t, const float*, float* out) { std::fill(out, out + 3 * T, 0.1f); });
     CHECK(flat.seam_decoded == 1.0);
     CHECK(flat.seam_score == Approx(1.0 - self.seam_source));
+
+    // Explicit borders (the ceiling's overlapping patches): the 10 x 10 grid given as borders gives
+    // the same figures; borders elsewhere do not see the planted steps; a wrong size is refused.
+    auto planted_at = [&](const engine::SeamBorders* b) {
+        return engine::measure(img, pairs, peak, 10, 10, 1, [&](uint32_t, const float* s, float* out) {
+            for (uint64_t i = 0; i < 3 * T; ++i) {
+                const uint64_t t = i % T, x = t % 30, y = t / 30;
+                out[i] = s[i] + offset[x / 10 + 3 * (y / 10)];
+            }
+        }, nullptr, b);
+    };
+    engine::SeamBorders grid;
+    grid.x.assign(29, 0);
+    grid.y.assign(19, 0);
+    for (uint32_t x = 9; x < 29; x += 10) grid.x[x] = 1;
+    grid.y[9] = 1;
+    const auto same = planted_at(&grid);
+    CHECK(same.seam_score == planted.seam_score);
+    CHECK(same.seam_source == planted.seam_source);
+    engine::SeamBorders shifted = grid;
+    std::fill(shifted.x.begin(), shifted.x.end(), 0);
+    std::fill(shifted.y.begin(), shifted.y.end(), 0);
+    shifted.x[4] = shifted.x[14] = shifted.x[24] = 1;
+    shifted.y[4] = shifted.y[14] = 1;
+    CHECK(planted_at(&shifted).seam_score < 0.5 * planted.seam_score);
+    engine::SeamBorders wrong = grid;
+    wrong.x.pop_back();
+    CHECK_THROWS_WITH(planted_at(&wrong), Catch::Contains("30 x 20"));
 }
 
 TEST_CASE("compare: the exact percentile of two radix passes equals sorting") {

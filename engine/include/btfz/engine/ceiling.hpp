@@ -22,6 +22,15 @@
 // n = floor((B - 9 P) / 5) coefficients (capped at all of them). The dictionaries are reported
 // separately: 2 (m1^2 + m2^2 + nL^2 + nV^2) bytes per channel separable, 2 (m1^2 + m2^2 + A^2) joint.
 // PSNR: engine::measure over every pair (compare.hpp's definition, peak = the 99.9th percentile).
+// Overlapping patches (issue 14, CeilingParams::overlap = o > 0): patch origins every s = m - o
+// texels in x and y, the last one moved to width - m (height - m) so no patch leaves the image;
+// each patch is fitted and coded as above, and a texel covered by several patches decodes to the
+// blend sum_p a_p R_p in the working space, a_p = w_p / sum_q w_q with the separable window
+// w(i) = min(1, (i + 1) / (o + 1), (m - i) / (o + 1)) per axis (a partition of unity where two
+// patches overlap by exactly o). A coefficient's key is then sqrt(sum_x J2(x) a_p(x)^2 b(x)^2) |s|
+// (J2 = w_c for the channel weighting, 1 for none): the blend scales each patch's error by a_p.
+// The seam score looks at every patch edge (SeamBorders), and taps_per_texel is the mean number
+// of patches a texel blends: the decoder's cost per texel is taps x terms.
 // The PCA points are compare()'s baseline sweep: the best of every transform x allocation of
 // CompareParams::pca at each budget, so they equal `btfz compare --baseline pca --baseline-bytes`.
 #pragma once
@@ -63,6 +72,7 @@ struct CeilingParams {
     CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
     bool count_dictionaries = true;  // also the points with the truncated bases' bytes counted
+    uint32_t overlap = 0;          // texels shared by neighbouring patches (0: the plain grid); 2 o <= m1, m2
     PcaParams pca_params;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;
     std::function<void(const std::string&)> log;
@@ -83,6 +93,7 @@ struct CeilingPoint {
     double psnr_rgb = 0;
     double psnr_log = 0;           // compare.hpp's psnr_log (the error of ln(clip(x) + 1e-3 peak))
     double colour_error = 0, colour_error_weighted = 0, delta_e00 = 0;  // compare.hpp's colour figures
+    double seam_score = 0;         // compare.hpp's seam score (every patch edge when overlapping)
     double mse = 0;
 };
 
@@ -111,6 +122,8 @@ struct CeilingResult {
     std::string source;
     uint32_t width = 0, height = 0, nL = 0, nV = 0, m1 = 0, m2 = 0;
     uint32_t patches = 0;
+    uint32_t overlap = 0, stride_x = 0, stride_y = 0;  // stride: m - overlap (the last origin may be closer)
+    double taps_per_texel = 1;           // mean number of patches blended per texel
     double peak = 0;
     uint64_t overhead_bytes = 0;         // 9 P: membership and counts of the three channels
     std::vector<CeilingSeries> series;
@@ -118,8 +131,9 @@ struct CeilingResult {
     double pca_seconds = 0, seconds = 0;
 };
 
-// Throws std::invalid_argument for bad parameters (zero patch size, a budget below 9 P bytes,
-// nothing to compute) and std::runtime_error for a source without positive peak or non-finite values.
+// Throws std::invalid_argument for bad parameters (zero patch size, an overlap above half a patch or
+// a source smaller than one patch with overlap, a budget below 9 P bytes, nothing to compute) and
+// std::runtime_error for a source without positive peak or non-finite values.
 CeilingResult ceiling(const io::Source& src, const CeilingParams& p);
 
 // Pieces, for tests and other front ends.

@@ -141,10 +141,19 @@ double source_percentile(const PairImages& images, const std::vector<uint32_t>& 
 // Decodes pair j into out (read_image layout), given the source image of that pair.
 using PairDecoder = std::function<void(uint32_t j, const float* source, float* out)>;
 
+// Where the seam score looks for patch borders when patches are not a plain m1 x m2 grid (the
+// ceiling's overlapping patches): x[i] != 0 when a border lies between columns i and i + 1
+// (width - 1 entries), y[i] the same for rows (height - 1 entries).
+struct SeamBorders {
+    std::vector<uint8_t> x, y;
+};
+
 // The figures above for any decoder on the given pairs, patch grid m1 x m2 (for the seam score) and
 // peak; `bytes` is copied into the figures. heatmap (optional) receives width x height values.
+// borders (optional) replaces the m1 x m2 grid of the seam score.
 QualityFigures measure(const PairImages& images, const std::vector<uint32_t>& pairs, double peak, uint32_t m1,
-                       uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap = nullptr);
+                       uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap = nullptr,
+                       const SeamBorders* borders = nullptr);
 
 // CIE 1976 u'v' of linear Rec. 709 RGB; returns false when X + 15Y + 3Z is not positive.
 bool chromaticity_uv(const float rgb[3], double& u, double& v);
