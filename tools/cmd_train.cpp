@@ -6,6 +6,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -23,6 +24,7 @@
 #include "btfz/engine/train.hpp"
 #include "btfz/format.hpp"
 #include "btfz/half.hpp"
+#include "btfz/json_text.hpp"
 #include "btfz/io/btfz_source.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
@@ -213,5 +215,41 @@ int train_rank(const Argv& argv) {
 }  // namespace
 
 int train(const Argv& argv) { return run_as_rank("train", [&] { return train_rank(argv); }); }
+
+int merge_ensembles(const Argv& argv) {
+    cli::Args a(argv, {"help", "json"});
+    a.allow_only({"help", "json", "out"});
+    if (a.has("help")) {
+        std::printf(
+            "btfz merge-ensembles A.btfz B.btfz [...] --out C.btfz [--json]\n"
+            "One ensemble with the dictionaries of all the inputs, in order (K adds up, at most 256): e.g.\n"
+            "ensembles trained per class of material, so that compress picks, per patch, the dictionary\n"
+            "that codes it best among all of them (SparseBTF Algorithm 2). The inputs must agree in\n"
+            "channels, shape, kind and joint rank, and in the working space they were trained in; tau\n"
+            "and epsilon per channel are the first input's. The training metadata records every input's.\n");
+        return 0;
+    }
+    const std::string out = a.need("out");
+    if (a.positional().size() < 2) throw cli::UsageError("expected two or more ensemble files to merge (see --help)");
+    for (const std::string& f : a.positional())
+        if (!std::filesystem::exists(f)) throw IoError(f + ": no such file");
+    pipeline::MergeReport r;
+    try {
+        r = pipeline::merge_ensembles(a.positional(), out);
+    } catch (const pipeline::ParamError& e) {
+        throw cli::UsageError(e.what());
+    }
+    std::string parts;
+    for (size_t i = 0; i < r.parts.size(); ++i) parts += (i ? " + " : "") + std::to_string(r.parts[i]);
+    if (a.has("json")) {
+        std::string o = "{\"out\": " + json::str(out) + ", \"K\": " + std::to_string(r.K) +
+                        ", \"channels\": " + std::to_string(r.channels) + ", \"parts\": [";
+        for (size_t i = 0; i < r.parts.size(); ++i) o += (i ? ", " : "") + std::to_string(r.parts[i]);
+        std::printf("%s]}\n", o.c_str());
+    } else {
+        std::printf("wrote %s: K = %u (%s) in %u channels\n", out.c_str(), r.K, parts.c_str(), r.channels);
+    }
+    return 0;
+}
 
 }  // namespace btfz::cmd

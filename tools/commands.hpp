@@ -44,6 +44,7 @@ int compare(const Argv&);
 
 // tools/cmd_train.cpp
 int train(const Argv&);
+int merge_ensembles(const Argv&);
 
 // tools/cmd_compress_many.cpp
 int compress_many(const Argv&);

@@ -26,6 +26,7 @@ const Command kCommands[] = {
     {"compress", btfz::cmd::compress, "compress a BTF source into a .btfz material"},
     {"compress-many", btfz::cmd::compress_many, "compress a list of materials into a folder (MPI work queue under mpirun)"},
     {"train", btfz::cmd::train, "train a dictionary ensemble (Algorithm 1) into an ensemble .btfz"},
+    {"merge-ensembles", btfz::cmd::merge_ensembles, "one ensemble from the dictionaries of several"},
     {"info", btfz::cmd::info, "describe a .btfz file (chunks, streams, storage formula)"},
     {"validate", btfz::cmd::validate, "check a .btfz file against the spec"},
     {"plan", btfz::cmd::plan, "storage breakdown and tau for a budget, before compressing"},

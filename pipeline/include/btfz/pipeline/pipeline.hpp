@@ -210,6 +210,20 @@ struct InputError : std::invalid_argument {
 
 TrainReport train(const TrainParams& params, const std::string& out, const TrainHooks& hooks = {});
 
+// One ensemble holding the dictionaries of several, in order (pipeline/src/merge.cpp): e.g. one
+// trained per class of material, so Algorithm 2's membership picks among all of them. The parts
+// must agree in channels, shape, kind and joint rank per channel, and the recorded working space
+// (io::ensemble_preprocess); K in all at most 256. Each channel's tau and epsilon are the first
+// part's. The training metadata records the working space and every part's own metadata.
+// ParamError "inputs" names the part and what differs.
+EnsembleSet merge_ensembles(const std::vector<EnsembleSet>& parts, const std::vector<std::string>& names = {});
+struct MergeReport {
+    uint32_t K = 0, channels = 0;
+    std::vector<uint32_t> parts;  // K of each part
+};
+// Reads the files, merges them and writes `out` atomically (no file on error).
+MergeReport merge_ensembles(const std::vector<std::string>& inputs, const std::string& out);
+
 // "total" or "per-element" (also "per_element"): TrainParams::error_scale.
 engine::ErrorScale parse_error_scale(const char* name, const std::string& v);
 
