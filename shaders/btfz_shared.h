@@ -19,17 +19,23 @@
 namespace btfz::gpu {
 #endif
 
-// mode_product.comp: out[t][a + A*(i + n*b)] = sum_j in[map_in[t]][a + A*(j + n*b)] * M[map_mat[t]](j, i)
-// with M stored row-padded: M(j, i) = mat[mat_index * n * n4 + j * n4 + i], n4 = n rounded up to 4.
+// mode_product.comp: out[t][a + A*(i + m*b)] = sum_j in[map_in[t]][a + A*(j + n*b)] * M[map_mat[t]](j, i)
+// for i < m, j < n: the mode has length n in the input and m in the output (n = m for the separable
+// kind; the joint kind's (nL nV) x r mode has n != m, spec 6.9). M is stored row-padded:
+// M(j, i) = mat[mat_index * n * m4 + j * m4 + i], m4 = m rounded up to 4.
 BTFZ_STRUCT(ModeProductParams) {
     BTFZ_UINT A;
-    BTFZ_UINT n;
+    BTFZ_UINT n;           // input length of the mode (the j of the sum)
     BTFZ_UINT B;
-    BTFZ_UINT n4;
+    BTFZ_UINT n4;          // output length m rounded up to 4 (row pitch of M)
     BTFZ_UINT in_stride;   // floats between input tensors
     BTFZ_UINT out_stride;  // floats between output tensors
     BTFZ_UINT count;       // output tensors in this dispatch
     BTFZ_UINT vec4_path;   // 1 when A % 4 == 0 (four consecutive a share j and b)
+    BTFZ_UINT m;           // output length of the mode (the i of the result)
+    BTFZ_UINT pad0;
+    BTFZ_UINT pad1;
+    BTFZ_UINT pad2;
 };
 
 // gemm.comp: C[m + M*c] = sum_k A[m + M*k] * B[k*N4 + c]  (A column-major, B row-major padded)
@@ -53,7 +59,7 @@ BTFZ_STRUCT(SelectState) {
 };
 
 BTFZ_STRUCT(SelectParams) {
-    BTFZ_UINT N;           // elements per segment
+    BTFZ_UINT N;           // elements per segment (core size C)
     BTFZ_UINT segments;
     BTFZ_UINT tau;
     BTFZ_UINT pass;        // histogram pass 0..4
@@ -75,6 +81,8 @@ BTFZ_STRUCT(DecideParams) {
     BTFZ_FLOAT threshold_hi;   // epsilon * N as float-float
     BTFZ_FLOAT threshold_lo;
     BTFZ_UINT gram;            // 1: Gram error model
+    // Atoms of modes 1-4 (ModeDims::atoms, the Gram matrices' sizes): m1, m2, nL, nV separable;
+    // m1, m2, r, 1 joint angular.
     BTFZ_UINT m1;
     BTFZ_UINT m2;
     BTFZ_UINT nL;

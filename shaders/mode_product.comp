@@ -1,6 +1,6 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
-// One n-mode product of a batch of 4D tensors, the building block of projection (S = X x_j U_j^T)
+// One n-mode product of a batch of 4D tensors (input length n, output length m of the mode), the building block of projection (S = X x_j U_j^T)
 // and reconstruction. Each invocation computes 4 output atoms i x 4 columns (a, b) with vec4 loads
 // of the (row-padded) matrix: 16 FMAs per 2 loads, the shape that runs best on lavapipe.
 #include "btfz_shared.h"
@@ -17,7 +17,7 @@ void main() {
     const uint cols = p.A * p.B;
     const uint c0 = gl_GlobalInvocationID.x * 4u;
     const uint i0 = gl_GlobalInvocationID.y * 4u;
-    if (c0 >= cols || i0 >= p.n || t >= p.count) return;
+    if (c0 >= cols || i0 >= p.m || t >= p.count) return;
     const uint in_base = map[2u * t] * p.in_stride;
     const uint mat_base = map[2u * t + 1u] * p.n * (p.n4 / 4u);
     const uint out_base = t * p.out_stride;
@@ -48,8 +48,8 @@ void main() {
         const uint cc = c0 + c;
         if (cc >= cols) break;
         const uint a = cc % p.A, b = cc / p.A;
-        const uint ob = out_base + a + p.A * p.n * b;
+        const uint ob = out_base + a + p.A * p.m * b;
         for (uint i = 0u; i < 4u; ++i)
-            if (i0 + i < p.n) y[ob + p.A * (i0 + i)] = acc[c][i];
+            if (i0 + i < p.m) y[ob + p.A * (i0 + i)] = acc[c][i];
     }
 }

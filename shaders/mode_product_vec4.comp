@@ -17,7 +17,7 @@ void main() {
     const uint Aq = p.A / 4u;
     const uint colq = gl_GlobalInvocationID.x;  // group of 4 consecutive a
     const uint i0 = gl_GlobalInvocationID.y * 4u;
-    if (colq >= Aq * p.B || i0 >= p.n || t >= p.count) return;
+    if (colq >= Aq * p.B || i0 >= p.m || t >= p.count) return;
     const uint aq = colq % Aq, b = colq / Aq;
     const uint in_base = (map[2u * t] * p.in_stride) / 4u + aq + Aq * p.n * b;
     const uint mat_base = map[2u * t + 1u] * p.n * (p.n4 / 4u);
@@ -31,9 +31,9 @@ void main() {
         acc2 += xv * w.z;
         acc3 += xv * w.w;
     }
-    const uint ob = (t * p.out_stride) / 4u + aq + Aq * p.n * b;
+    const uint ob = (t * p.out_stride) / 4u + aq + Aq * p.m * b;
     y[ob + Aq * i0] = acc0;
-    if (i0 + 1u < p.n) y[ob + Aq * (i0 + 1u)] = acc1;
-    if (i0 + 2u < p.n) y[ob + Aq * (i0 + 2u)] = acc2;
-    if (i0 + 3u < p.n) y[ob + Aq * (i0 + 3u)] = acc3;
+    if (i0 + 1u < p.m) y[ob + Aq * (i0 + 1u)] = acc1;
+    if (i0 + 2u < p.m) y[ob + Aq * (i0 + 2u)] = acc2;
+    if (i0 + 3u < p.m) y[ob + Aq * (i0 + 3u)] = acc3;
 }

@@ -3,7 +3,9 @@
 // Error change when the z-th coefficient (in selection order) joins the kept set:
 //   energy model: -s_z^2 (orthonormal dictionaries, Parseval);
 //   Gram model:   s_z^2 (G_zz - 2) + 2 s_z sum_{q<z} s_q G_qz, exact ||X - D s||^2 for any dictionary,
-//   with G_qz the product over the four modes of (U_j^T U_j)[l_j(q), l_j(z)].
+//   with G_qz the product over the four modes of (U_j^T U_j)[l_j(q), l_j(z)] in the ModeDims view
+//   (DecideParams m1, m2, nL, nV hold the atoms per mode: for the joint kind m1, m2, r, 1, so the
+//   third factor is (J^T J)[l3(q), l3(z)] and the fourth 1).
 #include "btfz_shared.h"
 
 layout(local_size_x = 64) in;

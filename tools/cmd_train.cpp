@@ -74,7 +74,7 @@ const char* kTrainHelp =
     "basis over the light-view pairs instead of separate light and view matrices; it starts from the\n"
     "top R eigenvectors of the pair-mode Gram of the training patches. One value for every channel or\n"
     "one per channel like --tau, 0 keeping that channel separable (e.g. 128,0,0: Y joint, U and V\n"
-    "separable). Runs on the native CPU backend when any channel is joint (the Vulkan kernels are\n"
+    "separable). Runs on the native CPU backend when any channel is joint (Vulkan training is\n"
     "separable only; the automatic device choice is native); --tau is at most m1*m2*R there.\n"
     "--tau takes one value or one per channel (e.g. 885,64,64). --max-points takes an evenly spaced\n"
     "subset of all patches. A checkpoint (default OUT.ckpt) is written after every iteration; Ctrl-C\n"

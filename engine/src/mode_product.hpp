@@ -15,4 +15,13 @@ namespace btfz::engine {
 void record_mode_product(Context& ctx, Context::Recorder& rec, const Shape& s, int j, const Buffer& src,
                          uint32_t src_tensors, const Buffer& dst, const Buffer& mats, const Buffer& map, uint32_t T);
 
+// The general form: the mode has length n_in in the input tensors (dims[] with dims[j] = n_in) and
+// n_out in the output (the joint kind's (nL nV) -> r mode and back, spec 6.9); the input tensors
+// hold dims[0] dims[1] dims[2] dims[3] floats, the outputs the same with dims[j] replaced by n_out.
+// mats holds K row-padded n_in x n_out matrices, M(j, i) = mats[(k n_in + j) m4 + i], m4 = n_out
+// rounded up to 4.
+void record_mode_product(Context& ctx, Context::Recorder& rec, const uint32_t dims[4], int j, uint32_t n_out,
+                         const Buffer& src, uint32_t src_tensors, const Buffer& dst, const Buffer& mats,
+                         const Buffer& map, uint32_t T);
+
 }  // namespace btfz::engine

@@ -1,6 +1,11 @@
 // Vulkan implementation of the engine kernels (projection, reconstruction, Algorithm 2).
 // Work is cut into chunks of (data point, dictionary) pairs whose buffers fit the device's
 // maxStorageBufferRange (128 MiB on lavapipe), so any batch size and any data size run.
+// Both dictionary kinds (spec 6.3, 6.9) run as mode products in the ModeDims view (kernels.hpp):
+// separable, four square modes in order 1, 2, 3, 4; joint angular, the rectangular (nL nV) x r mode
+// and the two patch modes (mode 4 is the trivial identity and is skipped), in the cheap order:
+// projection shrinks the tensor first (mode 3, N -> C = m1 m2 r, then modes 1, 2 on C elements),
+// reconstruction expands it last (modes 1, 2 on C elements, then mode 3, C -> N).
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -24,20 +29,23 @@ public:
 
     void set_ensemble(const Ensemble& e) override {
         check_ensemble(e);
-        if (e.joint())
-            throw std::invalid_argument("the Vulkan kernels implement separable dictionaries only; this ensemble is "
-                                        "of the joint angular kind (joint rank " + std::to_string(e.joint_rank) +
-                                        "): use the native CPU backend (--device native)");
         e_ = e;
+        d_ = mode_dims(e);
         for (int j = 0; j < 4; ++j) {
-            const uint32_t n = e.shape.dim(j), n4 = (n + 3) / 4 * 4;
-            std::vector<float> proj(uint64_t(e.K) * n * n4, 0.f), rec(proj.size(), 0.f);
+            mats_[j][0] = Buffer();
+            mats_[j][1] = Buffer();
+            if (j >= e.mode_count()) continue;  // the joint kind's mode 4: identity, no product
+            // U is rows x atoms: projection maps rows -> atoms with M(j=r, i=c) = U[r, c],
+            // reconstruction atoms -> rows with M(j=c, i=r) = U[r, c]; each row-padded to 4 outputs.
+            const uint32_t rows = e.rows(j), atoms = e.atoms(j);
+            const uint32_t a4 = (atoms + 3) / 4 * 4, r4 = (rows + 3) / 4 * 4;
+            std::vector<float> proj(uint64_t(e.K) * rows * a4, 0.f), rec(uint64_t(e.K) * atoms * r4, 0.f);
             for (uint32_t k = 0; k < e.K; ++k)
-                for (uint32_t r = 0; r < n; ++r)
-                    for (uint32_t c = 0; c < n; ++c) {
+                for (uint32_t c = 0; c < atoms; ++c)
+                    for (uint32_t r = 0; r < rows; ++r) {
                         const float u = e.at(j, k, r, c);  // U[r, c]
-                        proj[(uint64_t(k) * n + r) * n4 + c] = u;  // M(j=r, i=c) = U[r, c]
-                        rec[(uint64_t(k) * n + c) * n4 + r] = u;   // M(j=c, i=r) = U[r, c]
+                        proj[(uint64_t(k) * rows + r) * a4 + c] = u;
+                        rec[(uint64_t(k) * atoms + c) * r4 + r] = u;
                     }
             mats_[j][0] = Buffer(ctx_, proj.size() * 4);
             mats_[j][0].upload(proj.data(), proj.size() * 4);
@@ -76,9 +84,10 @@ public:
     }
 
 private:
-    // Pairs (point, dictionary) whose N floats fit one binding, and a memory budget.
+    // Pairs (point, dictionary) whose tensors (N data or C core floats, the larger: every buffer of a
+    // chunk holds at most that many per pair) fit one binding, and a memory budget.
     uint32_t pairs_per_chunk() const {
-        const uint64_t bytes = e_.shape.size() * 4;
+        const uint64_t bytes = std::max(d_.data_size(), d_.core_size()) * 4;
         if (max_pairs_) return max_pairs_;
         const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
         const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 8, bytes));
@@ -89,12 +98,18 @@ private:
         if (b.size() < bytes) b = Buffer(ctx_, bytes);
     }
 
-    // Records the four mode products for tensors t = 0..T-1 reading input tensor in_index[t] and
-    // matrices of dictionary mat_index[t]; result ends in `result` (ping or pong).
+    // Modes in the order their products run (see the top of this file).
+    std::vector<int> mode_order(bool inverse) const {
+        if (!e_.joint()) return {0, 1, 2, 3};
+        return inverse ? std::vector<int>{0, 1, 2} : std::vector<int>{2, 0, 1};
+    }
+
+    // Records the mode products for tensors t = 0..T-1 reading input tensor in_index[t] and matrices
+    // of dictionary mat_index[t] (map = pairs in_index, mat_index); returns the buffer holding the
+    // result (ping or pong): T tensors of C floats (projection) or N floats (reconstruction).
     const Buffer& record_transform(Context::Recorder& rec, const Buffer& input, uint32_t T,
                                    const std::vector<uint32_t>& map, bool inverse) {
-        const Shape& s = e_.shape;
-        const uint64_t N = s.size();
+        const uint64_t big = std::max(d_.data_size(), d_.core_size());
         ensure(map_, map.size() * 4);
         map_.upload(map.data(), map.size() * 4);
         // Later modes read tensor t from the previous output: identity map with the same matrices.
@@ -105,14 +120,20 @@ private:
         }
         ensure(map2_, map2.size() * 4);
         map2_.upload(map2.data(), map2.size() * 4);
-        ensure(ping_, T * N * 4);
-        ensure(pong_, T * N * 4);
+        ensure(ping_, T * big * 4);
+        ensure(pong_, T * big * 4);
+        uint32_t cur[4];
+        for (int j = 0; j < 4; ++j) cur[j] = inverse ? d_.atoms[j] : d_.rows[j];
         const Buffer* src = &input;
         Buffer* dst = &ping_;
-        for (int j = 0; j < 4; ++j) {
-            record_mode_product(ctx_, rec, s, j, *src, j == 0 ? input_tensors(map) : T, *dst,
-                                mats_[j][inverse ? 1 : 0], j == 0 ? map_ : map2_, T);
+        bool first = true;
+        for (int j : mode_order(inverse)) {
+            const uint32_t n_out = inverse ? d_.rows[j] : d_.atoms[j];
+            record_mode_product(ctx_, rec, cur, j, n_out, *src, first ? input_tensors(map) : T, *dst,
+                                mats_[j][inverse ? 1 : 0], first ? map_ : map2_, T);
             rec.barrier();
+            cur[j] = n_out;
+            first = false;
             src = dst;
             dst = (dst == &ping_) ? &pong_ : &ping_;
         }
@@ -127,7 +148,8 @@ private:
 
     // project (dict == nullptr: every point with every dictionary) or reconstruct (dict[p]).
     void transform(const float* in, uint32_t count, const uint8_t* dict, float* out, bool inverse) {
-        const uint64_t N = e_.shape.size();
+        const uint64_t n_in = inverse ? d_.core_size() : d_.data_size();
+        const uint64_t n_out = inverse ? d_.data_size() : d_.core_size();
         const uint32_t K = dict ? 1 : e_.K;
         const uint32_t per = pairs_per_chunk();
         const uint64_t total = uint64_t(count) * K;
@@ -135,8 +157,8 @@ private:
             const uint32_t T = uint32_t(std::min<uint64_t>(per, total - t0));
             const uint32_t p_first = uint32_t(t0 / K), p_last = uint32_t((t0 + T - 1) / K);
             const uint32_t P = p_last - p_first + 1;
-            ensure(input_, uint64_t(P) * N * 4);
-            input_.upload(in + uint64_t(p_first) * N, uint64_t(P) * N * 4);
+            ensure(input_, uint64_t(P) * n_in * 4);
+            input_.upload(in + uint64_t(p_first) * n_in, uint64_t(P) * n_in * 4);
             std::vector<uint32_t> map(2 * T);
             for (uint32_t t = 0; t < T; ++t) {
                 const uint64_t g = t0 + t;
@@ -147,7 +169,7 @@ private:
             Context::Recorder rec(ctx_);
             const Buffer& res = record_transform(rec, input_, T, map, inverse);
             rec.submit_and_wait();
-            res.download(out + t0 * N, uint64_t(T) * N * 4);
+            res.download(out + t0 * n_out, uint64_t(T) * n_out * 4);
         }
     }
 
@@ -204,6 +226,7 @@ private:
     Context& ctx_;
     VulkanSelect select_;
     Ensemble e_;
+    ModeDims d_;
     Buffer mats_[4][2];
     Buffer input_, ping_, pong_, map_, map2_;
 
@@ -217,30 +240,40 @@ private:
 
 }  // namespace
 
-void record_mode_product(Context& ctx, Context::Recorder& rec, const Shape& s, int j, const Buffer& src,
-                         uint32_t src_tensors, const Buffer& dst, const Buffer& mats, const Buffer& map, uint32_t T) {
-    const uint64_t N = s.size();
-    uint64_t A = 1;
-    for (int m = 0; m < j; ++m) A *= s.dim(m);
-    const uint32_t n = s.dim(j);
+void record_mode_product(Context& ctx, Context::Recorder& rec, const uint32_t dims[4], int j, uint32_t n_out,
+                         const Buffer& src, uint32_t src_tensors, const Buffer& dst, const Buffer& mats,
+                         const Buffer& map, uint32_t T) {
+    uint64_t A = 1, B = 1;
+    for (int m = 0; m < j; ++m) A *= dims[m];
+    for (int m = j + 1; m < 4; ++m) B *= dims[m];
+    const uint32_t n = dims[j];
+    const uint64_t in_size = A * n * B, out_size = A * n_out * B;
     gpu::ModeProductParams p{};
     p.A = uint32_t(A);
     p.n = n;
-    p.B = uint32_t(N / (A * n));
-    p.n4 = (n + 3) / 4 * 4;
-    p.in_stride = uint32_t(N);
-    p.out_stride = uint32_t(N);
+    p.B = uint32_t(B);
+    p.m = n_out;
+    p.n4 = (n_out + 3) / 4 * 4;
+    p.in_stride = uint32_t(in_size);
+    p.out_stride = uint32_t(out_size);
     p.count = T;
+    // A % 4 == 0 makes both strides multiples of 4 too (A divides them): the vec4 addressing holds.
     p.vec4_path = (A % 4 == 0) ? 1u : 0u;
     const Pipeline& pl = p.vec4_path ? ctx.pipeline("mode_product_vec4", 4, sizeof(gpu::ModeProductParams))
                                      : ctx.pipeline("mode_product", 4, sizeof(gpu::ModeProductParams));
-    const uint64_t cols = A * p.B;
+    const uint64_t cols = A * B;
     rec.dispatch(pl,
-                 {{&src, 0, uint64_t(src_tensors) * N * 4},
-                  {&dst, 0, uint64_t(T) * N * 4},
+                 {{&src, 0, uint64_t(src_tensors) * in_size * 4},
+                  {&dst, 0, uint64_t(T) * out_size * 4},
                   {&mats},
                   {&map, 0, uint64_t(T) * 8}},
-                 &p, div_up(div_up(cols, 4), 64), div_up(n, 4), T);
+                 &p, div_up(div_up(cols, 4), 64), div_up(n_out, 4), T);
+}
+
+void record_mode_product(Context& ctx, Context::Recorder& rec, const Shape& s, int j, const Buffer& src,
+                         uint32_t src_tensors, const Buffer& dst, const Buffer& mats, const Buffer& map, uint32_t T) {
+    const uint32_t dims[4] = {s.dim(0), s.dim(1), s.dim(2), s.dim(3)};
+    record_mode_product(ctx, rec, dims, j, s.dim(j), src, src_tensors, dst, mats, map, T);
 }
 
 std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx, uint32_t max_tensors_per_binding) {

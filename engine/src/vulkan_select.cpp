@@ -1,5 +1,7 @@
 // Device side of Algorithm 2 after projection: radix select of the tau largest |s| per segment,
 // ordering, error accumulation with early stopping, and membership. See shaders/select_*.comp.
+// A segment is one core tensor of C = Ensemble::core_size() coefficients (C = N for the separable
+// kind, m1 m2 r for the joint kind); errors and epsilon are per data element, over N.
 #include "vulkan_select.hpp"
 
 #include <cmath>
@@ -36,7 +38,7 @@ void VulkanSelect::set_ensemble(const Ensemble& e) {
 
 void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, const std::vector<double>& norm2,
                           const EncodeParams& prm, uint32_t k0, uint32_t kg) {
-    const uint64_t N = e_.shape.size();
+    const uint64_t N = e_.shape.size(), C = e_.core_size();
     const uint32_t K = kg ? kg : e_.K, T = P * K, tau = prm.tau;
     ensure(state_, uint64_t(T) * sizeof(gpu::SelectState));
     ensure(hist_, uint64_t(T) * BTFZ_HIST_BINS * 4);
@@ -54,15 +56,15 @@ void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, c
     norm_.upload(nf.data(), nf.size() * 4);
 
     gpu::SelectParams sp{};
-    sp.N = uint32_t(N);
+    sp.N = uint32_t(C);
     sp.segments = T;
     sp.tau = tau;
     const Pipeline& hist = ctx_.pipeline("select_hist", 3, sizeof(sp));
     const Pipeline& scan = ctx_.pipeline("select_scan", 2, sizeof(sp));
     const Pipeline& compact = ctx_.pipeline("select_compact", 3, sizeof(sp));
     const Pipeline& rank = ctx_.pipeline("select_rank", 2, sizeof(sp));
-    const uint64_t sbytes = uint64_t(T) * N * 4;
-    const uint32_t groups = div_up(N, 64 * BTFZ_HIST_ITEMS);
+    const uint64_t sbytes = uint64_t(T) * C * 4;
+    const uint32_t groups = div_up(C, 64 * BTFZ_HIST_ITEMS);
     rec.fill_zero(state_, 0, uint64_t(T) * sizeof(gpu::SelectState));
     for (uint32_t pass = 0; pass < 5; ++pass) {
         sp.pass = pass;
@@ -86,10 +88,13 @@ void VulkanSelect::record(Context::Recorder& rec, const Buffer& S, uint32_t P, c
     dp.threshold_hi = float(thr);
     dp.threshold_lo = float(thr - double(dp.threshold_hi));
     dp.gram = prm.error_model == ErrorModel::Gram ? 1u : 0u;
-    dp.m1 = e_.shape.m1;
-    dp.m2 = e_.shape.m2;
-    dp.nL = e_.shape.nL;
-    dp.nV = e_.shape.nV;
+    // Atoms per mode in the ModeDims view, the Gram matrices' sizes: the joint kind's (m1, m2, r, 1)
+    // makes select_delta's four-factor product G1 G2 (J^T J) 1.
+    const ModeDims d = mode_dims(e_);
+    dp.m1 = d.atoms[0];
+    dp.m2 = d.atoms[1];
+    dp.nL = d.atoms[2];
+    dp.nV = d.atoms[3];
     dp.k_offset = k0;
     dp.k_total = e_.K;
     const Pipeline& delta = ctx_.pipeline("select_delta", 3, sizeof(dp));

@@ -399,7 +399,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         kinds += std::string(kinds.empty() ? "" : ", ") + cp.name +
                  (cp.ensemble.joint() ? " joint rank " + std::to_string(cp.ensemble.joint_rank) : std::string(" separable"));
     }
-    if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device, 0, joint);
+    if (!prm.reference) dev = std::make_unique<engine::Backend>(prm.device);
     if (joint && dev && prm.device.empty()) note("joint angular dictionaries (" + kinds + "): " + dev->reason());
     const std::string device = dev ? dev->name() : std::string("cpu-reference");
     auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };

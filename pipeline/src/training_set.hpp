@@ -46,10 +46,9 @@ public:
         : in_(in), points_(std::move(points)), shape_(s), channel_(channel), rebuilt_(in.size()) {
         for (size_t i = 0; i < in_.size(); ++i)
             if (in_[i].coded) {
-                // A joint channel (spec 6.9) is rebuilt on the native backend (Vulkan is separable only).
+                // Either kind (spec 6.3, 6.9) is rebuilt on the backend's kernels.
                 const SparseChannel& ch = *find_channel(*in_[i].coded, "YUV"[channel]);
-                rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(
-                    ch, s, ch.ensemble.joint() ? engine::make_native_kernels() : dev.make_kernels());
+                rebuilt_[i] = std::make_unique<engine::SparseChannelTrainingSet>(ch, s, dev.make_kernels());
             }
         if (cached.first == 0 && cached.second == 0) cached = {0, points_.size()};
         cached.second = std::min<uint64_t>(cached.second, points_.size());

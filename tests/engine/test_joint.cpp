@@ -1,7 +1,7 @@
 // Joint angular dictionaries (spec section 6.9; issue 13) in the engine's kernels: the native backend
 // against the C++ reference on fresh random inputs (projection, reconstruction, Algorithm 2 with
 // both error models, early stop on and off, keep_all), the energy error against the true
-// reconstruction error, planted sparse joint data, and the refusals (check_ensemble, Vulkan).
+// reconstruction error, planted sparse joint data, and the refusals (check_ensemble, Vulkan training).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -275,10 +275,9 @@ TEST_CASE("joint kind: check_ensemble and tau bounds refuse what does not fit", 
     CHECK_THROWS_WITH(engine::make_reference_kernels()->set_ensemble(skew), Catch::Contains("J^T J"));
 }
 
-TEST_CASE("joint kind: the Vulkan kernels and training refuse it, and the automatic choice is native", "[joint]") {
+TEST_CASE("joint kind: Vulkan training refuses it, and the automatic choice for joint training is native", "[joint]") {
+    // The Vulkan kernels take the joint kind (tests/engine/test_vulkan_joint.cpp); training does not.
     const Ensemble e = engine::random_orthonormal_ensemble(2, Shape{2, 2, 3, 3}, 1, 4);
-    auto vk = engine::make_vulkan_kernels(test::context());
-    CHECK_THROWS_WITH(vk->set_ensemble(e), Catch::Contains("joint") && Catch::Contains("--device native"));
     auto vt = engine::make_vulkan_train_backend(test::context());
     CHECK_THROWS_WITH(vt->set_ensemble(e), Catch::Contains("joint") && Catch::Contains("--device native"));
     unsetenv("BTFZ_DEVICE");

@@ -1,6 +1,7 @@
 // The engine's kernels: projection onto an ensemble, sparse selection with early stopping and
-// membership (SparseBTF Algorithm 2). Two implementations with one interface: Vulkan compute
-// (vulkan_kernels.cpp + shaders/) and a plain C++ reference (reference_kernels.cpp) for tests.
+// membership (SparseBTF Algorithm 2). Implementations with one interface, each for both dictionary
+// kinds: Vulkan compute (vulkan_kernels.cpp + shaders/), native CPU (native_kernels.cpp) and a plain
+// C++ reference (reference_kernels.cpp) for tests.
 #pragma once
 
 #include <array>
@@ -87,8 +88,7 @@ public:
 };
 
 std::unique_ptr<Kernels> make_reference_kernels();
-// The Vulkan kernels implement the separable kind only: set_ensemble refuses a joint ensemble
-// (std::invalid_argument saying to use the native backend, --device native).
+// The Vulkan kernels take both kinds (the joint kind as three mode products, ModeDims).
 // max_tensors_per_binding: 0 derives the chunking from the device's limits; tests set a small
 // number to exercise the chunked and dictionary-group paths on small data.
 std::unique_ptr<Kernels> make_vulkan_kernels(Context& ctx, uint32_t max_tensors_per_binding = 0);
