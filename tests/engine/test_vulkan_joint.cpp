@@ -8,7 +8,11 @@
 #include <cmath>
 #include <random>
 
+#include <chrono>
+#include <cstdio>
+
 #include "btfz/engine/backend.hpp"
+#include "btfz/engine/native.hpp"
 #include "btfz/evaluate.hpp"
 #include "btfz/format.hpp"
 #include "cli_run.hpp"
@@ -275,4 +279,53 @@ TEST_CASE("vulkan joint: btfz compress with a joint ensemble on a Vulkan device 
         CHECK(test::max_rel(vb, va) <= 2e-2);
     }
     fs::remove_all(d);
+}
+
+// Not run by default (hidden tag): the figure of the joint encode on the Vulkan device against the
+// native backend in one run, `test_engine "[.vkjoint-bench]"`. 64 patches of 10x10x37x37, a K = 4
+// joint ensemble of rank 128, tau 128, epsilon 1e-5, sparse planted data plus noise.
+TEST_CASE("vulkan joint: encode timing against native", "[.vkjoint-bench]") {
+    if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
+    const Shape s{10, 10, 37, 37};
+    const uint32_t K = 4, r = 128, P = 64;
+    const Ensemble e = engine::random_orthonormal_ensemble(K, s, 11, r);
+    const uint64_t N = s.size(), C = e.core_size();
+    auto nat = engine::make_native_kernels();
+    nat->set_ensemble(e);
+    engine::Rng rng(12);
+    std::vector<float> S(P * C, 0.f), X(P * N);
+    std::vector<uint8_t> dict(P);
+    for (uint32_t p = 0; p < P; ++p) {
+        dict[p] = uint8_t(rng.next() % K);
+        for (uint32_t z = 0; z < 60; ++z) S[p * C + rng.next() % C] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
+    }
+    nat->reconstruct(S.data(), dict.data(), P, X.data());
+    for (auto& v : X) v += float(1e-3 * rng.normal());
+    auto vk = engine::make_vulkan_kernels(test::context());
+    vk->set_ensemble(e);
+    engine::EncodeParams prm;
+    prm.tau = 128;
+    prm.epsilon = 1e-5f;
+    auto time = [&](engine::Kernels& k, std::vector<engine::PointCode>& out, int reps) {
+        k.encode(X.data(), P, prm, out.data());  // warm: pipelines, buffers, threads
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int i = 0; i < reps; ++i) k.encode(X.data(), P, prm, out.data());
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / reps;
+    };
+    auto time_project = [&](engine::Kernels& k, int reps) {
+        std::vector<float> Sp(uint64_t(P) * K * C);
+        k.project(X.data(), P, Sp.data());
+        const auto t0 = std::chrono::steady_clock::now();
+        for (int i = 0; i < reps; ++i) k.project(X.data(), P, Sp.data());
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / reps;
+    };
+    std::vector<engine::PointCode> gv(P), gn(P);
+    const double tv = time(*vk, gv, 3), tn = time(*nat, gn, 3);
+    const double pv = time_project(*vk, 3), pn = time_project(*nat, 3);
+    uint32_t same = 0;
+    for (uint32_t p = 0; p < P; ++p) same += gv[p].membership == gn[p].membership && gv[p].locations == gn[p].locations;
+    std::printf("joint encode, %u patches 10x10x37x37, K %u, r %u, tau %u: %s %.3f s (%.1f patches/s), %s %.3f s "
+                "(%.1f patches/s); projection alone %.3f s vs %.3f s; identical codes %u/%u\n",
+                P, K, r, prm.tau, vk->name().c_str(), tv, P / tv, nat->name().c_str(), tn, P / tn, pv, pn, same, P);
+    CHECK(same >= P - 2);
 }
