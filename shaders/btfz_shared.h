@@ -33,9 +33,11 @@ BTFZ_STRUCT(ModeProductParams) {
     BTFZ_UINT count;       // output tensors in this dispatch
     BTFZ_UINT vec4_path;   // 1 when A % 4 == 0 (four consecutive a share j and b)
     BTFZ_UINT m;           // output length of the mode (the i of the result)
+    // one_mat = 1: `mat` holds dictionary mat_first's matrix alone and only the tensors t with
+    // map_mat[t] == mat_first are computed (the K matrices together exceed one binding).
+    BTFZ_UINT one_mat;
+    BTFZ_UINT mat_first;
     BTFZ_UINT pad0;
-    BTFZ_UINT pad1;
-    BTFZ_UINT pad2;
 };
 
 // gemm.comp: C[m + M*c] = sum_k A[m + M*k] * B[k*N4 + c]  (A column-major, B row-major padded)

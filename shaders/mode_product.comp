@@ -19,7 +19,9 @@ void main() {
     const uint i0 = gl_GlobalInvocationID.y * 4u;
     if (c0 >= cols || i0 >= p.m || t >= p.count) return;
     const uint in_base = map[2u * t] * p.in_stride;
-    const uint mat_base = map[2u * t + 1u] * p.n * (p.n4 / 4u);
+    const uint mat_index = map[2u * t + 1u];
+    if (p.one_mat != 0u && mat_index != p.mat_first) return;  // uniform over the workgroup (one t)
+    const uint mat_base = (mat_index - p.mat_first) * p.n * (p.n4 / 4u);
     const uint out_base = t * p.out_stride;
 
     vec4 acc0 = vec4(0), acc1 = vec4(0), acc2 = vec4(0), acc3 = vec4(0);  // acc[c][i]

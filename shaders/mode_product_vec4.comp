@@ -20,7 +20,9 @@ void main() {
     if (colq >= Aq * p.B || i0 >= p.m || t >= p.count) return;
     const uint aq = colq % Aq, b = colq / Aq;
     const uint in_base = (map[2u * t] * p.in_stride) / 4u + aq + Aq * p.n * b;
-    const uint mat_base = map[2u * t + 1u] * p.n * (p.n4 / 4u);
+    const uint mat_index = map[2u * t + 1u];
+    if (p.one_mat != 0u && mat_index != p.mat_first) return;  // uniform over the workgroup (one t)
+    const uint mat_base = (mat_index - p.mat_first) * p.n * (p.n4 / 4u);
     const uint nq = p.n4 / 4u, iq = i0 / 4u;
     vec4 acc0 = vec4(0), acc1 = vec4(0), acc2 = vec4(0), acc3 = vec4(0);  // acc[i][a]
     for (uint j = 0u; j < p.n; ++j) {

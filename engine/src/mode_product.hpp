@@ -19,9 +19,11 @@ void record_mode_product(Context& ctx, Context::Recorder& rec, const Shape& s, i
 // n_out in the output (the joint kind's (nL nV) -> r mode and back, spec 6.9); the input tensors
 // hold dims[0] dims[1] dims[2] dims[3] floats, the outputs the same with dims[j] replaced by n_out.
 // mats holds K row-padded n_in x n_out matrices, M(j, i) = mats[(k n_in + j) m4 + i], m4 = n_out
-// rounded up to 4.
+// rounded up to 4. one_mat: mats holds dictionary `mat_first`'s matrix alone, and only the tensors
+// t with map[2t+1] == mat_first are written (one dispatch per dictionary where the K matrices
+// together exceed a binding, as a large joint basis J can).
 void record_mode_product(Context& ctx, Context::Recorder& rec, const uint32_t dims[4], int j, uint32_t n_out,
                          const Buffer& src, uint32_t src_tensors, const Buffer& dst, const Buffer& mats,
-                         const Buffer& map, uint32_t T);
+                         const Buffer& map, uint32_t T, bool one_mat = false, uint32_t mat_first = 0);
 
 }  // namespace btfz::engine

@@ -31,9 +31,10 @@ public:
         check_ensemble(e);
         e_ = e;
         d_ = mode_dims(e);
+        const uint64_t device_range = ctx_.info().max_storage_buffer_range;
         for (int j = 0; j < 4; ++j) {
-            mats_[j][0] = Buffer();
-            mats_[j][1] = Buffer();
+            mats_[j][0] = Mats();
+            mats_[j][1] = Mats();
             if (j >= e.mode_count()) continue;  // the joint kind's mode 4: identity, no product
             // U is rows x atoms: projection maps rows -> atoms with M(j=r, i=c) = U[r, c],
             // reconstruction atoms -> rows with M(j=c, i=r) = U[r, c]; each row-padded to 4 outputs.
@@ -47,10 +48,28 @@ public:
                         proj[(uint64_t(k) * rows + r) * a4 + c] = u;
                         rec[(uint64_t(k) * atoms + c) * r4 + r] = u;
                     }
-            mats_[j][0] = Buffer(ctx_, proj.size() * 4);
-            mats_[j][0].upload(proj.data(), proj.size() * 4);
-            mats_[j][1] = Buffer(ctx_, rec.size() * 4);
-            mats_[j][1].upload(rec.data(), rec.size() * 4);
+            for (int inv = 0; inv < 2; ++inv) {
+                const std::vector<float>& m = inv ? rec : proj;
+                const uint64_t per_k = m.size() / e.K * 4;
+                if (per_k > device_range)
+                    throw std::invalid_argument(
+                        "the Vulkan kernels: one dictionary's mode " + std::to_string(j + 1) + " matrix (" +
+                        std::to_string(rows) + " x " + std::to_string(atoms) + ", " + std::to_string(per_k) +
+                        " bytes padded) exceeds the device's maxStorageBufferRange of " +
+                        std::to_string(device_range) + " bytes: use the native CPU backend (--device native)");
+                Mats& out = mats_[j][inv];
+                if (uint64_t(e.K) * per_k <= binding_bytes()) {
+                    out.all = Buffer(ctx_, m.size() * 4);
+                    out.all.upload(m.data(), m.size() * 4);
+                } else {
+                    // The K matrices exceed one binding (a large joint basis): one buffer per dictionary.
+                    out.per_k.resize(e.K);
+                    for (uint32_t k = 0; k < e.K; ++k) {
+                        out.per_k[k] = Buffer(ctx_, per_k);
+                        out.per_k[k].upload(m.data() + uint64_t(k) * (per_k / 4), per_k);
+                    }
+                }
+            }
         }
         select_.set_ensemble(e);
     }
@@ -84,6 +103,12 @@ public:
     }
 
 private:
+    // Bytes one binding may hold (tests: as if only max_pairs_ of the largest tensors fit).
+    uint64_t binding_bytes() const {
+        if (max_pairs_) return uint64_t(max_pairs_) * std::max(d_.data_size(), d_.core_size()) * 4;
+        return std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+    }
+
     // Pairs (point, dictionary) whose tensors (N data or C core floats, the larger: every buffer of a
     // chunk holds at most that many per pair) fit one binding, and a memory budget.
     uint32_t pairs_per_chunk() const {
@@ -129,8 +154,19 @@ private:
         bool first = true;
         for (int j : mode_order(inverse)) {
             const uint32_t n_out = inverse ? d_.rows[j] : d_.atoms[j];
-            record_mode_product(ctx_, rec, cur, j, n_out, *src, first ? input_tensors(map) : T, *dst,
-                                mats_[j][inverse ? 1 : 0], first ? map_ : map2_, T);
+            const Mats& m = mats_[j][inverse ? 1 : 0];
+            const uint32_t src_tensors = first ? input_tensors(map) : T;
+            if (m.per_k.empty()) {
+                record_mode_product(ctx_, rec, cur, j, n_out, *src, src_tensors, *dst, m.all, first ? map_ : map2_, T);
+            } else {
+                // One dispatch per dictionary present; each writes only its own tensors.
+                std::vector<uint8_t> used(e_.K, 0);
+                for (uint32_t t = 0; t < T; ++t) used[map[2 * t + 1]] = 1;
+                for (uint32_t k = 0; k < e_.K; ++k)
+                    if (used[k])
+                        record_mode_product(ctx_, rec, cur, j, n_out, *src, src_tensors, *dst, m.per_k[k],
+                                            first ? map_ : map2_, T, true, k);
+            }
             rec.barrier();
             cur[j] = n_out;
             first = false;
@@ -227,7 +263,13 @@ private:
     VulkanSelect select_;
     Ensemble e_;
     ModeDims d_;
-    Buffer mats_[4][2];
+    // Row-padded matrices per mode, [0] projection, [1] reconstruction: all K in one buffer, or one
+    // buffer per dictionary where the K together exceed a binding.
+    struct Mats {
+        Buffer all;
+        std::vector<Buffer> per_k;
+    };
+    Mats mats_[4][2];
     Buffer input_, ping_, pong_, map_, map2_;
 
 public:
@@ -242,7 +284,7 @@ private:
 
 void record_mode_product(Context& ctx, Context::Recorder& rec, const uint32_t dims[4], int j, uint32_t n_out,
                          const Buffer& src, uint32_t src_tensors, const Buffer& dst, const Buffer& mats,
-                         const Buffer& map, uint32_t T) {
+                         const Buffer& map, uint32_t T, bool one_mat, uint32_t mat_first) {
     uint64_t A = 1, B = 1;
     for (int m = 0; m < j; ++m) A *= dims[m];
     for (int m = j + 1; m < 4; ++m) B *= dims[m];
@@ -257,6 +299,8 @@ void record_mode_product(Context& ctx, Context::Recorder& rec, const uint32_t di
     p.in_stride = uint32_t(in_size);
     p.out_stride = uint32_t(out_size);
     p.count = T;
+    p.one_mat = one_mat ? 1u : 0u;
+    p.mat_first = mat_first;
     // A % 4 == 0 makes both strides multiples of 4 too (A divides them): the vec4 addressing holds.
     p.vec4_path = (A % 4 == 0) ? 1u : 0u;
     const Pipeline& pl = p.vec4_path ? ctx.pipeline("mode_product_vec4", 4, sizeof(gpu::ModeProductParams))

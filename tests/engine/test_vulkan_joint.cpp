@@ -210,7 +210,10 @@ TEST_CASE("vulkan joint: planted sparse joint data give the reference's code (me
                     CHECK(core[p * C + g[p].locations[z]] != 0.f);
                     CHECK(g[p].values[z] == Approx(want[p].values[z]).epsilon(1e-4).margin(1e-5));
                 }
-                CHECK(g[p].error == Approx(want[p].error).epsilon(1e-3).margin(1e-7));
+                // Float projections: the error is the reference's to float rounding of the energy.
+                double energy = 0;
+                for (uint64_t q = 0; q < s.size(); ++q) energy += double(X[p * s.size() + q]) * X[p * s.size() + q];
+                CHECK(g[p].error == Approx(want[p].error).epsilon(1e-3).margin(2e-5 * energy / double(s.size())));
             }
         }
     }
