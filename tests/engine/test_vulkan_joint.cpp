@@ -219,7 +219,7 @@ TEST_CASE("vulkan joint: planted sparse joint data give the reference's code (me
     }
 }
 
-TEST_CASE("vulkan joint: the kernels take a joint ensemble; training still refuses it; automatic choice", "[vulkan][joint]") {
+TEST_CASE("vulkan joint: the kernels take a joint ensemble, training still refuses it, and the automatic choice", "[vulkan][joint]") {
     if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
     const Ensemble e = engine::random_orthonormal_ensemble(2, Shape{2, 2, 3, 3}, 1, 4);
     auto vk = engine::make_vulkan_kernels(test::context());
