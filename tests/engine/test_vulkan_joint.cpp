@@ -331,4 +331,11 @@ TEST_CASE("vulkan joint: encode timing against native", "[.vkjoint-bench]") {
                 "(%.1f patches/s); projection alone %.3f s vs %.3f s; identical codes %u/%u\n",
                 P, K, r, prm.tau, vk->name().c_str(), tv, P / tv, nat->name().c_str(), tn, P / tn, pv, pn, same, P);
     CHECK(same >= P - 2);
+    // The separable kind at the same shape and K, for scale (its projection: 2 N (m1+m2+nL+nV) flops
+    // per pair against the joint kind's 2 (N r + C (m1+m2))).
+    const Ensemble sep = engine::random_orthonormal_ensemble(K, s, 11);
+    vk->set_ensemble(sep);
+    nat->set_ensemble(sep);
+    const double sv = time(*vk, gv, 2), sn = time(*nat, gn, 2);
+    std::printf("separable encode, same data: %.3f s on Vulkan, %.3f s native\n", sv, sn);
 }
