@@ -17,10 +17,12 @@ void main() {
     const uint Aq = p.A / 4u;
     const uint colq = gl_GlobalInvocationID.x;  // group of 4 consecutive a
     const uint i0 = gl_GlobalInvocationID.y * 4u;
-    if (colq >= Aq * p.B || i0 >= p.n || t >= p.count) return;
+    if (colq >= Aq * p.B || i0 >= p.m || t >= p.count) return;
     const uint aq = colq % Aq, b = colq / Aq;
     const uint in_base = (map[2u * t] * p.in_stride) / 4u + aq + Aq * p.n * b;
-    const uint mat_base = map[2u * t + 1u] * p.n * (p.n4 / 4u);
+    const uint mat_index = map[2u * t + 1u];
+    if (p.one_mat != 0u && mat_index != p.mat_first) return;  // uniform over the workgroup (one t)
+    const uint mat_base = (mat_index - p.mat_first) * p.n * (p.n4 / 4u);
     const uint nq = p.n4 / 4u, iq = i0 / 4u;
     vec4 acc0 = vec4(0), acc1 = vec4(0), acc2 = vec4(0), acc3 = vec4(0);  // acc[i][a]
     for (uint j = 0u; j < p.n; ++j) {
@@ -31,9 +33,9 @@ void main() {
         acc2 += xv * w.z;
         acc3 += xv * w.w;
     }
-    const uint ob = (t * p.out_stride) / 4u + aq + Aq * p.n * b;
+    const uint ob = (t * p.out_stride) / 4u + aq + Aq * p.m * b;
     y[ob + Aq * i0] = acc0;
-    if (i0 + 1u < p.n) y[ob + Aq * (i0 + 1u)] = acc1;
-    if (i0 + 2u < p.n) y[ob + Aq * (i0 + 2u)] = acc2;
-    if (i0 + 3u < p.n) y[ob + Aq * (i0 + 3u)] = acc3;
+    if (i0 + 1u < p.m) y[ob + Aq * (i0 + 1u)] = acc1;
+    if (i0 + 2u < p.m) y[ob + Aq * (i0 + 2u)] = acc2;
+    if (i0 + 3u < p.m) y[ob + Aq * (i0 + 3u)] = acc3;
 }
