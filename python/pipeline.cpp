@@ -263,6 +263,13 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
              if (v.is_none()) p.value_drop_bits.reset();
              else p.value_drop_bits = uint32_t(as_count(v, "value_drop_bits", 0, 10));
          }},
+        {"norm_table", [&](py::handle v) {  // spec 6.12: "f32" (NORM), "f16" (NRMH, v1.4); None: the default
+             if (v.is_none()) { p.norm_table.reset(); return; }
+             const std::string t = as_str(v, "norm_table");
+             if (t != "f32" && t != "f16")
+                 throw pipeline::ParamError("norm_table", "{norm_table} '" + t + "': expected 'f32' (NORM) or 'f16' (NRMH, v1.4)");
+             p.norm_table = t == "f16" ? NormTable::F16 : NormTable::F32;
+         }},
         {"ratio_chroma", [&](py::handle v) { if (v.is_none()) p.ratio_chroma.reset(); else p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
         {"budget_border", [&](py::handle v) { p.budget_border = as_number(v, "budget_border"); }},
         {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},

@@ -64,6 +64,9 @@ const char* kHelp =
     "  --value-drop-bits D  values as one-byte codes with D low f16 mantissa bits dropped (spec 6.10,\n"
     "                       LAYQ, a v1.3 file); 0 = exact f16. Default 8 with a budget and layered\n"
     "                       streams (0.6-2 dB better at equal bytes), else 0\n"
+    "  --norm-table f32|f16 the per-pair normalisation table: f32 (NORM) or f16 in two byte planes (NRMH,\n"
+    "                       spec 6.12, a v1.4 file; a third of the bytes after zstd, the encoder uses the\n"
+    "                       rounded statistics). Default f16 with a budget and layered streams, else f32\n"
     "  --budget-tau-max T   candidates per patch and channel (default: 6x the budget's mean count per\n"
     "                       patch and channel, twice that with quantised values, at least 16, at\n"
     "                       most the data-point size and 65535)\n"
@@ -103,7 +106,7 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
-                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -166,6 +169,11 @@ int compress(const Argv& argv) {
         const long long d = pipeline::parse_int("value_drop_bits", a.get("value-drop-bits"));
         if (d < 0 || d > 10) throw cli::UsageError("--value-drop-bits " + a.get("value-drop-bits") + ": expected 0..10");
         p.value_drop_bits = uint32_t(d);
+    }
+    if (a.has("norm-table")) {
+        const std::string t = a.get("norm-table");
+        if (t != "f32" && t != "f16") throw cli::UsageError("--norm-table '" + t + "': expected f32 (NORM) or f16 (NRMH, v1.4)");
+        p.norm_table = t == "f16" ? NormTable::F16 : NormTable::F32;
     }
     p.device = a.get("device");
     p.reference = a.has("reference");

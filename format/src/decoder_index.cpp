@@ -111,7 +111,12 @@ void Decoder::parse_index() {
                     "CHRM (ratio-chroma working space, v1.3) in a file of minor version " + num(hdr.minor));
             old_minor_reported = true;
         }
-        const bool whole_file = c.type == kMETA || c.type == kNORM || c.type == kENSR || c.type == kEMET || c.type == ktrai ||
+        if (c.type == kNRMH && hdr.minor < kVersionMinorNormHalf && !old_minor_reported) {
+            rep.add(issue::kMinorTooOld, Severity::Error, lab, eo,
+                    "NRMH (f16 normalisation table, v1.4) in a file of minor version " + num(hdr.minor));
+            old_minor_reported = true;
+        }
+        const bool whole_file = c.type == kMETA || c.type == kNORM || c.type == kNRMH || c.type == kENSR || c.type == kEMET || c.type == ktrai ||
                                 c.type == kCHRM;
         const bool bad_target = whole_file ? (c.channel != kNoChannel || c.tile != kNoTile)
                                            : dict_type(c.type) ? (c.tile != kNoTile || c.channel == kNoChannel)

@@ -3,7 +3,7 @@
 //   decoder.cpp          Report, open(), chunk loading (checksum, zstd), extras, read_chunk
 //   decoder_header.cpp   header (spec section 3)
 //   decoder_index.cpp    chunk index (section 5)
-//   decoder_meta.cpp     META, NORM, EMET, trai and their channel records (sections 6.1, 6.2, 7.1, 7.2)
+//   decoder_meta.cpp     META, NORM or NRMH, EMET, trai and their channel records (sections 6.1, 6.2, 6.12, 7.1, 7.2)
 //   decoder_dicts.cpp    DICT, ENSR, attaching an external ensemble, orthonormality, hashing (6.3, 6.4, 7.3)
 //   decoder_streams.cpp  stream table, tiles, the whole material (6.5, 6.6, 6.8)
 #pragma once
@@ -56,7 +56,7 @@ inline std::string hash_hex_u32(uint32_t v) {
 
 inline bool material_type(uint32_t t) {
     return t == kMETA || t == kNORM || t == kDICT || t == kDICJ || t == kENSR || t == kMEMB || t == kCNTS || t == kLOCS ||
-           t == kVALS || t == kLAYL || t == kLAYV || t == kLAYQ || t == kCHRM;
+           t == kVALS || t == kLAYL || t == kLAYV || t == kLAYQ || t == kCHRM || t == kNRMH;
 }
 inline bool ensemble_type(uint32_t t) { return t == kEMET || t == kDICT || t == kDICJ; }
 inline bool dict_type(uint32_t t) { return t == kDICT || t == kDICJ; }

@@ -1,9 +1,13 @@
-// The checking reader: material metadata (META, spec 6.1), normalisation (NORM, 6.2), ensemble
+// The checking reader: material metadata (META, spec 6.1), normalisation (NORM, 6.2, or NRMH, 6.12), ensemble
 // metadata (EMET, 7.1) and training metadata (trai, 7.2); one parser for the channel records of
 // META and EMET.
 #include "decoder_internal.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+
+#include "btfz/half.hpp"
 
 #include "json.hpp"
 
@@ -197,26 +201,56 @@ void Decoder::parse_chrm() {
 }
 
 void Decoder::parse_norm() {
-    const std::vector<size_t> norms = of_type(kNORM);
+    // Spec 6.2, 6.12: one table, NORM (f32) or NRMH (f16 byte planes, v1.4), exactly when normalised.
+    const std::vector<size_t> norms = of_type(kNORM), halves = of_type(kNRMH);
+    std::vector<size_t> tables = norms;
+    tables.insert(tables.end(), halves.begin(), halves.end());
+    std::sort(tables.begin(), tables.end());  // index order: "the first" of several (spec 5.1)
     if (!mat.pre.normalize) {
-        if (!norms.empty())
-            rep.add(issue::kNormPresence, Severity::Error, "NORM", int64_t(chunks[norms[0]].entry_offset),
-                    "NORM chunk although META says the data are not normalised");
+        if (!tables.empty())
+            rep.add(issue::kNormPresence, Severity::Error, fourcc_name(chunks[tables[0]].type), int64_t(chunks[tables[0]].entry_offset),
+                    fourcc_name(chunks[tables[0]].type) + " chunk although META says the data are not normalised");
         return;
     }
-    if (norms.size() != 1) {
-        rep.add(issue::kNormPresence, Severity::Error, "NORM", norms.empty() ? -1 : int64_t(chunks[norms[1]].entry_offset),
-                norms.empty() ? "META says normalised, but there is no NORM chunk" : num(norms.size()) + " NORM chunks, expected 1");
-        if (norms.empty()) return;
+    if (tables.size() != 1) {
+        if (tables.empty()) {
+            rep.add(issue::kNormPresence, Severity::Error, "NORM", -1, "META says normalised, but there is no NORM or NRMH chunk");
+            return;
+        }
+        const ChunkInfo& second = chunks[tables[1]];
+        rep.add(issue::kNormPresence, Severity::Error, fourcc_name(second.type), int64_t(second.entry_offset),
+                !norms.empty() && !halves.empty()
+                    ? "both NORM and NRMH: a material has one normalisation table"
+                    : num(tables.size()) + " " + fourcc_name(second.type) + " chunks, expected 1");
     }
-    const size_t i = norms[0];
+    const size_t i = tables[0];
+    const bool half = chunks[i].type == kNRMH;
     const uint64_t J = uint64_t(mat.lights.size()) * mat.views.size();
     std::vector<uint8_t> b;
-    if (!load(i, 8 * J, issue::kNormSize, Severity::Error, "2 x nL x nV float32", b)) return;
+    if (half ? !load(i, 4 * J, issue::kNormHalfSize, Severity::Error, "2 x nL x nV float16 in two byte planes", b)
+             : !load(i, 8 * J, issue::kNormSize, Severity::Error, "2 x nL x nV float32", b))
+        return;
     mat.pre.mean.resize(size_t(J));
     mat.pre.stddev.resize(size_t(J));
     bool reported = false;
     for (uint64_t j = 0; j < J; ++j) {
+        if (half) {
+            // Spec 6.12: pattern i (means 0..J-1, then stddevs) has its high byte at i, its low byte at 2J + i.
+            const uint16_t hm = uint16_t(b[j] << 8 | b[2 * J + j]), hs = uint16_t(b[J + j] << 8 | b[3 * J + j]);
+            mat.pre.mean[j] = half_to_float(hm);
+            mat.pre.stddev[j] = half_to_float(hs);
+            const bool mean_ok = (hm & 0x7C00) != 0x7C00, std_ok = hs > 0 && hs < 0x7C00;
+            if (!reported && (!mean_ok || !std_ok)) {
+                const uint64_t pos = mean_ok ? J + j : j;  // the high byte: sign and exponent
+                char pattern[8];
+                std::snprintf(pattern, sizeof pattern, "0x%04X", unsigned(mean_ok ? hs : hm));
+                rep.add(issue::kNormHalfValues, Severity::Error, label(i), at(i, pos),
+                        (mean_ok ? "stddev[" + num(j) + "] = f16 " + pattern + ", must be finite and > 0"
+                                 : "mean[" + num(j) + "] = f16 " + pattern + " is not finite") + where(i, pos));
+                reported = true;
+            }
+            continue;
+        }
         mat.pre.mean[j] = f32(&b[4 * j]);
         mat.pre.stddev[j] = f32(&b[4 * (J + j)]);
         const bool mean_ok = std::isfinite(mat.pre.mean[j]);

@@ -35,6 +35,8 @@ struct Summary {
     uint64_t file = 0, formula = 0, dict_formula = 0;
     uint32_t joint_rank = 0;  // spec 6.9: the largest channel joint_rank (0: every channel separable)
     bool mixed = false;       // channels of different kinds or ranks
+    Sizes norm_table;          // NORM or NRMH (spec 6.2, 6.12), uncompressed and stored
+    bool norm_half = false;    // the table is NRMH (f16 byte planes)
     uint64_t norm = 0, directions = 0, meta_rest = 0, header_index = 0, padding = 0, other = 0, stored_total = 0;
 
     explicit Summary(const Reader& rd) : r(rd) {
@@ -62,7 +64,11 @@ struct Summary {
             // Quantised values (spec 6.10) are smaller uncompressed too: 4 + 2 P' + N bytes, not 2 N.
             else if ((c.type == kVALS || c.type == kLAYV || c.type == kLAYQ) && has_ch) add(ch[c.channel].stream[3], c), ch[c.channel].quantised |= c.type == kLAYQ;
             else if ((c.type == kDICT || c.type == kDICJ) && has_ch) add(ch[c.channel].dict, c);
-            else if (c.type == kNORM) norm += c.stored_bytes;
+            else if (c.type == kNORM || c.type == kNRMH) {
+                norm += c.stored_bytes;
+                add(norm_table, c);
+                norm_half |= c.type == kNRMH;
+            }
             else if (c.type == kMETA) {
                 meta_rest += c.stored_bytes;
                 directions += 8ull * (r.material().lights.size() + r.material().views.size());
@@ -128,7 +134,10 @@ std::string text(const Reader& r) {
         o += fmt("directions %zu light x %zu view, K = %u, interpolation nearest-two\n", m.lights.size(), m.views.size(), m.K);
         o += std::string("pre-processing: ") + (m.pre.log ? "log (epsilon " + json::num(m.pre.log_epsilon) + ")" : "no log") + ", " +
              (m.pre.yuv ? (m.pre.ratio_chroma ? "YUV, ratio chroma U/Y, V/Y" : "YUV") : "RGB") + ", " +
-             (m.pre.normalize ? "per-angle normalisation" : "not normalised") + "\n";
+             (m.pre.normalize ? "per-angle normalisation" : "not normalised") +
+             (m.pre.normalize ? fmt(" (%s, %llu bytes, %llu stored)", s.norm_half ? "NRMH f16 byte planes" : "NORM f32",
+                                    ull(s.norm_table.uncompressed), ull(s.norm_table.stored))
+                              : std::string()) + "\n";
         o += r.has_external_ensemble() ? "ensemble: external " + hash_hex(r.external_ensemble_hash()) + " (" + r.external_ensemble_name() + ")\n"
                                        : std::string("ensemble: embedded\n");
         o += kind_line(r, s);
@@ -181,7 +190,11 @@ std::string json_of(const Reader& r) {
                  m.lights.size(), m.views.size(), m.K, r.tile_patches_x(), r.tile_patches_y(), r.tiles_x(), r.tiles_y());
         o += std::string("  \"preprocess\": {\"log\": ") + (m.pre.log ? "true" : "false") + ", \"log_epsilon\": " + json::num(m.pre.log_epsilon) +
              ", \"yuv\": " + (m.pre.yuv ? "true" : "false") + ", \"normalize\": " + (m.pre.normalize ? "true" : "false") +
-             ", \"ratio_chroma\": " + (m.pre.ratio_chroma ? "true" : "false") + "},\n";
+             ", \"ratio_chroma\": " + (m.pre.ratio_chroma ? "true" : "false") +
+             (m.pre.normalize ? std::string(", \"norm_table\": {\"chunk\": \"") + (s.norm_half ? "NRMH\", \"encoding\": \"f16\"" : "NORM\", \"encoding\": \"f32\"") +
+                                    ", \"uncompressed_bytes\": " + std::to_string(s.norm_table.uncompressed) +
+                                    ", \"stored_bytes\": " + std::to_string(s.norm_table.stored) + "}"
+                              : std::string()) + "},\n";
         o += r.has_external_ensemble() ? "  \"ensemble\": {\"embedded\": false, \"hash\": \"" + hash_hex(r.external_ensemble_hash()) +
                                              "\", \"name\": " + json::str(r.external_ensemble_name()) + "},\n"
                                        : std::string("  \"ensemble\": {\"embedded\": true, \"hash\": null, \"name\": null},\n");

@@ -21,7 +21,7 @@ void check_material_header(const Material& m, const WriteOptions& opt);
 // location < the core size of the channel's dictionary kind: core_size(shape, ranks[c]) below).
 void check_material_streams(const Material& m, const std::vector<uint32_t>& ranks);
 
-// META, NORM (when normalising), then DICT (DICJ for joint dictionaries) per channel or ENSR (reads
+// META, NORM or NRMH (when normalising, by opt.norm_table), then DICT (DICJ for joint dictionaries) per channel or ENSR (reads
 // and checks the external ensemble). Streams are not read. ranks_out: each channel's joint_rank
 // (its META channel record, spec 6.9; 0 separable), taken from the embedded or the external ensemble.
 std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, std::vector<uint32_t>* ranks_out = nullptr);
@@ -32,8 +32,9 @@ inline Tiling material_tiling(const Material& m, const WriteOptions& opt) {
     return Tiling{m.patches_x(), m.patches_y(), opt.tile_patches_x, opt.tile_patches_y};
 }
 bool any_joint(const std::vector<uint32_t>& ranks);
-// 1.0 plain, 1.1 layered, 1.2 any channel joint, 1.3 quantised values (LAYQ) or ratio chroma (CHRM)
-uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma);
+// 1.0 plain, 1.1 layered, 1.2 any channel joint, 1.3 quantised values (LAYQ) or ratio chroma (CHRM),
+// 1.4 the f16 normalisation table (NRMH: normalised and opt.norm_table F16)
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma, bool normalize);
 // Locations are < this (spec 6.6, 6.9): m1 m2 nL nV separable, m1 m2 r joint.
 uint64_t core_size(const Shape& s, uint32_t joint_rank);
 

@@ -75,7 +75,7 @@ struct MaterialStreamWriter::Impl {
             AtomicFile* f = file.get();
             sink = [f](uint64_t offset, const uint8_t* data, size_t n) { f->write_at(offset, data, n); };
         }
-        aopt = AssembleOptions{layout::kKindMaterial, detail::material_minor(opt, ranks, h.pre.ratio_chroma), opt.compress, opt.zstd_level};
+        aopt = AssembleOptions{layout::kKindMaterial, detail::material_minor(opt, ranks, h.pre.ratio_chroma, h.pre.normalize), opt.compress, opt.zstd_level};
         out = std::make_unique<detail::ChunkWriter>(std::move(sink), count, aopt);
         for (const RawChunk& c : head) out->add(c);
     }

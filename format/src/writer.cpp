@@ -1,6 +1,7 @@
 // Material and ensemble writers: model -> chunk payloads (spec sections "META" .. "VALS", "EMET").
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <numeric>
 #include <stdexcept>
 
@@ -68,6 +69,18 @@ std::vector<uint8_t> dict_payload(const Ensemble& e) {
     return std::move(o.b);
 }
 
+// Spec 6.12: h = f16 of mean[0..A-1] then stddev[0..A-1]; all high bytes of h, then all low bytes.
+std::vector<uint8_t> nrmh_payload(const Preprocess& pre) {
+    const size_t A = pre.mean.size();
+    std::vector<uint8_t> out(4 * A);
+    for (size_t i = 0; i < 2 * A; ++i) {
+        const uint16_t h = float_to_half(i < A ? pre.mean[i] : pre.stddev[i - A]);
+        out[i] = uint8_t(h >> 8);
+        out[2 * A + i] = uint8_t(h & 0xFF);
+    }
+    return out;
+}
+
 std::vector<uint8_t> ensr_payload(const Hash256& h, const std::string& name) {
     bytes::Out o;
     o.raw(h.data(), h.size());
@@ -113,7 +126,8 @@ bool any_joint(const std::vector<uint32_t>& ranks) {
     return std::any_of(ranks.begin(), ranks.end(), [](uint32_t r) { return r != 0; });
 }
 
-uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma) {
+uint16_t material_minor(const WriteOptions& opt, const std::vector<uint32_t>& ranks, bool ratio_chroma, bool normalize) {
+    if (normalize && opt.norm_table == NormTable::F16) return kVersionMinorNormHalf;  // spec 6.12: NRMH needs 1.4
     if (ratio_chroma) return kVersionMinorChroma;      // spec 6.11: CHRM needs 1.3
     if (opt.value_drop_bits) return kVersionMinorQuantised;  // spec 6.10: LAYQ needs 1.3 (which covers 1.1 and 1.2)
     return any_joint(ranks) ? kVersionMinorJoint : opt.streams == StreamEncoding::Layered ? kVersionMinorLayered : kVersionMinor;
@@ -139,6 +153,10 @@ void check_material_header(const Material& m, const WriteOptions& opt) {
             ", spec 6.10) need the layered stream encoding, not plain");
     if (m.pre.normalize && (m.pre.mean.size() != uint64_t(s.nL) * s.nV || m.pre.stddev.size() != uint64_t(s.nL) * s.nV))
         bad("normalisation needs nL*nV means and standard deviations");
+    if (m.pre.normalize && opt.norm_table == NormTable::F16) {
+        const std::string why = norm_table_f16_problem(m.pre);
+        if (!why.empty()) bad(why);
+    }
     for (size_t c = 0; c < m.channels.size(); ++c) {
         const SparseChannel& ch = m.channels[c];
         if (!valid_name(ch.name)) bad("channel names are Y, U, V, R, G or B");
@@ -201,7 +219,9 @@ std::vector<RawChunk> header_chunks(const Material& m, const WriteOptions& opt, 
         o.u32(0);
         out.push_back({kCHRM, kNoChannel, kNoTile, std::move(o.b), true});
     }
-    if (m.pre.normalize) {
+    if (m.pre.normalize && opt.norm_table == NormTable::F16) {  // spec 6.12 (v1.4)
+        out.push_back({kNRMH, kNoChannel, kNoTile, nrmh_payload(m.pre), true});
+    } else if (m.pre.normalize) {
         bytes::Out o;
         for (float f : m.pre.mean) o.f32(f);
         for (float f : m.pre.stddev) o.f32(f);
@@ -393,6 +413,37 @@ Material quantise_values(const Material& m, unsigned d) {
             ch.counts[p] = uint16_t(loc.size());
         }
     }
+    return out;
+}
+
+std::string norm_table_f16_problem(const Preprocess& pre) {
+    // Spec 6.12, issue 6005: means finite, standard deviations finite and > 0, after rounding.
+    for (int t = 0; t < 2; ++t) {
+        const std::vector<float>& v = t ? pre.stddev : pre.mean;
+        for (size_t j = 0; j < v.size(); ++j) {
+            const uint16_t h = float_to_half(v[j]);
+            const bool ok = t ? (h > 0 && h < 0x7C00) : (h & 0x7C00) != 0x7C00;
+            if (!ok) {
+                char x[32];
+                std::snprintf(x, sizeof x, "%g", double(v[j]));
+                return std::string("the f16 normalisation table (NRMH, spec 6.12) cannot hold ") + (t ? "stddev[" : "mean[") +
+                       std::to_string(j) + "] = " + x + ": it rounds to " +
+                       ((h & 0x7FFF) > 0x7C00 ? "NaN" : (h & 0x7FFF) == 0x7C00 ? ((h & 0x8000) ? "-Inf" : "Inf")
+                        : (h & 0x7FFF) == 0 ? "0" : "a negative value") +
+                       (t ? " (f16 holds standard deviations from 2^-24 to 65504)" : " (f16 holds |mean| up to 65504)") +
+                       "; store it as NORM (f32)";
+            }
+        }
+    }
+    return "";
+}
+
+Preprocess norm_table_f16(const Preprocess& pre) {
+    const std::string why = norm_table_f16_problem(pre);
+    if (!why.empty()) bad(why);
+    Preprocess out = pre;
+    for (float& f : out.mean) f = half_to_float(float_to_half(f));
+    for (float& f : out.stddev) f = half_to_float(float_to_half(f));
     return out;
 }
 

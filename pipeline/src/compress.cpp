@@ -266,7 +266,18 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (prm.ratio_chroma) po.ratio_chroma = *prm.ratio_chroma;
     if (po.ratio_chroma && !po.yuv) throw ParamError("ratio_chroma", "{ratio_chroma} needs the YUV transform (leave {yuv} on)");
     note(src.describe() + ", statistics pass...");
-    const Preprocess pre = io::compute_statistics(src, po);
+    // Spec 6.12: with the f16 table (NRMH) the encoder normalises with the rounded statistics, those a
+    // reader decodes, so decode(encode(x)) holds for the file as written.
+    const Preprocess pre = [&] {
+        Preprocess p = io::compute_statistics(src, po);
+        if (!p.normalize || prm.norm_encoding() != NormTable::F16) return p;
+        const std::string why = norm_table_f16_problem(p);
+        if (why.empty()) return norm_table_f16(p);
+        if (prm.norm_table) throw ParamError("norm_table", "{norm_table} f16: " + src.describe() + ": " + why);
+        note(src.describe() + ": " + why + "; writing the f32 table");
+        return p;
+    }();
+    const bool norm_half = pre.normalize && prm.norm_encoding() == NormTable::F16 && norm_table_f16_problem(pre).empty();
     io::PatchStream stream(src, pre, m1, m2);
     const Shape shape = stream.shape();
     const uint64_t N = shape.size();
@@ -387,6 +398,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (prm.link_ensemble) wo.external_ensemble = prm.ensemble;
     wo.streams = prm.stream_encoding;
     wo.value_drop_bits = prm.drop_bits();
+    wo.norm_table = norm_half ? NormTable::F16 : NormTable::F32;
 
     uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
     batch = std::min(batch, P);
@@ -413,6 +425,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
         if (prm.drop_bits()) o << ", \"value_drop_bits\": " << prm.drop_bits();  // spec 6.10
+        if (norm_half) o << ", \"norm_table\": \"f16\"";  // spec 6.12
         if (budgeted)
             o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
               << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "

@@ -115,10 +115,12 @@ Material make_material(const Base& b) {
     m.pre.normalize = str_param(b, "normalize", "yes") == "yes";
     m.pre.yuv = str_param(b, "yuv", "yes") == "yes";
     m.pre.ratio_chroma = str_param(b, "chroma", "yuv") == "ratio";  // spec 6.11: CHRM, a 1.3 file
+    // norm=f16 (spec 6.12): numbers that f16 does not hold exactly, so the writer's rounding matters.
+    const bool norm_f16 = str_param(b, "norm", "f32") == "f16";
     if (m.pre.normalize)
         for (uint32_t j = 0; j < nL * nV; ++j) {
-            m.pre.mean.push_back(float(-1.0 + 0.125 * j));
-            m.pre.stddev.push_back(float(0.5 + 0.0625 * j));
+            m.pre.mean.push_back(norm_f16 ? float(-1.0 + 0.3 * j + 1.0 / 3) : float(-1.0 + 0.125 * j));
+            m.pre.stddev.push_back(norm_f16 ? float(0.5 + 0.07 * j) : float(0.5 + 0.0625 * j));
         }
     m.writer = "btfz conformance";
     m.settings = "{\"base\": \"" + b.name + "\"}";
@@ -409,6 +411,10 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     // drop=D (spec 6.10): layered values as LAYQ codes with D dropped bits, a 1.3 file.
     wo.value_drop_bits = unsigned(parse_u64(c, str_param(*base, "drop", "0")));
     if (wo.value_drop_bits > 10 || (wo.value_drop_bits && encoding != "layered")) fail(c, "drop is 0..10 and needs encoding=layered");
+    // norm=f16 (spec 6.12): the normalisation as NRMH (f16 byte planes), a 1.4 file; norm=f32: NORM.
+    const std::string norm = str_param(*base, "norm", "f32");
+    if (norm != "f32" && norm != "f16") fail(c, "norm is f32 or f16");
+    wo.norm_table = norm == "f16" ? NormTable::F16 : NormTable::F32;
     if (material) {
         const std::string ext = str_param(*base, "external", "");
         if (!ext.empty()) wo.external_ensemble = files_dir + "/" + ext + ".btfz";
@@ -416,9 +422,10 @@ std::vector<uint8_t> build(const Suite& s, Case& c, const std::string& files_dir
     } else {
         chunks = ensemble_chunks(make_ensemble(*base));
     }
-    // chroma=ratio (spec 6.11) or drop=D (spec 6.10): 1.3; joint=R (spec 6.9): 1.2 whatever the streams;
+    // norm=f16 (spec 6.12): 1.4; chroma=ratio (spec 6.11) or drop=D (spec 6.10): 1.3; joint=R (spec 6.9): 1.2 whatever the streams;
     // layered streams alone: 1.1.
-    const uint16_t minor = material && str_param(*base, "chroma", "yuv") == "ratio" ? layout::kVersionMinorChroma
+    const uint16_t minor = material && norm == "f16" && str_param(*base, "normalize", "yes") == "yes" ? layout::kVersionMinorNormHalf
+                           : material && str_param(*base, "chroma", "yuv") == "ratio" ? layout::kVersionMinorChroma
                            : wo.value_drop_bits                    ? layout::kVersionMinorQuantised
                            : any_joint_param(*base)              ? layout::kVersionMinorJoint
                            : material && encoding == "layered" ? layout::kVersionMinorLayered

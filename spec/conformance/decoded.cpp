@@ -8,12 +8,14 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "btfz/btfz.h"
+#include "zstd.h"
 
 namespace fs = std::filesystem;
 
@@ -28,7 +30,8 @@ const char* const kMaterials[] = {"valid_tiny", "valid_tiled_zstd", "valid_spars
                                   "valid_joint", "valid_joint_layered", "valid_joint_external",
                                   "valid_joint_mixed",   // Y joint, U and V separable (kinds per channel)
                                   "valid_ratio",         // ratio chroma (spec 6.11)
-                                  "valid_quantised"};    // LAYQ values (spec 6.10), decoded by the library
+                                  "valid_quantised",     // LAYQ values (spec 6.10), decoded by the library
+                                  "valid_nrmh"};         // the f16 normalisation table NRMH (spec 6.12), read below from the file's bytes
 bool optional_material(const std::string& name) { return name.rfind("valid_joint", 0) == 0; }
 
 // Tolerance of every value v: |decoded - v| <= kRelative |v| + kAbsolute. fp32 decoders differ in
@@ -54,6 +57,55 @@ struct Handle {
     ~Handle() { btfz_close(f); }
 };
 
+// ---- The normalisation table from the file's bytes (spec sections 3, 5.1, 5.3, 6.2, 6.12) ----
+uint64_t le(const uint8_t* p, int n) {
+    uint64_t v = 0;
+    for (int i = n - 1; i >= 0; --i) v = v << 8 | p[i];
+    return v;
+}
+double half_value(uint16_t h) {  // IEEE binary16
+    const int e = (h >> 10) & 31, m = h & 1023;
+    const double s = (h & 0x8000) ? -1 : 1;
+    if (e == 0) return s * std::ldexp(m, -24);
+    if (e == 31) return m ? NAN : s * INFINITY;
+    return s * std::ldexp(m | 1024, e - 25);
+}
+// mean and stddev of the material at `path` (empty when it has no NORM or NRMH): the index entries
+// from index_offset (header byte 32, chunk_count at 40), the payload decompressed when compression is 1.
+void read_norm_table(const fs::path& path, uint32_t pairs, std::vector<double>& mean, std::vector<double>& stddev) {
+    std::ifstream in(path, std::ios::binary);
+    const std::vector<uint8_t> f((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (f.size() < 64) throw std::runtime_error(path.string() + ": shorter than the header");
+    const uint64_t io = le(&f[32], 8), n = le(&f[40], 4);
+    for (uint64_t e = 0; e < n; ++e) {
+        const uint8_t* p = &f.at(io + 40 * e);
+        const std::string type(reinterpret_cast<const char*>(p), 4);
+        if (type != "NORM" && type != "NRMH") continue;
+        const uint64_t off = le(p + 16, 8), stored = le(p + 24, 8), size = le(p + 32, 8);
+        std::vector<uint8_t> b(f.begin() + long(off), f.begin() + long(off + stored));
+        if (p[5] == 1) {
+            std::vector<uint8_t> d(size);
+            if (ZSTD_decompress(d.data(), d.size(), b.data(), b.size()) != size) throw std::runtime_error(path.string() + ": " + type);
+            b.swap(d);
+        }
+        const uint64_t A = pairs;
+        if (b.size() != (type == "NORM" ? 8 : 4) * A) throw std::runtime_error(path.string() + ": " + type + " size");
+        for (uint64_t i = 0; i < 2 * A; ++i) {
+            double v;
+            if (type == "NORM") {  // spec 6.2: f32 mean[A], then f32 stddev[A]
+                const uint32_t bits = uint32_t(le(&b[4 * i], 4));
+                float x;
+                std::memcpy(&x, &bits, 4);
+                v = x;
+            } else {  // spec 6.12: pattern i = high byte at i, low byte at 2A + i
+                v = half_value(uint16_t(b[i] << 8 | b[2 * A + i]));
+            }
+            (i < A ? mean : stddev).push_back(v);
+        }
+        return;
+    }
+}
+
 // ---- A decoder written from spec sections 6.3, 6.6 and 8 alone, in double, on the raw streams ----
 struct SpecDecoder {
     btfz_info in{};
@@ -61,10 +113,10 @@ struct SpecDecoder {
     std::vector<const uint16_t*> dict;
     std::vector<char> names;
     std::vector<uint32_t> ranks;  // per channel joint rank (spec 6.9): 0 separable
-    const float *mean = nullptr, *stddev = nullptr;
+    std::vector<double> mean, stddev;  // from NORM or NRMH (read_norm_table); empty when not normalised
     std::vector<double> dirs[2][3];  // unit vectors of the light (0) and view (1) tables
 
-    explicit SpecDecoder(btfz_file* f) {
+    SpecDecoder(btfz_file* f, const fs::path& path) {
         btfz_get_info(f, &in);
         for (uint32_t c = 0; c < in.channel_count; ++c) {
             const void* p[4];
@@ -87,8 +139,15 @@ struct SpecDecoder {
             check_rc(btfz_get_joint_rank(f, c, &r), "joint rank");
             ranks.push_back(r);
         }
-        uint64_t n;
-        check_rc(btfz_get_normalization(f, &mean, &stddev, &n), "normalisation");
+        read_norm_table(path, in.light_count * in.view_count, mean, stddev);
+        {  // the library must have read the same table (spec 6.12: the f16 values, exactly)
+            const float *am = nullptr, *as = nullptr;
+            uint64_t n;
+            check_rc(btfz_get_normalization(f, &am, &as, &n), "normalisation");
+            bool same = n == mean.size();
+            for (uint64_t j = 0; same && j < n; ++j) same = double(am[j]) == mean[j] && double(as[j]) == stddev[j];
+            if (!same) throw std::runtime_error(path.string() + ": the C API's normalisation differs from the file's table");
+        }
         for (int t = 0; t < 2; ++t)
             for (uint32_t i = 0; i < (t ? in.view_count : in.light_count); ++i) {
                 float th, ph;
@@ -144,7 +203,7 @@ struct SpecDecoder {
     double denorm(uint32_t c, uint32_t x, uint32_t y, uint32_t l, uint32_t v) const {
         const uint64_t j = l + uint64_t(in.light_count) * v;
         const double X = value(c, x, y, l, v);
-        return mean ? mean[j] + stddev[j] * X : X;
+        return mean.empty() ? X : mean[j] + stddev[j] * X;
     }
     // Spec 8.2 steps 2 and 3 on log-space channels in slot order (Y, U, V or R, G, B; absent 0).
     void to_rgb(const double ch[3], double rgb[3]) const {
@@ -347,7 +406,7 @@ int decoded_check(const std::string& files, const std::string& vectors) {
             continue;
         }
         Handle h(fs::path(files) / (std::string(name) + ".btfz"));
-        const SpecDecoder d(h.f);
+        const SpecDecoder d(h.f, fs::path(files) / (std::string(name) + ".btfz"));
         double rel = -1, abs_ = -1;
         std::string line;
         int lineno = 0;

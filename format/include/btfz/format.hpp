@@ -40,6 +40,14 @@ struct IoError : std::runtime_error {
 // v1.2 with either encoding.
 enum class StreamEncoding { Plain, Layered };
 
+// How the per-pair normalisation is stored (spec 6.2, 6.12). F32: NORM, f32 mean and stddev, 8 nL nV
+// bytes. F16 (v1.4): NRMH, each number rounded to the nearest f16 (ties to even) and stored in two
+// byte planes (high bytes, then low bytes), 4 nL nV bytes, about a third of NORM after zstd at the
+// UBO2014 direction set; the file is then a 1.4 file. A reader decodes the rounded numbers, so an
+// encoder that wants decode(encode(x)) consistent normalises with norm_table_f16(pre) (btfz compress
+// does). Ignored for a material that is not normalised (it has no table).
+enum class NormTable { F32, F16 };
+
 struct WriteOptions {
     uint32_t tile_patches_x = 8, tile_patches_y = 8;  // spatial tile size, in patches
     StreamEncoding streams = StreamEncoding::Layered;
@@ -49,6 +57,7 @@ struct WriteOptions {
     // quantise_values(m, d) gives: the relative error of a value is at most 2^(d - 10) (normal f16),
     // and values below the patch's range (about scale 2^-(127 2^d / 1024)), and zeros, are dropped.
     unsigned value_drop_bits = 0;
+    NormTable norm_table = NormTable::F32;  // NORM (f32) or NRMH (f16, a 1.4 file), spec 6.12
     int zstd_level = 6;
     bool compress = true;  // zstd per chunk where it is smaller than the raw payload
     // When set, the material does not embed its dictionaries: it names this ensemble file (written
@@ -76,6 +85,15 @@ std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions
 // each patch in the canonical order of spec 6.8 (non-increasing |value|, ties by ascending
 // location). Idempotent; writing the result gives the same file as writing m.
 Material quantise_values(const Material& m, unsigned drop_bits);
+
+// Spec 6.12: `pre` with every mean and stddev rounded to the nearest f16 (and back to f32): what a
+// reader of a file written with NormTable::F16 decodes. Idempotent. Throws std::invalid_argument (the
+// message of norm_table_f16_problem) when the table has no valid f16 form.
+Preprocess norm_table_f16(const Preprocess& pre);
+// "" when every mean rounds to a finite f16 and every stddev to a finite f16 > 0 (spec 6.12, issue
+// 6005), else a message naming the first pair that does not (e.g. a stddev below 2^-25 rounds to 0,
+// a value of magnitude >= 65520 to Inf). Sizes are not checked here.
+std::string norm_table_f16_problem(const Preprocess& pre);
 
 // Whole material, all tiles. A material that names an external ensemble is resolved from the
 // file's folder (the file name recorded in ENSR first, then every .btfz there) by content hash.

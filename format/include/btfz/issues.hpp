@@ -21,7 +21,7 @@ constexpr int kTruncated = 2006;            // fatal: file shorter than file_byt
 constexpr int kTrailingBytes = 2007;        // error: file longer than file_bytes
 constexpr int kHeaderReserved = 2008;       // error
 constexpr int kUnknownKind = 2009;          // fatal
-constexpr int kMinorTooOld = 2010;          // error: a chunk type newer than the file's minor version (LAYL/LAYV, DICJ, LAYQ)
+constexpr int kMinorTooOld = 2010;          // error: a chunk type newer than the file's minor version (LAYL/LAYV, DICJ, LAYQ/CHRM, NRMH)
 // 3xxx chunk index
 constexpr int kIndexBounds = 3001;          // fatal: index outside the file or too many chunks
 constexpr int kIndexChecksum = 3002;        // fatal
@@ -55,9 +55,11 @@ constexpr int kMetaText = 5011;             // warning: writer or settings not v
 constexpr int kChroma = 5013;              // error: CHRM repeated, of the wrong size, unknown model, nonzero reserved, or without YUV / log_epsilon (spec 6.11)
 constexpr int kJointRank = 5012;            // fatal: joint_rank > nL*nV (spec 6.9)
 // 6xxx normalisation
-constexpr int kNormPresence = 6001;         // error
+constexpr int kNormPresence = 6001;         // error: NORM / NRMH missing though normalised, present though not, repeated, or both
 constexpr int kNormSize = 6002;             // error
 constexpr int kNormValues = 6003;           // error
+constexpr int kNormHalfSize = 6004;         // error: NRMH size not 4 nL nV (spec 6.12)
+constexpr int kNormHalfValues = 6005;       // error: NRMH mean Inf or NaN, or stddev Inf, NaN, 0 or negative (spec 6.12)
 // 7xxx dictionaries and ensemble references
 constexpr int kDictPresence = 7001;         // error
 constexpr int kDictSize = 7002;             // error

@@ -15,14 +15,15 @@ constexpr uint16_t kVersionMajor = 1;
 // Files without v1.1 features are written as 1.0 (byte-identical to v1.0 writers); files with the
 // layered stream encoding (section 6.8) as 1.1; files with joint angular dictionaries (section 6.9,
 // layered or not) as 1.2; files with quantised values (LAYQ, section 6.10) or ratio chroma (CHRM,
-// section 6.11) as 1.3. This reader
-// implements up to kReaderMinor.
+// section 6.11) as 1.3; files with the f16 normalisation table (NRMH, section 6.12) as 1.4. This
+// reader implements up to kReaderMinor.
 constexpr uint16_t kVersionMinor = 0;
 constexpr uint16_t kVersionMinorLayered = 1;
 constexpr uint16_t kVersionMinorJoint = 2;
 constexpr uint16_t kVersionMinorChroma = 3;  // CHRM (section 6.11): the ratio-chroma working space
 constexpr uint16_t kVersionMinorQuantised = 3;
-constexpr uint16_t kReaderMinor = 3;
+constexpr uint16_t kVersionMinorNormHalf = 4;  // NRMH (section 6.12): the f16 normalisation table
+constexpr uint16_t kReaderMinor = 4;
 
 enum FileKind : uint32_t { kKindMaterial = 1, kKindEnsemble = 2 };
 
@@ -72,6 +73,9 @@ constexpr uint32_t kDICJ = fourcc('D', 'I', 'C', 'J');
 constexpr uint32_t kCHRM = fourcc('C', 'H', 'R', 'M');
 constexpr uint32_t kChrmBytes = 8;              // u32 model, u32 reserved
 constexpr uint32_t kChrmRatio = 1;              // model 1: f(Y), U / (Y + e), V / (Y + e)
+// v1.4 (section 6.12): the per-pair normalisation as f16 in two byte planes, in place of NORM:
+// 4 nL nV bytes, the high bytes of the 2 nL nV f16 patterns (means, then stddevs), then the low bytes.
+constexpr uint32_t kNRMH = fourcc('N', 'R', 'M', 'H');
 constexpr uint32_t kEMET = fourcc('E', 'M', 'E', 'T');  // ensemble metadata (ensemble files)
 constexpr uint32_t ktrai = fourcc('t', 'r', 'a', 'i');  // training metadata JSON (skippable)
 

@@ -85,6 +85,17 @@ struct CompressParams {
     uint32_t drop_bits() const {
         return value_drop_bits.value_or(budgeted() && stream_encoding == StreamEncoding::Layered ? 8u : 0u);
     }
+    // Spec 6.12: the per-pair normalisation table as NORM (F32, 8 nL nV bytes) or NRMH (F16 in two
+    // byte planes, 4 nL nV bytes, a v1.4 file: 49 KB instead of 162 KB after zstd at the UBO2014
+    // direction set). With F16 the statistics are rounded to f16 before any patch is normalised, so
+    // the encoder works with what a reader decodes. Unset: F16 with a budget and layered streams (as
+    // value_drop_bits), else F32, so unbudgeted files stay as before; a table that f16 cannot hold
+    // (a stddev below 2^-24, a value beyond 65504) falls back to F32 then, and is a ParamError when
+    // F16 is asked for.
+    std::optional<NormTable> norm_table;
+    NormTable norm_encoding() const {
+        return norm_table.value_or(budgeted() && stream_encoding == StreamEncoding::Layered ? NormTable::F16 : NormTable::F32);
+    }
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
     bool reference = false;  // the plain C++ reference kernels
 
