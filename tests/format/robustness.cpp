@@ -13,7 +13,8 @@ namespace {
 // U and V separable (DICT), in layered streams, so the mutations reach the channel records'
 // joint_rank, DICJ beside DICT and both location bounds (m1 m2 r and m1 m2 nL nV).
 // quant: values as LAYQ codes (spec 6.10, a 1.3 file), so the mutations reach the scales and codes.
-std::vector<uint8_t> small_file(bool compress, bool joint = false, bool quant = false) {
+// nrmh: the normalisation as NRMH (spec 6.12, a 1.4 file), so they reach its f16 byte planes.
+std::vector<uint8_t> small_file(bool compress, bool joint = false, bool quant = false, bool nrmh = false) {
     test::Params p;
     p.width = 9; p.height = 7; p.m1 = 3; p.m2 = 3; p.nL = 3; p.nV = 2; p.K = 2; p.tau = 4;
     WriteOptions o;
@@ -22,6 +23,7 @@ std::vector<uint8_t> small_file(bool compress, bool joint = false, bool quant = 
     o.compress = compress;
     if (joint) o.streams = StreamEncoding::Layered;
     if (quant) o.value_drop_bits = 6;
+    if (nrmh) o.norm_table = NormTable::F16;
     Material m = test::random_material(p, 42);
     if (joint) m.channels[0] = test::random_joint_material(p, 4, 42).channels[0];
     return write_material_memory(m, o);
@@ -29,9 +31,9 @@ std::vector<uint8_t> small_file(bool compress, bool joint = false, bool quant = 
 }  // namespace
 
 TEST_CASE("every truncation of a small valid file is rejected with an error") {
-    for (int v = 0; v < 6; ++v) {
-        const bool z = v & 1, joint = v & 2, quant = v & 4;
-        const std::vector<uint8_t> f = small_file(z, joint, quant);
+    for (int v : {0, 1, 2, 3, 4, 5, 8, 9}) {
+        const bool z = v & 1, joint = v & 2, quant = v & 4, nrmh = v & 8;
+        const std::vector<uint8_t> f = small_file(z, joint, quant, nrmh);
         REQUIRE_NOTHROW(read_material_memory(f.data(), f.size()));
         for (size_t n = 0; n < f.size(); ++n) {
             INFO("length " << n << " of " << f.size());
@@ -63,10 +65,10 @@ TEST_CASE("a truncated file is reported as truncated, with the offset where it e
 }
 
 TEST_CASE("damaging any byte never crashes the reader or the validator") {
-    for (int v = 0; v < 6; ++v) {
-        const bool z = v & 1, joint = v & 2, quant = v & 4;
-        INFO("zstd " << z << " joint " << joint << " quantised " << quant);
-        const std::vector<uint8_t> f = small_file(z, joint, quant);
+    for (int v : {0, 1, 2, 3, 4, 5, 8, 9}) {
+        const bool z = v & 1, joint = v & 2, quant = v & 4, nrmh = v & 8;
+        INFO("zstd " << z << " joint " << joint << " quantised " << quant << " nrmh " << nrmh);
+        const std::vector<uint8_t> f = small_file(z, joint, quant, nrmh);
         size_t rejected = 0;
         for (size_t i = 0; i < f.size(); ++i) {
             for (uint8_t x : {uint8_t(0xFF), uint8_t(0x01)}) {
