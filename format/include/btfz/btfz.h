@@ -166,7 +166,8 @@ BTFZ_API int btfz_get_stream(const btfz_file* file, uint32_t channel, int stream
  * (nL nV) x r, column-major: *count = K (m1^2 + m2^2 + nL nV r). */
 BTFZ_API int btfz_get_dictionary(const btfz_file* file, uint32_t channel, const uint16_t** data, uint64_t* count);
 /* Per-angle mean and standard deviation, j = l + nL v, *count = nL nV; both NULL and *count = 0 when
- * the material is not normalised. */
+ * the material is not normalised. From NORM (f32) or, in a v1.4 file, NRMH (spec 6.12): there the f16
+ * values, exactly, as floats. */
 BTFZ_API int btfz_get_normalization(const btfz_file* file, const float** mean, const float** stddev, uint64_t* count);
 /* The whole material as the 32-bit words that shaders/btfz_decode.glsl reads (layout:
  * btfz/gpu_layout.hpp): upload them into one storage buffer. *words stays valid until btfz_close;
