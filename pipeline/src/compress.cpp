@@ -460,7 +460,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                             " bytes in fp16 before zstd, metadata, normalisation, per-patch "
                                             "membership and counts)") +
                                  "; raise the budget" +
-                                 (prm.link_ensemble ? "" : ", use fewer {dicts} or {link_ensemble}"));
+                                 (prm.link_ensemble ? "" : ", use fewer {dicts} or {link_ensemble}") +
+                                 // Spec 6.12: the f16 table is about a third of NORM after zstd.
+                                 (pre.normalize && !norm_half ? ", or store the normalisation as f16 ({norm_table} f16)" : ""));
         }
         // The formula's 5 bytes a coefficient. With quantised values (spec 6.10) a coefficient is
         // stored in about 1.5 bytes instead of 2.5, and 6x the formula mean capped Y in every patch

@@ -161,6 +161,12 @@ TEST_CASE("btfz compress --norm-table f32|f16: info names the table; a bad value
     CHECK(r.rc == 1);
     CHECK(r.err.find("--norm-table 'f64'") != std::string::npos);
     CHECK(!fs::exists(d / "x.btfz"));
+    // A budget that the f32 table alone exceeds: the refusal names the f16 table.
+    r = btfz_cli::run_in(d, "compress synth:fabric,size=20,sampling=rings:2 --dicts 2 --tile 2x2 --quiet --out x.btfz "
+                            "--budget-bytes 2000 --norm-table f32");
+    CHECK(r.rc != 0);
+    CHECK(r.err.find("(--norm-table f16)") != std::string::npos);
+    CHECK(!fs::exists(d / "x.btfz"));
     r = btfz_cli::run_in(d, "compress --help");
     CHECK(r.out.find("--norm-table f32|f16") != std::string::npos);
     fs::remove_all(d);
