@@ -34,23 +34,27 @@ inline engine::Context& context() {
     return *ctx;
 }
 
-// count data points, each the reconstruction of `nnz` random coefficients on a random dictionary of
-// `e` plus Gaussian noise of standard deviation `noise`. dict_of[p] receives the planted dictionary.
+// count data points, each the reconstruction of `nnz` random coefficients (of a core of
+// e.core_size(): N separable, m1 m2 r joint) on a random dictionary of `e` plus Gaussian noise of
+// standard deviation `noise`. dict_of[p] receives the planted dictionary, core the planted cores
+// (count x core_size, point after point).
 inline std::vector<float> sparse_points(const Ensemble& e, uint32_t count, uint32_t nnz, double noise,
-                                        uint64_t seed, std::vector<uint8_t>* dict_of = nullptr) {
-    const uint64_t N = e.shape.size();
+                                        uint64_t seed, std::vector<uint8_t>* dict_of = nullptr,
+                                        std::vector<float>* core = nullptr) {
+    const uint64_t N = e.shape.size(), C = e.core_size();
     engine::Rng rng(seed);
     auto ref = engine::make_reference_kernels();
     ref->set_ensemble(e);
-    std::vector<float> S(count * N, 0.f), X(count * N);
+    std::vector<float> S(count * C, 0.f), X(count * N);
     std::vector<uint8_t> dict(count);
     for (uint32_t p = 0; p < count; ++p) {
         dict[p] = uint8_t(rng.next() % e.K);
-        for (uint32_t z = 0; z < nnz; ++z) S[p * N + rng.next() % N] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
+        for (uint32_t z = 0; z < nnz; ++z) S[p * C + rng.next() % C] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
     }
     ref->reconstruct(S.data(), dict.data(), count, X.data());
     for (auto& v : X) v += float(noise * rng.normal());
     if (dict_of) *dict_of = dict;
+    if (core) *core = S;
     return X;
 }
 

@@ -21,30 +21,6 @@ uint64_t fresh_seed() {
     return (uint64_t(rd()) << 32) ^ rd();
 }
 
-// count points, each the reconstruction of `nnz` random core coefficients (core of m1 m2 r) on a
-// random dictionary, plus Gaussian noise.
-std::vector<float> joint_points(const Ensemble& e, uint32_t count, uint32_t nnz, double noise, uint64_t seed,
-                                std::vector<uint8_t>* dict_of = nullptr, std::vector<std::vector<float>>* core = nullptr) {
-    const uint64_t N = e.shape.size(), C = e.core_size();
-    engine::Rng rng(seed);
-    auto ref = engine::make_reference_kernels();
-    ref->set_ensemble(e);
-    std::vector<float> S(count * C, 0.f), X(count * N);
-    std::vector<uint8_t> dict(count);
-    for (uint32_t p = 0; p < count; ++p) {
-        dict[p] = uint8_t(rng.next() % e.K);
-        for (uint32_t z = 0; z < nnz; ++z) S[p * C + rng.next() % C] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
-    }
-    ref->reconstruct(S.data(), dict.data(), count, X.data());
-    for (auto& v : X) v += float(noise * rng.normal());
-    if (dict_of) *dict_of = dict;
-    if (core) {
-        core->assign(count, {});
-        for (uint32_t p = 0; p < count; ++p) (*core)[p].assign(S.begin() + p * C, S.begin() + (p + 1) * C);
-    }
-    return X;
-}
-
 // The true ||X - D_k s||^2 / N of a code, by reconstruction through `k`.
 double true_error(engine::Kernels& k, const Ensemble& e, const float* x, const std::vector<uint32_t>& loc,
                   const std::vector<float>& val, uint8_t dict) {
@@ -154,7 +130,7 @@ TEST_CASE("joint kind: native encode matches the reference (energy and Gram, ear
         const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i, c.r);
         nat->set_ensemble(e);
         ref->set_ensemble(e);
-        const auto X = joint_points(e, P, 12, 0.02, seed ^ (i * 77));
+        const auto X = test::sparse_points(e, P, 12, 0.02, seed ^ (i * 77));
         for (int model = 0; model < 2; ++model)
             for (int stop = 0; stop < 2; ++stop) {
                 engine::EncodeParams prm;
@@ -222,8 +198,11 @@ TEST_CASE("joint kind: planted sparse joint data are recovered (membership, loca
     const uint32_t K = 4, P = 16, r = 24;
     const Ensemble e = engine::random_orthonormal_ensemble(K, s, 99, r);
     std::vector<uint8_t> planted;
-    std::vector<std::vector<float>> core;
-    const auto X = joint_points(e, P, 6, 1e-4, 5, &planted, &core);
+    std::vector<float> flat;
+    const auto X = test::sparse_points(e, P, 6, 1e-4, 5, &planted, &flat);
+    const uint64_t C = e.core_size();
+    std::vector<std::vector<float>> core(P);
+    for (uint32_t p = 0; p < P; ++p) core[p].assign(flat.begin() + p * C, flat.begin() + (p + 1) * C);
     for (int which = 0; which < 2; ++which) {
         auto kernels = which ? engine::make_reference_kernels() : engine::make_native_kernels(2);
         kernels->set_ensemble(e);

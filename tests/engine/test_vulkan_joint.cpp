@@ -30,27 +30,6 @@ uint64_t fresh_seed() {
 
 bool have_vulkan() { return !engine::list_devices().empty(); }
 
-// count points, each the reconstruction of `nnz` random core coefficients (core of m1 m2 r) on a
-// random dictionary, plus Gaussian noise; the planted dictionaries and cores when asked.
-std::vector<float> joint_points(const Ensemble& e, uint32_t count, uint32_t nnz, double noise, uint64_t seed,
-                                std::vector<uint8_t>* dict_of = nullptr, std::vector<float>* core = nullptr) {
-    const uint64_t N = e.shape.size(), C = e.core_size();
-    engine::Rng rng(seed);
-    auto ref = engine::make_reference_kernels();
-    ref->set_ensemble(e);
-    std::vector<float> S(count * C, 0.f), X(count * N);
-    std::vector<uint8_t> dict(count);
-    for (uint32_t p = 0; p < count; ++p) {
-        dict[p] = uint8_t(rng.next() % e.K);
-        for (uint32_t z = 0; z < nnz; ++z) S[p * C + rng.next() % C] = float(rng.normal() * (1.0 + 4.0 * rng.uniform()));
-    }
-    ref->reconstruct(S.data(), dict.data(), count, X.data());
-    for (auto& v : X) v += float(noise * rng.normal());
-    if (dict_of) *dict_of = dict;
-    if (core) *core = S;
-    return X;
-}
-
 struct Case {
     Shape s;
     uint32_t r;
@@ -135,7 +114,7 @@ TEST_CASE("vulkan joint: encode matches the reference (energy and Gram, early st
         const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i, c.r);
         ref->set_ensemble(e);
         for (auto& k : vk) k->set_ensemble(e);
-        const auto X = joint_points(e, P, 10, 0.02, seed ^ (i * 77));
+        const auto X = test::sparse_points(e, P, 10, 0.02, seed ^ (i * 77));
         for (int model = 0; model < 2; ++model)
             for (int stop = 0; stop < 2; ++stop) {
                 engine::EncodeParams prm;
@@ -183,7 +162,7 @@ TEST_CASE("vulkan joint: planted sparse joint data give the reference's code (me
     const uint64_t C = e.core_size();
     std::vector<uint8_t> planted;
     std::vector<float> core;
-    const auto X = joint_points(e, P, 6, 1e-4, seed + 1, &planted, &core);
+    const auto X = test::sparse_points(e, P, 6, 1e-4, seed + 1, &planted, &core);
     auto ref = engine::make_reference_kernels();
     ref->set_ensemble(e);
     for (int model = 0; model < 2; ++model) {
