@@ -132,12 +132,17 @@ TEST_CASE("compress norm_table: unbudgeted files keep NORM byte for byte; either
     CHECK(mh.pre.mean == norm_table_f16(ma.pre).mean);
     CHECK(fs::file_size(h) < fs::file_size(a));
 
-    // With a budget, F32 on request: NORM, the 1.3 of the quantised values.
+    // With a budget, F32 on request: NORM; in the linear space the 1.3 of the quantised values, in
+    // the log space exact values (no quantisation by default there) and the 1.1 of layered streams.
     auto q = small_params();
     q.tau.reset();
     q.budget_latents = 24;
     q.norm_table = NormTable::F32;
     const std::string g = (d / "g.btfz").string();
+    pipeline::compress(kSrc, g, q);
+    CHECK(minor_of(g) == layout::kVersionMinorLayered);
+    CHECK(has_chunk(g, layout::kNORM));
+    q.log = false;
     pipeline::compress(kSrc, g, q);
     CHECK(minor_of(g) == layout::kVersionMinorQuantised);
     CHECK(has_chunk(g, layout::kNORM));

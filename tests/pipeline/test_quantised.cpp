@@ -78,6 +78,28 @@ TEST_CASE("compress value_drop_bits: streamed and budgeted files are 1.3 with LA
     fs::remove_all(d);
 }
 
+TEST_CASE("compress value_drop_bits: unset, a budget quantises at d = 8 in the linear space only", "[pipeline]") {
+    const fs::path d = btfz_cli::scratch("btfz_quantised_", "default");
+    const std::string src = "synth:leather,size=30,sampling=rings:2";
+    auto p = small_params();
+    p.tau.reset();
+    p.budget_latents = 24;
+    CHECK(p.drop_bits(false) == 8);
+    CHECK(p.drop_bits(true) == 0);
+    p.log = false;
+    pipeline::compress(src, (d / "lin.btfz").string(), p);
+    require_quantised(read_material((d / "lin.btfz").string()), 8);
+    p.log = true;
+    pipeline::compress(src, (d / "log.btfz").string(), p);
+    const std::string j = info_json((d / "log.btfz").string());
+    CHECK(j.find("LAYQ") == std::string::npos);
+    CHECK(j.find("LAYV") != std::string::npos);
+    p.value_drop_bits = 8;  // on request in the log space too
+    pipeline::compress(src, (d / "log8.btfz").string(), p);
+    require_quantised(read_material((d / "log8.btfz").string()), 8);
+    fs::remove_all(d);
+}
+
 TEST_CASE("compress value_drop_bits: out of range or with plain streams is refused, naming the parameter", "[pipeline]") {
     auto p = small_params();
     p.value_drop_bits = 11;

@@ -79,11 +79,14 @@ struct CompressParams {
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
     // Spec 6.10: low f16 mantissa bits dropped from each value (LAYQ codes, a v1.3 file); 0 = exact
-    // f16 values, 1..10 (layered streams only). Unset: 8 with a budget and layered streams (it buys
-    // 0.6-2 dB at equal bytes, README "Quantised values"), else 0.
+    // f16 values, 1..10 (layered streams only). Unset: 8 with a budget, layered streams and the
+    // linear working space (it buys 0.6-2 dB at equal bytes there, README "Quantised values"), else
+    // 0: in the log space a value's error multiplies the reflectance, and d = 8 lost 0.4-0.7 dB of
+    // linear-RGB PSNR against exact f16 values (UBO2014 leather, 32-128 latents, bench/rd_ubo2014.md).
     std::optional<uint32_t> value_drop_bits;
-    uint32_t drop_bits() const {
-        return value_drop_bits.value_or(budgeted() && stream_encoding == StreamEncoding::Layered ? 8u : 0u);
+    uint32_t drop_bits(bool log_space) const {
+        return value_drop_bits.value_or(budgeted() && stream_encoding == StreamEncoding::Layered && !log_space ? 8u
+                                                                                                               : 0u);
     }
     // Spec 6.12: the per-pair normalisation table as NORM (F32, 8 nL nV bytes) or NRMH (F16 in two
     // byte planes, 4 nL nV bytes, a v1.4 file: 49 KB instead of 162 KB after zstd at the UBO2014
