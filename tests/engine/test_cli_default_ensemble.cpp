@@ -99,7 +99,7 @@ TEST_CASE("cli: compress writes v1.1 layered streams by default and v1.0 with --
     fs::remove_all(d);
 }
 
-TEST_CASE("cli: compress --chroma ratio writes a 1.3 file with CHRM, --chroma auto picks, bad values refused", "[cli]") {
+TEST_CASE("cli: compress --chroma ratio writes CHRM (1.3; 1.4 with the budget's f16 table), --chroma auto picks, bad values refused", "[cli]") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const fs::path d = fs::temp_directory_path() / ("btfz_cli_chroma_" + std::to_string(::getpid()));
     fs::remove_all(d);
@@ -108,8 +108,9 @@ TEST_CASE("cli: compress --chroma ratio writes a 1.3 file with CHRM, --chroma au
     const std::string r = (d / "r.btfz").string(), a = (d / "a.btfz").string();
     REQUIRE(btfz_cmd("compress " + src + " --chroma ratio" + opts + r).rc == 0);
     const std::string info = btfz_cmd("info " + r).out;
-    CHECK(info.find("btfz 1.3 material") != std::string::npos);
+    CHECK(info.find("btfz 1.4 material") != std::string::npos);  // budgeted: NRMH (spec 6.12) beside CHRM
     CHECK(info.find("ratio chroma") != std::string::npos);
+    CHECK(info.find("NRMH") != std::string::npos);
     CHECK(read_material(r).pre.ratio_chroma);
     const Result pick = btfz_cmd("compress " + src + " --chroma auto --no-log --joint-rank 16 --budget-latents 16 --out " + a);
     REQUIRE(pick.rc == 0);
