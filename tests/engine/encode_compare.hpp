@@ -5,7 +5,11 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <vector>
+#include <string>
+#include <algorithm>
 
+#include "btfz/engine/ensemble.hpp"
 #include "btfz/engine/kernels.hpp"
 
 namespace btfz::test {
@@ -42,6 +46,63 @@ inline void compare(const engine::PointCode& g, const engine::PointCode& r, doub
         CHECK(g.values[z] == Approx(r.values[z]).epsilon(1e-4).margin(1e-5 * std::fabs(r.values[0])));
     }
     CHECK(mismatched <= r.locations.size() / 10);
+}
+
+// Algorithm 2 of each kernel in `tested` against `ref` on joint ensembles, one per case (shape,
+// rank) with K = k_of(case number from 1): P points of nnz planted coefficients plus noise, both
+// error models, early stop on and off (keep_all when off), tau from the core size. `names` label
+// the tested kernels in failure messages. Adds to fragile / total as compare() does.
+struct JointCase {
+    Shape s;
+    uint32_t r;
+};
+template <class Points>
+inline void joint_encode_sweep(const std::vector<engine::Kernels*>& tested, const std::vector<std::string>& names,
+                               engine::Kernels& ref, const std::vector<JointCase>& cases, uint64_t seed, uint32_t P,
+                               uint32_t nnz, uint32_t (*k_of)(uint32_t), const Points& points, uint32_t& fragile,
+                               uint32_t& total) {
+    uint32_t i = 0;
+    for (const JointCase& c : cases) {
+        ++i;
+        const Shape& s = c.s;
+        const uint32_t K = k_of(i);
+        const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i, c.r);
+        ref.set_ensemble(e);
+        for (auto* k : tested) k->set_ensemble(e);
+        const std::vector<float> X = points(e, P, nnz, 0.02, seed ^ (i * 77), nullptr, nullptr);
+        for (int model = 0; model < 2; ++model)
+            for (int stop = 0; stop < 2; ++stop) {
+                engine::EncodeParams prm;
+                prm.tau = uint32_t(std::min<uint64_t>(e.core_size(), 5 + e.core_size() / 9 + i * 3));
+                prm.epsilon = 5e-4f;
+                prm.early_stop = stop != 0;
+                prm.error_model = model ? ErrorModel::Gram : ErrorModel::Energy;
+                prm.keep_all = stop == 0;
+                std::vector<engine::PointCode> r(P);
+                ref.encode(X.data(), P, prm, r.data());
+                for (size_t w = 0; w < tested.size(); ++w) {
+                    std::vector<engine::PointCode> g(P);
+                    tested[w]->encode(X.data(), P, prm, g.data());
+                    INFO(names[w] << ": shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " r " << c.r
+                                  << " K " << K << " tau " << prm.tau << " model " << model << " stop " << stop);
+                    for (uint32_t p = 0; p < P; ++p) {
+                        INFO("point " << p);
+                        double energy = 0;
+                        for (uint64_t q = 0; q < s.size(); ++q) energy += double(X[p * s.size() + q]) * X[p * s.size() + q];
+                        compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
+                        for (uint32_t l : g[p].locations) CHECK(l < e.core_size());
+                        if (prm.keep_all) {
+                            REQUIRE(g[p].all_locations.size() == K);
+                            for (uint32_t k = 0; k < K; ++k) CHECK(g[p].all_locations[k].size() == g[p].dict_count[k]);
+                            CHECK(g[p].all_locations[g[p].membership] == g[p].locations);
+                        } else {
+                            CHECK(g[p].all_locations.empty());
+                        }
+                        ++total;
+                    }
+                }
+            }
+    }
 }
 
 }  // namespace btfz::test

@@ -115,49 +115,12 @@ TEST_CASE("joint kind: native projection and reconstruction match the reference"
 TEST_CASE("joint kind: native encode matches the reference (energy and Gram, early stop on and off)", "[joint]") {
     const uint64_t seed = fresh_seed();
     INFO("seed " << seed);
-    struct Case {
-        Shape s;
-        uint32_t r;
-    };
-    const Case cases[] = {{{3, 2, 5, 7}, 12}, {{4, 4, 9, 6}, 30}, {{2, 3, 13, 11}, 143}, {{17, 16, 2, 3}, 3}};
+    const std::vector<test::JointCase> cases = {{{3, 2, 5, 7}, 12}, {{4, 4, 9, 6}, 30}, {{2, 3, 13, 11}, 143}, {{17, 16, 2, 3}, 3}};
     auto nat = engine::make_native_kernels(2);
     auto ref = engine::make_reference_kernels();
-    uint32_t fragile = 0, total = 0, i = 0;
-    for (const Case& c : cases) {
-        ++i;
-        const Shape& s = c.s;
-        const uint32_t K = 1 + i, P = 7;
-        const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i, c.r);
-        nat->set_ensemble(e);
-        ref->set_ensemble(e);
-        const auto X = test::sparse_points(e, P, 12, 0.02, seed ^ (i * 77));
-        for (int model = 0; model < 2; ++model)
-            for (int stop = 0; stop < 2; ++stop) {
-                engine::EncodeParams prm;
-                prm.tau = uint32_t(std::min<uint64_t>(e.core_size(), 5 + e.core_size() / 9 + i * 3));
-                prm.epsilon = 5e-4f;
-                prm.early_stop = stop != 0;
-                prm.error_model = model ? ErrorModel::Gram : ErrorModel::Energy;
-                prm.keep_all = stop == 0;
-                std::vector<engine::PointCode> g(P), r(P);
-                nat->encode(X.data(), P, prm, g.data());
-                ref->encode(X.data(), P, prm, r.data());
-                INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " r " << c.r << " tau "
-                              << prm.tau << " model " << model << " stop " << stop);
-                for (uint32_t p = 0; p < P; ++p) {
-                    double energy = 0;
-                    for (uint64_t q = 0; q < s.size(); ++q) energy += double(X[p * s.size() + q]) * X[p * s.size() + q];
-                    test::compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
-                    for (uint32_t l : g[p].locations) CHECK(l < e.core_size());
-                    if (prm.keep_all) {
-                        REQUIRE(g[p].all_locations.size() == K);
-                        for (uint32_t k = 0; k < K; ++k) CHECK(g[p].all_locations[k].size() == g[p].dict_count[k]);
-                        CHECK(g[p].all_locations[g[p].membership] == g[p].locations);
-                    }
-                    ++total;
-                }
-            }
-    }
+    uint32_t fragile = 0, total = 0;
+    test::joint_encode_sweep({nat.get()}, {"native"}, *ref, cases, seed, 7, 12, [](uint32_t i) { return 1 + i; },
+                             test::sparse_points, fragile, total);
     CHECK(fragile * 10 <= total);
 }
 

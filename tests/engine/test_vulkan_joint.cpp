@@ -98,57 +98,22 @@ TEST_CASE("vulkan joint: encode matches the reference (energy and Gram, early st
     if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
     const uint64_t seed = fresh_seed();
     INFO("seed " << seed);
-    const Case cases[] = {{{4, 4, 5, 5}, 7}, {{3, 5, 4, 6}, 24}, {{3, 2, 5, 7}, 12}, {{4, 4, 9, 6}, 30}};
+    const std::vector<test::JointCase> cases = {{{4, 4, 5, 5}, 7}, {{3, 5, 4, 6}, 24}, {{3, 2, 5, 7}, 12}, {{4, 4, 9, 6}, 30}};
     auto& ctx = test::context();
     auto ref = engine::make_reference_kernels();
     // Binding limits: none, 1 (one pair per chunk: dictionary groups with membership on the host),
     // 2 (groups of two when K = 3), 3 (one point per chunk when K = 3).
-    const uint32_t limits[] = {0, 1, 2, 3};
     std::vector<std::unique_ptr<engine::Kernels>> vk;
-    for (uint32_t l : limits) vk.push_back(engine::make_vulkan_kernels(ctx, l));
-    uint32_t fragile = 0, total = 0, i = 0;
-    for (const Case& c : cases) {
-        ++i;
-        const Shape& s = c.s;
-        const uint32_t K = 1 + (i % 3), P = 6;
-        const Ensemble e = engine::random_orthonormal_ensemble(K, s, seed + i, c.r);
-        ref->set_ensemble(e);
-        for (auto& k : vk) k->set_ensemble(e);
-        const auto X = test::sparse_points(e, P, 10, 0.02, seed ^ (i * 77));
-        for (int model = 0; model < 2; ++model)
-            for (int stop = 0; stop < 2; ++stop) {
-                engine::EncodeParams prm;
-                prm.tau = uint32_t(std::min<uint64_t>(e.core_size(), 5 + e.core_size() / 9 + i * 3));
-                prm.epsilon = 5e-4f;
-                prm.early_stop = stop != 0;
-                prm.error_model = model ? ErrorModel::Gram : ErrorModel::Energy;
-                prm.keep_all = stop == 0;
-                std::vector<engine::PointCode> r(P);
-                ref->encode(X.data(), P, prm, r.data());
-                for (size_t w = 0; w < vk.size(); ++w) {
-                    std::vector<engine::PointCode> g(P);
-                    vk[w]->encode(X.data(), P, prm, g.data());
-                    INFO("shape " << s.m1 << "x" << s.m2 << "x" << s.nL << "x" << s.nV << " r " << c.r << " K " << K
-                                  << " tau " << prm.tau << " model " << model << " stop " << stop << " limit "
-                                  << limits[w]);
-                    for (uint32_t p = 0; p < P; ++p) {
-                        INFO("point " << p);
-                        double energy = 0;
-                        for (uint64_t q = 0; q < s.size(); ++q) energy += double(X[p * s.size() + q]) * X[p * s.size() + q];
-                        test::compare(g[p], r[p], prm.epsilon, energy / double(s.size()), fragile);
-                        for (uint32_t l : g[p].locations) CHECK(l < e.core_size());
-                        if (prm.keep_all) {
-                            REQUIRE(g[p].all_locations.size() == K);
-                            for (uint32_t k = 0; k < K; ++k) CHECK(g[p].all_locations[k].size() == g[p].dict_count[k]);
-                            CHECK(g[p].all_locations[g[p].membership] == g[p].locations);
-                        } else {
-                            CHECK(g[p].all_locations.empty());
-                        }
-                        ++total;
-                    }
-                }
-            }
+    std::vector<engine::Kernels*> tested;
+    std::vector<std::string> names;
+    for (uint32_t l : {0u, 1u, 2u, 3u}) {
+        vk.push_back(engine::make_vulkan_kernels(ctx, l));
+        tested.push_back(vk.back().get());
+        names.push_back("vulkan, binding limit " + std::to_string(l));
     }
+    uint32_t fragile = 0, total = 0;
+    test::joint_encode_sweep(tested, names, *ref, cases, seed, 6, 10, [](uint32_t i) { return 1 + i % 3; },
+                             test::sparse_points, fragile, total);
     CHECK(fragile * 10 <= total);
 }
 
