@@ -16,6 +16,8 @@
 
 using namespace btfz;
 namespace lay = btfz::layout;
+using btfz::test::index_of;
+using btfz::test::payload_offset;
 
 namespace {
 
@@ -38,22 +40,8 @@ WriteOptions plain() {
 
 using test::first_error;
 
-size_t index_of(const std::vector<RawChunk>& c, uint32_t type) {
-    for (size_t i = 0; i < c.size(); ++i)
-        if (c[i].type == type) return i;
-    FAIL("no chunk");
-    return 0;
-}
-
 std::vector<uint8_t> file(const std::vector<RawChunk>& c, uint16_t minor = lay::kVersionMinorChroma) {
     return assemble(c, AssembleOptions{lay::kKindMaterial, minor, false, 0});
-}
-
-uint64_t payload_offset(const std::vector<uint8_t>& f, size_t i) {
-    const uint64_t e = 64 + 40 * uint64_t(i) + lay::entry::offset;
-    uint64_t o = 0;
-    for (int b = 0; b < 8; ++b) o |= uint64_t(f[e + b]) << (8 * b);
-    return o;
 }
 
 }  // namespace

@@ -18,6 +18,8 @@
 
 using namespace btfz;
 namespace lay = btfz::layout;
+using btfz::test::index_of;
+using btfz::test::payload_offset;
 
 namespace {
 
@@ -280,20 +282,8 @@ TEST_CASE("joint: each new check is found with its id and position") {
     auto file = [&](const std::vector<RawChunk>& c, uint16_t minor = lay::kVersionMinorJoint) {
         return assemble(c, AssembleOptions{lay::kKindMaterial, minor, false, 0});
     };
-    auto index_of = [&](const std::vector<RawChunk>& c, uint32_t type, uint8_t channel = lay::kNoChannel) {
-        for (size_t i = 0; i < c.size(); ++i)
-            if (c[i].type == type && (channel == lay::kNoChannel || c[i].channel == channel)) return i;
-        FAIL("no chunk");
-        return size_t(0);
-    };
     const std::vector<uint8_t> good = file(chunks);
     REQUIRE(first_error(good) == 0);
-    auto payload_offset = [](const std::vector<uint8_t>& f, size_t i) {
-        const uint64_t e = 64 + 40 * uint64_t(i);
-        uint64_t o = 0;
-        for (int k = 0; k < 8; ++k) o |= uint64_t(f[e + 16 + k]) << (8 * k);
-        return o;
-    };
     const size_t meta = index_of(chunks, lay::kMETA);
 
     SECTION("5012: joint_rank > nL nV, fatal, at offset 12 of META's channel record") {

@@ -18,6 +18,8 @@
 
 using namespace btfz;
 namespace lay = btfz::layout;
+using btfz::test::index_of;
+using btfz::test::payload_offset;
 
 namespace {
 // Y joint of rank 4 (core m1 m2 r = 36), U and V separable (core m1 m2 nL nV = 54).
@@ -40,12 +42,6 @@ void require_same(const Material& a, const Material& b) {
         REQUIRE(x.ensemble.joint_rank == y.ensemble.joint_rank);
         for (int j = 0; j < 4; ++j) REQUIRE(x.ensemble.mode[j] == y.ensemble.mode[j]);
     }
-}
-size_t index_of(const std::vector<RawChunk>& c, uint32_t type, uint8_t channel) {
-    for (size_t i = 0; i < c.size(); ++i)
-        if (c[i].type == type && c[i].channel == channel) return i;
-    FAIL("no chunk");
-    return 0;
 }
 using test::first_error;
 std::vector<uint8_t> file_of(const std::vector<RawChunk>& c) {
@@ -122,11 +118,6 @@ TEST_CASE("mixed kinds: each per-channel check with its id and position") {
     const std::vector<RawChunk> chunks = material_chunks(m, test::small_joint_options(StreamEncoding::Plain, false));
     REQUIRE(first_error(file_of(chunks)) == 0);
     const std::vector<uint8_t> good = file_of(chunks);
-    auto payload_offset = [](const std::vector<uint8_t>& f, size_t i) {
-        uint64_t o = 0;
-        for (int k = 0; k < 8; ++k) o |= uint64_t(f[64 + 40 * i + 16 + k]) << (8 * k);
-        return o;
-    };
     SECTION("7001: DICT for the joint channel Y") {
         std::vector<RawChunk> c = chunks;
         const size_t d = index_of(c, lay::kDICJ, 0);

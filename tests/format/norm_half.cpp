@@ -21,6 +21,8 @@
 
 using namespace btfz;
 namespace lay = btfz::layout;
+using btfz::test::index_of;
+using btfz::test::payload_offset;
 
 namespace {
 
@@ -41,12 +43,6 @@ WriteOptions half_options(bool compress = false) {
 
 uint16_t minor_of(const std::vector<uint8_t>& f) { return uint16_t(f[14] | f[15] << 8); }
 
-size_t index_of(const std::vector<RawChunk>& c, uint32_t type) {
-    for (size_t i = 0; i < c.size(); ++i)
-        if (c[i].type == type) return i;
-    FAIL("no chunk");
-    return 0;
-}
 size_t count_of(const std::vector<RawChunk>& c, uint32_t type) {
     size_t n = 0;
     for (const RawChunk& x : c) n += x.type == type;
@@ -55,13 +51,6 @@ size_t count_of(const std::vector<RawChunk>& c, uint32_t type) {
 
 std::vector<uint8_t> file(const std::vector<RawChunk>& c, uint16_t minor = lay::kVersionMinorNormHalf, bool compress = false) {
     return assemble(c, AssembleOptions{lay::kKindMaterial, minor, compress, 3});
-}
-
-uint64_t payload_offset(const std::vector<uint8_t>& f, size_t i) {
-    const uint64_t e = 64 + 40 * uint64_t(i) + lay::entry::offset;
-    uint64_t o = 0;
-    for (int b = 0; b < 8; ++b) o |= uint64_t(f[e + b]) << (8 * b);
-    return o;
 }
 
 float rounded(float x) { return half_to_float(float_to_half(x)); }

@@ -8,7 +8,11 @@
 #include <set>
 #include <string>
 
+#include <catch2/catch.hpp>
+
+#include "btfz/container.hpp"
 #include "btfz/format.hpp"
+#include "btfz/layout.hpp"
 #include "btfz/half.hpp"
 #include "btfz/validate.hpp"
 
@@ -142,6 +146,22 @@ inline int first_error(const std::vector<uint8_t>& f, int64_t* offset = nullptr,
             return m.id;
         }
     return 0;
+}
+
+// The index of the first chunk of `type` in c (of `channel` too, unless kNoChannel).
+inline size_t index_of(const std::vector<RawChunk>& c, uint32_t type, uint8_t channel = layout::kNoChannel) {
+    for (size_t i = 0; i < c.size(); ++i)
+        if (c[i].type == type && (channel == layout::kNoChannel || c[i].channel == channel)) return i;
+    FAIL("no chunk");
+    return 0;
+}
+
+// The payload offset recorded in index entry i of the file f (spec 5.1).
+inline uint64_t payload_offset(const std::vector<uint8_t>& f, size_t i) {
+    const uint64_t e = 64 + 40 * uint64_t(i) + layout::entry::offset;
+    uint64_t o = 0;
+    for (int b = 0; b < 8; ++b) o |= uint64_t(f[e + b]) << (8 * b);
+    return o;
 }
 
 }  // namespace btfz::test
