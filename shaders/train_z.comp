@@ -24,34 +24,35 @@ void main() {
     uint r = e - c * p.sum_n;
     const uint k = pair[2u * t + 1u];
     const uint L = loc[t * p.tau + c];
+    const uint s12 = p.m1 * p.m2;
     const uint l1 = L % p.m1;
     const uint l2 = (L / p.m1) % p.m2;
-    const uint l3 = (L / (p.m1 * p.m2)) % p.nL;
-    const uint l4 = L / (p.m1 * p.m2 * p.nL);
-    const uint base = pair[2u * t] * p.N;
-    const uint s12 = p.m1 * p.m2;
+    const uint l3 = (L / s12) % p.a3;
+    const uint l4 = L / (s12 * p.a3);
+    const uint base_a = pair[2u * t] * p.Na;
+    const uint base_b = pair[2u * t] * p.Nb;
     float acc = 0.0;
     if (r < p.m1) {
         // P_1[r, l2, l3, l4] = sum_i2 B34[r, i2, l3, l4] U2[i2, l2]
-        const uint b = base + r + s12 * (l3 + p.nL * l4);
+        const uint b = base_b + r + s12 * (l3 + p.a3 * l4);
         const uint ub = p.u_off1 + k * p.m2 * p.m2 + l2 * p.m2;
         for (uint i = 0u; i < p.m2; ++i) acc += b34[b + p.m1 * i] * u[ub + i];
     } else if ((r -= p.m1) < p.m2) {
         // P_2[l1, r, l3, l4] = sum_i1 B34[i1, r, l3, l4] U1[i1, l1]
-        const uint b = base + p.m1 * r + s12 * (l3 + p.nL * l4);
+        const uint b = base_b + p.m1 * r + s12 * (l3 + p.a3 * l4);
         const uint ub = k * p.m1 * p.m1 + l1 * p.m1;
         for (uint i = 0u; i < p.m1; ++i) acc += b34[b + i] * u[ub + i];
-    } else if ((r -= p.m2) < p.nL) {
-        // P_3[l1, l2, r, l4] = sum_i4 A12[l1, l2, r, i4] U4[i4, l4]
-        const uint b = base + l1 + p.m1 * l2 + s12 * r;
-        const uint ub = p.u_off3 + k * p.nV * p.nV + l4 * p.nV;
-        for (uint i = 0u; i < p.nV; ++i) acc += a12[b + s12 * p.nL * i] * u[ub + i];
+    } else if ((r -= p.m2) < p.R3) {
+        // P_3[l1, l2, r, l4] = sum_i4 A12[l1, l2, r, i4] U4[i4, l4] (joint: R4 = 1, U4 = 1)
+        const uint b = base_a + l1 + p.m1 * l2 + s12 * r;
+        const uint ub = p.u_off3 + k * p.R4 * p.R4 + l4 * p.R4;
+        for (uint i = 0u; i < p.R4; ++i) acc += a12[b + s12 * p.R3 * i] * u[ub + i];
     } else {
-        r -= p.nL;
-        // P_4[l1, l2, l3, r] = sum_i3 A12[l1, l2, i3, r] U3[i3, l3]
-        const uint b = base + l1 + p.m1 * l2 + s12 * p.nL * r;
-        const uint ub = p.u_off2 + k * p.nL * p.nL + l3 * p.nL;
-        for (uint i = 0u; i < p.nL; ++i) acc += a12[b + s12 * i] * u[ub + i];
+        r -= p.R3;
+        // P_4[l1, l2, l3, r] = sum_i3 A12[l1, l2, i3, r] U3[i3, l3] (separable only: R3 = a3)
+        const uint b = base_a + l1 + p.m1 * l2 + s12 * p.R3 * r;
+        const uint ub = p.u_off2 + k * p.R3 * p.a3 + l3 * p.R3;
+        for (uint i = 0u; i < p.R3; ++i) acc += a12[b + s12 * i] * u[ub + i];
     }
     y[(t * p.tau + c) * p.sum_n + e - c * p.sum_n] = w[t * p.tau + c] * acc;
 }

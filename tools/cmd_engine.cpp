@@ -66,7 +66,7 @@ int devices(const Argv& argv) {
     else {
         if (list.empty()) std::printf("(no Vulkan device: %s)\n", why.c_str());
         std::printf("default: %s\n", automatic.reason().c_str());
-        std::printf("joint angular dictionaries (--joint-rank, spec 6.9): compress on either backend; training on the native backend (Vulkan training is separable only)\n");
+        std::printf("joint angular dictionaries (--joint-rank, spec 6.9): compress and training on either backend\n");
     }
     return 0;
 }

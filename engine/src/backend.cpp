@@ -17,7 +17,7 @@ bool is_native_selector(const std::string& s) {
     return l == "native" || l == "cpu";
 }
 
-Backend::Backend(const std::string& selector_in, uint32_t threads, bool joint_training) : threads_(threads) {
+Backend::Backend(const std::string& selector_in, uint32_t threads) : threads_(threads) {
     std::string selector = selector_in;
     std::string how = "selected by the device parameter";
     if (selector.empty()) {
@@ -33,10 +33,6 @@ Backend::Backend(const std::string& selector_in, uint32_t threads, bool joint_tr
         }
         ctx_ = std::make_unique<Context>(selector);
         reason_ = how;
-        return;
-    }
-    if (joint_training) {
-        reason_ = "automatic: joint angular training runs on the native backend (Vulkan training is separable only)";
         return;
     }
     const auto list = list_devices();

@@ -12,6 +12,9 @@
 // (tau * sum_j n_j outputs per pair, for pairs with M above the weight floor); the host adds those
 // few values into Z in double.
 // Split path (K too large for one binding): Kernels::encode for lines 9-11, then A12/B34 per chunk.
+// Both dictionary kinds in the ModeDims view (kernels.hpp, spec 6.9): for the joint angular kind
+// (rows m1, m2, nL nV, 1; atoms m1, m2, r, 1) B34 is B3 = X x3 J^T (C = m1 m2 r floats), mode 4 is
+// the identity (no product, no Z), and P_3 = A12: its fibre is the A12 row of nL nV floats.
 #include <algorithm>
 #include <cmath>
 
@@ -39,24 +42,30 @@ public:
     std::string name() const override { return "vulkan:" + ctx_.info().name; }
 
     void set_ensemble(const Ensemble& e) override {
-        if (e.joint())
-            throw std::invalid_argument("Vulkan training implements separable dictionaries only; joint angular "
-                                        "training (joint rank " + std::to_string(e.joint_rank) +
-                                        ") runs on the native CPU backend (--device native)");
+        kernels_->set_ensemble(e);  // checks the ensemble (either kind)
         e_ = e;
-        kernels_->set_ensemble(e);
+        d_ = mode_dims(e);
         select_.set_ensemble(e);
-        // Matrices for mode_product (projection): row-padded M(j=r, i=c) = U[r, c].
+        // Matrices for mode_product (projection, rows -> atoms): row-padded M(j=r, i=c) = U[r, c].
+        // The joint kind's mode 4 is the 1 x 1 identity: no product, and U4 = 1 in the dictionary
+        // buffer so that train_z.comp's P_3 contraction over mode 4 is the A12 row itself.
         std::vector<float> flat;
         for (int j = 0; j < 4; ++j) {
-            const uint32_t n = e.shape.dim(j), n4 = (n + 3) / 4 * 4;
-            std::vector<float> proj(uint64_t(e.K) * n * n4, 0.f);
-            for (uint32_t k = 0; k < e.K; ++k)
-                for (uint32_t r = 0; r < n; ++r)
-                    for (uint32_t c = 0; c < n; ++c) proj[(uint64_t(k) * n + r) * n4 + c] = e.at(j, k, r, c);
+            const uint32_t rows = d_.rows[j], atoms = d_.atoms[j], a4 = (atoms + 3) / 4 * 4;
+            u_off_[j] = uint32_t(flat.size());
+            if (j >= e.mode_count()) {
+                mats_[j] = Buffer();
+                flat.insert(flat.end(), e.K, 1.f);
+                continue;
+            }
+            std::vector<float> proj(uint64_t(e.K) * rows * a4, 0.f);
+            for (uint32_t k = 0; k < e.K; ++k) {
+                const float* U = mode_matrix(e, j, k);  // rows x atoms, column-major
+                for (uint32_t r = 0; r < rows; ++r)
+                    for (uint32_t c = 0; c < atoms; ++c) proj[(uint64_t(k) * rows + r) * a4 + c] = U[r + uint64_t(rows) * c];
+            }
             mats_[j] = Buffer(ctx_, proj.size() * 4);
             mats_[j].upload(proj.data(), proj.size() * 4);
-            u_off_[j] = uint32_t(flat.size());
             flat.insert(flat.end(), e.mode[j].begin(), e.mode[j].end());
         }
         dict_ = Buffer(ctx_, flat.size() * 4);
@@ -107,18 +116,31 @@ private:
         }
         upload_u32(map_, map);
         upload_u32(map2_, map2);
-        for (Buffer* b : {&tmp_, &a12_, &b34_, &s_}) ensure(*b, uint64_t(T) * N * 4);
+        const uint64_t C = d_.core_size();
+        for (Buffer* b : {&tmp_, &a12_}) ensure(*b, uint64_t(T) * N * 4);
+        for (Buffer* b : {&b34_, &s_}) ensure(*b, uint64_t(T) * C * 4);
         const EncodeParams ep = training_encode_params(prm);
         {
             Context::Recorder rec(ctx_);
-            mode_product(rec, input_, P, map_, tmp_, 2, T);   // X x3
-            rec.barrier();
-            mode_product(rec, tmp_, T, map2_, b34_, 3, T);    // B34
-            rec.barrier();
-            mode_product(rec, b34_, T, map2_, tmp_, 0, T);    // B34 x1
-            rec.barrier();
-            mode_product(rec, tmp_, T, map2_, s_, 1, T);      // S (line 9)
-            rec.barrier();
+            if (e_.joint()) {
+                const uint32_t in[4] = {d_.rows[0], d_.rows[1], d_.rows[2], 1};
+                const uint32_t core[4] = {d_.atoms[0], d_.atoms[1], d_.atoms[2], 1};
+                mode_product(rec, input_, P, map_, b34_, 2, T, in);     // B3 = X x3 J^T (C floats)
+                rec.barrier();
+                mode_product(rec, b34_, T, map2_, tmp_, 0, T, core);    // B3 x1
+                rec.barrier();
+                mode_product(rec, tmp_, T, map2_, s_, 1, T, core);      // S (line 9)
+                rec.barrier();
+            } else {
+                mode_product(rec, input_, P, map_, tmp_, 2, T);   // X x3
+                rec.barrier();
+                mode_product(rec, tmp_, T, map2_, b34_, 3, T);    // B34
+                rec.barrier();
+                mode_product(rec, b34_, T, map2_, tmp_, 0, T);    // B34 x1
+                rec.barrier();
+                mode_product(rec, tmp_, T, map2_, s_, 1, T);      // S (line 9)
+                rec.barrier();
+            }
             mode_product(rec, input_, P, map_, tmp_, 0, T);   // X x1 (tmp_ free again after S)
             rec.barrier();
             mode_product(rec, tmp_, T, map2_, a12_, 1, T);    // A12
@@ -173,10 +195,17 @@ private:
             {
                 Context::Recorder rec(ctx_);
                 mode_product(rec, input_, P, map_, tmp_, 0, T);
-                mode_product(rec, input_, P, map_, s_, 2, T);
-                rec.barrier();
-                mode_product(rec, tmp_, T, map2_, a12_, 1, T);
-                mode_product(rec, s_, T, map2_, b34_, 3, T);
+                if (e_.joint()) {
+                    const uint32_t in[4] = {d_.rows[0], d_.rows[1], d_.rows[2], 1};
+                    mode_product(rec, input_, P, map_, b34_, 2, T, in);  // B3 = X x3 J^T
+                    rec.barrier();
+                    mode_product(rec, tmp_, T, map2_, a12_, 1, T);
+                } else {
+                    mode_product(rec, input_, P, map_, s_, 2, T);
+                    rec.barrier();
+                    mode_product(rec, tmp_, T, map2_, a12_, 1, T);
+                    mode_product(rec, s_, T, map2_, b34_, 3, T);
+                }
                 rec.submit_and_wait();
             }
             z_fibres(a12_, b34_, T, pairs, codes, M, prm.tau, acc);
@@ -188,10 +217,12 @@ private:
                   const std::vector<PointCode>& codes, const std::vector<double>& M, uint32_t tau,
                   TrainAccum& acc) {
         if (pairs.empty()) return;
-        const Shape& s = e_.shape;
-        const uint64_t N = s.size();
+        const ModeDims& d = d_;
+        const uint64_t N = d.data_size(), C = d.core_size();
         const uint32_t K = e_.K, T = uint32_t(pairs.size());
-        const uint32_t sum_n = s.m1 + s.m2 + s.nL + s.nV;
+        const int modes = e_.mode_count();  // fibres of modes 1..3 (joint) or 1..4 (separable)
+        uint32_t sum_n = 0;
+        for (int j = 0; j < modes; ++j) sum_n += d.rows[j];
         acc.pairs += T;
         std::vector<uint32_t> pk(2 * T), loc(uint64_t(T) * tau);
         std::vector<float> w(uint64_t(T) * tau);
@@ -212,13 +243,15 @@ private:
         const uint64_t fib_count = uint64_t(T) * tau * sum_n;
         ensure(out_, fib_count * 4);
         gpu::TrainZParams zp{};
-        zp.m1 = s.m1;
-        zp.m2 = s.m2;
-        zp.nL = s.nL;
-        zp.nV = s.nV;
+        zp.m1 = d.rows[0];
+        zp.m2 = d.rows[1];
+        zp.R3 = d.rows[2];
+        zp.R4 = d.rows[3];
+        zp.a3 = d.atoms[2];
         zp.tau = tau;
         zp.pairs = T;
-        zp.N = uint32_t(N);
+        zp.Na = uint32_t(N);
+        zp.Nb = uint32_t(C);
         zp.sum_n = sum_n;
         zp.u_off1 = u_off_[1];
         zp.u_off2 = u_off_[2];
@@ -228,7 +261,7 @@ private:
             const Pipeline& pl = ctx_.pipeline("train_z", 7, sizeof(gpu::TrainZParams));
             rec.dispatch(pl,
                          {{&a12, 0, uint64_t(tensors) * N * 4},
-                          {&b34, 0, uint64_t(tensors) * N * 4},
+                          {&b34, 0, uint64_t(tensors) * C * 4},
                           {&dict_},
                           {&loc_, 0, loc.size() * 4},
                           {&w_, 0, w.size() * 4},
@@ -243,12 +276,13 @@ private:
             const uint32_t k = pairs[t].k;
             for (uint32_t c = 0; c < tau; ++c) {
                 const uint32_t L = loc[uint64_t(t) * tau + c];
-                const uint32_t l[4] = {L % s.m1, (L / s.m1) % s.m2, (L / (s.m1 * s.m2)) % s.nL,
-                                       L / (s.m1 * s.m2 * s.nL)};
+                const uint32_t a1 = d.atoms[0], a2 = d.atoms[1], a3 = d.atoms[2];
+                const uint32_t l[4] = {L % a1, (L / a1) % a2, (L / (a1 * a2)) % a3, L / (a1 * a2 * a3)};
                 const float* f = fib.data() + (uint64_t(t) * tau + c) * sum_n;
-                for (int j = 0; j < 4; ++j) {
-                    const uint32_t n = s.dim(j);
-                    double* Z = acc.Z[j].data() + (uint64_t(k) * n + l[j]) * n;
+                for (int j = 0; j < modes; ++j) {
+                    // Z(j,k) is rows x atoms (column-major): column l_j gets the fibre of P_j.
+                    const uint32_t n = d.rows[j];
+                    double* Z = acc.Z[j].data() + (uint64_t(k) * d.atoms[j] + l[j]) * n;
                     for (uint32_t r = 0; r < n; ++r) Z[r] += f[r];
                     f += n;
                 }
@@ -256,10 +290,11 @@ private:
         }
     }
 
-    // dst[t] = src[map[2t]] x_j U(j, map[2t+1])^T for t < T (mode_product.comp).
+    // dst[t] = src[map[2t]] x_j U(j, map[2t+1])^T for t < T (mode_product.comp); the input tensors
+    // have extents dims (default: the data rows), mode j goes from dims[j] to atoms(j) values.
     void mode_product(Context::Recorder& rec, const Buffer& src, uint32_t src_tensors, const Buffer& map,
-                      const Buffer& dst, int j, uint32_t T) {
-        record_mode_product(ctx_, rec, e_.shape, j, src, src_tensors, dst, mats_[j], map, T);
+                      const Buffer& dst, int j, uint32_t T, const uint32_t* dims = nullptr) {
+        record_mode_product(ctx_, rec, dims ? dims : d_.rows, j, d_.atoms[j], src, src_tensors, dst, mats_[j], map, T);
     }
 
     Context& ctx_;
@@ -267,6 +302,7 @@ private:
     VulkanSelect select_;
     bool force_split_;
     Ensemble e_;
+    ModeDims d_;
     Buffer mats_[4], dict_;
     uint32_t u_off_[4] = {0, 0, 0, 0};
     Buffer input_, tmp_, a12_, b34_, s_, map_, map2_, pair_, loc_, w_, out_;

@@ -255,14 +255,13 @@ TrainReport train(const TrainParams& prm, const std::string& out, const TrainHoo
              std::to_string(own.second) + " of " + std::to_string(points.size()));
     }
 
-    // "local-rank": one device per rank of a machine; joint dictionaries: the native backend by default.
-    engine::Backend dev(mpi::device_for_rank(prm.device), 0, any_joint);
+    // "local-rank": one device per rank of a machine (either dictionary kind).
+    engine::Backend dev(mpi::device_for_rank(prm.device), 0);
     auto backend = dev.make_train_backend();
     note("training on " + std::to_string(points.size()) + " patches (" + std::to_string(m1) + "x" + std::to_string(m2) +
          "x" + std::to_string(shape.nL) + "x" + std::to_string(shape.nV) + ") from " + std::to_string(in.size()) +
          " input(s), K = " + std::to_string(prm.dicts) +
-         (any_joint ? ", dictionaries " + kinds_text() : std::string()) + ", device " + dev.name() +
-         (any_joint && prm.device.empty() ? " (" + dev.reason() + ")" : std::string()));
+         (any_joint ? ", dictionaries " + kinds_text() : std::string()) + ", device " + dev.name());
 
     engine::TrainParams base;
     base.K = prm.dicts;

@@ -1,7 +1,7 @@
 // Joint angular dictionaries (spec section 6.9; issue 13) in the engine's kernels: the native backend
 // against the C++ reference on fresh random inputs (projection, reconstruction, Algorithm 2 with
 // both error models, early stop on and off, keep_all), the energy error against the true
-// reconstruction error, planted sparse joint data, and the refusals (check_ensemble, Vulkan training).
+// reconstruction error, planted sparse joint data, and the refusals (check_ensemble).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -254,15 +254,15 @@ TEST_CASE("joint kind: check_ensemble and tau bounds refuse what does not fit", 
     CHECK_THROWS_WITH(engine::make_reference_kernels()->set_ensemble(skew), Catch::Contains("J^T J"));
 }
 
-TEST_CASE("joint kind: Vulkan training refuses it, and the automatic choice for joint training is native", "[joint]") {
-    // The Vulkan kernels take the joint kind (tests/engine/test_vulkan_joint.cpp); training does not.
+TEST_CASE("joint kind: Vulkan training takes it, and the automatic choice is the same as for separable work", "[joint]") {
+    // The Vulkan training of the joint kind against native: tests/train/test_vulkan_joint_train.cpp.
     const Ensemble e = engine::random_orthonormal_ensemble(2, Shape{2, 2, 3, 3}, 1, 4);
     auto vt = engine::make_vulkan_train_backend(test::context());
-    CHECK_THROWS_WITH(vt->set_ensemble(e), Catch::Contains("joint") && Catch::Contains("--device native"));
+    CHECK_NOTHROW(vt->set_ensemble(e));
     unsetenv("BTFZ_DEVICE");
-    engine::Backend automatic("", 0, true);
-    CHECK(automatic.is_native());
-    CHECK(automatic.reason().find("joint") != std::string::npos);
-    engine::Backend chosen("0", 0, true);  // an explicit Vulkan device is honoured
+    engine::Backend automatic("", 0);
+    CHECK(automatic.reason().find("joint") == std::string::npos);
+    engine::Backend chosen("0", 0);  // an explicit Vulkan device is honoured
     CHECK(!chosen.is_native());
+    CHECK_NOTHROW(chosen.make_train_backend()->set_ensemble(e));
 }

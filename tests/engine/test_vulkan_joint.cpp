@@ -2,7 +2,8 @@
 // fresh random inputs: projection and reconstruction (the rectangular (nL nV) x r mode product),
 // Algorithm 2 (energy and Gram error models, early stop on and off, keep_all), planted sparse data,
 // the chunked and dictionary-group paths (a small max_tensors_per_binding), and btfz compress with
-// a joint ensemble on a Vulkan device against --device native. Skips where no Vulkan device exists.
+// a joint ensemble on a Vulkan device against --device native, and btfz train --joint-rank on a
+// Vulkan device (--device 0). Skips where no Vulkan device exists.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -198,24 +199,59 @@ TEST_CASE("vulkan joint: planted sparse joint data give the reference's code (me
     }
 }
 
-TEST_CASE("vulkan joint: the kernels take a joint ensemble, training still refuses it, and the automatic choice", "[vulkan][joint]") {
+TEST_CASE("vulkan joint: the kernels and training take a joint ensemble, and the automatic choice", "[vulkan][joint]") {
     if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
     const Ensemble e = engine::random_orthonormal_ensemble(2, Shape{2, 2, 3, 3}, 1, 4);
     auto vk = engine::make_vulkan_kernels(test::context());
     CHECK_NOTHROW(vk->set_ensemble(e));
     auto vt = engine::make_vulkan_train_backend(test::context());
-    CHECK_THROWS_WITH(vt->set_ensemble(e), Catch::Contains("joint") && Catch::Contains("--device native"));
+    CHECK_NOTHROW(vt->set_ensemble(e));
     unsetenv("BTFZ_DEVICE");
-    // Kernels only (compress): the ordinary policy, the same choice as for separable work.
-    engine::Backend kernels_only("", 0, false);
-    CHECK(kernels_only.reason().find("joint") == std::string::npos);
-    engine::Backend training("", 0, true);
-    CHECK(training.is_native());
-    CHECK(training.reason().find("joint angular training") != std::string::npos);
-    engine::Backend chosen("0", 0, false);
+    // One policy for both kinds and for compress and training.
+    engine::Backend automatic("", 0);
+    CHECK(automatic.reason().find("joint") == std::string::npos);
+    engine::Backend chosen("0", 0);  // --device 0: the Vulkan training backend
     CHECK(!chosen.is_native());
-    auto k = chosen.make_kernels();
-    CHECK_NOTHROW(k->set_ensemble(e));
+    CHECK_NOTHROW(chosen.make_kernels()->set_ensemble(e));
+    auto t = chosen.make_train_backend();
+    CHECK(t->name().rfind("vulkan:", 0) == 0);
+    CHECK_NOTHROW(t->set_ensemble(e));
+}
+
+TEST_CASE("vulkan joint: btfz train --joint-rank R --device 0 trains on the Vulkan device", "[vulkan][joint][cli]") {
+    namespace fs = std::filesystem;
+    if (!fs::exists(btfz_cli::kBtfz)) { WARN("skipped: " << btfz_cli::kBtfz << " not built"); return; }
+    if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
+    const fs::path d = btfz_cli::scratch("btfz_vk_joint_", "train");
+    const std::string common = "train --input synth:leather,size=12 --dicts 2 --tau 12 --max-points 10 "
+                               "--max-iterations 2 --max-rounds 2 --joint-rank 6,0,0 --no-log ";
+    auto v = btfz_cli::run_in(d, common + "--device 0 --out v.btfz");
+    INFO(v.out << v.err);
+    REQUIRE(v.rc == 0);
+    CHECK((v.out + v.err).find("Vulkan") != std::string::npos);
+    CHECK((v.out + v.err).find("Y joint rank 6") != std::string::npos);
+    auto n = btfz_cli::run_in(d, common + "--device native --out n.btfz");
+    INFO(n.err);
+    REQUIRE(n.rc == 0);
+    CHECK(btfz_cli::run_in(d, "validate v.btfz").rc == 0);
+    const EnsembleSet a = read_ensemble((d / "n.btfz").string()), b = read_ensemble((d / "v.btfz").string());
+    REQUIRE(b.channels.size() == a.channels.size());
+    REQUIRE(b.channels[0].ensemble.joint());
+    CHECK(b.channels[0].ensemble.joint_rank == 6);
+    CHECK(!b.channels[1].ensemble.joint());
+    // The joint channel trains the same on both backends: dictionaries to float rounding (fp16 in
+    // the file). (The separable channels' nL and nV modes see 4 patches: their Z is rank deficient
+    // and the polar factor's null-space atoms are arbitrary on either backend; not compared.)
+    for (size_t c = 0; c < 1; ++c)
+        for (int j = 0; j < 3; ++j) {
+            const auto& ma = a.channels[c].ensemble.mode[j];
+            const auto& mb = b.channels[c].ensemble.mode[j];
+            REQUIRE(ma.size() == mb.size());
+            float dmax = 0;
+            for (size_t i = 0; i < ma.size(); ++i) dmax = std::max(dmax, std::fabs(ma[i] - mb[i]));
+            INFO("channel " << c << " mode " << j + 1 << " max |U_native - U_vk| " << dmax);
+            CHECK(dmax < 2e-3);
+        }
 }
 
 TEST_CASE("vulkan joint: btfz compress with a joint ensemble on a Vulkan device decodes as on native", "[vulkan][joint][cli]") {

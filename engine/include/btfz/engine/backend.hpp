@@ -22,12 +22,10 @@ public:
     // integrated, then virtual); where Vulkan offers only CPU rasterisers (lavapipe, SwiftShader) or
     // no device at all, the native backend. "native" / "cpu": the native backend. Anything else: a
     // Vulkan device index or name substring, as Context takes (so lavapipe is still one --device
-    // away). threads: native worker threads (0 = native_threads()). Both backends' kernels take
-    // both dictionary kinds (spec 6.3, 6.9). joint_training: the work trains joint angular
-    // dictionaries, which only the native training backend implements: the automatic choice is then
-    // the native backend; an explicit Vulkan selector is still honoured (and its training backend
-    // refuses the joint ensemble with a message naming --device native).
-    explicit Backend(const std::string& selector = "", uint32_t threads = 0, bool joint_training = false);
+    // away). threads: native worker threads (0 = native_threads()). Both backends' kernels and
+    // training backends take both dictionary kinds (spec 6.3, 6.9), so the choice is the same for
+    // separable and joint angular work.
+    explicit Backend(const std::string& selector = "", uint32_t threads = 0);
     ~Backend();
     Backend(const Backend&) = delete;
     Backend& operator=(const Backend&) = delete;
