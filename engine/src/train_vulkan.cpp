@@ -213,9 +213,35 @@ private:
     }
 
     // Line 16 for the given pairs: train_z.comp fibres, summed into Z on the host in pair order.
+    // The pairs go in chunks whose fibres (tau * sum_n floats a pair: tau (m1 + m2 + nL nV) for the
+    // joint kind, 51 MB a pair at 151 x 151 pairs and tau = 560) fit one binding and the memory
+    // budget; the host adds them in pair order either way (force_split, for tests: 3 pairs a chunk).
     void z_fibres(const Buffer& a12, const Buffer& b34, uint32_t tensors, const std::vector<ZPair>& pairs,
                   const std::vector<PointCode>& codes, const std::vector<double>& M, uint32_t tau,
                   TrainAccum& acc) {
+        uint64_t sum_n = 0;
+        for (int j = 0; j < e_.mode_count(); ++j) sum_n += d_.rows[j];
+        const uint64_t per_pair = uint64_t(tau) * sum_n * 4;
+        const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+        if (per_pair > range)
+            throw std::invalid_argument("Vulkan training: one pair's Z fibres (tau " + std::to_string(tau) + " x " +
+                                        std::to_string(sum_n) + " floats) exceed the device's maxStorageBufferRange of " +
+                                        std::to_string(range) + " bytes: use the native CPU backend (--device native)");
+        const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 16, per_pair));
+        const size_t chunk = force_split_ ? 3 : size_t(std::max<uint64_t>(1, budget / per_pair));
+        if (pairs.size() <= chunk) {
+            z_chunk(a12, b34, tensors, pairs, codes, M, tau, acc);
+            return;
+        }
+        for (size_t t0 = 0; t0 < pairs.size(); t0 += chunk) {
+            const std::vector<ZPair> part(pairs.begin() + t0, pairs.begin() + std::min(pairs.size(), t0 + chunk));
+            z_chunk(a12, b34, tensors, part, codes, M, tau, acc);
+        }
+    }
+
+    void z_chunk(const Buffer& a12, const Buffer& b34, uint32_t tensors, const std::vector<ZPair>& pairs,
+                 const std::vector<PointCode>& codes, const std::vector<double>& M, uint32_t tau,
+                 TrainAccum& acc) {
         if (pairs.empty()) return;
         const ModeDims& d = d_;
         const uint64_t N = d.data_size(), C = d.core_size();
