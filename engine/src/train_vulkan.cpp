@@ -14,7 +14,10 @@
 // Split path (K too large for one binding): Kernels::encode for lines 9-11, then A12/B34 per chunk.
 // Both dictionary kinds in the ModeDims view (kernels.hpp, spec 6.9): for the joint angular kind
 // (rows m1, m2, nL nV, 1; atoms m1, m2, r, 1) B34 is B3 = X x3 J^T (C = m1 m2 r floats), mode 4 is
-// the identity (no product, no Z), and P_3 = A12: its fibre is the A12 row of nL nV floats.
+// the identity (no product, no Z), and P_3 = A12: its fibre is the A12 row of nL nV floats, so
+// modes 1 and 2 take train_z.comp fibres and mode 3 is reduced on the device per (k, l3, row) by
+// train_z3.comp over host-built gather lists (no atomics; one float partial sum per batch, added
+// into Z in double), K r nL nV floats back a batch instead of tau nL nV a pair.
 #include <algorithm>
 #include <cmath>
 
@@ -219,8 +222,10 @@ private:
     void z_fibres(const Buffer& a12, const Buffer& b34, uint32_t tensors, const std::vector<ZPair>& pairs,
                   const std::vector<PointCode>& codes, const std::vector<double>& M, uint32_t tau,
                   TrainAccum& acc) {
+        if (pairs.empty()) return;
+        if (e_.joint()) z3_device(a12, tensors, pairs, codes, M, tau, acc);
         uint64_t sum_n = 0;
-        for (int j = 0; j < e_.mode_count(); ++j) sum_n += d_.rows[j];
+        for (int j = 0; j < fibre_modes(); ++j) sum_n += d_.rows[j];
         const uint64_t per_pair = uint64_t(tau) * sum_n * 4;
         const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
         if (per_pair > range)
@@ -246,7 +251,7 @@ private:
         const ModeDims& d = d_;
         const uint64_t N = d.data_size(), C = d.core_size();
         const uint32_t K = e_.K, T = uint32_t(pairs.size());
-        const int modes = e_.mode_count();  // fibres of modes 1..3 (joint) or 1..4 (separable)
+        const int modes = fibre_modes();
         uint32_t sum_n = 0;
         for (int j = 0; j < modes; ++j) sum_n += d.rows[j];
         acc.pairs += T;
@@ -316,6 +321,75 @@ private:
         }
     }
 
+    // Modes whose Z comes from train_z.comp fibres: 1..4 separable, 1..2 joint (mode 3: z3_device).
+    int fibre_modes() const { return e_.joint() ? 2 : 4; }
+
+    // The joint kind's mode-3 Z on the device (train_z3.comp): the kept coefficients of the batch
+    // grouped by (k, l3) on the host in pair then coefficient order (a stable counting sort), one
+    // float partial sum per (k, l3, row) and batch, added into Z in double here. Deterministic; it
+    // moves K r nL nV floats a batch instead of tau nL nV a pair.
+    void z3_device(const Buffer& a12, uint32_t tensors, const std::vector<ZPair>& pairs,
+                   const std::vector<PointCode>& codes, const std::vector<double>& M, uint32_t tau,
+                   TrainAccum& acc) {
+        const ModeDims& d = d_;
+        const uint32_t K = e_.K, a3 = d.atoms[2], R3 = d.rows[2];
+        const uint64_t N = d.data_size(), s12 = uint64_t(d.rows[0]) * d.rows[1];
+        const uint32_t G = K * a3;
+        std::vector<uint32_t> off(G + 1, 0);
+        for (const ZPair& z : pairs)
+            for (uint32_t c = 0; c < tau; ++c) ++off[z.k * a3 + uint32_t(codes[z.point].all_locations[z.k][c] / s12) + 1];
+        for (uint32_t g = 0; g < G; ++g) off[g + 1] += off[g];
+        const uint64_t E = off[G];
+        std::vector<uint32_t> base(std::max<uint64_t>(E, 1)), fill(off.begin(), off.end() - 1);
+        std::vector<float> w(std::max<uint64_t>(E, 1));
+        for (const ZPair& z : pairs) {
+            const double m = M[uint64_t(z.point) * K + z.k];
+            for (uint32_t c = 0; c < tau; ++c) {
+                const uint32_t L = codes[z.point].all_locations[z.k][c];
+                const uint32_t e = fill[z.k * a3 + uint32_t(L / s12)]++;
+                base[e] = uint32_t(uint64_t(z.tensor) * N + L % s12);
+                w[e] = float(m * codes[z.point].all_values[z.k][c]);
+            }
+        }
+        upload_u32(z3_off_, off);
+        upload_u32(z3_base_, base);
+        ensure(z3_w_, w.size() * 4);
+        z3_w_.upload(w.data(), w.size() * 4);
+        // Groups per dispatch: their output fits one binding and the budget (tests: 5 groups).
+        const uint64_t per_group = uint64_t(R3) * 4;
+        const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+        const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 16, per_group));
+        const uint32_t chunk = force_split_ ? 5u : uint32_t(std::min<uint64_t>({budget / per_group, 65535, G}));
+        std::vector<float> out;
+        for (uint32_t g0 = 0; g0 < G; g0 += chunk) {
+            const uint32_t n = std::min(chunk, G - g0);
+            if (off[g0 + n] == off[g0]) continue;  // no coefficient in these groups
+            ensure(z3_out_, uint64_t(n) * per_group);
+            gpu::TrainZ3Params zp{};
+            zp.R3 = R3;
+            zp.s12 = uint32_t(s12);
+            zp.group_first = g0;
+            zp.groups = n;
+            {
+                Context::Recorder rec(ctx_);
+                const Pipeline& pl = ctx_.pipeline("train_z3", 5, sizeof(gpu::TrainZ3Params));
+                rec.dispatch(pl,
+                             {{&a12, 0, uint64_t(tensors) * N * 4},
+                              {&z3_off_, 0, off.size() * 4},
+                              {&z3_base_, 0, base.size() * 4},
+                              {&z3_w_, 0, w.size() * 4},
+                              {&z3_out_, 0, uint64_t(n) * per_group}},
+                             &zp, div_up(R3, 64), n);
+                rec.submit_and_wait();
+            }
+            out.resize(uint64_t(n) * R3);
+            z3_out_.download(out.data(), out.size() * 4);
+            // Z(3,k) is (nL nV) x r column-major: column l3 of dictionary k starts at (k r + l3) nL nV.
+            double* Z = acc.Z[2].data() + uint64_t(g0) * R3;
+            for (uint64_t q = 0; q < out.size(); ++q) Z[q] += out[q];
+        }
+    }
+
     // dst[t] = src[map[2t]] x_j U(j, map[2t+1])^T for t < T (mode_product.comp); the input tensors
     // have extents dims (default: the data rows), mode j goes from dims[j] to atoms(j) values.
     void mode_product(Context::Recorder& rec, const Buffer& src, uint32_t src_tensors, const Buffer& map,
@@ -332,6 +406,7 @@ private:
     Buffer mats_[4], dict_;
     uint32_t u_off_[4] = {0, 0, 0, 0};
     Buffer input_, tmp_, a12_, b34_, s_, map_, map2_, pair_, loc_, w_, out_;
+    Buffer z3_off_, z3_base_, z3_w_, z3_out_;
 };
 
 }  // namespace
