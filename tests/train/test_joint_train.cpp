@@ -20,18 +20,7 @@ test::Planted planted_joint(uint32_t K, const Shape& s, uint32_t r, uint32_t cou
     return test::planted(K, s, count, nnz, noise, seed, r);
 }
 
-// Mean squared cosine of the principal angles between the column spaces of two A x r orthonormal
-// bases: ||Ja^T Jb||_F^2 / r (1: the same subspace).
-double subspace_cos2(const float* Ja, const float* Jb, uint32_t A, uint32_t r) {
-    double s = 0;
-    for (uint32_t a = 0; a < r; ++a)
-        for (uint32_t b = 0; b < r; ++b) {
-            double d = 0;
-            for (uint32_t i = 0; i < A; ++i) d += double(Ja[uint64_t(a) * A + i]) * Jb[uint64_t(b) * A + i];
-            s += d * d;
-        }
-    return s / r;
-}
+using test::subspace_cos2;
 
 }  // namespace
 
@@ -142,63 +131,8 @@ TEST_CASE("joint training: the pair-mode basis spans the data's pair subspace (e
 }
 
 TEST_CASE("joint training recovers a planted joint ensemble (random start, native backend)", "[train][joint][planted]") {
-    const Shape s{4, 4, 6, 6};
-    const uint32_t K = 2, r = 8, nnz = 6;
-    auto pl = planted_joint(K, s, r, 100, nnz, 0.01, 11);
-    engine::MemoryTrainingSet data(s, pl.X);
-    engine::TrainParams p;
-    p.error_scale = engine::ErrorScale::total;
-    p.K = K;
-    p.tau = nnz;
-    p.seed = 5;
-    p.batch = 50;
-    p.joint_rank = r;
-    p.max_rounds = 16;
     auto be = engine::make_native_train_backend(2);
-    auto st = engine::initial_train_state(s, p);  // J random too: the updates must find it
-    REQUIRE(engine::train(data, p, *be, st));
-    REQUIRE(st.ensemble.joint_rank == r);
-    // Match trained to planted dictionaries by the subspace of J, then check all three modes.
-    double best = -1;
-    uint32_t flip = 0;
-    for (uint32_t f = 0; f < 2; ++f) {
-        double sum = 0;
-        for (uint32_t b = 0; b < K; ++b)
-            sum += subspace_cos2(st.ensemble.mode[2].data() + uint64_t((b + f) % K) * 36 * r,
-                                 pl.truth.mode[2].data() + uint64_t(b) * 36 * r, 36, r);
-        if (sum > best) best = sum, flip = f;
-    }
-    uint32_t iters = 0;
-    for (auto& rr : st.rounds) iters += rr.iterations;
-    double worst = 1;
-    for (uint32_t b = 0; b < K; ++b) {
-        const uint32_t a = (b + flip) % K;
-        worst = std::min(worst, subspace_cos2(st.ensemble.mode[2].data() + uint64_t(a) * 36 * r,
-                                              pl.truth.mode[2].data() + uint64_t(b) * 36 * r, 36, r));
-        // Atoms of J (up to order and sign) and of U1, U2.
-        for (int j = 0; j < 3; ++j) {
-            const uint32_t n = pl.truth.rows(j), c = pl.truth.atoms(j);
-            double mean = 0;
-            for (uint32_t w = 0; w < c; ++w) {
-                double m = 0;
-                for (uint32_t g = 0; g < c; ++g) {
-                    double d = 0;
-                    for (uint32_t i = 0; i < n; ++i) d += double(st.ensemble.at(j, a, i, g)) * pl.truth.at(j, b, i, w);
-                    m = std::max(m, std::fabs(d));
-                }
-                mean += m / c;
-            }
-            INFO("dictionary " << b << " mode " << j + 1);
-            CHECK(mean > 0.98);
-        }
-    }
-    std::printf("planted joint recovery K=%u r=%u: rounds %zu iterations %u, worst subspace cos^2 %.6f\n", K, r,
-                st.rounds.size(), iters, worst);
-    CHECK(worst > 0.99);
-    auto assigned = test::assign(st.ensemble, pl.X, nnz);
-    uint32_t right = 0;
-    for (size_t i = 0; i < assigned.size(); ++i) right += assigned[i] == (pl.dict[i] + flip) % K;
-    CHECK(right >= 0.95 * assigned.size());
+    test::planted_joint_recovery(*be, "native");
 }
 
 TEST_CASE("joint training: the data start, HOSVD, checkpoints and refusals", "[train][joint]") {
