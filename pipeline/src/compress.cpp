@@ -268,16 +268,21 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     note(src.describe() + ", statistics pass...");
     // Spec 6.12: with the f16 table (NRMH) the encoder normalises with the rounded statistics, those a
     // reader decodes, so decode(encode(x)) holds for the file as written.
+    bool norm_half = false;  // the file stores NRMH
     const Preprocess pre = [&] {
         Preprocess p = io::compute_statistics(src, po);
         if (!p.normalize || prm.norm_encoding() != NormTable::F16) return p;
         const std::string why = norm_table_f16_problem(p);
-        if (why.empty()) return norm_table_f16(p);
+        if (why.empty()) {
+            norm_half = true;
+            return norm_table_f16(p);
+        }
         if (prm.norm_table) throw ParamError("norm_table", "{norm_table} f16: " + src.describe() + ": " + why);
         note(src.describe() + ": " + why + "; writing the f32 table");
         return p;
     }();
-    const bool norm_half = pre.normalize && prm.norm_encoding() == NormTable::F16 && norm_table_f16_problem(pre).empty();
+    // Spec 6.10: quantised values by default only in the linear working space (CompressParams).
+    const uint32_t drop_bits = prm.drop_bits(po.log);
     io::PatchStream stream(src, pre, m1, m2);
     const Shape shape = stream.shape();
     const uint64_t N = shape.size();
@@ -397,7 +402,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     wo.tile_patches_y = prm.tile[1];
     if (prm.link_ensemble) wo.external_ensemble = prm.ensemble;
     wo.streams = prm.stream_encoding;
-    wo.value_drop_bits = prm.drop_bits(po.log);
+    wo.value_drop_bits = drop_bits;
     wo.norm_table = norm_half ? NormTable::F16 : NormTable::F32;
 
     uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
@@ -424,7 +429,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                  : prm.joint_rank ? hosvd_text() : "random orthonormal, seed " + std::to_string(seed))
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
-        if (prm.drop_bits(po.log)) o << ", \"value_drop_bits\": " << prm.drop_bits(po.log);  // spec 6.10
+        if (drop_bits) o << ", \"value_drop_bits\": " << drop_bits;  // spec 6.10
         if (norm_half) o << ", \"norm_table\": \"f16\"";  // spec 6.12
         if (budgeted)
             o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
@@ -467,7 +472,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         // The formula's 5 bytes a coefficient. With quantised values (spec 6.10) a coefficient is
         // stored in about 1.5 bytes instead of 2.5, and 6x the formula mean capped Y in every patch
         // (leather at 32 latents, d = 7: 29.03 dB at tau_max 1976, 29.49 at 4000): twice the candidates.
-        const double per_coefficient = prm.drop_bits(po.log) ? 2.5 : 5.0;
+        const double per_coefficient = drop_bits ? 2.5 : 5.0;
         const double mean = double(budget - empty_bytes) / (per_coefficient * double(P) * double(plan.size()));
         tau_max = prm.budget_tau_max ? prm.budget_tau_max
                                      : uint32_t(std::max(16.0, std::min(double(kTauMax), std::ceil(6.0 * mean))));
@@ -500,7 +505,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality);
         // Spec 6.10: the allocation sees the values a reader decodes, and only the coefficients the
         // codes can hold (the file's writer would drop the rest, so the search could not fill the budget).
-        if (prm.drop_bits(po.log)) m = quantise_values(m, prm.drop_bits(po.log));
+        if (drop_bits) m = quantise_values(m, drop_bits);
         note("allocating candidates to " + std::to_string(budget) + " bytes...");
         engine::BudgetParams bp;
         bp.budget_bytes = budget;
