@@ -10,6 +10,7 @@
 #include "btfz/half.hpp"
 
 #include "json.hpp"
+#include "norm_half.hpp"
 
 namespace btfz {
 using namespace decoding;
@@ -239,7 +240,7 @@ void Decoder::parse_norm() {
             const uint16_t hm = uint16_t(b[j] << 8 | b[2 * J + j]), hs = uint16_t(b[J + j] << 8 | b[3 * J + j]);
             mat.pre.mean[j] = half_to_float(hm);
             mat.pre.stddev[j] = half_to_float(hs);
-            const bool mean_ok = (hm & 0x7C00) != 0x7C00, std_ok = hs > 0 && hs < 0x7C00;
+            const bool mean_ok = detail::nrmh_mean_ok(hm), std_ok = detail::nrmh_stddev_ok(hs);
             if (!reported && (!mean_ok || !std_ok)) {
                 const uint64_t pos = mean_ok ? J + j : j;  // the high byte: sign and exponent
                 char pattern[8];

@@ -12,6 +12,7 @@
 #include "bytes.hpp"
 #include "layered.hpp"
 #include "material_writer.hpp"
+#include "norm_half.hpp"
 #include "quantised.hpp"
 #include "tiling.hpp"
 
@@ -422,7 +423,7 @@ std::string norm_table_f16_problem(const Preprocess& pre) {
         const std::vector<float>& v = t ? pre.stddev : pre.mean;
         for (size_t j = 0; j < v.size(); ++j) {
             const uint16_t h = float_to_half(v[j]);
-            const bool ok = t ? (h > 0 && h < 0x7C00) : (h & 0x7C00) != 0x7C00;
+            const bool ok = t ? detail::nrmh_stddev_ok(h) : detail::nrmh_mean_ok(h);
             if (!ok) {
                 char x[32];
                 std::snprintf(x, sizeof x, "%g", double(v[j]));
