@@ -254,12 +254,15 @@ int compress(const Argv& argv) {
                                           " patch channels keep all tau_max (raising --budget-tau-max may help)")
                                              .c_str()
                                        : "");
+    if (r.budgeted && r.encodings > 1)
+        std::printf("  encoded %u times: the derived cap bound in an eighth of a channel's patches or more, and grew\n",
+                    r.encodings);
     for (const auto& c : r.channels) {
         const double per_patch = double(c.coefficients) / r.patches;
         if (r.budgeted)
-            std::printf("  %c: %llu coefficients, %.1f per patch (at most %u), decoded error %.3g per element (SNR %.2f "
-                        "dB, normalised space), %u/%u patches within epsilon, %s errors\n",
-                        c.name, (unsigned long long)c.coefficients, per_patch, c.tau, c.error, c.snr_db, c.reached,
+            std::printf("  %c: %llu coefficients, %.1f per patch (at most %u, of %u candidates), decoded error %.3g per "
+                        "element (SNR %.2f dB, normalised space), %u/%u patches within epsilon, %s errors\n",
+                        c.name, (unsigned long long)c.coefficients, per_patch, c.tau, c.cap, c.error, c.snr_db, c.reached,
                         r.patches, c.gram ? "Gram" : "energy");
         else
             std::printf("  %c: tau %u, %.1f coefficients per patch, error %.3g per element (SNR %.2f dB, normalised "

@@ -334,11 +334,13 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
     fit.coefficients = allocate(lo);
     fit.threshold = lo == 0 ? 0.0 : keys[lo - 1];
     fit.bytes = std::move(best);
+    fit.whole_lists_per_channel.assign(C, 0);
     for (size_t c = 0; c < C; ++c)
         for (uint32_t p = 0; p < P; ++p)
             if (counts[c][p] > 0 && counts[c][p] == pool.channels[c].counts[p] &&
                 counts[c][p] == pool.channels[c].tau)
-                ++fit.whole_lists;
+                ++fit.whole_lists_per_channel[c];
+    for (uint64_t w : fit.whole_lists_per_channel) fit.whole_lists += w;
     fit.material = std::move(m);
     return fit;
 }

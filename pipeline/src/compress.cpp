@@ -170,7 +170,7 @@ std::string CompressReport::json() const {
           << ",\n  \"empty_file_bytes\": " << empty_file_bytes << ",\n  \"tau_max\": " << tau_max
           << ",\n  \"candidates\": " << candidates << ",\n  \"files_measured\": " << files_measured
           << ",\n  \"pool_exhausted\": " << (pool_exhausted ? "true" : "false")
-          << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"threshold\": " << num(threshold)
+          << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"encodings\": " << encodings << ",\n  \"threshold\": " << num(threshold)
           << ",\n  \"weighted_error\": " << num(weighted_error);
     o << ",\n  \"error_measured_on\": " << json::str(error_measured_on) << ",\n  \"snr_db\": " << num(snr_db)
       << ",\n  \"channels\": [";
@@ -181,7 +181,7 @@ std::string CompressReport::json() const {
         o << (i ? ",\n" : "\n") << "    {\"name\": \"" << c.name << "\", \"tau\": " << c.tau
           << ", \"coefficients\": " << c.coefficients
           << ", \"coefficients_per_patch\": " << num(double(c.coefficients) / std::max(patches, 1u));
-        if (budgeted) o << ", \"weight\": " << num(weights[c.slot]);
+        if (budgeted) o << ", \"weight\": " << num(weights[c.slot]) << ", \"cap\": " << c.cap;
         o << ", \"error\": " << num(c.error) << ", \"energy\": " << num(c.energy) << ", \"snr_db\": " << num(c.snr_db)
           << ", \"reached\": " << c.reached << "}";
     }
@@ -501,12 +501,8 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     engine::BudgetFit fit;
     std::vector<uint64_t> coefficients(plan.size(), 0);
     std::vector<uint32_t> channel_tau(plan.size(), 0);
+    uint32_t encodings = 0;
     if (budgeted) {
-        m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality);
-        // Spec 6.10: the allocation sees the values a reader decodes, and only the coefficients the
-        // codes can hold (the file's writer would drop the rest, so the search could not fill the budget).
-        if (drop_bits) m = quantise_values(m, drop_bits);
-        note("allocating candidates to " + std::to_string(budget) + " bytes...");
         engine::BudgetParams bp;
         bp.budget_bytes = budget;
         bp.weight = weights;
@@ -515,7 +511,45 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         bp.write = wo;
         std::vector<uint32_t> slots;
         for (const auto& cp : plan) slots.push_back(cp.slot);
-        fit = engine::fit_budget(m, slots, bp);
+        // The derived cap is a guess (bytes a coefficient, and how the budget splits over channels).
+        // Where it binds in an eighth of a channel's patches or more (their lists are kept whole),
+        // that channel's cap doubles, up to its core, and the patches are encoded again: at most
+        // kCapDoublings times, never with an explicit {budget_tau_max}. Leather at 32 latents, a
+        // joint ratio-chroma ensemble: every Y list was whole at the derived 5052, and 12800 gave
+        // +0.45 dB (README, "Quality per byte").
+        constexpr uint32_t kCapDoublings = 2;
+        for (;;) {
+            m.channels = engine::compress_patches(make, P, shape, reader, plan, batch, hooks.progress, &quality);
+            ++encodings;
+            // Spec 6.10: the allocation sees the values a reader decodes, and only the coefficients the
+            // codes can hold (the file's writer would drop the rest, so the search could not fill the budget).
+            if (drop_bits) m = quantise_values(m, drop_bits);
+            note("allocating candidates to " + std::to_string(budget) + " bytes...");
+            fit = engine::fit_budget(m, slots, bp);
+            if (prm.budget_tau_max || encodings > kCapDoublings) break;
+            std::vector<uint32_t> grown(plan.size());
+            uint64_t candidates_cap = 0;
+            bool grow = false;
+            for (size_t c = 0; c < plan.size(); ++c) {
+                const uint64_t core = plan[c].ensemble.core_size(), tau = plan[c].params.tau;
+                grown[c] = uint32_t(tau);
+                if (fit.whole_lists_per_channel[c] * 8 >= P && tau < core) {
+                    grown[c] = uint32_t(std::min<uint64_t>({2 * tau, core, kTauMax}));
+                    grow = grown[c] > tau;
+                }
+                candidates_cap += grown[c];
+            }
+            if (!grow || uint64_t(P) * candidates_cap * 16 > (uint64_t(8) << 30)) break;  // the pool's limit, above
+            std::string caps;
+            for (size_t c = 0; c < plan.size(); ++c) {
+                plan[c].params.tau = grown[c];
+                empty.channels[c].tau = grown[c];
+                tau_max = std::max(tau_max, grown[c]);
+                caps += std::string(c ? ", " : "") + plan[c].name + " " + std::to_string(grown[c]);
+            }
+            m.settings = empty.settings = settings_json(tau_max);
+            note("candidates kept whole in many patches: encoding again with caps " + caps + "...");
+        }
         m = std::move(fit.material);
         // The error of what a reader decodes: fp16 values and dictionaries, texels inside the image.
         note("measuring the decoded error...");
@@ -601,6 +635,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         r.tau_max = tau_max;
         r.files_measured = fit.files;
         r.lists_at_tau_max = uint32_t(fit.whole_lists);
+        r.encodings = encodings;
         r.pool_exhausted = fit.pool_exhausted;
         r.threshold = fit.threshold;
     }
@@ -610,6 +645,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         c.name = plan[i].name;
         c.slot = plan[i].slot;
         c.tau = channel_tau[i];
+        c.cap = budgeted ? plan[i].params.tau : 0;
         c.coefficients = coefficients[i];
         c.error = quality[i].mean_error;
         c.energy = quality[i].mean_energy;

@@ -110,6 +110,41 @@ TEST_CASE("pipeline compress: a budget is met and the file is written atomically
     CHECK(std::distance(fs::directory_iterator(d), fs::directory_iterator()) == 1);
 }
 
+TEST_CASE("pipeline compress: a derived candidate cap that binds grows, and the file decodes better", "[pipeline]") {
+    // Nearly every byte goes to Y (weights 1, 1e-4, 1e-4), coefficients cost about a byte (values at
+    // d = 8), so the cap derived from 2.5 bytes a coefficient over three channels binds in every Y list.
+    const auto d = scratch("cap");
+    pipeline::CompressParams p;
+    p.default_ensemble = false;
+    p.joint_rank = std::array<uint32_t, 3>{16, 16, 16};  // cores of 10 x 10 x 16 = 1600
+    p.log = false;
+    p.budget_latents = 16;
+    p.budget_weights = std::array<double, 3>{1, 1e-4, 1e-4};
+    const std::string src = "synth:leather,size=20,sampling=rings:2";
+    const auto grown = pipeline::compress(src, (d / "grown.btfz").string(), p);
+    REQUIRE(grown.channels.size() == 3);
+    const uint32_t derived = grown.channels[1].cap;  // U and V keep the derived cap
+    CHECK(grown.channels[2].cap == derived);
+    CHECK(grown.encodings == 2);                      // doubled once: 2 x derived > the core
+    CHECK(2 * derived > 1600);
+    CHECK(grown.channels[0].cap == 1600);
+    CHECK(grown.tau_max == 1600);
+    CHECK(grown.channels[0].tau > derived);           // Y now keeps more than the old cap
+    CHECK(grown.bytes <= grown.budget_bytes);
+    // The same budget with the derived cap given explicitly: one pass, every Y list kept whole.
+    p.budget_tau_max = derived;
+    const auto capped = pipeline::compress(src, (d / "capped.btfz").string(), p);
+    CHECK(capped.encodings == 1);
+    CHECK(capped.channels[0].cap == derived);
+    CHECK(capped.lists_at_tau_max >= capped.patches);
+    CHECK(capped.bytes <= capped.budget_bytes);
+    INFO("Y error " << grown.channels[0].error << " / " << capped.channels[0].error << ", weighted "
+                    << grown.weighted_error << " / " << capped.weighted_error);
+    CHECK(grown.weighted_error < capped.weighted_error * 0.99);  // what the allocation minimises
+    CHECK(grown.channels[0].error < capped.channels[0].error);
+    fs::remove_all(d);
+}
+
 TEST_CASE("pipeline compress: budget_chroma moves bytes from Y to U and V at the same budget", "[pipeline]") {
     const auto d = scratch("chroma");
     auto p = small_params();

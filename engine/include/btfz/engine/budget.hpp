@@ -79,6 +79,7 @@ struct BudgetFit {
     uint32_t files = 0;              // files assembled and measured
     bool pool_exhausted = false;     // every candidate fits: raise tau_max to use the rest of the budget
     uint64_t whole_lists = 0;        // (patch, channel) keeping all tau_max candidates (the cap binds there)
+    std::vector<uint64_t> whole_lists_per_channel;  // the same, per channel of the material
 };
 
 // Bytes of `m` (its ensembles, metadata, normalisation) with every count 0.

@@ -128,11 +128,13 @@ struct CompressReport {
     bool weights_per_patch = false;           // linear-rgb: weights are the mean over patches
     uint64_t empty_file_bytes = 0, candidates = 0, kept = 0;
     uint32_t tau_max = 0, files_measured = 0, lists_at_tau_max = 0;
+    uint32_t encodings = 0;                   // Algorithm 2 passes: more than 1 when a derived cap grew
     bool pool_exhausted = false;
     double threshold = 0, weighted_error = 0;
     struct Channel {
         char name = 'Y';
         uint32_t slot = 0, tau = 0, reached = 0;
+        uint32_t cap = 0;                          // budgeted: candidates per patch Algorithm 2 supplied
         uint64_t coefficients = 0;
         double error = 0, energy = 0, snr_db = 0;  // per element, normalised space
         bool gram = false;                         // errors by the Gram model (else energy)
