@@ -22,7 +22,8 @@ namespace btfz::cmd {
 namespace {
 
 const char* kHelp =
-    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--overlap O] [--weighting coefficient|channel|none] [--no-pca] [--json]\n"
+    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--overlap O] [--weighting coefficient|channel|none]\n"
+    "                       [--coefficient-bytes B] [--value-drop-bits D] [--no-pca] [--json]\n"
     "The fitted single-dictionary bound (issue 13): per channel the material's own HOSVD (K = 1, an\n"
     "orthonormal basis per mode fitted to all its patches), coefficients kept globally by the largest\n"
     "sqrt(w) |s| over all patches and channels (w: the channel's mean linear-RGB sensitivity, or each\n"
@@ -39,6 +40,10 @@ const char* kHelp =
     "  --overlap O      overlapping patches (issue 14): origins every A - O (B - O) texels, a texel blends\n"
     "                   the patches that cover it with a linear window over the O shared texels (a\n"
     "                   partition of unity); the seam score then looks at every patch edge. 2 O <= A, B\n"
+    "  --coefficient-bytes B  the price of a coefficient (default 5, the storage formula); to compare\n"
+    "                   codings at equal bytes, what a file's coded streams store per coefficient\n"
+    "                   (btfz info: stored bytes of the value and location streams / coefficients)\n"
+    "  --value-drop-bits D  the kept values as a LAYQ reader decodes them (spec 6.10; 0 = exact f16)\n"
     "  --weighting W    channel (default): w = the channel's mean |d rgb / d c|^2; coefficient: w = the\n"
     "                   sum over the patch's samples of |d rgb / d c|^2 times the basis function squared;\n"
     "                   none: w = 1 (|s| in the normalised working space)\n"
@@ -55,7 +60,7 @@ const char* kHelp =
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon", "overlap"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon", "overlap", "coefficient-bytes", "value-drop-bits"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -84,6 +89,14 @@ int bench_ceiling(const Argv& argv) {
     const long long overlap = a.get_int("overlap", 0);
     if (overlap < 0 || overlap > 32) throw cli::UsageError("--overlap must be 0..32 texels");
     p.overlap = uint32_t(overlap);
+    if (a.has("coefficient-bytes")) {
+        p.coefficient_bytes = pipeline::parse_number("coefficient_bytes", a.get("coefficient-bytes"));
+        if (!(p.coefficient_bytes > 0) || !std::isfinite(p.coefficient_bytes) || p.coefficient_bytes > 64)
+            throw cli::UsageError("--coefficient-bytes must be a number in (0, 64]");
+    }
+    const long long drop = a.get_int("value-drop-bits", 0);
+    if (drop < 0 || drop > 10) throw cli::UsageError("--value-drop-bits must be 0 (exact f16) or 1..10 (spec 6.10)");
+    p.value_drop_bits = unsigned(drop);
     const std::string wt = a.get("weighting", "channel");
     if (wt == "coefficient") p.weighting = engine::CeilingWeighting::Coefficient;
     else if (wt == "channel") p.weighting = engine::CeilingWeighting::Channel;
@@ -130,6 +143,8 @@ int bench_ceiling(const Argv& argv) {
                         ", \"stride\": [" + std::to_string(r.stride_x) + ", " + std::to_string(r.stride_y) +
                         "], \"taps_per_texel\": " + json::num(r.taps_per_texel) + ", \"peak\": " + json::num(r.peak) +
                         ", \"overhead_bytes\": " + std::to_string(r.overhead_bytes) +
+                        ", \"coefficient_bytes\": " + json::num(p.coefficient_bytes) +
+                        ", \"value_drop_bits\": " + std::to_string(p.value_drop_bits) +
                         ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) +
                         ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
                         ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";
@@ -192,12 +207,13 @@ int bench_ceiling(const Argv& argv) {
     if (r.overlap)
         std::printf("overlapping patches: overlap %u, stride %u x %u, %.3f taps per texel (decode cost: taps x terms)\n",
                     r.overlap, r.stride_x, r.stride_y, r.taps_per_texel);
-    std::printf("K = 1 fitted HOSVD, global allocation (%s), bytes = %llu (membership + counts) + 5 per coefficient,"
+    std::printf("K = 1 fitted HOSVD, global allocation (%s), bytes = %llu (membership + counts) + %s per coefficient%s,"
                 " dictionaries not counted\n",
                 p.weighting == engine::CeilingWeighting::Coefficient ? "weighted by each coefficient's linear-RGB energy"
                 : p.weighting == engine::CeilingWeighting::Channel ? "weighted by the channel's linear-RGB sensitivity"
                                                                     : "unweighted, normalised space",
-                (unsigned long long)r.overhead_bytes);
+                (unsigned long long)r.overhead_bytes, json::num(p.coefficient_bytes).c_str(),
+                p.value_drop_bits ? (", values as LAYQ codes, d = " + std::to_string(p.value_drop_bits)).c_str() : "");
     // One row per budget: PCA, then A-log, A-lin, B-log, B-lin from `points_of` (uncounted or counted).
     using Points = std::vector<engine::CeilingPoint>;
     const auto cells_of = [&](size_t i, const Points engine::CeilingSeries::*points_of, uint64_t* coeffs) {

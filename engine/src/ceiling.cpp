@@ -12,6 +12,7 @@
 #include <string>
 
 #include "btfz/colour.hpp"
+#include "btfz/format.hpp"
 #include "btfz/half.hpp"
 #include "btfz/io/preprocess.hpp"
 
@@ -174,6 +175,35 @@ struct Tap {
     float a;
 };
 
+// Kept coefficients (patch * D + index, ascending, fp16-exact values) as a reader of a LAYQ file
+// with drop_bits d decodes them (spec 6.10, btfz::quantise_values): per patch, values in the f16 bit
+// domain against the patch's largest |value|; those the codes cannot hold are dropped.
+std::vector<std::pair<uint64_t, float>> quantised(const std::vector<std::pair<uint64_t, float>>& kept, uint64_t P,
+                                                  uint64_t D, unsigned d) {
+    Material m;
+    m.channels.resize(1);
+    SparseChannel& ch = m.channels[0];
+    ch.counts.assign(P, 0);
+    for (const auto& kv : kept) {
+        const uint64_t patch = kv.first / D;
+        if (ch.counts[patch] == 0xFFFF) throw std::invalid_argument("ceiling: more than 65535 coefficients in a patch");
+        ++ch.counts[patch];
+        ch.locations.push_back(uint32_t(kv.first % D));
+        ch.values.push_back(float_to_half(kv.second));
+    }
+    const Material q = quantise_values(m, d);
+    std::vector<std::pair<uint64_t, float>> out;
+    uint64_t first = 0;
+    for (uint64_t patch = 0; patch < P; ++patch) {
+        const uint32_t n = q.channels[0].counts[patch];
+        for (uint64_t i = first; i < first + n; ++i)
+            out.push_back({patch * D + q.channels[0].locations[i], half_to_float(q.channels[0].values[i])});
+        first += n;
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
 }  // namespace
 
 const char* ceiling_weighting_name(CeilingWeighting w) {
@@ -229,6 +259,11 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
     if (!p.log_space && !p.linear_space) throw std::invalid_argument("ceiling: no working space chosen");
     if (!p.separable && !p.joint && !p.pca) throw std::invalid_argument("ceiling: nothing to compute");
     if (p.latents.empty() && p.counts.empty()) throw std::invalid_argument("ceiling: no budget given");
+    if (!(p.coefficient_bytes > 0) || !std::isfinite(p.coefficient_bytes) || p.coefficient_bytes > 64)
+        throw std::invalid_argument("ceiling: coefficient bytes must be a number in (0, 64]");
+    if (p.value_drop_bits > 10)
+        throw std::invalid_argument("ceiling: value drop bits " + std::to_string(p.value_drop_bits) +
+                                    " is not 0 (exact f16) or 1..10 (spec 6.10)");
     CeilingResult r;
     r.source = src.describe();
     r.width = src.width();
@@ -451,7 +486,13 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 std::to_string(s.fit_seconds) + " s");
 
             std::vector<std::pair<uint32_t, uint64_t>> targets;  // latents (0: a count), coefficients
-            for (uint32_t L : p.latents) targets.push_back({L, (2 * T * L - r.overhead_bytes) / 5});
+            const double cb = p.coefficient_bytes;
+            // The most coefficients a budget holds beside `fixed` bytes, at cb bytes each (rounded up).
+            auto fits = [&](uint64_t budget, uint64_t fixed) {
+                return budget <= fixed ? uint64_t(0) : uint64_t(std::floor(double(budget - fixed) / cb));
+            };
+            auto price = [&](uint64_t n) { return uint64_t(std::ceil(cb * double(n))); };
+            for (uint32_t L : p.latents) targets.push_back({L, fits(2 * T * L, r.overhead_bytes)});
             for (uint64_t n : p.counts) targets.push_back({0, n});
             std::array<std::vector<float>, 3> Rc;
             for (auto& x : Rc) x.resize(P * D);
@@ -479,7 +520,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
             std::vector<Target> all_targets;
             for (const auto& tg : targets) all_targets.push_back({tg.first, tg.second, false});
             if (p.count_dictionaries)
-                for (uint32_t L : p.latents) all_targets.push_back({L, (2 * T * L - r.overhead_bytes) / 5, true});
+                for (uint32_t L : p.latents) all_targets.push_back({L, fits(2 * T * L, r.overhead_bytes), true});
             // The coefficients in ranking order (key descending, ties to the lowest index), as many as
             // the largest target keeps: every target's selection is a prefix of it.
             uint64_t n_max = 0;
@@ -509,7 +550,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                             }
                             idx /= dm.d[m];
                         }
-                        if (r.overhead_bytes + 5 * (k + 1) + dict <= pt.budget) best = k + 1;
+                        if (r.overhead_bytes + price(k + 1) + dict <= pt.budget) best = k + 1;
                     }
                     n = best;
                 }
@@ -517,13 +558,15 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 std::sort(top.begin(), top.end());
                 columns(top, pt);
                 pt.coefficients = top.size();
-                pt.bytes = r.overhead_bytes + 5 * pt.coefficients + (tg.counted ? pt.truncated_dictionary_bytes : 0);
+                pt.bytes = r.overhead_bytes + price(pt.coefficients) + (tg.counted ? pt.truncated_dictionary_bytes : 0);
                 std::array<std::vector<std::pair<uint64_t, float>>, 3> kept;
                 for (uint64_t i : top) {
                     const int c = int(i / (P * D));
                     const uint64_t local = i % (P * D);
                     kept[c].push_back({local, half_to_float(float_to_half(S[c][local]))});
                 }
+                if (p.value_drop_bits)
+                    for (auto& k : kept) k = quantised(k, P, D, p.value_drop_bits);
                 for (int c = 0; c < 3; ++c) {
                     pt.per_channel[c] = kept[c].size();
                     if (rep == 0) {

@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 
 #include "btfz/engine/ceiling.hpp"
+#include "btfz/format.hpp"
 #include "btfz/half.hpp"
 #include "btfz/io/preprocess.hpp"
 #include "btfz/io/source.hpp"
@@ -107,7 +108,7 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 // patches cover a texel along an axis, 1 where one does).
 double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
                    engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false,
-                   int overlap = 0) {
+                   int overlap = 0, unsigned drop_bits = 0) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
     const int stride = overlap ? 1 : 2;
     const int px = (W - m1) / stride + 1, P = px * ((H - m2) / stride + 1), D = m1 * m2 * A;
@@ -253,6 +254,30 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
     std::vector<double> core(3 * P * D, 0.0);
     for (uint64_t k = 0; k < std::min<uint64_t>(n, idx.size()); ++k)
         core[idx[k]] = half_to_float(float_to_half(float(S[idx[k]])));
+    if (drop_bits) {  // spec 6.10: what a LAYQ reader decodes, per channel and patch (the format's rule)
+        Material m;
+        m.channels.resize(3);
+        for (int c = 0; c < 3; ++c) {
+            m.channels[c].counts.assign(P, 0);
+            for (int p = 0; p < P; ++p)
+                for (int o = 0; o < D; ++o)
+                    if (core[(c * P + p) * D + o] != 0) {
+                        ++m.channels[c].counts[p];
+                        m.channels[c].locations.push_back(uint32_t(o));
+                        m.channels[c].values.push_back(float_to_half(float(core[(c * P + p) * D + o])));
+                    }
+        }
+        const Material q = quantise_values(m, drop_bits);
+        std::fill(core.begin(), core.end(), 0.0);
+        for (int c = 0; c < 3; ++c) {
+            size_t first = 0;
+            for (int p = 0; p < P; ++p) {
+                for (size_t i = first; i < first + q.channels[c].counts[p]; ++i)
+                    core[(c * P + p) * D + q.channels[c].locations[i]] = half_to_float(q.channels[c].values[i]);
+                first += q.channels[c].counts[p];
+            }
+        }
+    }
     // Decode every patch, blend per texel and measure.
     std::vector<double> R(3 * P * D, 0.0);
     for (int c = 0; c < 3; ++c)
@@ -374,6 +399,45 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
     p.counts = {216};
     const engine::CeilingResult all = engine::ceiling(src, p);
     for (const auto& s : all.series) CHECK(s.points[0].psnr_rgb > 60);
+}
+
+TEST_CASE("ceiling: a coefficient price and quantised values equal the direct computation", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.pca = false;
+    p.count_dictionaries = false;
+    p.log_space = false;
+    // 8 texels: a budget of 2 x 8 x L bytes; 18 of them membership and counts.
+    p.latents = {4, 7};
+    p.coefficient_bytes = 1.25;
+    p.value_drop_bits = 8;
+    const engine::CeilingResult r = engine::ceiling(src, p);
+    double most = 0;
+    for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular}) {
+        const auto& s = series(r, rep, false);
+        REQUIRE(s.points.size() == 2);
+        for (size_t i = 0; i < 2; ++i) {
+            const uint64_t budget = 16 * p.latents[i], n = uint64_t(std::floor((budget - 18) / 1.25));
+            INFO(engine::ceiling_representation_name(rep) << " " << p.latents[i] << " latents");
+            CHECK(s.points[i].coefficients == n);
+            CHECK(s.points[i].bytes == 18 + uint64_t(std::ceil(1.25 * n)));
+            CHECK(s.points[i].bytes <= budget);
+            const bool joint = rep == engine::CeilingRepresentation::JointAngular;
+            const double q = direct_psnr(src, false, joint, n, engine::CeilingWeighting::Channel, false, 0, 8);
+            CHECK(s.points[i].psnr_rgb == Approx(q).margin(0.01));
+            // Dropping 8 of the 10 mantissa bits changes what is decoded (on so tiny a material the
+            // rounding may land either way).
+            most = std::max(most, std::fabs(q - direct_psnr(src, false, joint, n)));
+        }
+    }
+    CHECK(most > 0.05);
+    engine::CeilingParams bad = p;
+    bad.coefficient_bytes = 0;
+    CHECK_THROWS_WITH(engine::ceiling(src, bad), Catch::Contains("coefficient bytes"));
+    bad = p;
+    bad.value_drop_bits = 11;
+    CHECK_THROWS_WITH(engine::ceiling(src, bad), Catch::Contains("drop bits 11"));
 }
 
 TEST_CASE("ceiling: the joint mode holds the separable one and more latents never lower PSNR", "[ceiling]") {

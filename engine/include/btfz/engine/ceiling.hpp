@@ -73,6 +73,13 @@ struct CeilingParams {
     bool pca = true;               // the PCA baseline at each latent budget
     bool count_dictionaries = true;  // also the points with the truncated bases' bytes counted
     uint32_t overlap = 0;          // texels shared by neighbouring patches (0: the plain grid); 2 o <= m1, m2
+    // The price of one coefficient in bytes: 5, the storage formula (2 value + 3 location), or what
+    // a file's coded streams store (`btfz info`: stored bytes / coefficients), so that codings compare
+    // at equal bytes. > 0.
+    double coefficient_bytes = 5;
+    // Spec 6.10: the kept values as a reader of a LAYQ file with this drop_bits decodes them
+    // (btfz::quantise_values: per patch and channel against the largest |value|); 0 = exact f16.
+    unsigned value_drop_bits = 0;
     PcaParams pca_params;
     uint64_t cache_limit_bytes = uint64_t(1) << 30;
     std::function<void(const std::string&)> log;
@@ -83,7 +90,7 @@ struct CeilingPoint {
     uint64_t budget = 0;           // bytes allowed (0 for a `counts` point)
     uint64_t coefficients = 0;     // kept, all channels
     std::array<uint64_t, 3> per_channel{};
-    uint64_t bytes = 0;            // 9 P + 5 coefficients
+    uint64_t bytes = 0;            // 9 P + coefficient_bytes x coefficients (rounded up)
     // Columns of each mode's basis the kept coefficients use (1 + the largest index kept; the bases
     // are ordered by eigenvalue): modes m1, m2, nL, nV (separable) or m1, m2, A, - (joint), per channel,
     // and the fp16 bytes of the bases truncated to them (sum over channels and modes of 2 d_k r_k).
