@@ -165,14 +165,16 @@ def test_readme_python_block_runs_as_written(tmp_path, monkeypatch):
 def test_budget_quantises_values_by_default_and_chroma_ratio(tmp_path):
     # A budget with layered streams stores quantised values (LAYQ, 1.3) and the f16 normalisation
     # table (NRMH, spec 6.12, a 1.4 file) unless told otherwise.
+    # An explicit cap: at 400 latents on 4 patches every list is whole, and a derived cap would
+    # grow twice (three encodings of K = 8 separable dictionaries) for what this test does not check.
     q = tmp_path / "q.btfz"
-    btfz.compress(SYNTH, q, budget_latents=400)  # above the embedded default ensemble
+    btfz.compress(SYNTH, q, budget_latents=400, budget_tau_max=2000)  # above the embedded default ensemble
     assert open(q, "rb").read()[14] == 4 and b"NRMH" in open(q, "rb").read()
     t = tmp_path / "t.btfz"
-    btfz.compress(SYNTH, t, budget_latents=400, norm_table="f32")
+    btfz.compress(SYNTH, t, budget_latents=400, budget_tau_max=2000, norm_table="f32")
     assert open(t, "rb").read()[14] == 3 and b"NRMH" not in open(t, "rb").read()
     f = tmp_path / "f.btfz"
-    btfz.compress(SYNTH, f, budget_latents=400, value_drop_bits=0, norm_table="f32")
+    btfz.compress(SYNTH, f, budget_latents=400, budget_tau_max=2000, value_drop_bits=0, norm_table="f32")
     assert open(f, "rb").read()[14] < 3
     with pytest.raises(btfz.ParamError):
         btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, norm_table="f64")
