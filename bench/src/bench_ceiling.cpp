@@ -89,11 +89,9 @@ int bench_ceiling(const Argv& argv) {
     const long long overlap = a.get_int("overlap", 0);
     if (overlap < 0 || overlap > 32) throw cli::UsageError("--overlap must be 0..32 texels");
     p.overlap = uint32_t(overlap);
-    if (a.has("coefficient-bytes")) {
+    // Its range is engine::ceiling's check (an invalid_argument, a usage error below).
+    if (a.has("coefficient-bytes"))
         p.coefficient_bytes = pipeline::parse_number("coefficient_bytes", a.get("coefficient-bytes"));
-        if (!(p.coefficient_bytes > 0) || !std::isfinite(p.coefficient_bytes) || p.coefficient_bytes > 64)
-            throw cli::UsageError("--coefficient-bytes must be a number in (0, 64]");
-    }
     const long long drop = a.get_int("value-drop-bits", 0);
     if (drop < 0 || drop > 10) throw cli::UsageError("--value-drop-bits must be 0 (exact f16) or 1..10 (spec 6.10)");
     p.value_drop_bits = unsigned(drop);

@@ -449,6 +449,10 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     }
 
     uint32_t tau_max = 0;
+    // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate, with
+    // `caps` candidates per patch summed over the channels; held in memory up to 8 GiB.
+    constexpr uint64_t kPoolLimitBytes = uint64_t(8) << 30;
+    auto pool_bytes_for = [&](uint64_t caps) { return uint64_t(P) * caps * 16; };
     CompressReport r;
     if (budgeted) {
         const uint64_t empty_bytes = write_material_memory(empty, wo).size();
@@ -479,9 +483,8 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         uint64_t core = 0;  // the largest channel core: N, or m1 m2 r (joint); each channel is capped at its own
         for (const auto& cp : plan) core = std::max(core, cp.ensemble.core_size());
         tau_max = uint32_t(std::min<uint64_t>(tau_max, core));
-        // The pool and the allocation's copies (engine/budget.hpp): 16 bytes a candidate.
-        const uint64_t pool_bytes = uint64_t(P) * plan.size() * tau_max * 16;
-        if (pool_bytes > (uint64_t(8) << 30))
+        const uint64_t pool_bytes = pool_bytes_for(uint64_t(plan.size()) * tau_max);
+        if (pool_bytes > kPoolLimitBytes)
             throw ParamError("budget_tau_max", src.describe() + ": " + std::to_string(P) + " patches x " +
                                                    std::to_string(plan.size()) + " channels x tau_max " +
                                                    std::to_string(tau_max) + " candidates need up to " +
@@ -535,11 +538,11 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                 grown[c] = uint32_t(tau);
                 if (fit.whole_lists_per_channel[c] * 8 >= P && tau < core) {
                     grown[c] = uint32_t(std::min<uint64_t>({2 * tau, core, kTauMax}));
-                    grow = grown[c] > tau;
+                    grow = grow || grown[c] > tau;
                 }
                 candidates_cap += grown[c];
             }
-            if (!grow || uint64_t(P) * candidates_cap * 16 > (uint64_t(8) << 30)) break;  // the pool's limit, above
+            if (!grow || pool_bytes_for(candidates_cap) > kPoolLimitBytes) break;
             std::string caps;
             for (size_t c = 0; c < plan.size(); ++c) {
                 plan[c].params.tau = grown[c];
