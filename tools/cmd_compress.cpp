@@ -65,6 +65,9 @@ const char* kHelp =
     "                       LAYQ, a v1.3 file); 0 = exact f16. Default 8 with a budget, layered\n"
     "                       streams and the linear working space (0.6-2 dB better at equal bytes),\n"
     "                       else 0 (in the log space it lost 0.4-0.7 dB)\n"
+    "  --zstd-level L       zstd level of the file's chunks, 1..22 (default 19; any level reads the same).\n"
+    "                       A budget's search measures at level 6, then a few files at L take the\n"
+    "                       bytes L saves (19: 5-8% fewer bytes in the coefficient streams than 6)\n"
     "  --norm-table f32|f16 the per-pair normalisation table: f32 (NORM) or f16 in two byte planes (NRMH,\n"
     "                       spec 6.12, a v1.4 file; a third of the bytes after zstd, the encoder uses the\n"
     "                       rounded statistics). Default f16 with a budget and layered streams, else f32\n"
@@ -109,7 +112,8 @@ int compress(const Argv& argv) {
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
-                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table"});
+                  "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table",
+                  "zstd-level"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -172,6 +176,11 @@ int compress(const Argv& argv) {
         const long long d = pipeline::parse_int("value_drop_bits", a.get("value-drop-bits"));
         if (d < 0 || d > 10) throw cli::UsageError("--value-drop-bits " + a.get("value-drop-bits") + ": expected 0..10");
         p.value_drop_bits = uint32_t(d);
+    }
+    if (a.has("zstd-level")) {
+        const long long z = pipeline::parse_int("zstd_level", a.get("zstd-level"));
+        if (z < 1 || z > 22) throw cli::UsageError("--zstd-level " + a.get("zstd-level") + ": expected 1..22");
+        p.zstd_level = int(z);
     }
     if (a.has("norm-table")) {
         const std::string t = a.get("norm-table");
@@ -256,6 +265,10 @@ int compress(const Argv& argv) {
                                           " patch channels keep all tau_max (raising --budget-tau-max may help)")
                                              .c_str()
                                        : "");
+    if (r.budgeted && r.final_files > 0)
+        std::printf("  zstd level %d: %llu coefficients, %llu more than at the search's level 6 (%u of the files at level %d)\n",
+                    r.zstd_level, (unsigned long long)r.kept, (unsigned long long)(r.kept - r.search_kept),
+                    r.final_files, r.zstd_level);
     if (r.budgeted && r.encodings > 1)
         std::printf("  encoded %u times: the derived cap bound in an eighth of a channel's patches or more, and grew\n",
                     r.encodings);

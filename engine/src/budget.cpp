@@ -331,6 +331,51 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
         // Interpolation can creep from one side; halve next when the interval did not at least halve.
         halve = !halve && (hi - lo) * 2 > before;
     }
+    fit.search_coefficients = lo;
+    // The final zstd level: the file at lo, then upward into the bytes it saves. Its size also grows
+    // about linearly with T, with the slope of the search's scaled by how much the level saves.
+    if (prm.final_zstd_level != 0 && prm.final_zstd_level != prm.write.zstd_level) {
+        WriteOptions fw = prm.write;
+        fw.zstd_level = prm.final_zstd_level;
+        auto measure_final = [&](uint64_t T, std::vector<uint8_t>& bytes) {
+            allocate(T);
+            bytes = write_material_memory(m, fw);
+            ++fit.files;
+            ++fit.final_files;
+            return uint64_t(bytes.size());
+        };
+        uint64_t f_lo = measure_final(lo, trial);
+        if (f_lo <= prm.budget_bytes) {
+            best.swap(trial);
+            const uint64_t search_lo = size_lo;
+            uint64_t f_hi = 0, h = total + 1;  // h: the least T known not to fit at the final level
+            while (fit.final_files < prm.max_final_files && h - lo > 1 &&
+                   (prm.budget_bytes - f_lo) * 1000 > prm.budget_bytes) {
+                uint64_t mid;
+                if (f_hi > f_lo) {
+                    mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / double(f_hi - f_lo) * double(h - lo));
+                } else {
+                    // Slope per coefficient: the search's, times the final level's share of its bytes.
+                    const double grown = double(search_lo > empty ? search_lo - empty : 1);
+                    const double share = double(f_lo > empty ? f_lo - empty : 1) / grown;
+                    const double slope = lo > 0 ? grown / double(lo) * share : double(size_hi - size_lo) / double(hi - lo);
+                    mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / std::max(slope, 1e-9));
+                }
+                mid = std::min(std::max(mid, lo + 1), h - 1);
+                const uint64_t s = measure_final(mid, trial);
+                if (s <= prm.budget_bytes) {
+                    lo = mid;
+                    f_lo = s;
+                    best.swap(trial);
+                } else {
+                    h = mid;
+                    f_hi = s;
+                }
+            }
+        }
+        // else (not seen: a higher level larger than the search's) the search's file stays.
+        if (lo == total) fit.pool_exhausted = true;
+    }
     fit.coefficients = allocate(lo);
     fit.threshold = lo == 0 ? 0.0 : keys[lo - 1];
     fit.bytes = std::move(best);

@@ -27,6 +27,9 @@ public:
     ChunkWriter& operator=(const ChunkWriter&) = delete;
 
     void add(const RawChunk& c);  // the next chunk, in file order
+    // The next chunks, in file order: the same bytes as add() for each, compressed on several
+    // threads when the payloads are large.
+    void add_all(const std::vector<RawChunk>& chunks);
     // The next chunk, compressed (compress_payload) and checksummed (CRC-32C of the stored bytes) already.
     void add_stored(uint32_t type, uint8_t channel, uint32_t tile, bool zstd, uint32_t crc, uint64_t uncompressed,
                     const uint8_t* data, size_t n);

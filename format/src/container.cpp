@@ -4,8 +4,11 @@
 #include <zstd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
+#include <exception>
 #include <stdexcept>
+#include <thread>
 
 #include "bytes.hpp"
 #include "chunk_writer.hpp"
@@ -58,6 +61,47 @@ void ChunkWriter::add(const RawChunk& c) {
     add_stored(c.type, c.channel, c.tile, z, crc32c(data, n), c.payload.size(), data, n);
 }
 
+void ChunkWriter::add_all(const std::vector<RawChunk>& chunks) {
+    // Chunks are compressed independently (one zstd frame each), so several threads may compress
+    // them: the bytes are those of one thread. Worth it from a few MB of payloads (a 400 x 400
+    // material's streams at zstd level 19: about 20 s on one core), not for small files.
+    uint64_t payload = 0;
+    for (const RawChunk& c : chunks) payload += c.payload.size();
+    const unsigned threads = std::min<unsigned>(std::max(1u, std::thread::hardware_concurrency()), 8u);
+    if (!opt_.compress || threads < 2 || payload < (4u << 20) || chunks.size() < 2) {
+        for (const RawChunk& c : chunks) add(c);
+        return;
+    }
+    std::vector<std::vector<uint8_t>> frames(chunks.size());
+    std::vector<char> zstd(chunks.size(), 0);
+    std::atomic<size_t> next{0};
+    std::vector<std::exception_ptr> errors(threads);
+    auto work = [&](unsigned t) {
+        ZSTD_CCtx* ctx = nullptr;
+        try {
+            for (size_t i; (i = next.fetch_add(1)) < chunks.size();)
+                zstd[i] = compress_payload(ctx, chunks[i], opt_, frames[i]);
+        } catch (...) {
+            errors[t] = std::current_exception();
+            next = chunks.size();
+        }
+        ZSTD_freeCCtx(ctx);
+    };
+    std::vector<std::thread> pool;
+    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work, t);
+    work(0);
+    for (std::thread& t : pool) t.join();
+    for (const std::exception_ptr& e : errors)
+        if (e) std::rethrow_exception(e);
+    for (size_t i = 0; i < chunks.size(); ++i) {
+        const RawChunk& c = chunks[i];
+        const uint8_t* data = zstd[i] ? frames[i].data() : c.payload.data();
+        const size_t n = zstd[i] ? frames[i].size() : c.payload.size();
+        add_stored(c.type, c.channel, c.tile, zstd[i] != 0, crc32c(data, n), c.payload.size(), data, n);
+        std::vector<uint8_t>().swap(frames[i]);
+    }
+}
+
 void ChunkWriter::add_stored(uint32_t type, uint8_t channel, uint32_t tile, bool zstd, uint32_t crc, uint64_t uncompressed,
                              const uint8_t* data, size_t n) {
     using namespace layout;
@@ -103,7 +147,7 @@ void ChunkWriter::finish() {
 std::vector<uint8_t> assemble(const std::vector<RawChunk>& chunks, const AssembleOptions& opt) {
     std::vector<uint8_t> f;
     detail::ChunkWriter w(detail::memory_sink(f), chunks.size(), opt);
-    for (const RawChunk& c : chunks) w.add(c);
+    w.add_all(chunks);
     w.finish();
     return f;
 }

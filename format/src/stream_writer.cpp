@@ -93,7 +93,7 @@ struct MaterialStreamWriter::Impl {
     }
     void write(const std::vector<RawChunk>& chunks) {
         guarded([&] {
-            for (const RawChunk& c : chunks) out->add(c);
+            out->add_all(chunks);
         });
     }
 
@@ -270,11 +270,19 @@ struct MaterialStreamWriterAccess {
         // that the header is written; a failure removes the temporary.
         if (!opt.external_ensemble.empty()) s.guarded([&] { detail::check_material_streams(m, s.ranks); });
         const auto first = detail::first_coefficients(m);
+        // Tiles go to the writer in groups of about 16 MB of payloads, so that their chunks can be
+        // compressed on several threads (ChunkWriter::add_all); only a group is held at a time.
         std::vector<RawChunk> chunks;
+        uint64_t held = 0;
         for (uint32_t t = 0; t < s.tiling.count(); ++t) {
-            chunks.clear();
+            const size_t before = chunks.size();
             detail::material_tile_chunks(m, s.tiling, first, opt, t, chunks);
-            s.write(chunks);
+            for (size_t i = before; i < chunks.size(); ++i) held += chunks[i].payload.size();
+            if (held >= (16u << 20) || t + 1 == s.tiling.count()) {
+                s.write(chunks);
+                chunks.clear();
+                held = 0;
+            }
             ++s.next;
         }
         w.finish();

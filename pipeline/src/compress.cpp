@@ -82,6 +82,8 @@ void CompressParams::validate() const {
         }
     }
     if (budget_bytes && *budget_bytes == 0) throw ParamError("budget_bytes", "{budget_bytes} 0 must be > 0");
+    if (zstd_level < 1 || zstd_level > 22)
+        throw ParamError("zstd_level", "{zstd_level} " + std::to_string(zstd_level) + " must be 1..22 (zstd's levels)");
     if (value_drop_bits && *value_drop_bits > 10)
         throw ParamError("value_drop_bits", "{value_drop_bits} " + std::to_string(*value_drop_bits) +
                                                 " must be 0 (exact f16 values) or 1..10 (spec 6.10)");
@@ -162,7 +164,8 @@ std::string CompressReport::json() const {
       << ",\n  \"bytes_without_dictionaries\": " << bytes_without_dictionaries
       << ",\n  \"latents_per_texel_without_dictionaries\": "
       << num(double(bytes_without_dictionaries) / (2.0 * width * height))
-      << ",\n  \"ensemble_file_bytes\": " << ensemble_file_bytes << ",\n  \"streamed\": " << (streamed ? "true" : "false");
+      << ",\n  \"ensemble_file_bytes\": " << ensemble_file_bytes << ",\n  \"streamed\": " << (streamed ? "true" : "false")
+      << ",\n  \"zstd_level\": " << zstd_level;
     if (budgeted)
         o << ",\n  \"budget_bytes\": " << budget_bytes << ",\n  \"budget_space\": " << json::str(budget_space)
           << ",\n  \"budget_latents_per_texel\": " << num(double(budget_bytes) / (2.0 * width * height))
@@ -170,7 +173,9 @@ std::string CompressReport::json() const {
           << ",\n  \"empty_file_bytes\": " << empty_file_bytes << ",\n  \"tau_max\": " << tau_max
           << ",\n  \"candidates\": " << candidates << ",\n  \"files_measured\": " << files_measured
           << ",\n  \"pool_exhausted\": " << (pool_exhausted ? "true" : "false")
-          << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"encodings\": " << encodings << ",\n  \"threshold\": " << num(threshold)
+          << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"encodings\": " << encodings
+          << ",\n  \"final_files\": " << final_files << ",\n  \"search_kept\": " << search_kept
+          << ",\n  \"threshold\": " << num(threshold)
           << ",\n  \"weighted_error\": " << num(weighted_error);
     o << ",\n  \"error_measured_on\": " << json::str(error_measured_on) << ",\n  \"snr_db\": " << num(snr_db)
       << ",\n  \"channels\": [";
@@ -404,6 +409,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     wo.streams = prm.stream_encoding;
     wo.value_drop_bits = drop_bits;
     wo.norm_table = norm_half ? NormTable::F16 : NormTable::F32;
+    // The file's zstd level; a budget's search measures at kSearchZstdLevel first (fit_budget).
+    constexpr int kSearchZstdLevel = 6;
+    wo.zstd_level = budgeted ? std::min(prm.zstd_level, kSearchZstdLevel) : prm.zstd_level;
 
     uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
     batch = std::min(batch, P);
@@ -431,6 +439,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
           << ", \"batch\": " << batch;
         if (drop_bits) o << ", \"value_drop_bits\": " << drop_bits;  // spec 6.10
         if (norm_half) o << ", \"norm_table\": \"f16\"";  // spec 6.12
+        o << ", \"zstd_level\": " << prm.zstd_level;
         if (budgeted)
             o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
               << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "
@@ -512,6 +521,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         bp.patch_weight = patch_weights;
         bp.border = prm.budget_border;
         bp.write = wo;
+        bp.final_zstd_level = prm.zstd_level;
         std::vector<uint32_t> slots;
         for (const auto& cp : plan) slots.push_back(cp.slot);
         // The derived cap is a guess (bytes a coefficient, and how the budget splits over channels).
@@ -585,7 +595,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     // ways gives the difference exactly (payloads are padded to 64 bytes, the last one is a stream).
     uint64_t other_bytes = 0, ensemble_file_bytes = 0;
     {
-        WriteOptions other = wo;
+        WriteOptions level = wo;
+        level.zstd_level = prm.zstd_level;
+        WriteOptions other = level;
         ScratchFile scratch;
         if (prm.link_ensemble) {
             other.external_ensemble.clear();
@@ -602,12 +614,13 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             other.external_ensemble = scratch.path;
         }
         const int64_t delta = int64_t(write_material_memory(empty, other).size()) -
-                              int64_t(write_material_memory(empty, wo).size());
+                              int64_t(write_material_memory(empty, level).size());
         other_bytes = uint64_t(int64_t(file_bytes) + delta);
         ensemble_file_bytes = std::filesystem::file_size(prm.link_ensemble || from_file ? ens_path : scratch.path);
     }
 
     r.file = out_path;
+    r.zstd_level = prm.zstd_level;
     r.source = src.describe();
     r.device = device;
     r.ensemble = from_file ? ens_path
@@ -639,6 +652,8 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         r.files_measured = fit.files;
         r.lists_at_tau_max = uint32_t(fit.whole_lists);
         r.encodings = encodings;
+        r.final_files = fit.final_files;
+        r.search_kept = fit.search_coefficients;
         r.pool_exhausted = fit.pool_exhausted;
         r.threshold = fit.threshold;
     }

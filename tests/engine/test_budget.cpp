@@ -276,6 +276,51 @@ TEST_CASE("budget: a budgeted file fits, lands close, and reports the error of t
     }
 }
 
+TEST_CASE("budget: a final zstd level keeps the search's threshold or more, within the budget") {
+    Small s(400);
+    engine::BudgetParams bp;
+    bp.weight = engine::log_rgb_channel_weights(s.pre);
+    bp.budget_bytes = engine::empty_file_bytes(s.pool, bp.write) + 6000;
+    REQUIRE(bp.write.zstd_level == 6);
+    const auto search = engine::fit_budget(s.pool, {0, 1, 2}, bp);
+    CHECK(search.final_files == 0);
+    CHECK(search.search_coefficients == search.coefficients);
+
+    bp.final_zstd_level = 19;
+    const auto fit = engine::fit_budget(s.pool, {0, 1, 2}, bp);
+    INFO("level 6: " << search.coefficients << " coefficients, " << search.bytes.size() << " bytes; level 19: "
+                     << fit.coefficients << ", " << fit.bytes.size() << " bytes, " << fit.final_files << " files");
+    // The search is the same; then the level-19 files, at most max_final_files of them.
+    CHECK(fit.search_coefficients == search.coefficients);
+    CHECK(fit.final_files >= 1);
+    CHECK(fit.final_files <= bp.max_final_files);
+    CHECK(fit.files == search.files + fit.final_files);
+    // Level 19 stores the same streams in fewer bytes: the threshold moves down into them.
+    CHECK(fit.coefficients > search.coefficients);
+    CHECK(fit.threshold <= search.threshold);
+    CHECK(fit.bytes.size() <= bp.budget_bytes);
+    CHECK(double(fit.bytes.size()) >= 0.98 * double(bp.budget_bytes));
+    // The bytes are the material written at level 19, exactly, and read back to its streams.
+    WriteOptions w19 = bp.write;
+    w19.zstd_level = 19;
+    CHECK(fit.bytes == write_material_memory(fit.material, w19));
+    const Material back = read_material_memory(fit.bytes.data(), fit.bytes.size());
+    uint64_t kept = 0;
+    for (size_t c = 0; c < 3; ++c) {
+        CHECK(back.channels[c].counts == fit.material.channels[c].counts);
+        kept += back.channels[c].locations.size();
+    }
+    CHECK(kept == fit.coefficients);
+
+    // A budget every candidate fits at level 6: level 19 keeps them all, and says so.
+    bp.budget_bytes = search.bytes.size() * 100;
+    const auto all = engine::fit_budget(s.pool, {0, 1, 2}, bp);
+    CHECK(all.pool_exhausted);
+    CHECK(all.coefficients == all.pool_coefficients);
+    CHECK(all.final_files == 1);
+    CHECK(all.bytes == write_material_memory(all.material, w19));
+}
+
 TEST_CASE("budget: a larger budget gives a smaller decoded error") {
     Small s(600);
     engine::BudgetParams bp;

@@ -418,6 +418,31 @@ TEST_CASE("stream writer: tiles encoded on several threads, added in order, give
     }
 }
 
+TEST_CASE("stream writer: a material of more than 16 MB (chunks compressed on several threads) gives the reference bytes") {
+    // write_material_memory hands tiles to the chunk writer in groups of about 16 MB, whose chunks
+    // are compressed on several threads (ChunkWriter::add_all) from 4 MB of payloads: the bytes must
+    // be those of the sequential reference assembler, group boundaries and thread count whatever.
+    test::Params p;
+    p.width = 240;
+    p.height = 240;  // 60 x 80 = 4800 patches of 4 x 3 texels
+    p.nL = p.nV = 8;   // a core of 4 x 3 x 64 = 768
+    p.tau = 300;
+    p.full = true;   // 4800 x 300 x 3 = 4.32 M coefficients: 21.6 MB plain, 21.6 MB layered
+    const Material m = test::random_material(p, 61);
+    for (StreamEncoding s : {StreamEncoding::Plain, StreamEncoding::Layered}) {
+        const WriteOptions o = options(s, 8, 8, true);
+        const std::vector<RawChunk> chunks = material_chunks(m, o);
+        uint64_t payload = 0;
+        for (const RawChunk& c : chunks) payload += c.payload.size();
+        REQUIRE(payload > (20u << 20));
+        const std::vector<uint8_t> whole = write_material_memory(m, o);
+        REQUIRE(whole == reference_assemble(chunks, s == StreamEncoding::Layered ? 1 : 0, true, o.zstd_level));
+        const Material back = read_material_memory(whole.data(), whole.size());
+        REQUIRE(back.channels.size() == 3);
+        CHECK(back.channels[2].counts == m.channels[2].counts);
+    }
+}
+
 #if defined(__unix__)
 #include <sys/resource.h>
 

@@ -67,6 +67,12 @@ struct BudgetParams {
     double border = 0;
     WriteOptions write;                        // tiles, zstd level, external ensemble
     uint32_t max_files = 64;                   // files assembled while searching (each is measured)
+    // The zstd level of the file returned, when it differs from write.zstd_level (0: the same).
+    // The search runs at write.zstd_level (fast); then a few files at this level (slower, smaller:
+    // level 19 stores the coefficient streams in 5-8% fewer bytes than level 6) move the threshold
+    // up into the bytes it saves: at most max_final_files more, stopping within 0.1% of the budget.
+    int final_zstd_level = 0;
+    uint32_t max_final_files = 6;
 };
 
 struct BudgetFit {
@@ -76,7 +82,9 @@ struct BudgetFit {
     uint64_t pool_coefficients = 0;  // candidates Algorithm 2 supplied
     double threshold = 0;            // weighted s^2 of the least kept coefficient (0 when none)
     uint64_t empty_bytes = 0;        // the file with every count 0: the least any budget must allow
-    uint32_t files = 0;              // files assembled and measured
+    uint32_t files = 0;              // files assembled and measured (at both levels)
+    uint32_t final_files = 0;        // of them, at final_zstd_level
+    uint64_t search_coefficients = 0;  // kept at the search's zstd level, before the final level's files
     bool pool_exhausted = false;     // every candidate fits: raise tau_max to use the rest of the budget
     uint64_t whole_lists = 0;        // (patch, channel) keeping all tau_max candidates (the cap binds there)
     std::vector<uint64_t> whole_lists_per_channel;  // the same, per channel of the material

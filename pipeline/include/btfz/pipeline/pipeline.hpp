@@ -99,6 +99,11 @@ struct CompressParams {
     NormTable norm_encoding() const {
         return norm_table.value_or(budgeted() && stream_encoding == StreamEncoding::Layered ? NormTable::F16 : NormTable::F32);
     }
+    // The zstd level of the file's chunks (spec 5.3 allows any; readers do not see it), 1..22.
+    // A budget's search measures its files at level 6 and then moves into what this level saves
+    // (engine::BudgetParams::final_zstd_level). Level 19 stores the coefficient streams in 5-8%
+    // fewer bytes than level 6, for 10-20 s more per 400 x 400 file on 2 cores (README, "zstd level").
+    int zstd_level = 19;
     std::string device;      // engine::Backend selector ("" = $BTFZ_DEVICE or best)
     bool reference = false;  // the plain C++ reference kernels
 
@@ -129,6 +134,9 @@ struct CompressReport {
     uint64_t empty_file_bytes = 0, candidates = 0, kept = 0;
     uint32_t tau_max = 0, files_measured = 0, lists_at_tau_max = 0;
     uint32_t encodings = 0;                   // Algorithm 2 passes: more than 1 when a derived cap grew
+    int zstd_level = 0;                       // the file's chunks
+    uint32_t final_files = 0;                 // of files_measured, at zstd_level (after the search's level 6)
+    uint64_t search_kept = 0;                 // coefficients kept at the search's level, before zstd_level's files
     bool pool_exhausted = false;
     double threshold = 0, weighted_error = 0;
     struct Channel {
