@@ -110,6 +110,41 @@ TEST_CASE("pipeline compress: a budget is met and the file is written atomically
     CHECK(std::distance(fs::directory_iterator(d), fs::directory_iterator()) == 1);
 }
 
+TEST_CASE("pipeline compress: the file at zstd level 19 holds more coefficients in the budget than at 6", "[pipeline]") {
+    const auto d = scratch("zstd");
+    auto p = small_params();
+    p.tau.reset();
+    p.budget_latents = 24;
+    p.budget_tau_max = 1500;
+    p.zstd_level = 6;
+    const std::string src = "synth:stone,size=40,sampling=rings:2";
+    const auto r6 = pipeline::compress(src, (d / "z6.btfz").string(), p);
+    p.zstd_level = 19;  // the default
+    CHECK(pipeline::CompressParams().zstd_level == 19);
+    const auto r19 = pipeline::compress(src, (d / "z19.btfz").string(), p);
+    INFO("level 6: " << r6.kept << " coefficients, " << r6.bytes << " bytes; level 19: " << r19.kept << ", "
+                     << r19.bytes << " bytes");
+    CHECK(r6.zstd_level == 6);
+    CHECK(r6.final_files == 0);
+    CHECK(r19.zstd_level == 19);
+    CHECK(r19.final_files >= 1);
+    CHECK(r19.search_kept == r6.kept);  // the same search at level 6 first
+    CHECK(r19.kept > r6.kept);
+    CHECK(r19.bytes <= r19.budget_bytes);
+    CHECK(r19.bytes == fs::file_size(d / "z19.btfz"));
+    CHECK(validate_file((d / "z19.btfz").string()).valid());
+    // The level-19 file's streams begin with the level-6 file's: the same threshold, lowered.
+    const Material m6 = read_material((d / "z6.btfz").string()), m19 = read_material((d / "z19.btfz").string());
+    uint64_t n19 = 0;
+    for (size_t c = 0; c < 3; ++c) {
+        n19 += m19.channels[c].locations.size();
+        for (size_t q = 0; q < m6.channels[c].counts.size(); ++q) CHECK(m19.channels[c].counts[q] >= m6.channels[c].counts[q]);
+    }
+    CHECK(n19 == r19.kept);
+    CHECK(r19.json().find("\"zstd_level\": 19") != std::string::npos);
+    fs::remove_all(d);
+}
+
 TEST_CASE("pipeline compress: a derived candidate cap that binds grows, and the file decodes better", "[pipeline]") {
     // Nearly every byte goes to Y (weights 1, 1e-4, 1e-4), coefficients cost about a byte (values at
     // d = 8), so the cap derived from 2.5 bytes a coefficient over three channels binds in every Y list.
@@ -193,6 +228,8 @@ TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pi
         {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},
         {[](auto& p) { p.link_ensemble = true; }, "link_ensemble", "link_ensemble needs ensemble",
          "--link-ensemble needs --ensemble"},
+        {[](auto& p) { p.zstd_level = 23; }, "zstd_level", "zstd_level 23 must be 1..22", "--zstd-level 23"},
+        {[](auto& p) { p.zstd_level = 0; }, "zstd_level", "zstd_level 0 must be 1..22", "--zstd-level 0"},
     };
     for (const auto& c : cases) {
         auto p = small_params();

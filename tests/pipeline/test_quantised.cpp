@@ -135,6 +135,11 @@ TEST_CASE("btfz compress --value-drop-bits: a v1.3 file, info names the LAYQ val
     r = btfz_cli::run_in(d, "compress " + src + " --out x.btfz --value-drop-bits 11");
     CHECK(r.rc == 1);
     CHECK(r.err.find("--value-drop-bits 11") != std::string::npos);
+    for (const char* z : {"0", "23", "x"}) {  // the zstd level is checked as strictly
+        r = btfz_cli::run_in(d, "compress " + src + " --out x.btfz --zstd-level " + z);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("--zstd-level") != std::string::npos);
+    }
     r = btfz_cli::run_in(d, "compress " + src + " --out x.btfz --value-drop-bits 3 --stream-encoding plain");
     CHECK(r.rc != 0);
     CHECK(r.err.find("--value-drop-bits") != std::string::npos);

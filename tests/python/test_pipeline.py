@@ -183,3 +183,8 @@ def test_budget_quantises_values_by_default_and_chroma_ratio(tmp_path):
     assert b"CHRM" in open(r, "rb").read()
     with pytest.raises(btfz.ParamError):
         btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, value_drop_bits=11)
+    # The file's zstd level (19 unless told): reported, and checked like every other count.
+    z = tmp_path / "z.btfz"
+    assert btfz.compress(SYNTH, z, tau=8, zstd_level=3)["zstd_level"] == 3
+    with pytest.raises(btfz.ParamError):
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, zstd_level=23)
