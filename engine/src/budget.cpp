@@ -308,6 +308,19 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
             size_hi = s;
         }
     }
+    // One step of either search below: T = mid becomes the end that fits (its file kept) or the other.
+    auto step = [&](uint64_t mid, auto&& measure_at, uint64_t& fits, uint64_t& fits_size, uint64_t& over,
+                    uint64_t& over_size) {
+        const uint64_t s = measure_at(mid, trial);
+        if (s <= prm.budget_bytes) {
+            fits = mid;
+            fits_size = s;
+            best.swap(trial);
+        } else {
+            over = mid;
+            over_size = s;
+        }
+    };
     bool halve = false;
     while (hi - lo > 1 && fit.files < prm.max_files) {
         uint64_t mid;
@@ -319,15 +332,7 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
         }
         mid = std::min(std::max(mid, lo + 1), hi - 1);
         const uint64_t before = hi - lo;
-        const uint64_t s = measure(mid, trial);
-        if (s <= prm.budget_bytes) {
-            lo = mid;
-            size_lo = s;
-            best.swap(trial);
-        } else {
-            hi = mid;
-            size_hi = s;
-        }
+        step(mid, measure, lo, size_lo, hi, size_hi);
         // Interpolation can creep from one side; halve next when the interval did not at least halve.
         halve = !halve && (hi - lo) * 2 > before;
     }
@@ -347,30 +352,17 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
         uint64_t f_lo = measure_final(lo, trial);
         if (f_lo <= prm.budget_bytes) {
             best.swap(trial);
-            const uint64_t search_lo = size_lo;
             uint64_t f_hi = 0, h = total + 1;  // h: the least T known not to fit at the final level
             while (fit.final_files < prm.max_final_files && h - lo > 1 &&
                    (prm.budget_bytes - f_lo) * 1000 > prm.budget_bytes) {
-                uint64_t mid;
-                if (f_hi > f_lo) {
-                    mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / double(f_hi - f_lo) * double(h - lo));
-                } else {
-                    // Slope per coefficient: the search's, times the final level's share of its bytes.
-                    const double grown = double(search_lo > empty ? search_lo - empty : 1);
-                    const double share = double(f_lo > empty ? f_lo - empty : 1) / grown;
-                    const double slope = lo > 0 ? grown / double(lo) * share : double(size_hi - size_lo) / double(hi - lo);
-                    mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / std::max(slope, 1e-9));
-                }
+                // Interpolate between the ends once both are measured; before that, extrapolate with
+                // the bytes per coefficient of the file at lo (at lo = 0: the search's slope).
+                const double slope = f_hi > f_lo ? double(f_hi - f_lo) / double(h - lo)
+                                     : lo > 0    ? double(f_lo > empty ? f_lo - empty : 1) / double(lo)
+                                                 : double(size_hi - size_lo) / double(hi - lo);
+                uint64_t mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / std::max(slope, 1e-9));
                 mid = std::min(std::max(mid, lo + 1), h - 1);
-                const uint64_t s = measure_final(mid, trial);
-                if (s <= prm.budget_bytes) {
-                    lo = mid;
-                    f_lo = s;
-                    best.swap(trial);
-                } else {
-                    h = mid;
-                    f_hi = s;
-                }
+                step(mid, measure_final, lo, f_lo, h, f_hi);
             }
         }
         // else (not seen: a higher level larger than the search's) the search's file stays.
