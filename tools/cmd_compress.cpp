@@ -24,7 +24,9 @@ const char* kHelp =
     "                       prints which; data/ensembles/), else --dicts K random ones. The data are\n"
     "                       pre-processed as the ensemble's training was (e.g. no log). FILE,FILE,...\n"
     "                       with a budget: compress with each, keep the file that decodes best\n"
-    "                       (linear-RGB PSNR over 100 random pairs), e.g. a separable and a joint one\n"
+    "                       (linear-RGB PSNR over 100 random pairs), e.g. a separable and a joint one;\n"
+    "                       the entry 'own' is the material's own dictionaries (--joint-rank), e.g.\n"
+    "                       --ensemble metal.btfz,own --joint-rank 256,64,64\n"
     "  --no-default-ensemble  random dictionaries even where a default ensemble exists\n"
     "  --stream-encoding layered|plain  coefficient streams as magnitude layers of sorted deltas in\n"
     "                       byte planes (default; a v1.1 file, spec 6.8: about 30% fewer bytes per\n"
@@ -189,7 +191,9 @@ int compress(const Argv& argv) {
     }
     p.device = a.get("device");
     p.reference = a.has("reference");
-    p.validate();
+    // With several candidates (--ensemble A,B,... or --chroma auto) compress_pick checks each
+    // candidate's parameters before it compresses any.
+    if (p.ensemble.find(',') == std::string::npos && chroma != "auto") p.validate();
 
     const bool quiet = a.has("quiet");
     // A terminal gets one line rewritten in place; a log gets a line per update, at most every 10 s.

@@ -19,8 +19,21 @@ namespace fs = std::filesystem;
 void PickParams::validate(const CompressParams& base) const {
     if (ensembles.size() < 2 && !chroma)
         throw ParamError("ensemble", "{ensemble}: picking needs two or more ensemble files");
-    for (const auto& e : ensembles)
+    bool own = false;
+    for (const auto& e : ensembles) {
+        if (e == kOwnDictionaries) {
+            own = true;
+            continue;
+        }
         if (e.empty() || !fs::is_regular_file(e)) throw ParamError("ensemble", "{ensemble} " + e + ": no such file");
+    }
+    if (own && !base.joint_rank)
+        throw ParamError("ensemble", std::string("{ensemble} '") + kOwnDictionaries +
+                                         "' is the material's own dictionaries: give their ranks with {joint_rank}");
+    if (own && base.link_ensemble)
+        throw ParamError("link_ensemble", std::string("{link_ensemble} with '") + kOwnDictionaries +
+                                              "': the own dictionaries are embedded, so every candidate must embed "
+                                              "its dictionaries to count the same bytes");
     if (!base.budgeted())
         throw ParamError(chroma ? "ratio_chroma" : "ensemble",
                          std::string(chroma ? "choosing the working space" : "{ensemble} with several files") +
@@ -51,9 +64,19 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
     for (const auto& e : ens)
         for (bool ratio : pick.chroma ? std::vector<bool>{false, true} : std::vector<bool>{base.ratio_chroma.value_or(false)})
             cands.push_back({e, ratio});
-    CompressParams first_params = base;
-    first_params.ensemble = cands[0].first;
-    first_params.validate();
+    // A candidate's parameters: an ensemble file without the HOSVD ranks, or the own dictionaries.
+    auto params_for = [&](const std::string& e, bool ratio) {
+        CompressParams p = base;
+        p.ratio_chroma = ratio;
+        if (e == kOwnDictionaries) {
+            p.ensemble.clear();
+        } else {
+            p.ensemble = e;
+            if (!pick.ensembles.empty()) p.joint_rank.reset();
+        }
+        return p;
+    };
+    for (const auto& c : cands) params_for(c.first, c.second).validate();
     PickReport r;
     std::vector<std::string> temps;
     std::vector<CompressReport> reports;
@@ -65,13 +88,11 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
     try {
         for (size_t i = 0; i < cands.size(); ++i) {
             PickReport::Candidate c;
-            c.ensemble = cands[i].first;
+            const CompressParams p = params_for(cands[i].first, cands[i].second);
+            c.ensemble = p.ensemble;  // empty: the own dictionaries
             c.ratio_chroma = cands[i].second;
             // Beside `out`, so a linked file resolves its ensemble from the same folder (spec 7.4).
             const std::string tmp = out + ".pick" + std::to_string(i) + ".tmp";
-            CompressParams p = base;
-            p.ensemble = c.ensemble;
-            p.ratio_chroma = c.ratio_chroma;
             try {
                 temps.push_back(tmp);
                 reports.push_back(compress(source, tmp, p, hooks));

@@ -109,6 +109,45 @@ TEST_CASE("compress_pick: refusals name the parameter and leave nothing", "[pipe
     CHECK(entries(d) == 2);
 }
 
+TEST_CASE("compress_pick: a shared ensemble against the material's own dictionaries, both embedded", "[pipeline][pick]") {
+    const auto d = scratch("own");
+    train_pair(d);
+    pipeline::CompressParams p;
+    p.budget_latents = 64;  // room for 30 x 30 texels' own rank-24 bases (3 x 400 x 24 x 2 bytes) and more
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{24, 8, 8};
+    pipeline::PickParams pick;
+    pick.ensembles = {(d / "joint.btfz").string(), pipeline::kOwnDictionaries};
+    const std::string out = (d / "m.btfz").string();
+    const auto r = pipeline::compress_pick(kSource, out, p, pick);
+    REQUIRE(r.candidates.size() == 2);
+    CHECK(r.candidates[0].ensemble == (d / "joint.btfz").string());
+    CHECK(r.candidates[1].ensemble.empty());  // the own dictionaries
+    CHECK(r.candidates[0].joint_rank == 24);
+    CHECK(r.candidates[1].joint_rank == 24);
+    for (const auto& c : r.candidates) {
+        INFO(c.ensemble << ": " << c.error);
+        CHECK(c.error.empty());
+        CHECK(c.bytes <= 64u * 2 * 30 * 30);
+    }
+    CHECK(r.candidates[r.picked].psnr_rgb >= r.candidates[1 - r.picked].psnr_rgb);
+    const Material m = read_material(out);  // embedded either way: it reads alone
+    CHECK(m.channels[1].ensemble.joint_rank == (r.picked == 1 ? 8u : 24u));
+    CHECK(entries(d) == 3);
+    // 'own' needs the ranks, and every candidate must embed its dictionaries.
+    p.joint_rank.reset();
+    try {
+        pipeline::compress_pick(kSource, out, p, pick);
+        FAIL("'own' without joint_rank was accepted");
+    } catch (const pipeline::ParamError& e) {
+        CHECK(e.param() == "ensemble");
+        CHECK(e.cli_message().find("--joint-rank") != std::string::npos);
+    }
+    p.joint_rank = std::array<uint32_t, 3>{24, 8, 8};
+    p.link_ensemble = true;
+    CHECK_THROWS_WITH(pipeline::compress_pick(kSource, out, p, pick), Catch::Contains("embedded"));
+}
+
 TEST_CASE("compress_pick with chroma tries both working spaces and keeps the better, recorded in the file",
           "[pipeline][pick]") {
     const auto d = scratch("chroma");

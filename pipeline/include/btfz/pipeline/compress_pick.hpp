@@ -12,9 +12,14 @@
 
 namespace btfz::pipeline {
 
+constexpr const char* kOwnDictionaries = "own";
+
 struct PickParams {
     // Two or more ensemble .btfz files (btfz train); with `chroma` one or none is enough (none: the
     // base parameters' own dictionaries, e.g. joint_rank's HOSVD or the default ensemble).
+    // The entry kOwnDictionaries ("own") is the material's own dictionaries, fitted by the base's
+    // joint_rank (required then; link_ensemble is refused, since the candidates must count the same
+    // bytes): shared ensembles against a per-material basis at the same budget (issue 13).
     std::vector<std::string> ensembles;
     // Also try each candidate in both working spaces, YUV and ratio chroma (spec 6.11), and keep
     // the better: the working space chosen per material by the budget (issue 13).
