@@ -3,29 +3,38 @@
 # (default 400, UBO2014's size), compressed with a class ensemble EMBEDDED in the file and counted in
 # the budget, measured against PCA at the same bytes (`btfz compare --baseline pca`).
 #
-# usage: bench/all_bytes.sh PRESET ENSEMBLE.btfz [--size N] [--latents L] [--pairs N] [--sampling S]
+# usage: bench/all_bytes.sh PRESET ENSEMBLE.btfz|own:R,R,R [--size N] [--latents L] [--pairs N]
+#                           [--sampling S] [--extra "compress options"]
+# own:R,R,R: the material's own joint HOSVD dictionaries (`btfz compress --joint-rank R,R,R --no-log`),
+# embedded and counted the same way, e.g. own:256,64,64; --extra "--chroma ratio" for ratio chroma.
 # Writes bench/out/all_bytes_PRESET_L.{btfz,log,json} and prints one table row.
 # Cost on the 2-core CI machine at 400 x 400, rings:4, 32 latents: compress 3-9 min (0.5 GB), compare
 # with the baseline over 100 pairs 10-14 min (3 GB; the source is kept in memory, --cache-mb 4000).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
-[ $# -ge 2 ] || { sed -n '2,9p' "$0"; exit 1; }
+[ $# -ge 2 ] || { sed -n '2,12p' "$0"; exit 1; }
 preset=$1; ens=$2; shift 2
-size=400; latents=32; pairs=100; sampling=rings:4
+size=400; latents=32; pairs=100; sampling=rings:4; extra=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --size) size=$2; shift 2 ;;
     --latents) latents=$2; shift 2 ;;
     --pairs) pairs=$2; shift 2 ;;
     --sampling) sampling=$2; shift 2 ;;
+    --extra) extra=$2; shift 2 ;;
     *) echo "bench/all_bytes.sh: unknown option $1" >&2; exit 1 ;;
   esac
 done
 out=bench/out; mkdir -p "$out"
 src="synth:$preset,size=$size,sampling=$sampling,seed=7"
 f="$out/all_bytes_${preset}_${latents}"
-"$BTFZ" compress "$src" --ensemble "$ens" --budget-latents "$latents" --out "$f.btfz" > "$f.log"
+case "$ens" in
+  own:*) dicts=(--joint-rank "${ens#own:}" --no-log) ;;
+  *) dicts=(--ensemble "$ens") ;;
+esac
+# shellcheck disable=SC2086  # --extra is a list of options
+"$BTFZ" compress "$src" "${dicts[@]}" $extra --budget-latents "$latents" --out "$f.btfz" > "$f.log"
 "$BTFZ" compare "$src" "$f.btfz" --pairs "$pairs" --baseline pca --cache-mb 4000 --json --quiet > "$f.json"
 python3 - "$f.json" "$preset" "$ens" "$latents" <<'PY'
 import json, sys
