@@ -1,7 +1,9 @@
 // btfz compress: parses the command line into pipeline::CompressParams, runs pipeline::compress
 // (pipeline/pipeline.hpp: source -> pre-processing -> engine -> streaming writer) and prints its report.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 
 #include <unistd.h>
 
@@ -179,11 +181,10 @@ int compress(const Argv& argv) {
         if (d < 0 || d > 10) throw cli::UsageError("--value-drop-bits " + a.get("value-drop-bits") + ": expected 0..10");
         p.value_drop_bits = uint32_t(d);
     }
-    if (a.has("zstd-level")) {
-        const long long z = pipeline::parse_int("zstd_level", a.get("zstd-level"));
-        if (z < 1 || z > 22) throw cli::UsageError("--zstd-level " + a.get("zstd-level") + ": expected 1..22");
-        p.zstd_level = int(z);
-    }
+    // Its range is CompressParams::validate's check (a ParamError, a usage error like this one's).
+    if (a.has("zstd-level"))
+        p.zstd_level = int(std::clamp<long long>(pipeline::parse_int("zstd_level", a.get("zstd-level")),
+                                                 std::numeric_limits<int>::min(), std::numeric_limits<int>::max()));
     if (a.has("norm-table")) {
         const std::string t = a.get("norm-table");
         if (t != "f32" && t != "f16") throw cli::UsageError("--norm-table '" + t + "': expected f32 (NORM) or f16 (NRMH, v1.4)");
@@ -270,9 +271,9 @@ int compress(const Argv& argv) {
                                              .c_str()
                                        : "");
     if (r.budgeted && r.final_files > 0)
-        std::printf("  zstd level %d: %llu coefficients, %llu more than at the search's level 6 (%u of the files at level %d)\n",
+        std::printf("  zstd level %d: %llu coefficients, %llu more than at the search's level %d (%u of the files at level %d)\n",
                     r.zstd_level, (unsigned long long)r.kept, (unsigned long long)(r.kept - r.search_kept),
-                    r.final_files, r.zstd_level);
+                    pipeline::kSearchZstdLevel, r.final_files, r.zstd_level);
     if (r.budgeted && r.encodings > 1)
         std::printf("  encoded %u times: the derived cap bound in an eighth of a channel's patches or more, and grew\n",
                     r.encodings);

@@ -409,9 +409,9 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     wo.streams = prm.stream_encoding;
     wo.value_drop_bits = drop_bits;
     wo.norm_table = norm_half ? NormTable::F16 : NormTable::F32;
-    // The file's zstd level; a budget's search measures at kSearchZstdLevel first (fit_budget).
-    constexpr int kSearchZstdLevel = 6;
-    wo.zstd_level = budgeted ? std::min(prm.zstd_level, kSearchZstdLevel) : prm.zstd_level;
+    wo.zstd_level = prm.zstd_level;  // the file's; a budget's search measures at `search` (fit_budget)
+    WriteOptions search = wo;
+    search.zstd_level = std::min(prm.zstd_level, kSearchZstdLevel);
 
     uint32_t batch = prm.batch ? prm.batch : uint32_t(std::max<uint64_t>(1, (64ull << 20) / (N * 4 * (3 + ensemble_K))));
     batch = std::min(batch, P);
@@ -464,7 +464,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     auto pool_bytes_for = [&](uint64_t caps) { return uint64_t(P) * caps * 16; };
     CompressReport r;
     if (budgeted) {
-        const uint64_t empty_bytes = write_material_memory(empty, wo).size();
+        const uint64_t empty_bytes = write_material_memory(empty, search).size();
         if (empty_bytes > budget) {
             uint64_t dict = 0;
             for (const auto& cp : plan) dict += 2 * cp.ensemble.element_count();
@@ -520,7 +520,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         bp.weight = weights;
         bp.patch_weight = patch_weights;
         bp.border = prm.budget_border;
-        bp.write = wo;
+        bp.write = search;
         bp.final_zstd_level = prm.zstd_level;
         std::vector<uint32_t> slots;
         for (const auto& cp : plan) slots.push_back(cp.slot);
@@ -595,9 +595,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     // ways gives the difference exactly (payloads are padded to 64 bytes, the last one is a stream).
     uint64_t other_bytes = 0, ensemble_file_bytes = 0;
     {
-        WriteOptions level = wo;
-        level.zstd_level = prm.zstd_level;
-        WriteOptions other = level;
+        WriteOptions other = wo;
         ScratchFile scratch;
         if (prm.link_ensemble) {
             other.external_ensemble.clear();
@@ -614,7 +612,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             other.external_ensemble = scratch.path;
         }
         const int64_t delta = int64_t(write_material_memory(empty, other).size()) -
-                              int64_t(write_material_memory(empty, level).size());
+                              int64_t(write_material_memory(empty, wo).size());
         other_bytes = uint64_t(int64_t(file_bytes) + delta);
         ensemble_file_bytes = std::filesystem::file_size(prm.link_ensemble || from_file ? ens_path : scratch.path);
     }

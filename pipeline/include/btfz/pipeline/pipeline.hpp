@@ -33,6 +33,9 @@ using Note = std::function<void(const std::string&)>;
 // ---------------------------------------------------------------------------------------------
 // compress: a source into a material .btfz (spec section 9).
 
+// The zstd level a budget's search measures its files at, before CompressParams::zstd_level's.
+constexpr int kSearchZstdLevel = 6;
+
 struct CompressParams {
     // Dictionaries. `ensemble`: an ensemble .btfz (btfz train). Empty: the shipped default
     // ensemble for the source's shape (data/ensembles/, io/default_ensemble.hpp) when
