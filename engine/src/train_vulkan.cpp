@@ -40,8 +40,12 @@ struct ZPair {
 
 class VulkanTrainBackend final : public TrainBackend {
 public:
-    VulkanTrainBackend(Context& ctx, bool force_split)
-        : ctx_(ctx), kernels_(make_vulkan_kernels(ctx)), select_(ctx), force_split_(force_split) {}
+    VulkanTrainBackend(Context& ctx, bool force_split, bool force_per_dictionary)
+        : ctx_(ctx),
+          kernels_(make_vulkan_kernels(ctx)),
+          select_(ctx),
+          force_split_(force_split),
+          force_per_k_(force_per_dictionary) {}
     std::string name() const override { return "vulkan:" + ctx_.info().name; }
 
     void set_ensemble(const Ensemble& e) override {
@@ -51,25 +55,46 @@ public:
         select_.set_ensemble(e);
         // Matrices for mode_product (projection, rows -> atoms): row-padded M(j=r, i=c) = U[r, c].
         // The joint kind's mode 4 is the 1 x 1 identity: no product, and U4 = 1 in the dictionary
-        // buffer so that train_z.comp's P_3 contraction over mode 4 is the A12 row itself.
+        // buffer so that train_z.comp's P_3 contraction over mode 4 is the A12 row itself. Where a
+        // mode's K matrices together exceed one binding (a large joint basis J: K = 8, r = 256 at
+        // UBO2014's 22801 pairs is 187 MB), each dictionary gets its own buffer and the product one
+        // dispatch per dictionary (mode_product.comp's one_mat), as in the encoder's kernels.
+        const uint64_t range = binding_bytes();
         std::vector<float> flat;
         for (int j = 0; j < 4; ++j) {
             const uint32_t rows = d_.rows[j], atoms = d_.atoms[j], a4 = (atoms + 3) / 4 * 4;
             u_off_[j] = uint32_t(flat.size());
+            mats_[j] = Mats();
             if (j >= e.mode_count()) {
-                mats_[j] = Buffer();
                 flat.insert(flat.end(), e.K, 1.f);
                 continue;
             }
-            std::vector<float> proj(uint64_t(e.K) * rows * a4, 0.f);
+            const uint64_t per_k = uint64_t(rows) * a4;  // floats
+            if (per_k * 4 > range)
+                throw std::invalid_argument(
+                    "Vulkan training: one dictionary's mode " + std::to_string(j + 1) + " matrix (" +
+                    std::to_string(rows) + " x " + std::to_string(atoms) + ", " + std::to_string(per_k * 4) +
+                    " bytes padded) exceeds the device's maxStorageBufferRange of " + std::to_string(range) +
+                    " bytes: use the native CPU backend (--device native)");
+            std::vector<float> proj(uint64_t(e.K) * per_k, 0.f);
             for (uint32_t k = 0; k < e.K; ++k) {
                 const float* U = mode_matrix(e, j, k);  // rows x atoms, column-major
                 for (uint32_t r = 0; r < rows; ++r)
                     for (uint32_t c = 0; c < atoms; ++c) proj[(uint64_t(k) * rows + r) * a4 + c] = U[r + uint64_t(rows) * c];
             }
-            mats_[j] = Buffer(ctx_, proj.size() * 4);
-            mats_[j].upload(proj.data(), proj.size() * 4);
-            flat.insert(flat.end(), e.mode[j].begin(), e.mode[j].end());
+            const bool split_k = force_per_k_ ? e.K > 1 : uint64_t(e.K) * per_k * 4 > range;
+            if (!split_k) {
+                mats_[j].all = Buffer(ctx_, proj.size() * 4);
+                mats_[j].all.upload(proj.data(), proj.size() * 4);
+            } else {
+                mats_[j].per_k.resize(e.K);
+                for (uint32_t k = 0; k < e.K; ++k) {
+                    mats_[j].per_k[k] = Buffer(ctx_, per_k * 4);
+                    mats_[j].per_k[k].upload(proj.data() + k * per_k, per_k * 4);
+                }
+            }
+            // train_z.comp reads U1, U2 (and U3, U4 for the separable kind), never the joint J.
+            if (!e.joint() || j < 2) flat.insert(flat.end(), e.mode[j].begin(), e.mode[j].end());
         }
         dict_ = Buffer(ctx_, flat.size() * 4);
         dict_.upload(flat.data(), flat.size() * 4);
@@ -88,9 +113,11 @@ public:
     }
 
 private:
+    uint64_t binding_bytes() const { return std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31); }
+
     uint32_t tensors_per_binding() const {
         const uint64_t N = e_.shape.size();
-        const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+        const uint64_t range = binding_bytes();
         const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 16, N * 4));
         return uint32_t(std::max<uint64_t>(1, budget / (N * 4)));
     }
@@ -227,7 +254,7 @@ private:
         uint64_t sum_n = 0;
         for (int j = 0; j < fibre_modes(); ++j) sum_n += d_.rows[j];
         const uint64_t per_pair = uint64_t(tau) * sum_n * 4;
-        const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+        const uint64_t range = binding_bytes();
         if (per_pair > range)
             throw std::invalid_argument("Vulkan training: one pair's Z fibres (tau " + std::to_string(tau) + " x " +
                                         std::to_string(sum_n) + " floats) exceed the device's maxStorageBufferRange of " +
@@ -357,7 +384,7 @@ private:
         z3_w_.upload(w.data(), w.size() * 4);
         // Groups per dispatch: their output fits one binding and the budget (tests: 5 groups).
         const uint64_t per_group = uint64_t(R3) * 4;
-        const uint64_t range = std::min<uint64_t>(ctx_.info().max_storage_buffer_range, 1ull << 31);
+        const uint64_t range = binding_bytes();
         const uint64_t budget = std::min<uint64_t>(range, std::max<uint64_t>(ctx_.info().heap_bytes / 16, per_group));
         const uint32_t chunk = force_split_ ? 5u : uint32_t(std::min<uint64_t>({budget / per_group, 65535, G}));
         std::vector<float> out;
@@ -392,18 +419,32 @@ private:
 
     // dst[t] = src[map[2t]] x_j U(j, map[2t+1])^T for t < T (mode_product.comp); the input tensors
     // have extents dims (default: the data rows), mode j goes from dims[j] to atoms(j) values.
+    // Per-dictionary matrices: one dispatch per k, each writing only the tensors of dictionary k.
     void mode_product(Context::Recorder& rec, const Buffer& src, uint32_t src_tensors, const Buffer& map,
                       const Buffer& dst, int j, uint32_t T, const uint32_t* dims = nullptr) {
-        record_mode_product(ctx_, rec, dims ? dims : d_.rows, j, d_.atoms[j], src, src_tensors, dst, mats_[j], map, T);
+        const uint32_t* in = dims ? dims : d_.rows;
+        if (mats_[j].per_k.empty()) {
+            record_mode_product(ctx_, rec, in, j, d_.atoms[j], src, src_tensors, dst, mats_[j].all, map, T);
+            return;
+        }
+        for (uint32_t k = 0; k < e_.K; ++k)
+            record_mode_product(ctx_, rec, in, j, d_.atoms[j], src, src_tensors, dst, mats_[j].per_k[k], map, T,
+                                true, k);
     }
+
+    struct Mats {
+        Buffer all;                 // the K matrices, one after another
+        std::vector<Buffer> per_k;  // or one buffer each (they exceed one binding together)
+    };
 
     Context& ctx_;
     std::unique_ptr<Kernels> kernels_;
     VulkanSelect select_;
-    bool force_split_;
+    bool force_split_, force_per_k_;
     Ensemble e_;
     ModeDims d_;
-    Buffer mats_[4], dict_;
+    Mats mats_[4];
+    Buffer dict_;
     uint32_t u_off_[4] = {0, 0, 0, 0};
     Buffer input_, tmp_, a12_, b34_, s_, map_, map2_, pair_, loc_, w_, out_;
     Buffer z3_off_, z3_base_, z3_w_, z3_out_;
@@ -411,8 +452,8 @@ private:
 
 }  // namespace
 
-std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force_split) {
-    return std::make_unique<VulkanTrainBackend>(ctx, force_split);
+std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force_split, bool force_per_dictionary) {
+    return std::make_unique<VulkanTrainBackend>(ctx, force_split, force_per_dictionary);
 }
 
 }  // namespace btfz::engine

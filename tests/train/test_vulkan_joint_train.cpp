@@ -1,5 +1,6 @@
 // Vulkan training (SparseBTF Algorithm 1) of joint angular dictionaries (spec section 6.9) against
-// the native trainer, the ground truth: single iterations on both Vulkan paths (fused and split),
+// the native trainer, the ground truth: single iterations on both Vulkan paths (fused and split, with
+// the K matrices of a mode in one buffer or one each),
 // a short full training, and the recovery of a planted joint ensemble (the data of the native test
 // in test_joint_train.cpp). Skips where no Vulkan device exists.
 #include <catch2/catch.hpp>
@@ -30,7 +31,7 @@ using test::subspace_cos2;
 
 }  // namespace
 
-TEST_CASE("vulkan joint training: iterations agree with the native trainer (fused and split paths)", "[train][vulkan][joint]") {
+TEST_CASE("vulkan joint training: iterations agree with the native trainer (fused and split paths, shared and per-dictionary matrices)", "[train][vulkan][joint]") {
     if (!have_vulkan()) { WARN("skipped: no Vulkan device"); return; }
     struct Case {
         Shape s;
@@ -39,8 +40,11 @@ TEST_CASE("vulkan joint training: iterations agree with the native trainer (fuse
     // r < nL nV with odd extents; r = nL nV (a square J over 24 pairs) with A % 4 == 0.
     const Case c = GENERATE(Case{{4, 4, 5, 5}, 7, 2}, Case{{3, 3, 4, 6}, 24, 3});
     const bool split = GENERATE(false, true);
+    // Per-dictionary matrix buffers, one product dispatch per k: what a J too large for one binding
+    // takes (K = 8, r = 256 at UBO2014's 22801 pairs is 187 MB, lavapipe binds 128 MiB).
+    const bool per_k = GENERATE(false, true);
     INFO("shape " << c.s.m1 << "x" << c.s.m2 << "x" << c.s.nL << "x" << c.s.nV << " r " << c.r << " K " << c.K
-                  << " split " << split);
+                  << " split " << split << " per-dictionary matrices " << per_k);
     const uint32_t tau = 10;
     auto pl = test::planted(c.K, c.s, 40, tau, 0.05, 21, c.r);
     engine::MemoryTrainingSet data(c.s, pl.X);
@@ -51,7 +55,7 @@ TEST_CASE("vulkan joint training: iterations agree with the native trainer (fuse
     p.batch = 16;
     p.joint_rank = c.r;
     auto nat = engine::make_native_train_backend(2);
-    auto vk = engine::make_vulkan_train_backend(test::context(), split);
+    auto vk = engine::make_vulkan_train_backend(test::context(), split, per_k);
     Ensemble en = engine::random_orthonormal_ensemble(c.K, c.s, 3, c.r), ev = en;
     for (int it = 0; it < 3; ++it) {
         const double beta = 0.05 * (1 << it);

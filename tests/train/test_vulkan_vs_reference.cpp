@@ -8,6 +8,7 @@ using namespace btfz;
 
 TEST_CASE("Vulkan and reference iterations agree", "[train][vulkan]") {
     const bool split = GENERATE(false, true);  // fused path (default) and split path
+    const bool per_k = GENERATE(false, true);  // a mode's K matrices in one buffer, or one each
     const Shape s{4, 3, 5, 6};  // odd sizes: no dimension a multiple of 4 except m1
     const uint32_t K = 3, tau = 10;
     auto pl = test::planted(K, s, 50, tau, 0.05, 21);
@@ -18,8 +19,8 @@ TEST_CASE("Vulkan and reference iterations agree", "[train][vulkan]") {
     p.tau = tau;
     p.batch = 16;
     auto ref = engine::make_reference_train_backend();
-    auto vk = engine::make_vulkan_train_backend(test::context(), split);
-    INFO("split path " << split);
+    auto vk = engine::make_vulkan_train_backend(test::context(), split, per_k);
+    INFO("split path " << split << ", per-dictionary matrices " << per_k);
     Ensemble er = engine::random_orthonormal_ensemble(K, s, 3), ev = er;
     for (int it = 0; it < 3; ++it) {
         const double beta = 0.02 * (1 << it);

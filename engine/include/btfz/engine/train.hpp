@@ -161,7 +161,11 @@ public:
 std::unique_ptr<TrainBackend> make_reference_train_backend();
 // force_split: always take the split path (encode, then partial projections), which is otherwise
 // only used when one point's K projections exceed a storage binding (tests cover both paths).
-std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force_split = false);
+// force_per_dictionary: give each dictionary's mode matrices their own buffer and dispatch in the
+// trainer's products, which is otherwise only done where a mode's K matrices together exceed a
+// binding, as a large joint basis does (tests).
+std::unique_ptr<TrainBackend> make_vulkan_train_backend(Context& ctx, bool force_split = false,
+                                                        bool force_per_dictionary = false);
 
 // Polar factor of an n x n column-major matrix (line 20): U = Z (Z^T Z)^(-1/2), through a Jacobi
 // eigen-decomposition of Z^T Z in double. Directions where Z is rank deficient (atoms no point used)
