@@ -87,6 +87,10 @@ const char* kHelp =
     "  --patch AxB          patch size in texels (default 10x10)\n"
     "  --batch N            patches per device batch (default: as many as fit 64 MiB)\n"
     "  --no-log --no-yuv --no-normalize   switch pre-processing steps off\n"
+    "  --normalize on|off|auto  the per-pair normalisation (default on; off = --no-normalize); auto =\n"
+    "                       both at the budget, the better decoded file kept. Off, the squared error\n"
+    "                       coded is linear RGB's (with --no-log): brushed metal, own joint basis, 32\n"
+    "                       latents, 45.7 against 37.4 dB (README)\n"
     "  --no-early-stop      always keep tau coefficients\n"
     "  --tile AxB           spatial tile of the streams, in patches (default 8x8)\n"
     "  --reference          run the plain C++ reference kernels instead of Vulkan\n"
@@ -117,7 +121,7 @@ int compress(const Argv& argv) {
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
                   "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table",
-                  "zstd-level"});
+                  "zstd-level", "normalize"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
     const std::string out_path = a.need("out");
     pipeline::CompressParams p;
@@ -167,6 +171,12 @@ int compress(const Argv& argv) {
     if (a.has("no-log")) p.log = false;
     if (a.has("no-yuv")) p.yuv = false;
     if (a.has("no-normalize")) p.normalize = false;
+    const std::string normalize = a.get("normalize", "on");
+    if (normalize != "on" && normalize != "off" && normalize != "auto")
+        throw cli::UsageError("--normalize '" + normalize + "': expected on, off or auto");
+    if (a.has("normalize") && a.has("no-normalize"))
+        throw cli::UsageError("--normalize and --no-normalize: give one");
+    if (a.has("normalize") && normalize != "auto") p.normalize = normalize == "on";
     const std::string chroma = a.get("chroma", "yuv");
     if (chroma != "yuv" && chroma != "ratio" && chroma != "auto")
         throw cli::UsageError("--chroma '" + chroma + "': expected yuv, ratio or auto");
@@ -192,9 +202,9 @@ int compress(const Argv& argv) {
     }
     p.device = a.get("device");
     p.reference = a.has("reference");
-    // With several candidates (--ensemble A,B,... or --chroma auto) compress_pick checks each
-    // candidate's parameters before it compresses any.
-    if (p.ensemble.find(',') == std::string::npos && chroma != "auto") p.validate();
+    // With several candidates (--ensemble A,B,..., --chroma auto or --normalize auto) compress_pick
+    // checks each candidate's parameters before it compresses any.
+    if (p.ensemble.find(',') == std::string::npos && chroma != "auto" && normalize != "auto") p.validate();
 
     const bool quiet = a.has("quiet");
     // A terminal gets one line rewritten in place; a log gets a line per update, at most every 10 s.
@@ -217,7 +227,8 @@ int compress(const Argv& argv) {
     pipeline::PickParams pick;
     if (p.ensemble.find(',') != std::string::npos) pick.ensembles = pipeline::split(p.ensemble, ',');
     pick.chroma = chroma == "auto";
-    const bool picking = !pick.ensembles.empty() || pick.chroma;
+    pick.normalize = normalize == "auto";
+    const bool picking = !pick.ensembles.empty() || pick.chroma || pick.normalize;
     pipeline::PickReport picked;
     if (picking) {
         picked = pipeline::compress_pick(a.positional()[0], out_path, p, pick, hooks);
@@ -237,9 +248,10 @@ int compress(const Argv& argv) {
     }
     if (picking) {
         const auto& c = picked.candidates[picked.picked];
-        std::printf("picked %s%s of %zu candidates (linear-RGB PSNR over %llu random pairs)\n",
+        std::printf("picked %s%s%s of %zu candidates (linear-RGB PSNR over %llu random pairs)\n",
                     c.ensemble.empty() ? "the own dictionaries" : c.ensemble.c_str(), c.ratio_chroma ? ", ratio chroma" : ", YUV",
-                    picked.candidates.size(), (unsigned long long)pick.pairs);
+                    c.normalized ? ", normalised per pair" : ", not normalised", picked.candidates.size(),
+                    (unsigned long long)pick.pairs);
     }
     const double texels = double(r.width) * r.height;
     std::printf("%s: %u x %u texels, %u patches of %ux%u, %u lights x %u views, K = %u\n", out_path.c_str(), r.width,

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <exception>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 
 #include "btfz/format.hpp"
@@ -17,7 +18,7 @@ namespace btfz::pipeline {
 namespace fs = std::filesystem;
 
 void PickParams::validate(const CompressParams& base) const {
-    if (ensembles.size() < 2 && !chroma)
+    if (ensembles.size() < 2 && !chroma && !normalize)
         throw ParamError("ensemble", "{ensemble}: picking needs two or more ensemble files");
     bool own = false;
     for (const auto& e : ensembles) {
@@ -35,8 +36,8 @@ void PickParams::validate(const CompressParams& base) const {
                                               "': the own dictionaries are embedded, so every candidate must embed "
                                               "its dictionaries to count the same bytes");
     if (!base.budgeted())
-        throw ParamError(chroma ? "ratio_chroma" : "ensemble",
-                         std::string(chroma ? "choosing the working space" : "{ensemble} with several files") +
+        throw ParamError(chroma ? "ratio_chroma" : normalize ? "normalize" : "ensemble",
+                         std::string(chroma || normalize ? "choosing the working space" : "{ensemble} with several files") +
                              " needs {budget_latents} or {budget_bytes}, so the candidates are compared at equal bytes");
     if (pairs == 0) throw ParamError("pairs", "{pairs} must be at least 1");
 }
@@ -47,7 +48,8 @@ std::string PickReport::json() const {
     for (size_t i = 0; i < candidates.size(); ++i) {
         const Candidate& c = candidates[i];
         o << (i ? "," : "") << "\n    {\"ensemble\": " << json::str(c.ensemble)
-          << ", \"ratio_chroma\": " << (c.ratio_chroma ? "true" : "false") << ", \"joint_rank\": " << c.joint_rank
+          << ", \"ratio_chroma\": " << (c.ratio_chroma ? "true" : "false")
+          << ", \"normalize\": " << (c.normalized ? "true" : "false") << ", \"joint_rank\": " << c.joint_rank
           << ", \"bytes\": " << c.bytes << ", \"psnr_rgb\": " << json::num(c.psnr_rgb)
           << ", \"error\": " << json::str(c.error) << "}";
     }
@@ -58,16 +60,33 @@ std::string PickReport::json() const {
 PickReport compress_pick(const std::string& source, const std::string& out, const CompressParams& base,
                          const PickParams& pick, const CompressHooks& hooks) {
     pick.validate(base);
-    // Candidates: each ensemble (or the base's own dictionaries), in one or both working spaces.
-    std::vector<std::pair<std::string, bool>> cands;
+    // Candidates: each ensemble (or the base's own dictionaries), in one or both chroma spaces,
+    // with the per-pair normalisation as the base has it or both ways.
+    // An ensemble file fixes the normalisation it was trained with (compress refuses another), so
+    // only the material's own dictionaries (or a base without an ensemble) are tried both ways.
+    struct Cand {
+        std::string ensemble;
+        bool ratio;
+        std::optional<bool> normalize;
+    };
+    std::vector<Cand> cands;
     const std::vector<std::string> ens = pick.ensembles.empty() ? std::vector<std::string>{base.ensemble} : pick.ensembles;
-    for (const auto& e : ens)
-        for (bool ratio : pick.chroma ? std::vector<bool>{false, true} : std::vector<bool>{base.ratio_chroma.value_or(false)})
-            cands.push_back({e, ratio});
+    const std::vector<bool> ratios = pick.chroma ? std::vector<bool>{false, true}
+                                                 : std::vector<bool>{base.ratio_chroma.value_or(false)};
+    for (const auto& e : ens) {
+        const bool own = e == kOwnDictionaries || (e.empty() && base.joint_rank);
+        const std::vector<std::optional<bool>> norms =
+            pick.normalize && own ? std::vector<std::optional<bool>>{true, false}
+                                  : std::vector<std::optional<bool>>{pick.normalize ? std::nullopt : base.normalize};
+        for (bool ratio : ratios)
+            for (const auto& norm : norms) cands.push_back({e, ratio, norm});
+    }
     // A candidate's parameters: an ensemble file without the HOSVD ranks, or the own dictionaries.
-    auto params_for = [&](const std::string& e, bool ratio) {
+    auto params_for = [&](const Cand& c) {
+        const std::string& e = c.ensemble;
         CompressParams p = base;
-        p.ratio_chroma = ratio;
+        p.ratio_chroma = c.ratio;
+        p.normalize = c.normalize;
         if (e == kOwnDictionaries) {
             p.ensemble.clear();
         } else {
@@ -76,7 +95,7 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
         }
         return p;
     };
-    for (const auto& c : cands) params_for(c.first, c.second).validate();
+    for (const auto& c : cands) params_for(c).validate();
     PickReport r;
     std::vector<std::string> temps;
     std::vector<CompressReport> reports;
@@ -88,9 +107,9 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
     try {
         for (size_t i = 0; i < cands.size(); ++i) {
             PickReport::Candidate c;
-            const CompressParams p = params_for(cands[i].first, cands[i].second);
+            const CompressParams p = params_for(cands[i]);
             c.ensemble = p.ensemble;  // empty: the own dictionaries
-            c.ratio_chroma = cands[i].second;
+            c.ratio_chroma = cands[i].ratio;
             // Beside `out`, so a linked file resolves its ensemble from the same folder (spec 7.4).
             const std::string tmp = out + ".pick" + std::to_string(i) + ".tmp";
             try {
@@ -101,8 +120,10 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
                 cp.engine.pairs = pick.pairs;
                 const CompareReport cr = compare(source, tmp, cp);
                 c.psnr_rgb = cr.result.btfz.psnr_rgb;
-                for (const auto& ch : Reader::open_file(tmp)->material().channels)  // META's joint_rank
+                const Material m = Reader::open_file(tmp)->material();
+                for (const auto& ch : m.channels)  // META's joint_rank
                     c.joint_rank = std::max(c.joint_rank, ch.ensemble.joint_rank);
+                c.normalized = m.pre.normalize;
             } catch (const ParamError&) {
                 throw;  // the same for every candidate: the user's parameters
             } catch (const std::exception& e) {
@@ -113,7 +134,7 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
             }
             if (hooks.note && c.error.empty())
                 hooks.note("candidate " + (c.ensemble.empty() ? std::string("(own dictionaries)") : c.ensemble) +
-                           (c.ratio_chroma ? ", ratio chroma" : "") + (c.joint_rank ? " (joint, rank " + std::to_string(c.joint_rank) + ")" : " (separable)") +
+                           (c.ratio_chroma ? ", ratio chroma" : "") + (c.normalized ? "" : ", not normalised") + (c.joint_rank ? " (joint, rank " + std::to_string(c.joint_rank) + ")" : " (separable)") +
                            ": " + std::to_string(c.bytes) + " bytes, " + json::num(c.psnr_rgb) + " dB");
             r.candidates.push_back(c);
         }

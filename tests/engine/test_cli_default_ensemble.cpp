@@ -127,6 +127,37 @@ TEST_CASE("cli: compress --chroma ratio writes CHRM (1.3; 1.4 with the budget's 
     fs::remove_all(d);
 }
 
+TEST_CASE("cli: compress --normalize off|on|auto, auto picks, bad values and conflicts refused", "[cli]") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const fs::path d = fs::temp_directory_path() / ("btfz_cli_normalize_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    const std::string src = "synth:brushed_metal,size=20,sampling=rings:2", opts = " --no-log --joint-rank 16 --budget-latents 16 --quiet --out ";
+    const std::string off = (d / "off.btfz").string(), a = (d / "a.btfz").string();
+    REQUIRE(btfz_cmd("compress " + src + " --normalize off" + opts + off).rc == 0);
+    CHECK(!read_material(off).pre.normalize);
+    REQUIRE(btfz_cmd("compress " + src + " --normalize on" + opts + off).rc == 0);
+    CHECK(read_material(off).pre.normalize);
+    const Result pick = btfz_cmd("compress " + src + " --normalize auto --no-log --joint-rank 16 --budget-latents 16 --out " + a);
+    REQUIRE(pick.rc == 0);
+    CHECK(pick.out.find("of 2 candidates") != std::string::npos);
+    CHECK(pick.out.find("not normalised") != std::string::npos);  // brushed metal: off wins
+    CHECK(!read_material(a).pre.normalize);
+    const Result bad = btfz_cmd("compress " + src + " --normalize maybe" + opts + (d / "x.btfz").string());
+    CHECK(bad.rc == 1);
+    CHECK(bad.out.find("--normalize 'maybe'") != std::string::npos);
+    const Result both = btfz_cmd("compress " + src + " --normalize off --no-normalize" + opts + (d / "x.btfz").string());
+    CHECK(both.rc == 1);
+    CHECK(both.out.find("give one") != std::string::npos);
+    const Result nobudget = btfz_cmd("compress " + src + " --normalize auto --no-log --joint-rank 16 --tau 20 --quiet --out " +
+                                     (d / "y.btfz").string());
+    CHECK(nobudget.rc != 0);
+    CHECK(nobudget.out.find("budget") != std::string::npos);
+    CHECK(!fs::exists(d / "x.btfz"));
+    CHECK(!fs::exists(d / "y.btfz"));
+    fs::remove_all(d);
+}
+
 TEST_CASE("cli: compress refuses conflicting options before any work and logs progress by lines", "[cli]") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const fs::path d = fs::temp_directory_path() / ("btfz_cli_conflicts_" + std::to_string(::getpid()));

@@ -183,3 +183,59 @@ TEST_CASE("compress_pick with chroma tries both working spaces and keeps the bet
     CHECK_THROWS_WITH(pipeline::compress_pick(src, (d / "x.btfz").string(), p, pick), Catch::Contains("budget"));
     CHECK(entries(d) == 1);
 }
+
+TEST_CASE("compress_pick with normalize tries the own dictionaries with and without the per-pair normalisation",
+          "[pipeline][pick]") {
+    const auto d = scratch("normalize");
+    pipeline::CompressParams p;
+    p.budget_latents = 16;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{32, 32, 32};
+    pipeline::PickParams pick;
+    pick.normalize = true;
+    const std::string out = (d / "m.btfz").string();
+    const char* src = "synth:leather,size=40,sampling=rings:2,seed=7";
+    const auto r = pipeline::compress_pick(src, out, p, pick);
+    REQUIRE(r.candidates.size() == 2);
+    CHECK(r.candidates[0].normalized);
+    CHECK(!r.candidates[1].normalized);
+    for (const auto& c : r.candidates) {
+        CHECK(c.error.empty());
+        CHECK(c.bytes <= 16u * 2 * 40 * 40);
+    }
+    // Without the normalisation the coded squared error is linear RGB's, which PSNR measures
+    // (measured: 40.15 against 37.90 dB).
+    CHECK(r.candidates[1].psnr_rgb > r.candidates[0].psnr_rgb + 1);
+    CHECK(r.picked == 1);
+    CHECK(!read_material(out).pre.normalize);
+    CHECK(entries(d) == 1);
+    CHECK(r.json().find("\"normalize\": false") != std::string::npos);
+    // An ensemble file keeps the normalisation it was trained with: one candidate for it, two for 'own'.
+    train_pair(d);
+    pick.ensembles = {(d / "joint.btfz").string(), pipeline::kOwnDictionaries};
+    p.budget_latents = 64;
+    p.joint_rank = std::array<uint32_t, 3>{24, 8, 8};
+    const auto r2 = pipeline::compress_pick(kSource, out, p, pick);
+    REQUIRE(r2.candidates.size() == 3);
+    CHECK(r2.candidates[0].ensemble == (d / "joint.btfz").string());
+    CHECK(r2.candidates[0].normalized);  // trained normalised (the default)
+    CHECK(r2.candidates[1].ensemble.empty());
+    CHECK(r2.candidates[1].normalized);
+    CHECK(r2.candidates[2].ensemble.empty());
+    CHECK(!r2.candidates[2].normalized);
+    for (const auto& c : r2.candidates) {
+        INFO(c.ensemble << ": " << c.error);
+        CHECK(c.error.empty());
+    }
+    CHECK(read_material(out).pre.normalize == r2.candidates[r2.picked].normalized);
+    // Choosing needs a budget, as every pick does.
+    p.budget_latents.reset();
+    p.tau = std::array<uint32_t, 3>{20, 4, 4};
+    pick.ensembles.clear();
+    try {
+        pipeline::compress_pick(src, (d / "x.btfz").string(), p, pick);
+        FAIL("normalize without a budget was accepted");
+    } catch (const pipeline::ParamError& e) {
+        CHECK(e.param() == "normalize");
+    }
+}

@@ -15,7 +15,7 @@ namespace btfz::pipeline {
 constexpr const char* kOwnDictionaries = "own";
 
 struct PickParams {
-    // Two or more ensemble .btfz files (btfz train); with `chroma` one or none is enough (none: the
+    // Two or more ensemble .btfz files (btfz train); with `chroma` or `normalize` one or none is enough (none: the
     // base parameters' own dictionaries, e.g. joint_rank's HOSVD or the default ensemble).
     // The entry kOwnDictionaries ("own") is the material's own dictionaries, fitted by the base's
     // joint_rank (required then; link_ensemble is refused, since the candidates must count the same
@@ -24,6 +24,12 @@ struct PickParams {
     // Also try each candidate in both working spaces, YUV and ratio chroma (spec 6.11), and keep
     // the better: the working space chosen per material by the budget (issue 13).
     bool chroma = false;
+    // Also try each candidate with and without the per-pair normalisation (spec 6.2's third step:
+    // dividing every light-view pair by its standard deviation) and keep the better. Without it the
+    // working space's squared error is linear RGB's, which PSNR measures: on brushed metal (own
+    // joint basis, 200 x 200, 32 latents) 45.74 dB against 37.40 with it (README). An ensemble file
+    // keeps the normalisation it was trained with: only the own dictionaries are tried both ways.
+    bool normalize = false;
     uint64_t pairs = 100;                // linear-RGB PSNR over this many random pairs (compare, seed 1)
     void validate(const CompressParams& base) const;  // ParamError "ensemble" / "pairs"
 };
@@ -32,6 +38,7 @@ struct PickReport {
     struct Candidate {
         std::string ensemble;     // empty: the base parameters' dictionaries
         bool ratio_chroma = false;
+        bool normalized = true;   // the file's per-pair normalisation (as compressed)
         uint32_t joint_rank = 0;  // 0: separable (the channels' largest rank otherwise)
         uint64_t bytes = 0;
         double psnr_rgb = 0;
