@@ -156,6 +156,7 @@ TEST_CASE("compress_pick with chroma tries both working spaces and keeps the bet
     p.log = false;
     p.joint_rank = std::array<uint32_t, 3>{32, 32, 32};  // the material's own dictionaries, no ensemble
     pipeline::PickParams pick;
+    p.normalize = true;  // normalised, where the two spaces differ most (not normalised: 40.15 and 40.57 dB)
     pick.chroma = true;
     const std::string out = (d / "m.btfz").string();
     const char* src = "synth:leather,size=40,sampling=rings:2,seed=7";
@@ -238,4 +239,29 @@ TEST_CASE("compress_pick with normalize tries the own dictionaries with and with
     } catch (const pipeline::ParamError& e) {
         CHECK(e.param() == "normalize");
     }
+}
+
+TEST_CASE("compress: the own dictionaries in the linear space with a budget default to no per-pair normalisation",
+          "[pipeline][pick]") {
+    const auto d = scratch("normalize_default");
+    const std::string out = (d / "m.btfz").string();
+    const char* src = "synth:brushed_metal,size=20,sampling=rings:2,seed=7";
+    auto normalised = [&](const pipeline::CompressParams& p) {
+        pipeline::compress(src, out, p);
+        return read_material(out).pre.normalize;
+    };
+    pipeline::CompressParams p;
+    p.budget_latents = 16;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{16, 16, 16};
+    CHECK(!normalised(p));
+    p.normalize = true;  // asked for: kept
+    CHECK(normalised(p));
+    p.normalize.reset();
+    p.log = true;  // the log space: on, as before
+    CHECK(normalised(p));
+    p.log = false;
+    p.budget_latents.reset();  // no budget (fixed tau, epsilon in the normalised space): on
+    p.tau = std::array<uint32_t, 3>{20, 4, 4};
+    CHECK(normalised(p));
 }

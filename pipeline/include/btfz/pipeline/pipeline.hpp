@@ -73,7 +73,9 @@ struct CompressParams {
     std::array<uint32_t, 2> patch{10, 10};  // texels, 1..kPatchMax
     std::array<uint32_t, 2> tile{8, 8};     // patches, 1..kTileMax
     uint32_t batch = 0;                     // patches per engine batch; 0: as many as fit 64 MiB
-    // Pre-processing; unset: as the ensemble was trained (its training JSON), else on.
+    // Pre-processing; unset: as the ensemble was trained (its training JSON), else on, except
+    // normalize with the material's own dictionaries (joint_rank, no ensemble) in the linear space
+    // (log off) with a budget: off there, so the coded squared error is linear RGB's (README).
     std::optional<bool> log, yuv, normalize;
     // The ratio-chroma working space (spec 6.11, a v1.3 file): f(Y), U / (Y + e), V / (Y + e).
     // Needs yuv; the budget allocation then weighs errors in linear RGB per patch (its default
