@@ -268,7 +268,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     }
     // The material's own dictionaries in the linear space with a budget: no per-pair normalisation
     // unless asked for. The squared error coded is then linear RGB's, which PSNR measures; own joint
-    // bases at 32 latents, 60 x 60, YUV / ratio chroma: +0.5 to +6.3 dB on the four presets, and
+    // bases at 32 latents, 60 x 60, YUV and ratio chroma: +0.5 to +12.6 dB on the four presets, and
     // +7.9 dB for brushed metal at 400 x 400 and 64 latents (README, "The per-pair normalisation").
     if (!from_file && prm.joint_rank && !po.log && !prm.normalize && budgeted) po.normalize = false;
     const uint64_t patches64 = uint64_t((src.width() + m1 - 1) / m1) * ((src.height() + m2 - 1) / m2);
