@@ -7,13 +7,15 @@
 #                           [--sampling S] [--extra "compress options"]
 # own:R,R,R: the material's own joint HOSVD dictionaries (`btfz compress --joint-rank R,R,R --no-log`),
 # embedded and counted the same way, e.g. own:256,64,64; --extra "--chroma ratio" for ratio chroma.
+# The own dictionaries are not normalised per pair by default (README, "The per-pair normalisation");
+# --extra "--normalize on" gives the normalised working space.
 # Writes bench/out/all_bytes_PRESET_L.{btfz,log,json} and prints one table row.
 # Cost on the 2-core CI machine at 400 x 400, rings:4, 32 latents: compress 3-9 min (0.5 GB), compare
 # with the baseline over 100 pairs 10-14 min (3 GB; the source is kept in memory, --cache-mb 4000).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BTFZ=${BTFZ:-build/tools/btfz}
-[ $# -ge 2 ] || { sed -n '2,12p' "$0"; exit 1; }
+[ $# -ge 2 ] || { sed -n '2,14p' "$0"; exit 1; }
 preset=$1; ens=$2; shift 2
 size=400; latents=32; pairs=100; sampling=rings:4; extra=""
 while [ $# -gt 0 ]; do
