@@ -641,7 +641,9 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
         }
     }
     CHECK(ran >= 20);
-    CHECK(skipped == 3);  // material.btf, the release DIR for a material and for its dictionaries
+    // material.btf (with an ensemble, with its own joint basis, with the budget's pick), the release DIR
+    // for a material and for its dictionaries
+    CHECK(skipped == 5);
     for (const char* f : {"ens.btfz", "leather.btfz", "leather16.btfz", "l0v0.exr", "l0v0.png", "any.png", "src.exr", "sheet.png"})
         CHECK(fs::exists(d / f));
     CHECK(fs::exists(d / "leather_images" / "btfz-images.json"));

@@ -31,6 +31,21 @@ Result btfz_cmd(const std::string& args, const std::string& env = "") {
     ss << f.rdbuf();
     return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
 }
+
+// A pick option (--chroma, --normalize) at the budget: a bad value is refused naming it, the pick
+// without a budget is refused, and neither leaves a file.
+void check_pick_refusals(const fs::path& d, const std::string& src, const std::string& opt, const std::string& bad_value) {
+    const std::string opts = " --no-log --joint-rank 16 --budget-latents 16 --quiet --out ";
+    const Result bad = btfz_cmd("compress " + src + " " + opt + " " + bad_value + opts + (d / "x.btfz").string());
+    CHECK(bad.rc == 1);
+    CHECK(bad.out.find(opt + " '" + bad_value + "'") != std::string::npos);
+    const Result nobudget = btfz_cmd("compress " + src + " " + opt + " auto --no-log --joint-rank 16 --tau 20 --quiet --out " +
+                                     (d / "y.btfz").string());
+    CHECK(nobudget.rc != 0);
+    CHECK(nobudget.out.find("budget") != std::string::npos);
+    CHECK(!fs::exists(d / "x.btfz"));
+    CHECK(!fs::exists(d / "y.btfz"));
+}
 }  // namespace
 
 TEST_CASE("cli: compress takes the ensemble's pre-processing and the default ensemble by shape", "[cli]") {
@@ -99,31 +114,32 @@ TEST_CASE("cli: compress writes v1.1 layered streams by default and v1.0 with --
     fs::remove_all(d);
 }
 
-TEST_CASE("cli: compress --chroma ratio writes CHRM (1.3; 1.4 with the budget's f16 table), --chroma auto picks, bad values refused", "[cli]") {
+TEST_CASE("cli: compress --chroma ratio writes CHRM (1.3; 1.4 normalised, with the budget's f16 table), --chroma auto picks, bad values refused", "[cli]") {
     if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
     const fs::path d = fs::temp_directory_path() / ("btfz_cli_chroma_" + std::to_string(::getpid()));
     fs::remove_all(d);
     fs::create_directories(d);
     const std::string src = "synth:leather,size=20,sampling=rings:2", opts = " --no-log --joint-rank 16 --budget-latents 16 --quiet --out ";
     const std::string r = (d / "r.btfz").string(), a = (d / "a.btfz").string();
+    // The own dictionaries with a budget are not normalised by default: CHRM, no NRMH, a 1.3 file.
     REQUIRE(btfz_cmd("compress " + src + " --chroma ratio" + opts + r).rc == 0);
-    const std::string info = btfz_cmd("info " + r).out;
-    CHECK(info.find("btfz 1.4 material") != std::string::npos);  // budgeted: NRMH (spec 6.12) beside CHRM
+    std::string info = btfz_cmd("info " + r).out;
+    CHECK(info.find("btfz 1.3 material") != std::string::npos);
+    CHECK(info.find("ratio chroma") != std::string::npos);
+    CHECK(info.find("not normalised") != std::string::npos);
+    CHECK(info.find("NRMH") == std::string::npos);
+    CHECK(read_material(r).pre.ratio_chroma);
+    // Normalised, the budget's f16 table of the per-pair deviations (NRMH, spec 6.12) makes it 1.4.
+    REQUIRE(btfz_cmd("compress " + src + " --chroma ratio --normalize on" + opts + r).rc == 0);
+    info = btfz_cmd("info " + r).out;
+    CHECK(info.find("btfz 1.4 material") != std::string::npos);
     CHECK(info.find("ratio chroma") != std::string::npos);
     CHECK(info.find("NRMH") != std::string::npos);
     CHECK(read_material(r).pre.ratio_chroma);
     const Result pick = btfz_cmd("compress " + src + " --chroma auto --no-log --joint-rank 16 --budget-latents 16 --out " + a);
     REQUIRE(pick.rc == 0);
     CHECK(pick.out.find("of 2 candidates") != std::string::npos);
-    const Result bad = btfz_cmd("compress " + src + " --chroma lab" + opts + (d / "x.btfz").string());
-    CHECK(bad.rc == 1);
-    CHECK(bad.out.find("--chroma 'lab'") != std::string::npos);
-    const Result nobudget = btfz_cmd("compress " + src + " --chroma auto --no-log --joint-rank 16 --tau 20 --quiet --out " +
-                                     (d / "y.btfz").string());
-    CHECK(nobudget.rc != 0);
-    CHECK(nobudget.out.find("budget") != std::string::npos);
-    CHECK(!fs::exists(d / "x.btfz"));
-    CHECK(!fs::exists(d / "y.btfz"));
+    check_pick_refusals(d, src, "--chroma", "lab");
     fs::remove_all(d);
 }
 
@@ -143,18 +159,11 @@ TEST_CASE("cli: compress --normalize off|on|auto, auto picks, bad values and con
     CHECK(pick.out.find("of 2 candidates") != std::string::npos);
     CHECK(pick.out.find("not normalised") != std::string::npos);  // brushed metal: off wins
     CHECK(!read_material(a).pre.normalize);
-    const Result bad = btfz_cmd("compress " + src + " --normalize maybe" + opts + (d / "x.btfz").string());
-    CHECK(bad.rc == 1);
-    CHECK(bad.out.find("--normalize 'maybe'") != std::string::npos);
+    check_pick_refusals(d, src, "--normalize", "maybe");
     const Result both = btfz_cmd("compress " + src + " --normalize off --no-normalize" + opts + (d / "x.btfz").string());
     CHECK(both.rc == 1);
     CHECK(both.out.find("give one") != std::string::npos);
-    const Result nobudget = btfz_cmd("compress " + src + " --normalize auto --no-log --joint-rank 16 --tau 20 --quiet --out " +
-                                     (d / "y.btfz").string());
-    CHECK(nobudget.rc != 0);
-    CHECK(nobudget.out.find("budget") != std::string::npos);
     CHECK(!fs::exists(d / "x.btfz"));
-    CHECK(!fs::exists(d / "y.btfz"));
     fs::remove_all(d);
 }
 
