@@ -33,7 +33,8 @@ const char* kHelp =
     "bytes; the spec's storage formula with K = 1 (section 6.7): 3 bytes per patch and channel\n"
     "(membership, count) and 5 per coefficient; dictionaries not counted, reported separately.\n"
     "  representations  A: separable U1, U2, UL, UV;  B: U1, U2 and one joint basis over the nL nV pairs\n"
-    "  working spaces   log (btfz's log, YUV, per-pair normalisation) and linear (YUV, normalisation)\n"
+    "  working spaces   log (btfz's log, YUV, per-pair normalisation) and linear (YUV, normalisation;\n"
+    "                   --no-normalize: neither normalised)\n"
     "  PCA              compare's baseline at the same bytes (best transform x allocation)\n"
     "  --latents L,..   fp16 latents per texel (default 8,16,32,64)\n"
     "  --patch AxB      patch size (default 10x10)\n"
@@ -54,13 +55,16 @@ const char* kHelp =
     "  --space S        log, linear or both (default) working spaces\n"
     "  --epsilon E      the offset e of the log and of ratio chroma (default 1e-5)\n"
     "  --ratio-chroma   both working spaces with ratio chroma: f(Y), U / (Y + e), V / (Y + e) of linear\n"
-    "                   RGB's YUV (f = ln(Y + e) in the log space), e = 1e-5, in place of YUV\n";
+    "                   RGB's YUV (f = ln(Y + e) in the log space), e = 1e-5, in place of YUV\n"
+    "  --no-normalize   both working spaces without the per-pair normalisation (spec 6.2): the linear\n"
+    "                   space's squared error is then linear RGB's, as in `btfz compress` with the\n"
+    "                   material's own dictionaries (README, \"The per-pair normalisation, off\")\n";
 
 }  // namespace
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "space", "epsilon", "overlap", "coefficient-bytes", "value-drop-bits"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "coefficient-bytes", "value-drop-bits"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -102,6 +106,7 @@ int bench_ceiling(const Argv& argv) {
     else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
     p.pca = !a.has("no-pca");
     p.ratio_chroma = a.has("ratio-chroma");
+    p.normalize = !a.has("no-normalize");
     if (a.has("epsilon")) {
         p.epsilon = float(pipeline::parse_number("epsilon", a.get("epsilon")));
         if (!(p.epsilon > 0) || !std::isfinite(p.epsilon)) throw cli::UsageError("--epsilon must be a finite number > 0");
@@ -144,7 +149,8 @@ int bench_ceiling(const Argv& argv) {
                         ", \"coefficient_bytes\": " + json::num(p.coefficient_bytes) +
                         ", \"value_drop_bits\": " + std::to_string(p.value_drop_bits) +
                         ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) +
-                        ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
+                        ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") +
+                        ", \"normalize\": " + (p.normalize ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
                         ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";
         for (size_t i = 0; i < r.pca.size(); ++i) {
             const auto& q = r.pca[i];
@@ -200,8 +206,9 @@ int bench_ceiling(const Argv& argv) {
         std::printf("%s\n", o.c_str());
         return cli::kOk;
     }
-    std::printf("ceiling of %s: %u x %u texels, %u x %u directions, %ux%u patches (%u), peak %.6g; %s\n",
-                r.source.c_str(), r.width, r.height, r.nL, r.nV, r.m1, r.m2, r.patches, r.peak, machine.c_str());
+    std::printf("ceiling of %s: %u x %u texels, %u x %u directions, %ux%u patches (%u), peak %.6g%s; %s\n",
+                r.source.c_str(), r.width, r.height, r.nL, r.nV, r.m1, r.m2, r.patches, r.peak,
+                p.normalize ? "" : ", not normalised per pair", machine.c_str());
     if (r.overlap)
         std::printf("overlapping patches: overlap %u, stride %u x %u, %.3f taps per texel (decode cost: taps x terms)\n",
                     r.overlap, r.stride_x, r.stride_y, r.taps_per_texel);

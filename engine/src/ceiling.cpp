@@ -360,6 +360,7 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
         io::PreprocessOptions opt;
         opt.log = is_log;
         opt.ratio_chroma = p.ratio_chroma;
+        opt.normalize = p.normalize;
         opt.log_epsilon = p.epsilon;
         const Preprocess pre = io::compute_statistics(src, opt);
         std::array<std::vector<float>, 3> X;

@@ -108,7 +108,7 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 // patches cover a texel along an axis, 1 where one does).
 double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
                    engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false,
-                   int overlap = 0, unsigned drop_bits = 0) {
+                   int overlap = 0, unsigned drop_bits = 0, bool normalize = true) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
     const int stride = overlap ? 1 : 2;
     const int px = (W - m1) / stride + 1, P = px * ((H - m2) / stride + 1), D = m1 * m2 * A;
@@ -125,6 +125,7 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
     io::PreprocessOptions opt;
     opt.log = log_space;
     opt.ratio_chroma = ratio;
+    opt.normalize = normalize;
     const Preprocess pre = io::compute_statistics(src, opt);
     auto rgb_at = [&](int x, int y, int j, float rgb[3]) {
         for (int c = 0; c < 3; ++c) rgb[c] = TinySource::value(x, y, j % nL, j / nL, c);
@@ -179,7 +180,7 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
                 std::array<double, 3> js{0, 0, 0};
                 for (int i_out = 0; i_out < 3; ++i_out) {
                     if (!(rgb[i_out] < peak)) continue;
-                    const double g = pre.stddev[j] * (log_space ? double(rgb[i_out]) + 1e-5 : 1.0);
+                    const double g = (normalize ? pre.stddev[j] : 1.0) * (log_space ? double(rgb[i_out]) + 1e-5 : 1.0);
                     for (int k = 0; k < 3; ++k) js[k] += g * M[i_out][k] * g * M[i_out][k];
                 }
                 for (int k = 0; k < 3; ++k) w[k] += js[k];
@@ -395,6 +396,23 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
     CHECK(most > 0.1);
     p.ratio_chroma = false;
     p.weighting = engine::CeilingWeighting::Channel;
+    // Not normalised per pair (--no-normalize): the direct computation without the deviations, and a
+    // different ranking from the normalised one at some point.
+    p.normalize = false;
+    const engine::CeilingResult rn = engine::ceiling(src, p);
+    REQUIRE(rn.series.size() == 4);
+    double apart = 0;
+    for (const auto& s : rn.series)
+        for (size_t i = 0; i < 4; ++i) {
+            const bool joint = s.representation == engine::CeilingRepresentation::JointAngular;
+            INFO("not normalised" << (s.log ? " log " : " linear ") << engine::ceiling_representation_name(s.representation)
+                                  << " n " << p.counts[i]);
+            const double direct = direct_psnr(src, s.log, joint, p.counts[i], engine::CeilingWeighting::Channel, false, 0, 0, false);
+            CHECK(s.points[i].psnr_rgb == Approx(direct).margin(0.01));
+            apart = std::max(apart, std::fabs(direct - direct_psnr(src, s.log, joint, p.counts[i])));
+        }
+    CHECK(apart > 0.1);
+    p.normalize = true;
     // Every coefficient kept: only fp16 rounding is left.
     p.counts = {216};
     const engine::CeilingResult all = engine::ceiling(src, p);

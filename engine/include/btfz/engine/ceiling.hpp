@@ -67,6 +67,10 @@ struct CeilingParams {
     std::vector<uint64_t> counts;  // more points at exactly these coefficient counts (no budget; for tests)
     bool log_space = true, linear_space = true;
     bool ratio_chroma = false;     // both spaces with ratio chroma (Preprocess::ratio_chroma) instead of YUV
+    // Preprocess::normalize: both spaces divided per (light, view) pair by its deviation (spec 6.2), as
+    // btfz's pre-processing does; false: not, so the linear space's squared error is linear RGB's
+    // (what `btfz compress` with the material's own dictionaries does by default).
+    bool normalize = true;
     float epsilon = 1e-5f;         // Preprocess::log_epsilon: the log's offset, and ratio chroma's
     bool separable = true, joint = true;
     CeilingWeighting weighting = CeilingWeighting::Channel;
