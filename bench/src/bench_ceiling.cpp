@@ -63,7 +63,7 @@ const char* kHelp =
 }  // namespace
 
 int bench_ceiling(const Argv& argv) {
-    cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma"});
+    cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma", "no-normalize"});
     a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "coefficient-bytes", "value-drop-bits"});
     if (a.has("help")) {
         std::printf("%s", kHelp);

@@ -603,7 +603,7 @@ TEST_CASE("cli conventions: every command of the README's usage block runs as wr
         {"sources", "--sizes 8,16"},
         {"decode", "--shape 4x4x12x12 --dicts 2 --size 16 --seconds 0.05 --no-vulkan"},
         {"dfmf", "--size 12 --directions 5 --repeats 1"},
-        {"ceiling", "synth:leather,size=12,sampling=small --latents 8"}};
+        {"ceiling", "synth:leather,size=12,sampling=small --latents 8 --no-normalize"}};
     size_t ran = 0, skipped = 0;
     for (std::string line; std::getline(block, line);) {
         if (line.rfind("btfz ", 0) != 0) continue;
