@@ -291,6 +291,20 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         note(src.describe() + ": " + why + "; writing the f32 table");
         return p;
     }();
+    // epsilon is a threshold per element of the normalised space. Without the normalisation a
+    // squared error there is one here divided by the pair's variance, so the threshold here is
+    // epsilon times the mean per-pair variance (one more statistics pass). Taken as given, 1e-5
+    // stopped the chroma lists of a dark material early: leather (200 x 200, 32 latents) kept 9 U
+    // coefficients a patch, 386 of 400 patches "within epsilon", whatever the chroma weight.
+    const double epsilon = [&] {
+        if (pre.normalize) return prm.epsilon;
+        io::PreprocessOptions with = po;
+        with.normalize = true;
+        const Preprocess stats = io::compute_statistics(src, with);
+        double var = 0;
+        for (float s : stats.stddev) var += double(s) * s;
+        return stats.stddev.empty() ? prm.epsilon : prm.epsilon * var / double(stats.stddev.size());
+    }();
     // Spec 6.10: quantised values by default only in the linear working space (CompressParams).
     const uint32_t drop_bits = prm.drop_bits(po.log);
     io::PatchStream stream(src, pre, m1, m2);
@@ -387,7 +401,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         ensemble_K = cp.ensemble.K;
         // Capped at the core size: the data-point size, or m1 m2 r for joint dictionaries.
         cp.params.tau = uint32_t(std::min<uint64_t>(taus[cp.slot], cp.ensemble.core_size()));
-        cp.params.epsilon = float(prm.epsilon);
+        cp.params.epsilon = float(epsilon);
         cp.params.early_stop = prm.early_stop;
         plan.push_back(std::move(cp));
     }
@@ -442,6 +456,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
                                  : prm.joint_rank ? hosvd_text() : "random orthonormal, seed " + std::to_string(seed))
           << ", \"epsilon\": " << prm.epsilon << ", \"early_stop\": " << (prm.early_stop ? "true" : "false")
           << ", \"batch\": " << batch;
+        if (!pre.normalize) o << ", \"epsilon_not_normalised\": " << epsilon;  // the threshold used, above
         if (drop_bits) o << ", \"value_drop_bits\": " << drop_bits;  // spec 6.10
         if (norm_half) o << ", \"norm_table\": \"f16\"";  // spec 6.12
         o << ", \"zstd_level\": " << prm.zstd_level;

@@ -10,6 +10,8 @@
 #include "btfz/format.hpp"
 #include "btfz/pipeline/pipeline.hpp"
 #include "btfz/validate.hpp"
+#include "btfz/io/preprocess.hpp"
+#include "btfz/io/source.hpp"
 
 using namespace btfz;
 namespace fs = std::filesystem;
@@ -318,4 +320,35 @@ TEST_CASE("pipeline: an ensemble trained with ratio chroma records it, and compr
     tp.yuv = false;
     CHECK_THROWS_AS(pipeline::train(tp, (d / "x.btfz").string()), pipeline::ParamError);
     CHECK(!fs::exists(d / "x.btfz"));
+}
+
+TEST_CASE("pipeline compress: not normalised, epsilon is scaled by the mean per-pair variance", "[pipeline]") {
+    // A dark material in the linear space: its variance is far below 1, so 1e-5 taken as given would
+    // stop the chroma lists long before the budget does.
+    const auto d = scratch("epsilon");
+    const std::string src = "synth:leather,size=30,sampling=rings:2,seed=7";
+    pipeline::CompressParams p;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{24, 16, 16};
+    p.budget_latents = 16;
+    p.normalize = false;
+    const std::string out = (d / "nn.btfz").string();
+    pipeline::compress(src, out, p);
+    const Material m = read_material(out);
+    REQUIRE(!m.pre.normalize);
+    io::PreprocessOptions opt;
+    opt.log = false;
+    const auto s = io::open_source(src);
+    const Preprocess stats = io::compute_statistics(*s, opt);
+    REQUIRE(!stats.stddev.empty());
+    double var = 0;
+    for (float x : stats.stddev) var += double(x) * x;
+    var /= double(stats.stddev.size());
+    CHECK(var < 0.05);  // so the scaled threshold is at least 20 times smaller
+    for (const auto& c : m.channels) CHECK(c.epsilon == Approx(1e-5 * var).epsilon(1e-5));
+    // Normalised: the threshold as given.
+    p.normalize = true;
+    pipeline::compress(src, out, p);
+    for (const auto& c : read_material(out).channels) CHECK(c.epsilon == Approx(1e-5).epsilon(1e-6));
+    fs::remove_all(d);
 }

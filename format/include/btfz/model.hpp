@@ -80,7 +80,7 @@ enum class ErrorModel : uint8_t {
 struct SparseChannel {
     char name = 'Y';             // 'Y', 'U', 'V' (or 'R', 'G', 'B' when no colour transform)
     uint32_t tau = 0;            // maximum coefficients per patch
-    float epsilon = 0;           // error threshold, mean squared error per element (normalised space)
+    float epsilon = 0;           // error threshold, mean squared error per element (working space)
     ErrorModel error_model = ErrorModel::Energy;
     bool encoded_with_fp16 = false;  // true when the encoder had only fp16 dictionaries
     Ensemble ensemble;           // values as decoded from fp16 when read from a file

@@ -68,7 +68,8 @@ struct CompressParams {
     // texels count (1 + budget_border) times. 0: off; >= 0.
     double budget_border = 0;
     uint32_t budget_tau_max = 0;                       // 0: derived from the budget
-    double epsilon = 1e-5;                // error threshold per element, normalised space
+    double epsilon = 1e-5;                // error threshold per element, normalised space (not normalised:
+                                          // times the mean per-pair variance, the channels' recorded epsilon)
     std::string channels = "YUV";
     std::array<uint32_t, 2> patch{10, 10};  // texels, 1..kPatchMax
     std::array<uint32_t, 2> tile{8, 8};     // patches, 1..kTileMax
