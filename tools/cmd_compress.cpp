@@ -295,15 +295,15 @@ int compress(const Argv& argv) {
         const double per_patch = double(c.coefficients) / r.patches;
         if (r.budgeted)
             std::printf("  %c: %llu coefficients, %.1f per patch (at most %u, of %u candidates), decoded error %.3g per "
-                        "element (SNR %.2f dB, normalised space), %u/%u patches within epsilon, %s errors\n",
+                        "element (SNR %.2f dB, working space), %u/%u patches within epsilon, %s errors\n",
                         c.name, (unsigned long long)c.coefficients, per_patch, c.tau, c.cap, c.error, c.snr_db, c.reached,
                         r.patches, c.gram ? "Gram" : "energy");
         else
-            std::printf("  %c: tau %u, %.1f coefficients per patch, error %.3g per element (SNR %.2f dB, normalised "
+            std::printf("  %c: tau %u, %.1f coefficients per patch, error %.3g per element (SNR %.2f dB, working "
                         "space), %u/%u patches reached epsilon, %s errors\n",
                         c.name, c.tau, per_patch, c.error, c.snr_db, c.reached, r.patches, c.gram ? "Gram" : "energy");
     }
-    if (r.budgeted) std::printf("  all channels: SNR %.2f dB (normalised space)\n", r.snr_db);
+    if (r.budgeted) std::printf("  all channels: SNR %.2f dB (working space)\n", r.snr_db);
     std::printf("  %.1f s on %s\n", r.seconds, r.device == "cpu-reference" ? "the CPU reference" : r.device.c_str());
     return 0;
 }
