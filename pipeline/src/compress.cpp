@@ -270,7 +270,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     // unless asked for. The squared error coded is then linear RGB's, which PSNR measures; own joint
     // bases at 32 latents, 60 x 60, YUV and ratio chroma: +0.5 to +12.6 dB on the four presets, and
     // +7.9 dB for brushed metal at 400 x 400 and 64 latents (README, "The per-pair normalisation").
-    if (!from_file && prm.joint_rank && !po.log && !prm.normalize && budgeted) po.normalize = false;
+    if (prm.own_dictionaries() && !po.log && !prm.normalize && budgeted) po.normalize = false;
     const uint64_t patches64 = uint64_t((src.width() + m1 - 1) / m1) * ((src.height() + m2 - 1) / m2);
     if (patches64 > 0xffffffffull) throw std::invalid_argument(src.describe() + ": more than 2^32 patches");
     if (prm.ratio_chroma) po.ratio_chroma = *prm.ratio_chroma;

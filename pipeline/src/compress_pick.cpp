@@ -73,14 +73,6 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
     const std::vector<std::string> ens = pick.ensembles.empty() ? std::vector<std::string>{base.ensemble} : pick.ensembles;
     const std::vector<bool> ratios = pick.chroma ? std::vector<bool>{false, true}
                                                  : std::vector<bool>{base.ratio_chroma.value_or(false)};
-    for (const auto& e : ens) {
-        const bool own = e == kOwnDictionaries || (e.empty() && base.joint_rank);
-        const std::vector<std::optional<bool>> norms =
-            pick.normalize && own ? std::vector<std::optional<bool>>{true, false}
-                                  : std::vector<std::optional<bool>>{pick.normalize ? std::nullopt : base.normalize};
-        for (bool ratio : ratios)
-            for (const auto& norm : norms) cands.push_back({e, ratio, norm});
-    }
     // A candidate's parameters: an ensemble file without the HOSVD ranks, or the own dictionaries.
     auto params_for = [&](const Cand& c) {
         const std::string& e = c.ensemble;
@@ -95,6 +87,14 @@ PickReport compress_pick(const std::string& source, const std::string& out, cons
         }
         return p;
     };
+    for (const auto& e : ens) {
+        const bool own = params_for({e, false, std::nullopt}).own_dictionaries();
+        const std::vector<std::optional<bool>> norms =
+            pick.normalize && own ? std::vector<std::optional<bool>>{true, false}
+                                  : std::vector<std::optional<bool>>{pick.normalize ? std::nullopt : base.normalize};
+        for (bool ratio : ratios)
+            for (const auto& norm : norms) cands.push_back({e, ratio, norm});
+    }
     for (const auto& c : cands) params_for(c).validate();
     PickReport r;
     std::vector<std::string> temps;

@@ -114,6 +114,8 @@ struct CompressParams {
     bool reference = false;  // the plain C++ reference kernels
 
     bool budgeted() const { return budget_latents || budget_bytes; }
+    // The material's own dictionaries: no ensemble file, the HOSVD of joint_rank's kinds.
+    bool own_dictionaries() const { return ensemble.empty() && joint_rank.has_value(); }
     // Checks every value and every combination; throws ParamError. compress() calls it.
     void validate() const;
 };
