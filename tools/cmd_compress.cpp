@@ -65,6 +65,9 @@ const char* kHelp =
     "                       then weigh linear RGB), auto = both at the budget, the better decoded file kept\n"
     "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
     "                       (default 0), against patch seams (README, seams)\n"
+    "  --border-refit B     after the allocation, refit the kept values by least squares with the\n"
+    "                       border texels facing another patch weighted 1 + B (default 0; README,\n"
+    "                       seams: B = 3 halves brushed metal's seam score for about 0.1 dB)\n"
     "  --value-drop-bits D  values as one-byte codes with D low f16 mantissa bits dropped (spec 6.10,\n"
     "                       LAYQ, a v1.3 file); 0 = exact f16. Default 8 with a budget, layered\n"
     "                       streams and the linear working space (0.6-2 dB better at equal bytes),\n"
@@ -121,7 +124,7 @@ int compress(const Argv& argv) {
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
-                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "budget-tau-max", "budget-space",
+                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "border-refit", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table",
                   "zstd-level", "normalize"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
@@ -155,6 +158,7 @@ int compress(const Argv& argv) {
     }
     if (a.has("budget-chroma")) p.budget_chroma = pipeline::parse_number("budget_chroma", a.get("budget-chroma"));
     if (a.has("budget-border")) p.budget_border = pipeline::parse_number("budget_border", a.get("budget-border"));
+    if (a.has("border-refit")) p.border_refit = pipeline::parse_number("border_refit", a.get("border-refit"));
     if (a.has("budget-tau-max")) {
         const long long t = pipeline::parse_int("budget_tau_max", a.get("budget-tau-max"));
         if (t < 1 || t > pipeline::kTauMax)

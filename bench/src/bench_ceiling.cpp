@@ -22,7 +22,7 @@ namespace btfz::cmd {
 namespace {
 
 const char* kHelp =
-    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--overlap O] [--weighting coefficient|channel|none]\n"
+    "btfz bench ceiling SRC [--latents 8,16,32,64] [--patch 10x10] [--overlap O | --border-refit B] [--weighting coefficient|channel|none]\n"
     "                       [--coefficient-bytes B] [--value-drop-bits D] [--no-pca] [--json]\n"
     "The fitted single-dictionary bound (issue 13): per channel the material's own HOSVD (K = 1, an\n"
     "orthonormal basis per mode fitted to all its patches), coefficients kept globally by the largest\n"
@@ -41,6 +41,9 @@ const char* kHelp =
     "  --overlap O      overlapping patches (issue 14): origins every A - O (B - O) texels, a texel blends\n"
     "                   the patches that cover it with a linear window over the O shared texels (a\n"
     "                   partition of unity); the seam score then looks at every patch edge. 2 O <= A, B\n"
+    "  --border-refit B the kept values refitted by least squares with the border texels that face\n"
+    "                   another patch weighted 1 + B (issue 14's border-aware values, as `btfz compress\n"
+    "                   --border-refit`); not with --overlap\n"
     "  --coefficient-bytes B  the price of a coefficient (default 5, the storage formula); to compare\n"
     "                   codings at equal bytes, what a file's coded streams store per coefficient\n"
     "                   (btfz info: stored bytes of the value and location streams / coefficients)\n"
@@ -64,7 +67,7 @@ const char* kHelp =
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma", "no-normalize"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "coefficient-bytes", "value-drop-bits"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "border-refit", "coefficient-bytes", "value-drop-bits"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -93,6 +96,7 @@ int bench_ceiling(const Argv& argv) {
     const long long overlap = a.get_int("overlap", 0);
     if (overlap < 0 || overlap > 32) throw cli::UsageError("--overlap must be 0..32 texels");
     p.overlap = uint32_t(overlap);
+    if (a.has("border-refit")) p.border_refit = pipeline::parse_number("border_refit", a.get("border-refit"));
     // Its range is engine::ceiling's check (an invalid_argument, a usage error below).
     if (a.has("coefficient-bytes"))
         p.coefficient_bytes = pipeline::parse_number("coefficient_bytes", a.get("coefficient-bytes"));

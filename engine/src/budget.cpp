@@ -353,16 +353,37 @@ BudgetFit fit_budget(const Material& pool, const std::vector<uint32_t>& slot, co
         if (f_lo <= prm.budget_bytes) {
             best.swap(trial);
             uint64_t f_hi = 0, h = total + 1;  // h: the least T known not to fit at the final level
+            // Illinois weights on the ends' distances from the budget: where the same end moves twice
+            // running, the other end's distance is halved, so that the interpolation does not creep
+            // towards the budget from one side (a refitted pool, whose whole file is just over the
+            // budget, took 5 files to move 0 coefficients without them).
+            double w_lo = 1, w_hi = 1;
+            int last = 0;  // -1: lo moved last, +1: h did
             while (fit.final_files < prm.max_final_files && h - lo > 1 &&
                    (prm.budget_bytes - f_lo) * 1000 > prm.budget_bytes) {
                 // Interpolate between the ends once both are measured; before that, extrapolate with
                 // the bytes per coefficient of the file at lo (at lo = 0: the search's slope).
-                const double slope = f_hi > f_lo ? double(f_hi - f_lo) / double(h - lo)
-                                     : lo > 0    ? double(f_lo > empty ? f_lo - empty : 1) / double(lo)
-                                                 : double(size_hi - size_lo) / double(hi - lo);
-                uint64_t mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / std::max(slope, 1e-9));
+                uint64_t mid;
+                if (f_hi > f_lo) {
+                    const double g_lo = w_lo * double(prm.budget_bytes - f_lo),
+                                 g_hi = w_hi * double(f_hi - prm.budget_bytes);
+                    mid = lo + uint64_t(double(h - lo) * g_lo / std::max(g_lo + g_hi, 1e-9));
+                } else {
+                    const double slope = lo > 0 ? double(f_lo > empty ? f_lo - empty : 1) / double(lo)
+                                                : double(size_hi - size_lo) / double(hi - lo);
+                    mid = lo + uint64_t(double(prm.budget_bytes - f_lo) / std::max(slope, 1e-9));
+                }
                 mid = std::min(std::max(mid, lo + 1), h - 1);
+                const uint64_t lo_before = lo;
                 step(mid, measure_final, lo, f_lo, h, f_hi);
+                const int moved = lo != lo_before ? -1 : 1;
+                if (moved < 0) w_lo = 1;
+                else w_hi = 1;
+                if (moved == last) {
+                    if (moved > 0) w_lo *= 0.5;
+                    else w_hi *= 0.5;
+                }
+                last = moved;
             }
         }
         // else (not seen: a higher level larger than the search's) the search's file stays.

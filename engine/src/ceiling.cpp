@@ -12,6 +12,7 @@
 #include <string>
 
 #include "btfz/colour.hpp"
+#include "btfz/engine/border_refit.hpp"
 #include "btfz/format.hpp"
 #include "btfz/half.hpp"
 #include "btfz/io/preprocess.hpp"
@@ -144,6 +145,27 @@ void joint_decode(const std::vector<std::pair<uint64_t, float>>& kept, float* R,
     std::vector<float> tmp(P * D);
     mode_product(core.data(), tmp.data(), dm, 0, b.U[0].data());
     mode_product(tmp.data(), R, dm, 1, b.U[1].data());
+}
+
+// Border-aware values (issue 14, CeilingParams::border_refit = B > 0; border_refit.hpp): each
+// patch's kept coefficients (patch * D + index, ascending) refitted with the border texels that face
+// another patch weighted 1 + B, against the patch's full core S.
+void border_refit(std::vector<std::pair<uint64_t, float>>& kept, const float* S, const Dims& dm, const Basis& b,
+                  double B, uint64_t px_count, uint64_t py_count) {
+    const uint64_t D = dm.inner(dm.modes - 1);
+    const BorderRefit fit(b.U[0].data(), uint32_t(dm.d[0]), b.U[1].data(), uint32_t(dm.d[1]), B);
+    std::vector<uint32_t> loc;
+    std::vector<double> v;
+    for (size_t i = 0; i < kept.size();) {
+        const uint64_t p = kept[i].first / D;
+        size_t j = i;
+        loc.clear();
+        for (; j < kept.size() && kept[j].first / D == p; ++j) loc.push_back(uint32_t(kept[j].first % D));
+        v.resize(loc.size());
+        fit.refit(patch_sides(p, px_count, py_count), loc.data(), loc.size(), S + p * D, v.data());
+        for (size_t t = 0; t < loc.size(); ++t) kept[i + t].second = half_to_float(float_to_half(float(v[t])));
+        i = j;
+    }
 }
 
 // Patch origins along an axis of n texels, patch side m, overlap o: every m (o = 0; the last patch
@@ -282,6 +304,10 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
     if (o > 0 && (W < p.m1 || H < p.m2))
         throw std::invalid_argument("ceiling: the " + std::to_string(W) + " x " + std::to_string(H) +
                                     " source is smaller than one " + patch_name + ", which overlapping patches need");
+    if (!(p.border_refit >= 0) || !std::isfinite(p.border_refit))
+        throw std::invalid_argument("ceiling: the border refit weight must be a finite number >= 0");
+    if (p.border_refit > 0 && o > 0)
+        throw std::invalid_argument("ceiling: the border refit is for the plain grid, not overlapping patches");
     const std::vector<uint32_t> xs = patch_origins(W, p.m1, o), ys = patch_origins(H, p.m2, o);
     const uint32_t px_count = uint32_t(xs.size());
     r.patches = px_count * uint32_t(ys.size());
@@ -566,6 +592,9 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                     const uint64_t local = i % (P * D);
                     kept[c].push_back({local, half_to_float(float_to_half(S[c][local]))});
                 }
+                if (p.border_refit > 0)
+                    for (int c = 0; c < 3; ++c)
+                        border_refit(kept[c], S[c].data(), dm, basis[c], p.border_refit, px_count, ys.size());
                 if (p.value_drop_bits)
                     for (auto& k : kept) k = quantised(k, P, D, p.value_drop_bits);
                 for (int c = 0; c < 3; ++c) {

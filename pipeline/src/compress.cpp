@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "btfz/engine/backend.hpp"
+#include "btfz/engine/border_refit.hpp"
 #include "btfz/engine/budget.hpp"
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/atomic_file.hpp"
@@ -103,6 +104,7 @@ void CompressParams::validate() const {
         if (!budget_space.empty()) throw ParamError("budget_space", "{budget_space} needs {budget_latents} or {budget_bytes}");
         if (budget_chroma != 1) throw ParamError("budget_chroma", "{budget_chroma} needs {budget_latents} or {budget_bytes}");
         if (budget_border != 0) throw ParamError("budget_border", "{budget_border} needs {budget_latents} or {budget_bytes}");
+        if (border_refit != 0) throw ParamError("border_refit", "{border_refit} needs {budget_latents} or {budget_bytes}");
     }
     if (budget_weights) {
         if (!budget_space.empty())
@@ -123,6 +125,11 @@ void CompressParams::validate() const {
         std::ostringstream v;
         v << budget_border;
         throw ParamError("budget_border", "{budget_border} " + v.str() + " must be a finite number >= 0");
+    }
+    if (!(border_refit >= 0) || !std::isfinite(border_refit)) {
+        std::ostringstream v;
+        v << border_refit;
+        throw ParamError("border_refit", "{border_refit} " + v.str() + " must be a finite number >= 0");
     }
     if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
         throw ParamError("budget_space", "{budget_space} '" + budget_space + "': expected log-rgb, normalised or linear-rgb");
@@ -464,6 +471,8 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             o << ", \"budget_bytes\": " << budget << ", \"budget_tau_max\": " << tau_max << ", \"budget_space\": \""
               << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "
               << json::num(weights[2]) << "]";
+        if (prm.budget_border > 0) o << ", \"budget_border\": " << json::num(prm.budget_border);
+        if (prm.border_refit > 0) o << ", \"border_refit\": " << json::num(prm.border_refit);
         o << "}";
         return o.str();
     };
@@ -582,6 +591,14 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             }
             m.settings = empty.settings = settings_json(tau_max);
             note("candidates kept whole in many patches: encoding again with caps " + caps + "...");
+        }
+        if (prm.border_refit > 0) {
+            // Issue 14: the kept values refitted with the border weighted (one more pass over the
+            // patches), then the budget fitted again: the values' stored bytes change a little.
+            note("refitting the kept values with border weight " + json::num(prm.border_refit) + "...");
+            const Material refit =
+                engine::refit_border(make, fit.material, slots, reader, batch, prm.border_refit, drop_bits);
+            fit = engine::fit_budget(refit, slots, bp);
         }
         m = std::move(fit.material);
         // The error of what a reader decodes: fp16 values and dictionaries, texels inside the image.

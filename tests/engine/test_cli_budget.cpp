@@ -216,6 +216,9 @@ TEST_CASE("cli budget: bad budgets are refused without leaving a file") {
         {src + " --budget-latents 20 --budget-space normalised --budget-weights 1,1,1" + out, "exclusive"},
         {src + " --budget-space linear-rgb" + out, "--budget-space needs --budget-latents or --budget-bytes"},
         {src + " --budget-latents 20 --link-ensemble" + out, "--link-ensemble needs --ensemble"},
+        {src + " --border-refit 2" + out, "--border-refit needs --budget-latents or --budget-bytes"},
+        {src + " --budget-latents 20 --border-refit -1" + out, "--border-refit -1 must be a finite number >= 0"},
+        {src + " --budget-latents 20 --border-refit nan" + out, "--border-refit nan must be a finite number"},
         {"compress synth:leather,size=20,sampling=rings:2 --ensemble " + ens + " --budget-latents 20" + out,
          "do not match the source's data points 10x10x7x7"},
     };

@@ -225,6 +225,10 @@ TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pi
          "--budget-border needs --budget-latents"},
         {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.budget_border = -1; }, "budget_border",
          "budget_border -1 must be a finite number >= 0", "--budget-border -1 must be"},
+        {[](auto& p) { p.border_refit = 1; }, "border_refit", "border_refit needs budget_latents",
+         "--border-refit needs --budget-latents"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit = -2; }, "border_refit",
+         "border_refit -2 must be a finite number >= 0", "--border-refit -2 must be"},
         {[](auto& p) { p.patch = {0, 4}; }, "patch", "patch 0x4", "--patch 0x4"},
         {[](auto& p) { p.channels = "Y,Q"; }, "channels", "'Q' is not one of YUV", "--channels: 'Q'"},
         {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},
@@ -350,5 +354,45 @@ TEST_CASE("pipeline compress: not normalised, epsilon is scaled by the mean per-
     p.normalize = true;
     pipeline::compress(src, out, p);
     for (const auto& c : read_material(out).channels) CHECK(c.epsilon == Approx(1e-5).epsilon(1e-6));
+    fs::remove_all(d);
+}
+
+TEST_CASE("pipeline compress: border_refit lowers the seam score within the same budget", "[pipeline]") {
+    // Issue 14's border-aware values on brushed metal (streaks that a patch basis cuts at its border),
+    // the material's own joint dictionaries, 8 latents.
+    const auto d = scratch("refit");
+    const std::string src = "synth:brushed_metal,size=40,sampling=rings:2,seed=7";
+    pipeline::CompressParams p;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{32, 8, 8};
+    p.budget_latents = 8;
+    pipeline::CompareParams cp;
+    cp.engine.pairs = 20;
+    auto run = [&](double B, const std::string& name) {
+        p.border_refit = B;
+        const std::string out = (d / name).string();
+        const auto r = pipeline::compress(src, out, p);
+        CHECK(r.bytes <= r.budget_bytes);
+        CHECK(r.bytes == fs::file_size(out));
+        CHECK(validate_file(out).valid());
+        const Material m = read_material(out);
+        CHECK((m.settings.find("\"border_refit\": 3") != std::string::npos) == (B == 3));
+        return pipeline::compare(src, out, cp).result.btfz;
+    };
+    const auto plain = run(0, "plain.btfz"), refit = run(3, "refit.btfz");
+    INFO("seam score " << plain.seam_score << " -> " << refit.seam_score << ", PSNR " << plain.psnr_rgb << " -> "
+                       << refit.psnr_rgb);
+    CHECK(plain.seam_score > 0.03);  // seams to remove
+    CHECK(refit.seam_score < plain.seam_score - 0.01);
+    CHECK(std::fabs(refit.seam_score) < plain.seam_score);
+    CHECK(refit.psnr_rgb > plain.psnr_rgb - 1.0);  // the unweighted error grows, but little
+    // The refitted pool's whole file is just over the budget here: the final level's search still
+    // fills the budget (engine/budget.cpp's Illinois weights; without them it kept 95.6%).
+    p.joint_rank = std::array<uint32_t, 3>{48, 12, 12};
+    p.budget_latents = 16;
+    p.border_refit = 3;
+    const auto r = pipeline::compress("synth:brushed_metal,size=60,sampling=rings:2,seed=7", (d / "fill.btfz").string(), p);
+    CHECK(r.bytes <= r.budget_bytes);
+    CHECK(double(r.bytes) > 0.995 * double(r.budget_bytes));
     fs::remove_all(d);
 }

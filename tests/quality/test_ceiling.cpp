@@ -601,3 +601,38 @@ TEST_CASE("ceiling: overlapping patches equal the direct computation of the blen
     p.m1 = p.m2 = 4;
     CHECK_THROWS_WITH(engine::ceiling(src, p), Catch::Contains("smaller than one 4 x 4 patch"));
 }
+
+TEST_CASE("ceiling: border-aware values lower the seam score at the same coefficients", "[ceiling]") {
+    // Issue 14 (engine/border_refit.hpp): the same kept set, values refitted with the border texels
+    // weighted; brushed metal's streaks give its patches seams.
+    const auto src = io::open_source("synth:brushed_metal,size=40,sampling=rings:2,seed=7");
+    engine::CeilingParams p;
+    p.latents = {8};
+    p.log_space = false;
+    p.pca = false;
+    p.count_dictionaries = false;
+    p.coefficient_bytes = 1.1;
+    const engine::CeilingResult plain = engine::ceiling(*src, p);
+    p.border_refit = 3;
+    const engine::CeilingResult refit = engine::ceiling(*src, p);
+    REQUIRE(plain.series.size() == 2);
+    REQUIRE(refit.series.size() == 2);
+    for (size_t s = 0; s < 2; ++s) {
+        const auto& a = plain.series[s].points[0];
+        const auto& b = refit.series[s].points[0];
+        INFO(engine::ceiling_representation_name(plain.series[s].representation)
+             << ": seam score " << a.seam_score << " -> " << b.seam_score << ", PSNR " << a.psnr_rgb << " -> "
+             << b.psnr_rgb);
+        CHECK(b.coefficients == a.coefficients);
+        CHECK(a.seam_score > 0.03);
+        CHECK(b.seam_score < a.seam_score - 0.01);
+        // Projections are the unweighted least squares: refitted values cost PSNR, a little.
+        CHECK(b.psnr_rgb < a.psnr_rgb);
+        CHECK(b.psnr_rgb > a.psnr_rgb - 1.0);
+    }
+    p.border_refit = -1;
+    CHECK_THROWS_WITH(engine::ceiling(*src, p), Catch::Contains("border refit weight"));
+    p.border_refit = 1;
+    p.overlap = 2;
+    CHECK_THROWS_WITH(engine::ceiling(*src, p), Catch::Contains("not overlapping patches"));
+}

@@ -76,6 +76,9 @@ struct CeilingParams {
     CeilingWeighting weighting = CeilingWeighting::Channel;
     bool pca = true;               // the PCA baseline at each latent budget
     bool count_dictionaries = true;  // also the points with the truncated bases' bytes counted
+    // Issue 14's border-aware values (border_refit.hpp): > 0 refits the kept values of every patch
+    // with its border texels that face another patch weighted 1 + B (the plain grid only).
+    double border_refit = 0;
     uint32_t overlap = 0;          // texels shared by neighbouring patches (0: the plain grid); 2 o <= m1, m2
     // The price of one coefficient in bytes: 5, the storage formula (2 value + 3 location), or what
     // a file's coded streams store (`btfz info`: stored bytes / coefficients), so that codings compare

@@ -67,6 +67,10 @@ struct CompressParams {
     // Issue 14's border-aware allocation (engine::BudgetParams::border): errors on a patch's border
     // texels count (1 + budget_border) times. 0: off; >= 0.
     double budget_border = 0;
+    // Issue 14's border-aware values (engine/border_refit.hpp): after the allocation, the kept values
+    // of every patch are refitted by least squares with its border texels that face another patch
+    // weighted (1 + border_refit); the file is then fitted to the budget again. 0: off; >= 0.
+    double border_refit = 0;
     uint32_t budget_tau_max = 0;                       // 0: derived from the budget
     double epsilon = 1e-5;                // error threshold per element, normalised space (not normalised:
                                           // times the mean per-pair variance, the channels' recorded epsilon)
