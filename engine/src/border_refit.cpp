@@ -2,6 +2,7 @@
 #include "btfz/engine/border_refit.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -144,14 +145,11 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
             throw std::invalid_argument(std::string("border refit: channel ") + ch.name +
                                         "'s counts do not match its coefficients");
     }
-    std::vector<float> buf[3], S;
-    for (size_t c = 0; c < C; ++c) buf[slots[c]].resize(uint64_t(batch) * N);
+    std::array<bool, 3> used{false, false, false};
+    for (uint32_t s : slots) used[s] = true;
+    std::vector<float> S;
     std::vector<double> v;
-    for (uint32_t first = 0; first < P; first += batch) {
-        const uint32_t n = std::min(batch, P - first);
-        float* const ptrs[3] = {buf[0].empty() ? nullptr : buf[0].data(), buf[1].empty() ? nullptr : buf[1].data(),
-                                buf[2].empty() ? nullptr : buf[2].data()};
-        read(first, n, ptrs);
+    for_each_patch_batch(read, used, N, P, batch, [&](uint32_t first, uint32_t n, float* const ptrs[3]) {
         for (size_t c = 0; c < C; ++c) {
             const SparseChannel& ch = m.channels[c];
             const uint64_t K = ch.ensemble.K, core = ch.ensemble.core_size();
@@ -168,7 +166,7 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
                 for (uint64_t j = 0; j < cnt; ++j) out.channels[c].values[a + j] = float_to_half(float(v[j]));
             }
         }
-    }
+    });
     if (drop_bits) return quantise_values(out, drop_bits);
     // The canonical order of spec 6.8, zeros dropped (a zero value adds nothing).
     for (size_t c = 0; c < C; ++c) {

@@ -421,8 +421,8 @@ std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<
         start[c].assign(1, 0);
         for (uint16_t n : decoded.channels[c].counts) start[c].push_back(start[c].back() + n);
     }
-    std::vector<float> buf[3];
-    for (size_t c = 0; c < C; ++c) buf[slot[c]].resize(uint64_t(batch) * N);
+    std::array<bool, 3> used{false, false, false};
+    for (size_t c = 0; c < C; ++c) used[slot[c]] = true;
     // Dense cores of each channel's ensemble: N values, or m1 m2 r for joint dictionaries (spec 6.9).
     uint64_t core = 0;
     for (const auto& ch : decoded.channels) core = std::max(core, ch.ensemble.core_size());
@@ -430,11 +430,7 @@ std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<
     std::vector<double> err(C, 0), energy(C, 0);
     std::vector<uint32_t> reached(C, 0);
     uint64_t elements = 0;
-    for (uint32_t first = 0; first < P; first += batch) {
-        const uint32_t n = std::min(batch, P - first);
-        float* const ptrs[3] = {buf[0].empty() ? nullptr : buf[0].data(), buf[1].empty() ? nullptr : buf[1].data(),
-                                buf[2].empty() ? nullptr : buf[2].data()};
-        read(first, n, ptrs);
+    for_each_patch_batch(read, used, N, P, batch, [&](uint32_t first, uint32_t n, float* const ptrs[3]) {
         for (size_t c = 0; c < C; ++c) {
             const SparseChannel& ch = decoded.channels[c];
             const uint64_t Cc = ch.ensemble.core_size();
@@ -471,7 +467,7 @@ std::vector<ChannelQuality> decoded_quality(const std::function<std::unique_ptr<
                 if (c == 0) elements += count;
             }
         }
-    }
+    });
     std::vector<ChannelQuality> q(C);
     for (size_t c = 0; c < C; ++c) {
         q[c].mean_error = elements ? err[c] / double(elements) : 0;

@@ -1,12 +1,29 @@
 // Compression stage: drives Algorithm 2 over all patches of a material, channel by channel.
 #include "btfz/engine/compress.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <stdexcept>
 
 #include "btfz/half.hpp"
 
 namespace btfz::engine {
+
+void for_each_patch_batch(const PatchReader& read, const std::array<bool, 3>& slot_used, uint64_t N,
+                          uint32_t patch_count, uint32_t batch,
+                          const std::function<void(uint32_t first, uint32_t n, float* const out[3])>& body) {
+    if (batch == 0) throw std::invalid_argument("batch = 0 patches");
+    std::vector<float> buf[3];
+    for (int s = 0; s < 3; ++s)
+        if (slot_used[s]) buf[s].resize(uint64_t(batch) * N);
+    for (uint32_t first = 0; first < patch_count; first += batch) {
+        const uint32_t n = std::min(batch, patch_count - first);
+        float* const ptrs[3] = {buf[0].empty() ? nullptr : buf[0].data(), buf[1].empty() ? nullptr : buf[1].data(),
+                                buf[2].empty() ? nullptr : buf[2].data()};
+        read(first, n, ptrs);
+        body(first, n, ptrs);
+    }
+}
 
 std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
                                             uint32_t patch_count, const Shape& shape,
@@ -45,18 +62,14 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
         kernels.push_back(make_kernels());
         kernels.back()->set_ensemble(p.ensemble);
     }
-    std::vector<float> buf[3];
-    for (const auto& p : plan) buf[p.slot].resize(uint64_t(batch) * N);
+    std::array<bool, 3> used{false, false, false};
+    for (const auto& p : plan) used[p.slot] = true;
     std::vector<PointCode> codes(batch);
     std::vector<ChannelQuality> q(plan.size());
     const auto t0 = std::chrono::steady_clock::now();
     double err_sum = 0;
     uint64_t err_n = 0;
-    for (uint32_t first = 0; first < patch_count; first += batch) {
-        const uint32_t n = std::min(batch, patch_count - first);
-        float* const ptrs[3] = {buf[0].empty() ? nullptr : buf[0].data(), buf[1].empty() ? nullptr : buf[1].data(),
-                                buf[2].empty() ? nullptr : buf[2].data()};
-        read(first, n, ptrs);
+    for_each_patch_batch(read, used, N, patch_count, batch, [&](uint32_t first, uint32_t n, float* const ptrs[3]) {
         for (size_t c = 0; c < plan.size(); ++c) {
             kernels[c]->encode(ptrs[plan[c].slot], n, plan[c].params, codes.data());
             SparseChannel& s = out[c];
@@ -92,7 +105,7 @@ std::vector<SparseChannel> compress_patches(const std::function<std::unique_ptr<
             pr.mean_error = err_n ? err_sum / double(err_n) : 0;
             progress(pr);
         }
-    }
+    });
     if (quality) *quality = q;
     return out;
 }

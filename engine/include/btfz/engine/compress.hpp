@@ -2,6 +2,7 @@
 // Knows nothing of sources or files; the caller supplies patches through PatchReader.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -14,6 +15,13 @@ namespace btfz::engine {
 // Fills the data points of patches [first, first + count) of every requested channel slot:
 // out[slot] points to count * N floats (nullptr for slots not requested).
 using PatchReader = std::function<void(uint32_t first, uint32_t count, float* const out[3])>;
+
+// Reads patches [0, patch_count) batch by batch into buffers of batch * N floats for the requested
+// slots (slot_used[s]) and calls body(first, n, out) after each read (out[s] nullptr for slots not
+// requested). The one loop of every pass over a material's patches.
+void for_each_patch_batch(const PatchReader& read, const std::array<bool, 3>& slot_used, uint64_t N,
+                          uint32_t patch_count, uint32_t batch,
+                          const std::function<void(uint32_t first, uint32_t n, float* const out[3])>& body);
 
 struct ChannelPlan {
     char name = 'Y';
