@@ -188,3 +188,17 @@ def test_budget_quantises_values_by_default_and_chroma_ratio(tmp_path):
     assert btfz.compress(SYNTH, z, tau=8, zstd_level=3)["zstd_level"] == 3
     with pytest.raises(btfz.ParamError):
         btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, zstd_level=23)
+
+
+def test_border_refit(tmp_path):
+    # Issue 14's border-aware values through the module: recorded in the settings; refused without
+    # a budget, naming the parameter (not the command line's flag).
+    out = tmp_path / "b.btfz"
+    r = btfz.compress(SYNTH, out, budget_latents=400, budget_tau_max=2000, border_refit=2)
+    assert r["bytes"] <= r["budget_bytes"]
+    assert btfz.open(str(out)).info["settings"]["border_refit"] == 2
+    with pytest.raises(btfz.ParamError) as e:
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, border_refit=2)
+    assert e.value.param == "border_refit" and "budget_latents" in str(e.value) and "--" not in str(e.value)
+    with pytest.raises(btfz.ParamError, match="border_refit -1 must be a finite number >= 0"):
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, border_refit=-1)
