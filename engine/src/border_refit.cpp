@@ -167,31 +167,24 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
             }
         }
     });
-    if (drop_bits) return quantise_values(out, drop_bits);
-    // The canonical order of spec 6.8, zeros dropped (a zero value adds nothing).
-    for (size_t c = 0; c < C; ++c) {
-        SparseChannel& ch = out.channels[c];
-        std::vector<uint32_t> loc;
-        std::vector<uint16_t> val;
-        std::vector<std::pair<uint32_t, uint16_t>> list;
-        for (uint32_t p = 0; p < P; ++p) {
-            list.clear();
-            for (uint64_t j = start[c][p]; j < start[c][p + 1]; ++j)
-                if (half_to_float(ch.values[j]) != 0.f) list.push_back({ch.locations[j], ch.values[j]});
-            std::sort(list.begin(), list.end(), [](const auto& x, const auto& y) {
-                const float a = std::fabs(half_to_float(x.second)), b = std::fabs(half_to_float(y.second));
-                return a > b || (a == b && x.first < y.first);
-            });
-            ch.counts[p] = uint16_t(list.size());
-            for (const auto& kv : list) {
-                loc.push_back(kv.first);
-                val.push_back(kv.second);
-            }
+    // Zeros dropped (a zero value adds nothing), then the canonical order of spec 6.8.
+    for (SparseChannel& ch : out.channels) {
+        uint64_t at = 0, kept = 0;
+        for (uint16_t& n : ch.counts) {
+            uint16_t nonzero = 0;
+            for (uint64_t j = at; j < at + n; ++j)
+                if ((ch.values[j] & 0x7fff) != 0) {
+                    ch.locations[kept] = ch.locations[j];
+                    ch.values[kept++] = ch.values[j];
+                    ++nonzero;
+                }
+            at += n;
+            n = nonzero;
         }
-        ch.locations.swap(loc);
-        ch.values.swap(val);
+        ch.locations.resize(kept);
+        ch.values.resize(kept);
     }
-    return out;
+    return drop_bits ? quantise_values(out, drop_bits) : canonical_order(out);
 }
 
 }  // namespace btfz::engine

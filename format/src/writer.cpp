@@ -417,6 +417,31 @@ Material quantise_values(const Material& m, unsigned d) {
     return out;
 }
 
+Material canonical_order(const Material& m) {
+    Material out = m;
+    std::vector<uint32_t> order;
+    for (SparseChannel& ch : out.channels) {
+        if (ch.locations.size() != ch.values.size()) bad("locations and values need sum(counts) entries");
+        const SparseChannel& src = m.channels[size_t(&ch - out.channels.data())];
+        uint64_t first = 0;
+        for (uint16_t n : src.counts) {
+            if (first + n > src.locations.size()) bad("locations and values need sum(counts) entries");
+            const uint32_t* loc = src.locations.data() + first;
+            const uint16_t* val = src.values.data() + first;
+            order.resize(n);
+            std::iota(order.begin(), order.end(), 0u);
+            std::sort(order.begin(), order.end(),
+                      [&](uint32_t a, uint32_t b) { return layered::canonical_before(val[a], loc[a], val[b], loc[b]); });
+            for (uint32_t i = 0; i < n; ++i) {
+                ch.locations[first + i] = loc[order[i]];
+                ch.values[first + i] = val[order[i]];
+            }
+            first += n;
+        }
+    }
+    return out;
+}
+
 std::string norm_table_f16_problem(const Preprocess& pre) {
     // Spec 6.12, issue 6005: means finite, standard deviations finite and > 0, after rounding.
     for (int t = 0; t < 2; ++t) {

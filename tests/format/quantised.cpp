@@ -413,3 +413,17 @@ TEST_CASE("quantised: the C API, whole and tile by tile (streaming), gives the q
     btfz_close(whole);
     btfz_close(st);
 }
+
+TEST_CASE("quantised: canonical_order sorts each patch by |value|, ties by location, and keeps the rest") {
+    // One patch: f16 0x3C00 = 1, 0xBC00 = -1 (a tie in |value|), 0x4000 = 2, 0x3800 = 0.5.
+    const Material m = one_patch({7, 3, 9, 1}, {0x3C00, 0xBC00, 0x3800, 0x4000});
+    const Material c = canonical_order(m);
+    CHECK(c.channels[0].locations == std::vector<uint32_t>{1, 3, 7, 9});
+    CHECK(c.channels[0].values == std::vector<uint16_t>{0x4000, 0xBC00, 0x3C00, 0x3800});
+    CHECK(c.channels[0].counts == m.channels[0].counts);
+    // Already canonical: unchanged.
+    require_same_streams(canonical_order(c), c);
+    Material bad = m;
+    bad.channels[0].values.pop_back();
+    CHECK_THROWS_AS(canonical_order(bad), std::invalid_argument);
+}

@@ -85,6 +85,10 @@ std::vector<uint8_t> write_material_memory(const Material& m, const WriteOptions
 // each patch in the canonical order of spec 6.8 (non-increasing |value|, ties by ascending
 // location). Idempotent; writing the result gives the same file as writing m.
 Material quantise_values(const Material& m, unsigned drop_bits);
+// m with each patch of every channel in the canonical order of spec 6.8 (non-increasing |value|,
+// ties by ascending location); counts, locations and values otherwise as they are. For writers that
+// change values in memory (the allocation reads a patch's list in this order).
+Material canonical_order(const Material& m);
 
 // Spec 6.12: `pre` with every mean and stddev rounded to the nearest f16 (and back to f32): what a
 // reader of a file written with NormTable::F16 decodes. Idempotent. Throws std::invalid_argument (the
