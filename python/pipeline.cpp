@@ -272,7 +272,18 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
          }},
         {"ratio_chroma", [&](py::handle v) { if (v.is_none()) p.ratio_chroma.reset(); else p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
         {"budget_border", [&](py::handle v) { p.budget_border = as_number(v, "budget_border"); }},
-        {"border_refit", [&](py::handle v) { p.border_refit = as_number(v, "border_refit"); }},
+        {"border_refit", [&](py::handle v) {  // a weight >= 0, or "auto" (border_refit_auto)
+             if (py::isinstance<py::str>(v)) {
+                 const std::string t = as_str(v, "border_refit");
+                 if (t != "auto")
+                     throw pipeline::ParamError("border_refit", "{border_refit} '" + t + "': expected a number or 'auto'");
+                 p.border_refit_auto = true;
+                 return;
+             }
+             p.border_refit = as_number(v, "border_refit");
+         }},
+        {"seam_target", [&](py::handle v) { p.seam_target = as_number(v, "seam_target"); }},
+        {"seam_pairs", [&](py::handle v) { p.seam_pairs = as_count(v, "seam_pairs", 1, uint64_t(1) << 32); }},
         {"zstd_level", [&](py::handle v) { p.zstd_level = int(as_count(v, "zstd_level", 1, 22)); }},
         {"budget_tau_max", [&](py::handle v) { p.budget_tau_max = uint32_t(as_count(v, "budget_tau_max", 1, pipeline::kTauMax)); }},
         {"epsilon", [&](py::handle v) { p.epsilon = as_number(v, "epsilon"); }},
@@ -591,7 +602,7 @@ void register_pipeline(py::module_& m) {
           "default_ensemble, link_ensemble, dicts, seed, tau (int or (Y, U, V)), budget_latents, budget_bytes, "
           "budget_space, budget_weights, budget_tau_max, epsilon, channels, patch, tile, batch, log, yuv, "
           "normalize, early_stop, stream_encoding ('layered' or 'plain'), value_drop_bits, norm_table, ratio_chroma, "
-          "budget_chroma, budget_border, border_refit, zstd_level, device, reference. note(str) receives "
+          "budget_chroma, budget_border, border_refit (a weight or auto), seam_target, seam_pairs, zstd_level, device, reference. note(str) receives "
           "status lines, progress(dict) progress; Ctrl-C stops at the next progress call. Returns the "
           "`btfz compress --json` report as a dict. Bad parameters raise btfz.ParamError (a ValueError).");
     m.def("read_source", &read_source, "src"_a, py::kw_only(), "max_bytes"_a = uint64_t(1) << 30,

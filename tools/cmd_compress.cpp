@@ -67,7 +67,13 @@ const char* kHelp =
     "                       (default 0), against patch seams (README, seams)\n"
     "  --border-refit B     after the allocation, refit the kept values by least squares with the\n"
     "                       border texels facing another patch weighted 1 + B (default 0; README,\n"
-    "                       seams: B = 3 halves brushed metal's seam score for about 0.1 dB)\n"
+    "                       seams: B = 3 halves brushed metal's seam score for about 0.1 dB).\n"
+    "                       auto: the plain file, then B = 1, 2, 4, 8, 16 (and one midpoint), each\n"
+    "                       decoded and its seam score (decoded minus source, btfz compare's) measured;\n"
+    "                       of those within --seam-target the best PSNR is kept, else the lowest score\n"
+    "  --seam-target T      with --border-refit auto: the seam score to reach (default 0.04; issue 14's\n"
+    "                       goal is 0.05)\n"
+    "  --seam-pairs N       with --border-refit auto: random pairs measured, seed 1 (default 100)\n"
     "  --value-drop-bits D  values as one-byte codes with D low f16 mantissa bits dropped (spec 6.10,\n"
     "                       LAYQ, a v1.3 file); 0 = exact f16. Default 8 with a budget, layered\n"
     "                       streams and the linear working space (0.6-2 dB better at equal bytes),\n"
@@ -124,7 +130,7 @@ int compress(const Argv& argv) {
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
-                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "border-refit", "budget-tau-max", "budget-space",
+                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "border-refit", "seam-target", "seam-pairs", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table",
                   "zstd-level", "normalize"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
@@ -158,7 +164,16 @@ int compress(const Argv& argv) {
     }
     if (a.has("budget-chroma")) p.budget_chroma = pipeline::parse_number("budget_chroma", a.get("budget-chroma"));
     if (a.has("budget-border")) p.budget_border = pipeline::parse_number("budget_border", a.get("budget-border"));
-    if (a.has("border-refit")) p.border_refit = pipeline::parse_number("border_refit", a.get("border-refit"));
+    if (a.has("border-refit")) {
+        if (a.get("border-refit") == "auto") p.border_refit_auto = true;
+        else p.border_refit = pipeline::parse_number("border_refit", a.get("border-refit"));
+    }
+    if (a.has("seam-target")) p.seam_target = pipeline::parse_number("seam_target", a.get("seam-target"));
+    if (a.has("seam-pairs")) {
+        const long long n = pipeline::parse_int("seam_pairs", a.get("seam-pairs"));
+        if (n < 1) throw cli::UsageError("--seam-pairs " + a.get("seam-pairs") + " must be at least 1");
+        p.seam_pairs = uint64_t(n);
+    }
     if (a.has("budget-tau-max")) {
         const long long t = pipeline::parse_int("budget_tau_max", a.get("budget-tau-max"));
         if (t < 1 || t > pipeline::kTauMax)

@@ -329,6 +329,48 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
     return f;
 }
 
+QualityFigures measure_material(const PairImages& img, const std::vector<uint32_t>& pairs, double peak,
+                                const Material& m, uint64_t bytes, uint32_t threads_wanted, std::vector<float>* heatmap) {
+    const Evaluator ev(m);
+    if (!ev.has_rgb()) throw std::runtime_error("measuring a material in RGB needs its channels Y, U and V (or R, G, B)");
+    const uint32_t W = m.width, H = m.height, nL = uint32_t(m.lights.size());
+    if (img.width() != W || img.height() != H || img.nL() != nL || img.nV() != m.views.size())
+        throw std::invalid_argument("measure_material: the material and the source images differ in shape");
+    const uint64_t T = img.texels();
+    const uint32_t threads = std::min(H, threads_wanted ? threads_wanted : std::max(1u, std::thread::hardware_concurrency()));
+    return measure(
+        img, pairs, peak, m.m1, m.m2, bytes,
+        [&](uint32_t j, const float*, float* out) {
+            // The Evaluator only reads, so rows can be decoded on several threads; each value is
+            // the same whatever the split.
+            const uint32_t l = j % nL, v = j / nL;
+            auto rows = [&](uint32_t y0, uint32_t y1) {
+                for (uint32_t y = y0; y < y1; ++y)
+                    for (uint32_t x = 0; x < W; ++x) {
+                        float c[3];
+                        ev.rgb(x, y, l, v, c);
+                        const uint64_t t = uint64_t(y) * W + x;
+                        for (int i = 0; i < 3; ++i) out[i * T + t] = c[i];
+                    }
+            };
+            if (threads <= 1) return rows(0, H);
+            std::vector<std::thread> pool;
+            std::vector<std::exception_ptr> failed(threads);  // rethrown here, not terminate() there
+            for (uint32_t i = 0; i < threads; ++i)
+                pool.emplace_back([&, i] {
+                    try {
+                        rows(uint32_t(uint64_t(H) * i / threads), uint32_t(uint64_t(H) * (i + 1) / threads));
+                    } catch (...) {
+                        failed[i] = std::current_exception();
+                    }
+                });
+            for (auto& th : pool) th.join();
+            for (auto& e : failed)
+                if (e) std::rethrow_exception(e);
+        },
+        heatmap);
+}
+
 CompareResult compare(const io::Source& src, const Material& m, const CompareParams& p) {
     const std::string name = src.describe();
     if (src.width() != m.width || src.height() != m.height)
@@ -383,40 +425,8 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
     log("peak (99.9th percentile of the source) " + std::to_string(r.peak) + " over " +
         std::to_string(r.pairs.size()) + " pairs");
 
-    const uint32_t W = m.width, H = m.height;
     const uint64_t T = img.texels();
-    const uint32_t threads = std::min(H, p.threads ? p.threads : std::max(1u, std::thread::hardware_concurrency()));
-    r.btfz = measure(
-        img, r.pairs, r.peak, m.m1, m.m2, bytes,
-        [&](uint32_t j, const float*, float* out) {
-            // The Evaluator only reads, so rows can be decoded on several threads; each value is
-            // the same whatever the split.
-            const uint32_t l = j % r.nL, v = j / r.nL;
-            auto rows = [&](uint32_t y0, uint32_t y1) {
-                for (uint32_t y = y0; y < y1; ++y)
-                    for (uint32_t x = 0; x < W; ++x) {
-                        float c[3];
-                        ev.rgb(x, y, l, v, c);
-                        const uint64_t t = uint64_t(y) * W + x;
-                        for (int i = 0; i < 3; ++i) out[i * T + t] = c[i];
-                    }
-            };
-            if (threads <= 1) return rows(0, H);
-            std::vector<std::thread> pool;
-            std::vector<std::exception_ptr> failed(threads);  // rethrown here, not terminate() there
-            for (uint32_t i = 0; i < threads; ++i)
-                pool.emplace_back([&, i] {
-                    try {
-                        rows(uint32_t(uint64_t(H) * i / threads), uint32_t(uint64_t(H) * (i + 1) / threads));
-                    } catch (...) {
-                        failed[i] = std::current_exception();
-                    }
-                });
-            for (auto& th : pool) th.join();
-            for (auto& e : failed)
-                if (e) std::rethrow_exception(e);
-        },
-        p.heatmap ? &r.heatmap : nullptr);
+    r.btfz = measure_material(img, r.pairs, r.peak, m, bytes, p.threads, p.heatmap ? &r.heatmap : nullptr);
     log("btfz: PSNR " + std::to_string(r.btfz.psnr_rgb) + " dB (" + std::to_string(r.btfz.seconds) + " s)");
 
     if (p.baseline) {

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <sstream>
 
 #include <unistd.h>
@@ -10,6 +11,7 @@
 #include "btfz/engine/backend.hpp"
 #include "btfz/engine/border_refit.hpp"
 #include "btfz/engine/budget.hpp"
+#include "btfz/engine/compare.hpp"
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/atomic_file.hpp"
 #include "btfz/half.hpp"
@@ -66,6 +68,74 @@ struct ScratchFile {
     }
 };
 
+
+// CompressParams::border_refit_auto: the plain file and refitted ones at B = 1, 2, 4, 8, 16 in turn,
+// each decoded and measured (seam score, decoded minus source, and PSNR) over seam_pairs random
+// pairs, seed 1, as `btfz compare` draws them. At the first weight that meets seam_target, one more
+// try at the midpoint below it; of the files that meet the target the one with the highest PSNR is
+// kept, else the one with the lowest score. Returns the weight kept (0: the plain file) and leaves
+// its file in `fit`. A seam score that is not a number (no border or no interior) keeps the plain file.
+double choose_border_refit(const io::Source& src, const engine::BudgetFit& plain,
+                           const std::function<engine::BudgetFit(double)>& refit_at, const std::string& ens_dir,
+                           const CompressParams& prm, engine::BudgetFit& fit,
+                           std::vector<CompressReport::RefitTrial>& trials,
+                           const std::function<void(const std::string&)>& note) {
+    const engine::PairImages img(src, uint64_t(1) << 30);
+    const std::vector<uint32_t> pairs = engine::choose_pairs(img.pairs(), prm.seam_pairs, 1);
+    const double peak = engine::source_percentile(img, pairs, 99.9);
+    if (!(peak > 0))
+        throw std::runtime_error(src.describe() + ": the 99.9th percentile of the source is " + json::num(peak) +
+                                 ", so border_refit auto has no seam score to measure (a black source)");
+    auto measure = [&](const engine::BudgetFit& f, double B) {
+        const Material back = read_material_memory(f.bytes.data(), f.bytes.size(), {}, ens_dir);
+        const engine::QualityFigures q = engine::measure_material(img, pairs, peak, back, f.bytes.size());
+        trials.push_back({B, uint64_t(f.bytes.size()), q.psnr_rgb, q.seam_score});
+        note("border weight " + json::num(B) + ": " + std::to_string(f.bytes.size()) + " bytes, PSNR " +
+             json::num(q.psnr_rgb) + " dB, seam score " + json::num(q.seam_score) + " over " +
+             std::to_string(pairs.size()) + " pairs (target " + json::num(prm.seam_target) + ")");
+        return q;
+    };
+    const engine::QualityFigures q0 = measure(plain, 0);
+    fit = plain;
+    if (!(q0.seam_score > prm.seam_target)) return 0;  // met, or no score (NaN)
+    // best_met: the highest PSNR among the files within the target; lowest: the lowest score.
+    double met_b = -1, met_psnr = 0, low_b = 0, low_score = q0.seam_score;
+    engine::BudgetFit met, low = plain;
+    auto consider = [&](engine::BudgetFit&& f, double B, const engine::QualityFigures& q) {
+        const bool ok = q.seam_score <= prm.seam_target;
+        if (ok && (met_b < 0 || q.psnr_rgb > met_psnr)) {
+            met_b = B;
+            met_psnr = q.psnr_rgb;
+            met = f;
+        }
+        if (q.seam_score < low_score) {
+            low_b = B;
+            low_score = q.seam_score;
+            low = std::move(f);
+        }
+        return ok;
+    };
+    double below = 0;  // the largest weight tried that missed the target
+    for (double B : {1.0, 2.0, 4.0, 8.0, 16.0}) {
+        engine::BudgetFit f = refit_at(B);
+        const engine::QualityFigures q = measure(f, B);
+        if (consider(std::move(f), B, q)) {
+            const double mid = 0.5 * (below + B);
+            engine::BudgetFit fm = refit_at(mid);
+            const engine::QualityFigures qm = measure(fm, mid);
+            consider(std::move(fm), mid, qm);
+            break;
+        }
+        below = B;
+    }
+    if (met_b >= 0) {
+        fit = std::move(met);
+        return met_b;
+    }
+    fit = std::move(low);
+    return low_b;
+}
+
 }  // namespace
 
 void CompressParams::validate() const {
@@ -105,6 +175,8 @@ void CompressParams::validate() const {
         if (budget_chroma != 1) throw ParamError("budget_chroma", "{budget_chroma} needs {budget_latents} or {budget_bytes}");
         if (budget_border != 0) throw ParamError("budget_border", "{budget_border} needs {budget_latents} or {budget_bytes}");
         if (border_refit != 0) throw ParamError("border_refit", "{border_refit} needs {budget_latents} or {budget_bytes}");
+        if (border_refit_auto)
+            throw ParamError("border_refit", "{border_refit} auto needs {budget_latents} or {budget_bytes}");
     }
     if (budget_weights) {
         if (!budget_space.empty())
@@ -131,6 +203,20 @@ void CompressParams::validate() const {
         v << border_refit;
         throw ParamError("border_refit", "{border_refit} " + v.str() + " must be a finite number >= 0");
     }
+    if (border_refit_auto && border_refit != 0)
+        throw ParamError("border_refit", "{border_refit} is either a weight or auto, not both");
+    if (!(seam_target >= 0) || !std::isfinite(seam_target)) {
+        std::ostringstream v;
+        v << seam_target;
+        throw ParamError("seam_target", "{seam_target} " + v.str() + " must be a finite number >= 0");
+    }
+    if (seam_pairs == 0) throw ParamError("seam_pairs", "{seam_pairs} must be at least 1");
+    if (!border_refit_auto && (seam_target != 0.04 || seam_pairs != 100))
+        throw ParamError(seam_target != 0.04 ? "seam_target" : "seam_pairs",
+                         std::string(seam_target != 0.04 ? "{seam_target}" : "{seam_pairs}") +
+                             " is for {border_refit} auto");
+    if (border_refit_auto && parse_channels("channels", channels).size() != 3)
+        throw ParamError("border_refit", "{border_refit} auto measures seams in RGB: it needs {channels} YUV");
     if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
         throw ParamError("budget_space", "{budget_space} '" + budget_space + "': expected log-rgb, normalised or linear-rgb");
     if (budget_tau_max) check_tau("budget_tau_max", budget_tau_max);
@@ -183,7 +269,17 @@ std::string CompressReport::json() const {
           << ",\n  \"lists_at_tau_max\": " << lists_at_tau_max << ",\n  \"encodings\": " << encodings
           << ",\n  \"final_files\": " << final_files << ",\n  \"search_kept\": " << search_kept
           << ",\n  \"threshold\": " << num(threshold)
-          << ",\n  \"weighted_error\": " << num(weighted_error);
+          << ",\n  \"weighted_error\": " << num(weighted_error)
+          << ",\n  \"border_refit\": " << num(border_refit);
+    if (!refit_trials.empty()) {
+        o << ",\n  \"seam_target\": " << num(seam_target) << ",\n  \"refit_trials\": [";
+        for (size_t i = 0; i < refit_trials.size(); ++i) {
+            const RefitTrial& t = refit_trials[i];
+            o << (i ? ", " : "") << "{\"border_refit\": " << num(t.border_refit) << ", \"bytes\": " << t.bytes
+              << ", \"psnr_rgb\": " << num(t.psnr_rgb) << ", \"seam_score\": " << num(t.seam_score) << "}";
+        }
+        o << "]";
+    }
     o << ",\n  \"error_measured_on\": " << json::str(error_measured_on) << ",\n  \"snr_db\": " << num(snr_db)
       << ",\n  \"channels\": [";
     uint64_t all = 0;
@@ -454,6 +550,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (joint && dev && prm.device.empty()) note("joint angular dictionaries (" + kinds + "): " + dev->reason());
     const std::string device = dev ? dev->name() : std::string("cpu-reference");
     auto make = [&]() { return dev ? dev->make_kernels() : engine::make_reference_kernels(); };
+    double refit_b = prm.border_refit;  // the border weight the settings record (border_refit_auto: each tried)
     // Writer settings (META); with a budget they take part in the size, so they are known first.
     auto settings_json = [&](uint32_t tau_max) {
         std::ostringstream o;
@@ -472,7 +569,10 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
               << space << "\", \"budget_weights\": [" << json::num(weights[0]) << ", " << json::num(weights[1]) << ", "
               << json::num(weights[2]) << "]";
         if (prm.budget_border > 0) o << ", \"budget_border\": " << json::num(prm.budget_border);
-        if (prm.border_refit > 0) o << ", \"border_refit\": " << json::num(prm.border_refit);
+        if (refit_b > 0) o << ", \"border_refit\": " << json::num(refit_b);
+        if (prm.border_refit_auto)
+            o << ", \"border_refit_auto\": {\"seam_target\": " << json::num(prm.seam_target)
+              << ", \"seam_pairs\": " << prm.seam_pairs << "}";
         o << "}";
         return o.str();
     };
@@ -592,19 +692,31 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             m.settings = empty.settings = settings_json(tau_max);
             note("candidates kept whole in many patches: encoding again with caps " + caps + "...");
         }
-        if (prm.border_refit > 0) {
+        const std::string ens_dir =
+            prm.link_ensemble ? std::filesystem::absolute(prm.ensemble).parent_path().string() : std::string();
+        if (prm.border_refit > 0 || prm.border_refit_auto) {
             // Issue 14: the kept values refitted with the border weighted (one more pass over the
             // patches), then the budget fitted again: the values' stored bytes change a little.
-            note("refitting the kept values with border weight " + json::num(prm.border_refit) + "...");
-            const Material refit =
-                engine::refit_border(make, fit.material, slots, reader, batch, prm.border_refit, drop_bits);
-            fit = engine::fit_budget(refit, slots, bp);
+            const engine::BudgetFit plain = fit;
+            auto refit_at = [&](double B) {
+                refit_b = B;
+                Material base = plain.material;
+                base.settings = settings_json(tau_max);
+                note("refitting the kept values with border weight " + json::num(B) + "...");
+                return engine::fit_budget(engine::refit_border(make, base, slots, reader, batch, B, drop_bits), slots,
+                                          bp);
+            };
+            if (!prm.border_refit_auto) {
+                fit = refit_at(prm.border_refit);
+            } else {
+                r.seam_target = prm.seam_target;
+                refit_b = choose_border_refit(src, plain, refit_at, ens_dir, prm, fit, r.refit_trials, note);
+            }
         }
+        r.border_refit = refit_b;
         m = std::move(fit.material);
         // The error of what a reader decodes: fp16 values and dictionaries, texels inside the image.
         note("measuring the decoded error...");
-        const std::string ens_dir =
-            prm.link_ensemble ? std::filesystem::absolute(prm.ensemble).parent_path().string() : std::string();
         const Material back = read_material_memory(fit.bytes.data(), fit.bytes.size(), {}, ens_dir);
         quality = engine::decoded_quality(make, back, slots, reader, batch);
         file_bytes = fit.bytes.size();

@@ -219,6 +219,13 @@ TEST_CASE("cli budget: bad budgets are refused without leaving a file") {
         {src + " --border-refit 2" + out, "--border-refit needs --budget-latents or --budget-bytes"},
         {src + " --budget-latents 20 --border-refit -1" + out, "--border-refit -1 must be a finite number >= 0"},
         {src + " --budget-latents 20 --border-refit nan" + out, "--border-refit nan must be a finite number"},
+        {src + " --border-refit auto" + out, "--border-refit auto needs --budget-latents or --budget-bytes"},
+        {src + " --budget-latents 20 --border-refit Auto" + out, "--border-refit: 'Auto' is not a number"},
+        {src + " --budget-latents 20 --seam-target 0.1" + out, "--seam-target is for --border-refit auto"},
+        {src + " --budget-latents 20 --border-refit auto --seam-target -1" + out,
+         "--seam-target -1 must be a finite number >= 0"},
+        {src + " --budget-latents 20 --border-refit auto --seam-pairs 0" + out, "--seam-pairs 0 must be at least 1"},
+        {src + " --budget-latents 20 --border-refit auto --channels Y" + out, "it needs --channels YUV"},
         {"compress synth:leather,size=20,sampling=rings:2 --ensemble " + ens + " --budget-latents 20" + out,
          "do not match the source's data points 10x10x7x7"},
     };

@@ -229,6 +229,18 @@ TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pi
          "--border-refit needs --budget-latents"},
         {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit = -2; }, "border_refit",
          "border_refit -2 must be a finite number >= 0", "--border-refit -2 must be"},
+        {[](auto& p) { p.border_refit_auto = true; }, "border_refit", "border_refit auto needs budget_latents",
+         "--border-refit auto needs --budget-latents"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit_auto = true; p.border_refit = 2; },
+         "border_refit", "border_refit is either a weight or auto", "--border-refit is either"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.seam_target = 0.1; }, "seam_target",
+         "seam_target is for border_refit auto", "--seam-target is for --border-refit auto"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit_auto = true; p.seam_target = NAN; },
+         "seam_target", "seam_target nan must be a finite number >= 0", "--seam-target nan must be"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit_auto = true; p.seam_pairs = 0; },
+         "seam_pairs", "seam_pairs must be at least 1", "--seam-pairs must be at least 1"},
+        {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit_auto = true; p.channels = "Y"; },
+         "border_refit", "border_refit auto measures seams in RGB: it needs channels YUV", "--channels YUV"},
         {[](auto& p) { p.patch = {0, 4}; }, "patch", "patch 0x4", "--patch 0x4"},
         {[](auto& p) { p.channels = "Y,Q"; }, "channels", "'Q' is not one of YUV", "--channels: 'Q'"},
         {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},
@@ -394,5 +406,73 @@ TEST_CASE("pipeline compress: border_refit lowers the seam score within the same
     const auto r = pipeline::compress("synth:brushed_metal,size=60,sampling=rings:2,seed=7", (d / "fill.btfz").string(), p);
     CHECK(r.bytes <= r.budget_bytes);
     CHECK(double(r.bytes) > 0.995 * double(r.budget_bytes));
+    fs::remove_all(d);
+}
+
+TEST_CASE("pipeline compress: border_refit auto keeps the weight its seam scores choose", "[pipeline]") {
+    const auto d = scratch("refit_auto");
+    const std::string src = "synth:brushed_metal,size=40,sampling=rings:2,seed=7";
+    pipeline::CompressParams p;
+    p.log = false;
+    p.joint_rank = std::array<uint32_t, 3>{32, 8, 8};
+    p.budget_latents = 8;
+    p.border_refit_auto = true;
+    p.seam_pairs = 30;
+    p.seam_target = 0.02;
+    const std::string out = (d / "auto.btfz").string();
+    const auto r = pipeline::compress(src, out, p);
+    REQUIRE(r.refit_trials.size() >= 2);
+    std::string tried;
+    for (const auto& t : r.refit_trials) tried += " " + std::to_string(t.border_refit) + ":" + std::to_string(t.seam_score);
+    INFO("weight:seam score" << tried << "; kept " << r.border_refit);
+    // The plain file first; it misses the target, so the weights follow 1, 2, 4, ... up to the first
+    // that meets it, then its midpoint with the last that missed.
+    CHECK(r.refit_trials[0].border_refit == 0);
+    CHECK(r.refit_trials[0].seam_score > p.seam_target);
+    double below = 0;
+    const double ladder[] = {1, 2, 4, 8, 16};
+    size_t i = 1;
+    for (; i < r.refit_trials.size() && i <= 5; ++i) {
+        CHECK(r.refit_trials[i].border_refit == ladder[i - 1]);
+        if (r.refit_trials[i].seam_score <= p.seam_target) break;
+        below = ladder[i - 1];
+    }
+    if (i < r.refit_trials.size()) {
+        REQUIRE(i + 2 == r.refit_trials.size());
+        CHECK(r.refit_trials[i + 1].border_refit == 0.5 * (below + ladder[i - 1]));
+    } else {
+        CHECK(r.refit_trials.size() == 6);  // none met the target
+    }
+    // The kept weight: the best PSNR within the target, else the lowest score.
+    const pipeline::CompressReport::RefitTrial* want = nullptr;
+    for (const auto& t : r.refit_trials)
+        if (t.seam_score <= p.seam_target && (!want || t.psnr_rgb > want->psnr_rgb)) want = &t;
+    if (!want)
+        for (const auto& t : r.refit_trials)
+            if (!want || t.seam_score < want->seam_score) want = &t;
+    CHECK(r.border_refit == want->border_refit);
+    CHECK(r.border_refit > 0);
+    CHECK(r.bytes == want->bytes);
+    CHECK(r.bytes <= r.budget_bytes);
+    CHECK(validate_file(out).valid());
+    // The trial's figures are btfz compare's over the same pairs (seed 1).
+    pipeline::CompareParams cp;
+    cp.engine.pairs = p.seam_pairs;
+    const auto q = pipeline::compare(src, out, cp).result.btfz;
+    CHECK(q.seam_score == Approx(want->seam_score).margin(1e-9));
+    CHECK(q.psnr_rgb == Approx(want->psnr_rgb).margin(1e-9));
+    CHECK(q.seam_score < r.refit_trials[0].seam_score - 0.01);
+    const Material m = read_material(out);
+    CHECK(m.settings.find("\"border_refit_auto\": {\"seam_target\": 0.02, \"seam_pairs\": 30}") != std::string::npos);
+    std::ostringstream b;
+    b << "\"border_refit\": " << r.border_refit << ",";
+    CHECK(m.settings.find(b.str()) != std::string::npos);
+    // A target the plain file meets: nothing is refitted.
+    p.seam_target = 10;
+    const auto plain = pipeline::compress(src, out, p);
+    CHECK(plain.refit_trials.size() == 1);
+    CHECK(plain.border_refit == 0);
+    CHECK(plain.refit_trials[0].seam_score == Approx(r.refit_trials[0].seam_score).margin(1e-9));
+    CHECK(read_material(out).settings.find("\"border_refit\": ") == std::string::npos);
     fs::remove_all(d);
 }

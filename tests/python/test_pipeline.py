@@ -202,3 +202,27 @@ def test_border_refit(tmp_path):
     assert e.value.param == "border_refit" and "budget_latents" in str(e.value) and "--" not in str(e.value)
     with pytest.raises(btfz.ParamError, match="border_refit -1 must be a finite number >= 0"):
         btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, border_refit=-1)
+
+
+def test_border_refit_auto(tmp_path):
+    # border_refit="auto": the report lists every weight tried with its seam score, the kept one is
+    # recorded in the report and the settings; a target the plain file meets refits nothing.
+    out = tmp_path / "a.btfz"
+    r = btfz.compress("synth:brushed_metal,size=40,sampling=rings:2,seed=7", out, budget_latents=8,
+                      log=False, border_refit="auto", seam_target=0.02, seam_pairs=30)
+    trials = r["refit_trials"]
+    assert trials[0]["border_refit"] == 0 and trials[0]["seam_score"] > 0.02
+    assert [t["border_refit"] for t in trials[1:4]] == [1, 2, 4]
+    assert r["border_refit"] in [t["border_refit"] for t in trials[1:]]
+    settings = btfz.open(str(out)).info["settings"]
+    assert settings["border_refit"] == r["border_refit"]
+    assert settings["border_refit_auto"] == {"seam_target": 0.02, "seam_pairs": 30}
+    r = btfz.compress("synth:brushed_metal,size=40,sampling=rings:2,seed=7", out, budget_latents=8,
+                      log=False, border_refit="auto", seam_target=10, seam_pairs=30)
+    assert len(r["refit_trials"]) == 1 and r["border_refit"] == 0
+    with pytest.raises(btfz.ParamError, match="border_refit 'often': expected a number or 'auto'"):
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, border_refit="often")
+    with pytest.raises(btfz.ParamError) as e:
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), budget_latents=400, seam_pairs=5)
+    assert e.value.param == "seam_pairs" and "border_refit auto" in str(e.value)
+    assert not (tmp_path / "x.btfz").exists()

@@ -71,6 +71,14 @@ struct CompressParams {
     // of every patch are refitted by least squares with its border texels that face another patch
     // weighted (1 + border_refit); the file is then fitted to the budget again. 0: off; >= 0.
     double border_refit = 0;
+    // The weight chosen per material instead (exclusive with border_refit > 0): the file is fitted
+    // without the refit and with B = 1, 2, 4, 8, 16 in turn, each decoded and measured over
+    // seam_pairs random pairs (btfz compare's pairs: seed 1); the first whose seam score (decoded
+    // minus source) is at most seam_target is kept, after one more try at the midpoint below it; where
+    // none is, the one with the lowest score. Needs the channels Y, U, V.
+    bool border_refit_auto = false;
+    double seam_target = 0.04;   // with border_refit_auto; issue 14's goal is 0.05 (finite, >= 0)
+    uint64_t seam_pairs = 100;   // with border_refit_auto; >= 1
     uint32_t budget_tau_max = 0;                       // 0: derived from the budget
     double epsilon = 1e-5;                // error threshold per element, normalised space (not normalised:
                                           // times the mean per-pair variance, the channels' recorded epsilon)
@@ -151,6 +159,14 @@ struct CompressReport {
     uint64_t search_kept = 0;                 // coefficients kept at the search's level, before zstd_level's files
     bool pool_exhausted = false;
     double threshold = 0, weighted_error = 0;
+    double border_refit = 0;                  // the border weight of the file's values (0: projections)
+    struct RefitTrial {                       // border_refit_auto: every weight tried, in order
+        double border_refit = 0;
+        uint64_t bytes = 0;
+        double psnr_rgb = 0, seam_score = 0;  // over seam_pairs random pairs
+    };
+    std::vector<RefitTrial> refit_trials;
+    double seam_target = 0;                   // border_refit_auto's target
     struct Channel {
         char name = 'Y';
         uint32_t slot = 0, tau = 0, reached = 0;
