@@ -35,6 +35,15 @@ pipeline::CompressParams small_params() {
     return p;
 }
 
+// The material's own joint dictionaries in the linear space at a budget of `latents` (issue 13/14 tests).
+pipeline::CompressParams own_joint_params(std::array<uint32_t, 3> ranks, double latents) {
+    pipeline::CompressParams p;
+    p.log = false;
+    p.joint_rank = ranks;
+    p.budget_latents = latents;
+    return p;
+}
+
 }  // namespace
 
 TEST_CASE("pipeline compress: the report describes the file it streamed", "[pipeline]") {
@@ -343,10 +352,7 @@ TEST_CASE("pipeline compress: not normalised, epsilon is scaled by the mean per-
     // stop the chroma lists long before the budget does.
     const auto d = scratch("epsilon");
     const std::string src = "synth:leather,size=30,sampling=rings:2,seed=7";
-    pipeline::CompressParams p;
-    p.log = false;
-    p.joint_rank = std::array<uint32_t, 3>{24, 16, 16};
-    p.budget_latents = 16;
+    auto p = own_joint_params({24, 16, 16}, 16);
     p.normalize = false;
     const std::string out = (d / "nn.btfz").string();
     pipeline::compress(src, out, p);
@@ -374,10 +380,7 @@ TEST_CASE("pipeline compress: border_refit lowers the seam score within the same
     // the material's own joint dictionaries, 8 latents.
     const auto d = scratch("refit");
     const std::string src = "synth:brushed_metal,size=40,sampling=rings:2,seed=7";
-    pipeline::CompressParams p;
-    p.log = false;
-    p.joint_rank = std::array<uint32_t, 3>{32, 8, 8};
-    p.budget_latents = 8;
+    auto p = own_joint_params({32, 8, 8}, 8);
     pipeline::CompareParams cp;
     cp.engine.pairs = 20;
     auto run = [&](double B, const std::string& name) {
@@ -412,10 +415,7 @@ TEST_CASE("pipeline compress: border_refit lowers the seam score within the same
 TEST_CASE("pipeline compress: border_refit auto keeps the weight its seam scores choose", "[pipeline]") {
     const auto d = scratch("refit_auto");
     const std::string src = "synth:brushed_metal,size=40,sampling=rings:2,seed=7";
-    pipeline::CompressParams p;
-    p.log = false;
-    p.joint_rank = std::array<uint32_t, 3>{32, 8, 8};
-    p.budget_latents = 8;
+    auto p = own_joint_params({32, 8, 8}, 8);
     p.border_refit_auto = true;
     p.seam_pairs = 30;
     p.seam_target = 0.02;
