@@ -1,9 +1,11 @@
 // GPU decoding (btfz_decode.glsl) against the CPU evaluator of format/ on random materials.
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
 #include <random>
 
+#include "btfz/engine/border_refit.hpp"
 #include "btfz/engine/decoder.hpp"
 #include "btfz/evaluate.hpp"
 #include "btfz/format.hpp"
@@ -237,6 +239,50 @@ TEST_CASE("GPU decode of ratio-chroma materials (spec 6.11) equals the CPU evalu
             }
         }
         CHECK(differs > 1e-3);  // the ratio transform is in effect
+    }
+    CHECK(test::context().validation_errors() == 0);
+}
+
+TEST_CASE("GPU decode of a border-refitted file (issue 14) equals the CPU evaluator") {
+    // The refit changes values only (spec 9.1): its file is read and decoded as any other.
+    std::random_device rd;
+    const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
+    INFO("seed " << seed);
+    const Material m = test::random_material(20, 20, 10, 10, 9, 7, 2, 40, seed);
+    const uint64_t N = uint64_t(10) * 10 * 9 * 7, P = 4;
+    engine::Rng rng(seed ^ 5);
+    std::array<std::vector<float>, 3> data;
+    for (auto& d : data) {
+        d.resize(P * N);
+        for (auto& x : d) x = float(rng.normal());
+    }
+    auto reader = [&](uint32_t first, uint32_t count, float* const out[3]) {
+        for (int s = 0; s < 3; ++s)
+            if (out[s]) std::copy(data[s].begin() + first * N, data[s].begin() + (first + count) * N, out[s]);
+    };
+    const Material refit = engine::refit_border([] { return engine::make_reference_kernels(); }, m, {0, 1, 2},
+                                                reader, 2, 3.0, 0);
+    CHECK(refit.channels[0].values != m.channels[0].values);
+    const std::vector<uint8_t> bytes = write_material_memory(refit);
+    const Material back = read_material_memory(bytes.data(), bytes.size());
+    const Evaluator ev(back);
+    engine::GpuDecoder dec(test::context(), back);
+    std::vector<engine::TexelQuery> q(150);
+    for (auto& t : q) {
+        t.x = uint32_t(rng.next() % 20);
+        t.y = uint32_t(rng.next() % 20);
+        t.light = uint32_t(rng.next() % 9);
+        t.view = uint32_t(rng.next() % 7);
+    }
+    const auto vals = dec.values(q);
+    const auto rgbs = dec.rgb_sampled(q);
+    for (size_t n = 0; n < q.size(); ++n) {
+        const auto& t = q[n];
+        for (size_t ch = 0; ch < 3; ++ch)
+            CHECK(vals[3 * n + ch] == Approx(ev.value(ch, t.x, t.y, t.light, t.view)).epsilon(1e-4).margin(1e-4));
+        float a[3];
+        ev.rgb(t.x, t.y, t.light, t.view, a);
+        for (int ch = 0; ch < 3; ++ch) CHECK(rgbs[3 * n + ch] == Approx(a[ch]).epsilon(1e-4).margin(1e-6));
     }
     CHECK(test::context().validation_errors() == 0);
 }
