@@ -128,7 +128,8 @@ PairImages::PairImages(const io::Source& src, uint64_t cache_limit_bytes)
                                  std::to_string(nV_) + " directions)");
     const double bytes = 12.0 * double(texels()) * double(pairs());
     caching_ = bytes <= double(cache_limit_bytes);
-    if (caching_) cache_.resize(pairs());
+    limit_ = cache_limit_bytes;
+    cache_.resize(pairs());
 }
 
 void PairImages::check(const float* v, uint64_t n, uint32_t j, uint32_t y0, uint32_t rows) const {
@@ -158,14 +159,19 @@ void PairImages::check(const float* v, uint64_t n, uint32_t j, uint32_t y0, uint
 void PairImages::image(uint32_t j, float* out) const {
     if (j >= pairs()) throw std::out_of_range("PairImages: pair index");
     const uint64_t n = 3 * texels();
-    if (caching_ && !cache_[j].empty()) {
+    if (!cache_[j].empty()) {
         std::copy(cache_[j].begin(), cache_[j].end(), out);
         return;
     }
     src_.read_image(j % nL_, j / nL_, out);
     ++reads_;
     check(out, n, j, 0, 0);
-    if (caching_) cache_[j].assign(out, out + n);
+    // Kept while it fits: all of them when the whole source does, else the first pairs read (a
+    // sample of pairs measured again and again, as compare's candidates and compress's refit tries do).
+    if (caching_ || cached_ + 4 * n <= limit_) {
+        cache_[j].assign(out, out + n);
+        cached_ += 4 * n;
+    }
 }
 
 void PairImages::load_all() const {

@@ -258,6 +258,22 @@ TEST_CASE("compare: the exact percentile of two radix passes equals sorting") {
     ArraySource src(7, 5, three, two, rgb);
     engine::PairImages img(src, 0);
     CHECK_FALSE(img.caching());
+    {
+        // Room for two of the six images: the first two read are kept, the rest read each time.
+        const engine::PairImages two_kept(src, 2 * 3 * 7 * 5 * 4);
+        CHECK_FALSE(two_kept.caching());
+        std::vector<float> im(3 * 7 * 5);
+        for (uint32_t j : {4u, 1u, 2u}) two_kept.image(j, im.data());
+        CHECK(two_kept.source_reads() == 3);
+        for (uint32_t j : {4u, 1u}) {
+            two_kept.image(j, im.data());
+            CHECK(im == rgb[j]);
+        }
+        CHECK(two_kept.source_reads() == 3);
+        two_kept.image(2, im.data());
+        CHECK(im == rgb[2]);
+        CHECK(two_kept.source_reads() == 4);
+    }
     const auto pairs = engine::choose_pairs(6, 0, 1);
     for (double q : {1.0, 50.0, 99.9, 100.0})
         CHECK(engine::source_percentile(img, pairs, q) ==

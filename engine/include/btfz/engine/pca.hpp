@@ -40,8 +40,9 @@ const char* pca_allocation_name(PcaAllocation a);  // "weighted", "eigenvalue", 
 
 // The images of a source, one (light, view) pair at a time, in Source::read_image's layout
 // (out[(c * height + y) * width + x]). Every value read is checked to be finite (std::runtime_error
-// naming the texel, pair and channel). When the whole source (3 x texels x pairs floats) fits
-// cache_limit_bytes, images are kept after their first read, so later passes cost no source reads.
+// naming the texel, pair and channel). Images are kept after their first read while they fit
+// cache_limit_bytes, so later passes over the same pairs cost no source reads; caching() says that
+// the whole source (3 x texels x pairs floats) fits, so that every pass reads from memory.
 class PairImages {
 public:
     PairImages(const io::Source& src, uint64_t cache_limit_bytes);
@@ -68,7 +69,8 @@ private:
     const io::Source& src_;
     uint32_t w_, h_, nL_, nV_;
     bool caching_;
-    mutable std::vector<std::vector<float>> cache_;  // per pair, empty until read
+    uint64_t limit_ = 0;
+    mutable std::vector<std::vector<float>> cache_;  // per pair, empty until read (or beyond the limit)
     mutable uint64_t cached_ = 0, reads_ = 0;
 };
 
