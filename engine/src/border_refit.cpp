@@ -109,19 +109,24 @@ void BorderRefit::refit(unsigned sides, const uint32_t* loc, size_t n, const flo
     }
 }
 
-Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kernels, const Material& m,
-                      const std::vector<uint32_t>& slots, const PatchReader& read, uint32_t batch, double border,
-                      unsigned drop_bits) {
-    if (!(border >= 0) || !std::isfinite(border))
-        throw std::invalid_argument("border refit: the border weight must be finite and >= 0");
-    if (border == 0) return m;
+std::vector<Material> refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
+                                   const Material& m, const std::vector<uint32_t>& slots, const PatchReader& read,
+                                   uint32_t batch, const std::vector<double>& borders, unsigned drop_bits) {
+    for (double border : borders)
+        if (!(border >= 0) || !std::isfinite(border))
+            throw std::invalid_argument("border refit: the border weight must be finite and >= 0");
+    std::vector<Material> out(borders.size(), m);
+    std::vector<size_t> active;  // the weights > 0 (0 returns m unchanged)
+    for (size_t b = 0; b < borders.size(); ++b)
+        if (borders[b] > 0) active.push_back(b);
+    if (active.empty()) return out;
     if (batch == 0) throw std::invalid_argument("border refit: batch = 0 patches");
     const size_t C = m.channels.size();
     if (slots.size() != C) throw std::invalid_argument("border refit: one reader slot per channel expected");
     const uint32_t P = m.patch_count();
-    Material out = m;
     std::vector<std::unique_ptr<Kernels>> kernels;
-    std::vector<std::vector<BorderRefit>> fits(C);
+    // fits[b][c][k]: the least squares of weight borders[active[b]], channel c, member k.
+    std::vector<std::vector<std::vector<BorderRefit>>> fits(active.size(), std::vector<std::vector<BorderRefit>>(C));
     std::vector<std::vector<uint64_t>> start(C);
     uint64_t N = 0;
     for (size_t c = 0; c < C; ++c) {
@@ -137,8 +142,10 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
         N = e.shape.size();
         kernels.push_back(make_kernels());
         kernels.back()->set_ensemble(e);
-        for (uint32_t k = 0; k < e.K; ++k)
-            fits[c].emplace_back(mode_matrix(e, 0, k), e.shape.m1, mode_matrix(e, 1, k), e.shape.m2, border);
+        for (size_t b = 0; b < active.size(); ++b)
+            for (uint32_t k = 0; k < e.K; ++k)
+                fits[b][c].emplace_back(mode_matrix(e, 0, k), e.shape.m1, mode_matrix(e, 1, k), e.shape.m2,
+                                        borders[active[b]]);
         start[c].assign(P + 1, 0);
         for (uint32_t p = 0; p < P; ++p) start[c][p + 1] = start[c][p] + ch.counts[p];
         if (start[c][P] != ch.locations.size() || ch.values.size() != ch.locations.size())
@@ -161,30 +168,42 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
                 if (cnt == 0) continue;
                 if (k >= K) throw std::invalid_argument("border refit: a membership beyond the ensemble");
                 v.resize(cnt);
-                fits[c][k].refit(patch_sides(p, m.patches_x(), m.patches_y()), ch.locations.data() + a, cnt,
-                                 S.data() + (uint64_t(i) * K + k) * core, v.data());
-                for (uint64_t j = 0; j < cnt; ++j) out.channels[c].values[a + j] = float_to_half(float(v[j]));
+                for (size_t b = 0; b < active.size(); ++b) {
+                    fits[b][c][k].refit(patch_sides(p, m.patches_x(), m.patches_y()), ch.locations.data() + a, cnt,
+                                        S.data() + (uint64_t(i) * K + k) * core, v.data());
+                    std::vector<uint16_t>& values = out[active[b]].channels[c].values;
+                    for (uint64_t j = 0; j < cnt; ++j) values[a + j] = float_to_half(float(v[j]));
+                }
             }
         }
     });
-    // Zeros dropped (a zero value adds nothing), then the canonical order of spec 6.8.
-    for (SparseChannel& ch : out.channels) {
-        uint64_t at = 0, kept = 0;
-        for (uint16_t& n : ch.counts) {
-            uint16_t nonzero = 0;
-            for (uint64_t j = at; j < at + n; ++j)
-                if ((ch.values[j] & 0x7fff) != 0) {
-                    ch.locations[kept] = ch.locations[j];
-                    ch.values[kept++] = ch.values[j];
-                    ++nonzero;
-                }
-            at += n;
-            n = nonzero;
+    for (size_t b : active) {
+        // Zeros dropped (a zero value adds nothing), then the canonical order of spec 6.8.
+        for (SparseChannel& ch : out[b].channels) {
+            uint64_t at = 0, kept = 0;
+            for (uint16_t& n : ch.counts) {
+                uint16_t nonzero = 0;
+                for (uint64_t j = at; j < at + n; ++j)
+                    if ((ch.values[j] & 0x7fff) != 0) {
+                        ch.locations[kept] = ch.locations[j];
+                        ch.values[kept++] = ch.values[j];
+                        ++nonzero;
+                    }
+                at += n;
+                n = nonzero;
+            }
+            ch.locations.resize(kept);
+            ch.values.resize(kept);
         }
-        ch.locations.resize(kept);
-        ch.values.resize(kept);
+        out[b] = drop_bits ? quantise_values(out[b], drop_bits) : canonical_order(out[b]);
     }
-    return drop_bits ? quantise_values(out, drop_bits) : canonical_order(out);
+    return out;
+}
+
+Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kernels, const Material& m,
+                      const std::vector<uint32_t>& slots, const PatchReader& read, uint32_t batch, double border,
+                      unsigned drop_bits) {
+    return std::move(refit_border(make_kernels, m, slots, read, batch, std::vector<double>{border}, drop_bits)[0]);
 }
 
 }  // namespace btfz::engine

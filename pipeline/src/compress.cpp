@@ -69,14 +69,15 @@ struct ScratchFile {
 };
 
 
-// CompressParams::border_refit_auto: the plain file and refitted ones at B = 1, 2, 4, 8, 16 in turn,
+// CompressParams::border_refit_auto: the plain file and refitted ones at B = 1, 2, 4, 8, 16 in turn
+// (fit_at(B): the file refitted with weight B and fitted to the budget),
 // each decoded and measured (seam score, decoded minus source, and PSNR) over seam_pairs random
 // pairs, seed 1, as `btfz compare` draws them. At the first weight that meets seam_target, one more
 // try at the midpoint below it; of the files that meet the target the one with the highest PSNR is
 // kept, else the one with the lowest score. Returns the weight kept (0: the plain file) and leaves
 // its file in `fit`. A seam score that is not a number (no border or no interior) keeps the plain file.
 double choose_border_refit(const io::Source& src, const engine::BudgetFit& plain,
-                           const std::function<engine::BudgetFit(double)>& refit_at, const std::string& ens_dir,
+                           const std::function<engine::BudgetFit(double)>& fit_at, const std::string& ens_dir,
                            const CompressParams& prm, engine::BudgetFit& fit,
                            std::vector<CompressReport::RefitTrial>& trials,
                            const std::function<void(const std::string&)>& note) {
@@ -117,11 +118,11 @@ double choose_border_refit(const io::Source& src, const engine::BudgetFit& plain
     };
     double below = 0;  // the largest weight tried that missed the target
     for (double B : {1.0, 2.0, 4.0, 8.0, 16.0}) {
-        engine::BudgetFit f = refit_at(B);
+        engine::BudgetFit f = fit_at(B);
         const engine::QualityFigures q = measure(f, B);
         if (consider(std::move(f), B, q)) {
             const double mid = 0.5 * (below + B);
-            engine::BudgetFit fm = refit_at(mid);
+            engine::BudgetFit fm = fit_at(mid);
             const engine::QualityFigures qm = measure(fm, mid);
             consider(std::move(fm), mid, qm);
             break;
@@ -709,8 +710,23 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
             if (!prm.border_refit_auto) {
                 fit = refit_at(prm.border_refit);
             } else {
+                // Every weight choose_border_refit may try (its ladder and the midpoints below each
+                // step), refitted in one pass over the patches; each is fitted to the budget when tried.
+                const std::vector<double> weights{1, 2, 4, 8, 16, 0.5, 1.5, 3, 6, 12};
+                note("refitting the kept values with border weights 0.5 to 16 (" + std::to_string(weights.size()) +
+                     " weights, one pass)...");
+                std::vector<Material> refits =
+                    engine::refit_border(make, plain.material, slots, reader, batch, weights, drop_bits);
+                auto fit_at = [&](double B) {
+                    const size_t i = size_t(std::find(weights.begin(), weights.end(), B) - weights.begin());
+                    if (i == weights.size()) throw std::logic_error("border_refit auto: weight not refitted");
+                    refit_b = B;
+                    Material w = std::move(refits[i]);
+                    w.settings = settings_json(tau_max);
+                    return engine::fit_budget(w, slots, bp);
+                };
                 r.seam_target = prm.seam_target;
-                refit_b = choose_border_refit(src, plain, refit_at, ens_dir, prm, fit, r.refit_trials, note);
+                refit_b = choose_border_refit(src, plain, fit_at, ens_dir, prm, fit, r.refit_trials, note);
             }
         }
         r.border_refit = refit_b;

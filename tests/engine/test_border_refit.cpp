@@ -217,6 +217,22 @@ TEST_CASE("border refit: a material's values refitted patch by patch, in the can
     // border 0: the material unchanged; with drop_bits, as quantise_values gives.
     const Material same = engine::refit_border(make, m, slots, reader, 3, 0.0, 0);
     CHECK(same.channels[0].values == m.channels[0].values);
+    // Several weights in one pass: each as its own call gives it (0 included).
+    const std::vector<double> weights{4.0, 0.0, 2.0};
+    const std::vector<Material> many = engine::refit_border(make, m, slots, reader, 3, weights, 0);
+    REQUIRE(many.size() == 3);
+    for (size_t i = 0; i < 3; ++i) {
+        const Material one = engine::refit_border(make, m, slots, reader, 3, weights[i], 0);
+        for (size_t c = 0; c < 2; ++c) {
+            CHECK(many[i].channels[c].values == one.channels[c].values);
+            CHECK(many[i].channels[c].locations == one.channels[c].locations);
+            CHECK(many[i].channels[c].counts == one.channels[c].counts);
+        }
+    }
+    CHECK(many[2].channels[0].values == r.channels[0].values);
+    CHECK(many[0].channels[0].values != r.channels[0].values);
+    CHECK_THROWS_WITH(engine::refit_border(make, m, slots, reader, 3, std::vector<double>{1.0, -1.0}, 0),
+                      Catch::Contains("finite and >= 0"));
     const Material q = engine::refit_border(make, m, slots, reader, 2, 2.0, 6);
     const Material want_q = quantise_values(r, 6);
     for (size_t c = 0; c < 2; ++c) {

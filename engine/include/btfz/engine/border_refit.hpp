@@ -61,4 +61,10 @@ Material refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kern
                       const std::vector<uint32_t>& slots, const PatchReader& read, uint32_t batch, double border,
                       unsigned drop_bits);
 
+// The same for several weights in one pass over the patches (the data are read and projected once):
+// one material per entry of `borders`, in its order, each as refit_border(..., borders[i], ...) gives.
+std::vector<Material> refit_border(const std::function<std::unique_ptr<Kernels>()>& make_kernels,
+                                   const Material& m, const std::vector<uint32_t>& slots, const PatchReader& read,
+                                   uint32_t batch, const std::vector<double>& borders, unsigned drop_bits);
+
 }  // namespace btfz::engine
