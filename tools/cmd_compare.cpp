@@ -45,7 +45,7 @@ const char* kHelp =
     "                 R, G, B: .exr with channel 'btfz' (and 'pca' with the baseline), or .png, 8-bit\n"
     "                 grey, white at 10% of the peak or more (btfz left, PCA right with the baseline)\n"
     "  --memory-limit Gram matrices and eigen-solver of the baseline (default 3072 MiB); refused above\n"
-    "  --cache-mb     keep the source's images in memory when they fit (default 1024)\n"
+    "  --cache-mb     keep the source's images in memory as they are read, up to this (default 1024)\n"
     "  --threads      threads decoding FILE.btfz with the CPU evaluator, and the baseline's\n"
     "                 eigen-decompositions running at once (default: all cores)\n"
     "Figures, over every texel of the evaluated pairs (n = 3 x texels x pairs values of R, G, B):\n"
