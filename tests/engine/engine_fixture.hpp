@@ -10,10 +10,29 @@
 #include <vector>
 
 #include "btfz/engine/context.hpp"
+#include "btfz/engine/decoder.hpp"
 #include "btfz/engine/ensemble.hpp"
 #include "btfz/engine/kernels.hpp"
 
 namespace btfz::test {
+
+// n random texel queries of a w x h material with nL x nV sampled directions (x, y, light, view
+// drawn in that order); with `directions` also a light and a view direction each (theta in
+// [0, 1.5), phi in [-3.14, 3.14)) for Eq. 1.
+inline std::vector<engine::TexelQuery> random_queries(engine::Rng& rng, size_t n, uint32_t w, uint32_t h, uint32_t nL,
+                                                      uint32_t nV, bool directions) {
+    std::vector<engine::TexelQuery> q(n);
+    for (auto& t : q) {
+        t.x = uint32_t(rng.next() % w);
+        t.y = uint32_t(rng.next() % h);
+        t.light = uint32_t(rng.next() % nL);
+        t.view = uint32_t(rng.next() % nV);
+        if (!directions) continue;
+        t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+        t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
+    }
+    return q;
+}
 
 // Any Khronos validation error during a test fails that test's process (ctest runs one test case
 // per process), whether or not the test checks the count itself.

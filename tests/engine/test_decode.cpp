@@ -26,15 +26,7 @@ TEST_CASE("GPU decode equals the CPU evaluator: sampled values, sampled RGB, Eq.
         const Evaluator ev(m);
         engine::GpuDecoder dec(test::context(), m);
         engine::Rng rng(seed ^ i);
-        std::vector<engine::TexelQuery> q(150);
-        for (auto& t : q) {
-            t.x = uint32_t(rng.next() % c.w);
-            t.y = uint32_t(rng.next() % c.h);
-            t.light = uint32_t(rng.next() % c.nL);
-            t.view = uint32_t(rng.next() % c.nV);
-            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-        }
+        const auto q = test::random_queries(rng, 150, c.w, c.h, c.nL, c.nV, true);
         const auto vals = dec.values(q);
         const auto rgbs = dec.rgb_sampled(q);
         const auto rgbd = dec.rgb(q);
@@ -117,15 +109,7 @@ TEST_CASE("GPU decode of joint angular materials equals the CPU evaluator: sampl
         const Evaluator ev(m);
         engine::GpuDecoder dec(test::context(), m);
         engine::Rng rng(seed ^ (i * 7919));
-        std::vector<engine::TexelQuery> q(200);
-        for (auto& t : q) {
-            t.x = uint32_t(rng.next() % c.w);
-            t.y = uint32_t(rng.next() % c.h);
-            t.light = uint32_t(rng.next() % c.nL);
-            t.view = uint32_t(rng.next() % c.nV);
-            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-        }
+        const auto q = test::random_queries(rng, 200, c.w, c.h, c.nL, c.nV, true);
         const auto vals = dec.values(q);
         const auto rgbs = dec.rgb_sampled(q);
         const auto rgbd = dec.rgb(q);
@@ -214,15 +198,7 @@ TEST_CASE("GPU decode of ratio-chroma materials (spec 6.11) equals the CPU evalu
         const Evaluator ev(m), ep(plain);
         engine::GpuDecoder dec(test::context(), m);
         engine::Rng rng(seed ^ 77);
-        std::vector<engine::TexelQuery> q(120);
-        for (auto& t : q) {
-            t.x = uint32_t(rng.next() % 13);
-            t.y = uint32_t(rng.next() % 7);
-            t.light = uint32_t(rng.next() % 5);
-            t.view = uint32_t(rng.next() % 6);
-            t.light_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-            t.view_dir = {float(rng.uniform() * 1.5), float(rng.uniform() * 6.28 - 3.14)};
-        }
+        const auto q = test::random_queries(rng, 120, 13, 7, 5, 6, true);
         const auto rgbs = dec.rgb_sampled(q);
         const auto rgbd = dec.rgb(q);
         double differs = 0;
@@ -267,13 +243,7 @@ TEST_CASE("GPU decode of a border-refitted file (issue 14) equals the CPU evalua
     const Material back = read_material_memory(bytes.data(), bytes.size());
     const Evaluator ev(back);
     engine::GpuDecoder dec(test::context(), back);
-    std::vector<engine::TexelQuery> q(150);
-    for (auto& t : q) {
-        t.x = uint32_t(rng.next() % 20);
-        t.y = uint32_t(rng.next() % 20);
-        t.light = uint32_t(rng.next() % 9);
-        t.view = uint32_t(rng.next() % 7);
-    }
+    const auto q = test::random_queries(rng, 150, 20, 20, 9, 7, false);
     const auto vals = dec.values(q);
     const auto rgbs = dec.rgb_sampled(q);
     for (size_t n = 0; n < q.size(); ++n) {

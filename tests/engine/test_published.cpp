@@ -83,13 +83,7 @@ TEST_CASE("published carpet07 U: GPU decode reproduces the published representat
     m.channels.push_back(u);
     engine::GpuDecoder dec(test::context(), m);
     engine::Rng rng(2023);
-    std::vector<engine::TexelQuery> q(64);
-    for (auto& t : q) {
-        t.x = uint32_t(rng.next() % 400);
-        t.y = uint32_t(rng.next() % 400);
-        t.light = uint32_t(rng.next() % 151);
-        t.view = uint32_t(rng.next() % 151);
-    }
+    const auto q = test::random_queries(rng, 64, 400, 400, 151, 151, false);
     const auto v = dec.values(q);
     for (size_t i = 0; i < q.size(); ++i) {
         const uint32_t patch = q[i].x / 10 + 40 * (q[i].y / 10);
