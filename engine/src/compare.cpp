@@ -330,8 +330,8 @@ QualityFigures measure(const PairImages& img, const std::vector<uint32_t>& pairs
 }
 
 QualityFigures measure_material(const PairImages& img, const std::vector<uint32_t>& pairs, double peak,
-                                const Material& m, uint64_t bytes, uint32_t threads_wanted, std::vector<float>* heatmap) {
-    const Evaluator ev(m);
+                                const Material& m, const Evaluator& ev, uint64_t bytes, uint32_t threads_wanted,
+                                std::vector<float>* heatmap) {
     if (!ev.has_rgb()) throw std::runtime_error("measuring a material in RGB needs its channels Y, U and V (or R, G, B)");
     const uint32_t W = m.width, H = m.height, nL = uint32_t(m.lights.size());
     if (img.width() != W || img.height() != H || img.nL() != nL || img.nV() != m.views.size())
@@ -426,7 +426,7 @@ CompareResult compare(const io::Source& src, const Material& m, const ComparePar
         std::to_string(r.pairs.size()) + " pairs");
 
     const uint64_t T = img.texels();
-    r.btfz = measure_material(img, r.pairs, r.peak, m, bytes, p.threads, p.heatmap ? &r.heatmap : nullptr);
+    r.btfz = measure_material(img, r.pairs, r.peak, m, ev, bytes, p.threads, p.heatmap ? &r.heatmap : nullptr);
     log("btfz: PSNR " + std::to_string(r.btfz.psnr_rgb) + " dB (" + std::to_string(r.btfz.seconds) + " s)");
 
     if (p.baseline) {

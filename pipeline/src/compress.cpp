@@ -89,7 +89,7 @@ double choose_border_refit(const io::Source& src, const engine::BudgetFit& plain
                                  ", so border_refit auto has no seam score to measure (a black source)");
     auto measure = [&](const engine::BudgetFit& f, double B) {
         const Material back = read_material_memory(f.bytes.data(), f.bytes.size(), {}, ens_dir);
-        const engine::QualityFigures q = engine::measure_material(img, pairs, peak, back, f.bytes.size());
+        const engine::QualityFigures q = engine::measure_material(img, pairs, peak, back, Evaluator(back), f.bytes.size());
         trials.push_back({B, uint64_t(f.bytes.size()), q.psnr_rgb, q.seam_score});
         note("border weight " + json::num(B) + ": " + std::to_string(f.bytes.size()) + " bytes, PSNR " +
              json::num(q.psnr_rgb) + " dB, seam score " + json::num(q.seam_score) + " over " +
@@ -99,7 +99,7 @@ double choose_border_refit(const io::Source& src, const engine::BudgetFit& plain
     const engine::QualityFigures q0 = measure(plain, 0);
     fit = plain;
     if (!(q0.seam_score > prm.seam_target)) return 0;  // met, or no score (NaN)
-    // best_met: the highest PSNR among the files within the target; lowest: the lowest score.
+    // met: the highest PSNR among the files within the target; low: the lowest score.
     double met_b = -1, met_psnr = 0, low_b = 0, low_score = q0.seam_score;
     engine::BudgetFit met, low = plain;
     auto consider = [&](engine::BudgetFit&& f, double B, const engine::QualityFigures& q) {
@@ -698,34 +698,29 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
         if (prm.border_refit > 0 || prm.border_refit_auto) {
             // Issue 14: the kept values refitted with the border weighted (one more pass over the
             // patches), then the budget fitted again: the values' stored bytes change a little.
-            const engine::BudgetFit plain = fit;
-            auto refit_at = [&](double B) {
+            // border_refit_auto: every weight choose_border_refit may try (its ladder and the
+            // midpoints below each step) refitted in the same pass, each fitted to the budget when tried.
+            const std::vector<double> weights = prm.border_refit_auto
+                                                    ? std::vector<double>{1, 2, 4, 8, 16, 0.5, 1.5, 3, 6, 12}
+                                                    : std::vector<double>{prm.border_refit};
+            note(weights.size() == 1 ? "refitting the kept values with border weight " + json::num(weights[0]) + "..."
+                                     : "refitting the kept values with border weights 0.5 to 16 (" +
+                                           std::to_string(weights.size()) + " weights, one pass)...");
+            std::vector<Material> refits =
+                engine::refit_border(make, fit.material, slots, reader, batch, weights, drop_bits);
+            auto fit_at = [&](double B) {
+                const size_t i = size_t(std::find(weights.begin(), weights.end(), B) - weights.begin());
+                if (i == weights.size()) throw std::logic_error("border refit: weight not refitted");
                 refit_b = B;
-                Material base = plain.material;
-                base.settings = settings_json(tau_max);
-                note("refitting the kept values with border weight " + json::num(B) + "...");
-                return engine::fit_budget(engine::refit_border(make, base, slots, reader, batch, B, drop_bits), slots,
-                                          bp);
+                Material w = std::move(refits[i]);
+                w.settings = settings_json(tau_max);
+                return engine::fit_budget(w, slots, bp);
             };
             if (!prm.border_refit_auto) {
-                fit = refit_at(prm.border_refit);
+                fit = fit_at(prm.border_refit);
             } else {
-                // Every weight choose_border_refit may try (its ladder and the midpoints below each
-                // step), refitted in one pass over the patches; each is fitted to the budget when tried.
-                const std::vector<double> weights{1, 2, 4, 8, 16, 0.5, 1.5, 3, 6, 12};
-                note("refitting the kept values with border weights 0.5 to 16 (" + std::to_string(weights.size()) +
-                     " weights, one pass)...");
-                std::vector<Material> refits =
-                    engine::refit_border(make, plain.material, slots, reader, batch, weights, drop_bits);
-                auto fit_at = [&](double B) {
-                    const size_t i = size_t(std::find(weights.begin(), weights.end(), B) - weights.begin());
-                    if (i == weights.size()) throw std::logic_error("border_refit auto: weight not refitted");
-                    refit_b = B;
-                    Material w = std::move(refits[i]);
-                    w.settings = settings_json(tau_max);
-                    return engine::fit_budget(w, slots, bp);
-                };
                 r.seam_target = prm.seam_target;
+                const engine::BudgetFit plain = std::move(fit);
                 refit_b = choose_border_refit(src, plain, fit_at, ens_dir, prm, fit, r.refit_trials, note);
             }
         }

@@ -46,6 +46,7 @@
 #include <vector>
 
 #include "btfz/engine/pca.hpp"
+#include "btfz/evaluate.hpp"
 #include "btfz/io/source.hpp"
 #include "btfz/model.hpp"
 
@@ -155,11 +156,11 @@ QualityFigures measure(const PairImages& images, const std::vector<uint32_t>& pa
                        uint32_t m2, uint64_t bytes, const PairDecoder& decode, std::vector<float>* heatmap = nullptr,
                        const SeamBorders* borders = nullptr);
 
-// The figures of a decoded material (the format library's Evaluator, rows split among `threads`
-// threads, 0: all cores) on the given pairs of `images` (the material's source), as compare()
-// measures its .btfz: one PairImages can serve several materials of the same source.
+// The figures of a decoded material m (decoded by ev, an Evaluator of m, rows split among
+// `threads` threads, 0: all cores) on the given pairs of `images` (the material's source), as
+// compare() measures its .btfz: one PairImages can serve several materials of the same source.
 QualityFigures measure_material(const PairImages& images, const std::vector<uint32_t>& pairs, double peak,
-                                const Material& m, uint64_t bytes, uint32_t threads = 0,
+                                const Material& m, const Evaluator& ev, uint64_t bytes, uint32_t threads = 0,
                                 std::vector<float>* heatmap = nullptr);
 
 // CIE 1976 u'v' of linear Rec. 709 RGB; returns false when X + 15Y + 3Z is not positive.
