@@ -595,7 +595,7 @@ void register_pipeline(py::module_& m) {
     m.def("compress", &compress, "src"_a, "out"_a, py::kw_only(), "lights"_a = py::none(), "views"_a = py::none(), "note"_a = py::none(),
           "progress"_a = py::none(),
           "Compresses src into the material file out, as `btfz compress SRC --out OUT` does (the same library, "
-          "btfz_pipeline). src: a path (Bonn .btf, image folder, .btfz), a 'synth:PRESET[,size=N][,sampling=S][,seed=S]' "
+          "btfz_pipeline). src: a path (Bonn .btf, image folder, .btfz), a 'synth:PRESET[,size=N][,sampling=S][,seed=S][,scale=X]' "
           "string, or a numpy array view x light x height x width x 3 of linear RGB (the layout of "
           "Material.decode_all) with lights= and views= (n x 2 theta, phi in radians, or n x 3 unit vectors). "
           "Keywords are CompressParams' fields, the command line's flags with '_' for '-': ensemble, "

@@ -31,7 +31,7 @@ const char* kHelp =
     "             [--heatmap ERR.exr|ERR.png] [--memory-limit MiB] [--cache-mb MiB]\n"
     "             [--threads N] [--quiet]\n"
     "  SRC            the source FILE.btfz was made from: a Bonn .btf, an image folder, a .btfz,\n"
-    "                 or synth:PRESET[,size=N][,sampling=S][,seed=S]; same size and directions\n"
+    "                 or synth:PRESET[,size=N][,sampling=S][,seed=S][,scale=X]; same size and directions\n"
     "  --pairs        all (default) sampled light/view pairs, or N distinct random pairs (--seed,\n"
     "                 default 1; all when N is at least their number)\n"
     "  --baseline pca also a per-channel PCA / truncated SVD of SRC (texels x pairs) with fp16 factors\n"

@@ -20,7 +20,7 @@ namespace {
 
 const char* kHelp =
     "btfz compress SRC --out FILE.btfz [options]\n"
-    "  SRC                  a Bonn .btf file, an image folder, or synth:PRESET[,size=N][,sampling=S][,seed=S]\n"
+    "  SRC                  a Bonn .btf file, an image folder, or synth:PRESET[,size=N][,sampling=S][,seed=S][,scale=X]\n"
     "  --ensemble FILE      dictionaries from an ensemble .btfz (btfz train). Without it, the shipped\n"
     "                       default ensemble for the source's shape when there is one (btfz compress\n"
     "                       prints which; data/ensembles/), else --dicts K random ones. The data are\n"

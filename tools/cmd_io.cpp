@@ -30,8 +30,9 @@ namespace {
 
 const char* kSourceHelp =
     "SRC is a Bonn .btf file, an image folder (btfz-images.json + EXR per pair), a .btfz material, or\n"
-    "synth:PRESET[,size=64|64x48][,sampling=ubo2014|small|rings:N][,seed=S] with PRESET one of\n"
-    "leather, fabric, brushed_metal, stone ('small' = 25 directions, the default).\n";
+    "synth:PRESET[,size=64|64x48][,sampling=ubo2014|small|rings:N][,seed=S][,scale=X] with PRESET one of\n"
+    "leather, fabric, brushed_metal, stone ('small' = 25 directions, the default; scale: the pattern X\n"
+    "times the preset's size, 0.25..16, e.g. 1.17 for a weave whose period is no whole number of texels).\n";
 
 }  // namespace
 

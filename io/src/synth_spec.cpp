@@ -1,6 +1,7 @@
 // Command-line form of a synthetic source.
 #include "btfz/io/synth_spec.hpp"
 
+#include <cstdlib>
 #include <stdexcept>
 
 #include "btfz/io/directions.hpp"
@@ -64,8 +65,14 @@ SynthParams parse_synth_spec(const std::string& spec) {
             sampling = value;
         } else if (key == "seed") {
             if (!parse_u64(value, p.seed)) bad(spec, "key 'seed': '" + value + "' is not a non-negative integer");
+        } else if (key == "scale") {
+            char* end = nullptr;
+            const double v = value.empty() ? 0 : std::strtod(value.c_str(), &end);
+            if (value.empty() || *end != '\0' || !(v >= 0.25 && v <= 16))
+                bad(spec, "key 'scale': '" + value + "' is not a number in [0.25, 16]");
+            p.scale = v;
         } else {
-            bad(spec, "unknown key '" + key + "' (known: size, sampling, seed)");
+            bad(spec, "unknown key '" + key + "' (known: size, sampling, seed, scale)");
         }
     }
     try {

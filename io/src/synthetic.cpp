@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "btfz/interp.hpp"
@@ -152,6 +153,21 @@ const SyntheticSource::Preset kPresets[] = {
     {"stone", 7.f, eval_stone},
 };
 
+// The material at integer texel (x, y) of a source whose pattern is `scale` times the preset's.
+void eval_attr(const SyntheticSource::Preset& p, double scale, int64_t x, int64_t y, uint32_t seed, Attr& a) {
+    if (scale == 1) {  // the preset's own size: the same floats as before the scale existed
+        p.eval(float(x), float(y), seed, a);
+        return;
+    }
+    p.eval(float(double(x) / scale), float(double(y) / scale), seed, a);
+}
+
+std::string format_scale(double s) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", s);
+    return buf;
+}
+
 uint32_t fold_seed(uint64_t seed, const char* name) {
     uint32_t h = uint32_t(seed) ^ uint32_t(seed >> 32) * 0x27d4eb2du;
     for (const char* c = name; *c; ++c) h = (h ^ uint8_t(*c)) * 0x01000193u;
@@ -268,6 +284,8 @@ SyntheticSource::SyntheticSource(SynthParams p) : p_(std::move(p)), preset_(null
         throw std::runtime_error("synth: unknown preset '" + p_.preset + "' (known: " + list + ")");
     }
     if (p_.width == 0 || p_.height == 0) throw std::runtime_error("synth: size must be at least 1 x 1 texels");
+    if (!(p_.scale >= 0.25 && p_.scale <= 16))  // also NaN
+        throw std::runtime_error("synth: scale must be a finite number in [0.25, 16]");
     validate_directions(p_.lights, "synth: light directions");
     validate_directions(p_.views, "synth: view directions");
 }
@@ -276,14 +294,15 @@ SyntheticSource::~SyntheticSource() = default;
 std::string SyntheticSource::describe() const {
     return "synth:" + p_.preset + " " + std::to_string(p_.width) + "x" + std::to_string(p_.height) + " texels, " +
            std::to_string(p_.lights.size()) + " lights x " + std::to_string(p_.views.size()) + " views, seed " +
-           std::to_string(p_.seed);
+           std::to_string(p_.seed) + (p_.scale != 1 ? ", scale " + format_scale(p_.scale) : "");
 }
 
 float SyntheticSource::amplitude() const { return preset_->amplitude; }
 
+
 float SyntheticSource::surface_height(int64_t x, int64_t y) const {
     Attr a;
-    preset_->eval(float(x), float(y), fold_seed(p_.seed, preset_->name), a);
+    eval_attr(*preset_, p_.scale, x, y, fold_seed(p_.seed, preset_->name), a);
     return a.h;
 }
 
@@ -330,7 +349,7 @@ void SyntheticSource::render(int64_t x0, int64_t y0, uint32_t w, uint32_t h, con
     t.h = int32_t(cy1 - cy0 + 1 + 2 * margin);
     t.attr.resize(size_t(t.w) * t.h);
     for (int32_t j = 0; j < t.h; ++j)
-        for (int32_t i = 0; i < t.w; ++i) preset_->eval(float(t.ox + i), float(t.oy + j), seed, t.attr[size_t(j) * t.w + i]);
+        for (int32_t i = 0; i < t.w; ++i) eval_attr(*preset_, p_.scale, t.ox + i, t.oy + j, seed, t.attr[size_t(j) * t.w + i]);
     t.n.resize(size_t(3) * t.w * t.h);
     for (int32_t j = 0; j < t.h; ++j)
         for (int32_t i = 0; i < t.w; ++i) {

@@ -182,7 +182,60 @@ TEST_CASE("synth: the command-line form and its errors", "[io][synth][bad]") {
     CHECK_THROWS_WITH(open_source("synth:stone,sampling=dome"), Catch::Contains("key 'sampling'"));
     CHECK_THROWS_WITH(open_source("synth:stone,seed=-1"), Catch::Contains("key 'seed'"));
     CHECK_THROWS_WITH(open_source("synth:stone,size"), Catch::Contains("key=value"));
+    CHECK(parse_synth_spec("synth:fabric,scale=1.17").scale == 1.17);
+    CHECK(parse_synth_spec("synth:fabric").scale == 1);
+    for (const char* bad : {"0.2", "17", "nan", "inf", "1.5x", "", "-2"})
+        CHECK_THROWS_WITH(open_source(std::string("synth:fabric,scale=") + bad), Catch::Contains("key 'scale'"));
+    SynthParams q = parse_synth_spec("synth:fabric");
+    q.scale = std::nan("");
+    CHECK_THROWS_WITH(SyntheticSource(q), Catch::Contains("scale"));
     CHECK_THROWS_WITH(open_source("/nonexistent/x.btf"), Catch::Contains("/nonexistent/x.btf"));
+}
+
+TEST_CASE("synth: scale stretches the pattern, and 1 is the preset's own", "[io][synth]") {
+    SynthParams p = parse_synth_spec("synth:fabric,size=48,seed=3");
+    const SyntheticSource plain(p);
+    p.scale = 1;
+    const SyntheticSource one(p);
+    p.scale = 2;
+    const SyntheticSource twice(p);
+    p.scale = 1.17;
+    const SyntheticSource odd(p);
+    CHECK(twice.describe().find("scale 2") != std::string::npos);
+    CHECK(plain.describe().find("scale") == std::string::npos);
+    // The material at (2x, 2y) of the doubled pattern is the preset's at (x, y), height for height.
+    for (int64_t y = 0; y < 24; ++y)
+        for (int64_t x = 0; x < 24; ++x) {
+            REQUIRE(twice.surface_height(2 * x, 2 * y) == plain.surface_height(x, y));
+            REQUIRE(one.surface_height(x, y) == plain.surface_height(x, y));
+        }
+    // Fabric's weave repeats every 8 texels along x at scale 1, every 9.36 at 1.17: the row's
+    // autocorrelation peaks at lag 8 for the one and at 9 or 10 for the other.
+    auto best_lag = [](const SyntheticSource& s) {
+        std::vector<double> h(400);
+        for (int64_t x = 0; x < 400; ++x) h[size_t(x)] = s.surface_height(x, 5);
+        double mean = 0;
+        for (double v : h) mean += v / 400;
+        int best = 0;
+        double best_c = -1e30;
+        for (int lag = 6; lag <= 12; ++lag) {
+            double c = 0;
+            for (size_t i = 0; i + lag < h.size(); ++i) c += (h[i] - mean) * (h[i + lag] - mean);
+            c /= double(h.size() - lag);
+            if (c > best_c) { best_c = c; best = lag; }
+        }
+        return best;
+    };
+    CHECK(best_lag(plain) == 8);
+    const int lag = best_lag(odd);
+    CHECK((lag == 9 || lag == 10));
+    // Images are rendered from the same material: a scaled source still reads whole images.
+    std::vector<float> img(size_t(3) * 48 * 48);
+    odd.read_image(0, 0, img.data());
+    double sum = 0;
+    for (float v : img) sum += v;
+    CHECK(std::isfinite(sum));
+    CHECK(sum > 0);
 }
 
 TEST_CASE("directions: UBO2014 rings and table validation", "[io][directions]") {

@@ -21,6 +21,11 @@ struct SynthParams {
     uint32_t width = 64, height = 64;
     std::vector<Direction> lights, views;
     uint64_t seed = 1;
+    // The pattern's size in texels relative to the preset's own: the material is evaluated at
+    // (x / scale, y / scale), so features (fabric's 8-texel weave period, cells, streaks) are scale
+    // times larger; heights stay in texels. A non-integer scale gives a period that is not a whole
+    // number of texels, as in a measured material. Finite, in [0.25, 16].
+    double scale = 1;
     bool shadows = true;   // false: no self-shadowing (only for tests that isolate its effect)
 };
 
