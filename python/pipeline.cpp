@@ -271,6 +271,7 @@ py::object compress(py::handle src, py::handle out_h, py::handle lights, py::han
              p.norm_table = t == "f16" ? NormTable::F16 : NormTable::F32;
          }},
         {"ratio_chroma", [&](py::handle v) { if (v.is_none()) p.ratio_chroma.reset(); else p.ratio_chroma = as_bool(v, "ratio_chroma"); }},
+        {"chroma_offset", [&](py::handle v) { if (v.is_none()) p.chroma_offset.reset(); else p.chroma_offset = as_number(v, "chroma_offset"); }},
         {"budget_border", [&](py::handle v) { p.budget_border = as_number(v, "budget_border"); }},
         {"border_refit", [&](py::handle v) {  // a weight >= 0, or "auto" (border_refit_auto)
              if (py::isinstance<py::str>(v)) {
@@ -602,7 +603,7 @@ void register_pipeline(py::module_& m) {
           "default_ensemble, link_ensemble, dicts, seed, tau (int or (Y, U, V)), budget_latents, budget_bytes, "
           "budget_space, budget_weights, budget_tau_max, epsilon, channels, patch, tile, batch, log, yuv, "
           "normalize, early_stop, stream_encoding ('layered' or 'plain'), value_drop_bits, norm_table, ratio_chroma, "
-          "budget_chroma, budget_border, border_refit (a weight or auto), seam_target, seam_pairs, zstd_level, device, reference. note(str) receives "
+          "chroma_offset, budget_chroma, budget_border, border_refit (a weight or auto), seam_target, seam_pairs, zstd_level, device, reference. note(str) receives "
           "status lines, progress(dict) progress; Ctrl-C stops at the next progress call. Returns the "
           "`btfz compress --json` report as a dict. Bad parameters raise btfz.ParamError (a ValueError).");
     m.def("read_source", &read_source, "src"_a, py::kw_only(), "max_bytes"_a = uint64_t(1) << 30,

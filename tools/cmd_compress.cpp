@@ -63,6 +63,9 @@ const char* kHelp =
     "  --chroma yuv|ratio|auto  working space: yuv (default), ratio = Y, U / (Y + e), V / (Y + e) (spec\n"
     "                       6.11, a v1.3 file; DFMF's chroma: a luminance error keeps the colour; budgets\n"
     "                       then weigh linear RGB), auto = both at the budget, the better decoded file kept\n"
+    "  --chroma-offset E    with --chroma ratio: the offset e in the source's linear units (default\n"
+    "                       1e-5); below Y ~ e chroma is coded as a difference, not a ratio (README,\n"
+    "                       fabric's colour)\n"
     "  --budget-border B    errors on the patches' border texels count (1 + B) times in the allocation\n"
     "                       (default 0), against patch seams (README, seams)\n"
     "  --border-refit B     after the allocation, refit the kept values by least squares with the\n"
@@ -131,7 +134,7 @@ int compress(const Argv& argv) {
     }
     a.allow_only({"help", "out", "ensemble", "dicts", "seed", "tau", "epsilon", "channels", "patch", "batch",
                   "no-log", "no-yuv", "no-normalize", "chroma", "no-early-stop", "tile", "reference", "device", "quiet",
-                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "budget-border", "border-refit", "seam-target", "seam-pairs", "budget-tau-max", "budget-space",
+                  "json", "budget-latents", "budget-bytes", "budget-weights", "budget-chroma", "chroma-offset", "budget-border", "border-refit", "seam-target", "seam-pairs", "budget-tau-max", "budget-space",
                   "link-ensemble", "stream-encoding", "no-default-ensemble", "joint-rank", "value-drop-bits", "norm-table",
                   "zstd-level", "normalize"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one source (see --help)");
@@ -203,6 +206,7 @@ int compress(const Argv& argv) {
     if (chroma != "yuv" && chroma != "ratio" && chroma != "auto")
         throw cli::UsageError("--chroma '" + chroma + "': expected yuv, ratio or auto");
     if (a.has("chroma") && chroma != "auto") p.ratio_chroma = chroma == "ratio";
+    if (a.has("chroma-offset")) p.chroma_offset = pipeline::parse_number("chroma_offset", a.get("chroma-offset"));
     p.early_stop = !a.has("no-early-stop");
     const std::string enc = a.get("stream-encoding", "layered");
     if (enc != "layered" && enc != "plain")

@@ -216,6 +216,19 @@ void CompressParams::validate() const {
         throw ParamError(seam_target != 0.04 ? "seam_target" : "seam_pairs",
                          std::string(seam_target != 0.04 ? "{seam_target}" : "{seam_pairs}") +
                              " is for {border_refit} auto");
+    if (chroma_offset) {
+        if (!(*chroma_offset > 0) || !std::isfinite(*chroma_offset) || !(float(*chroma_offset) > 0)) {
+            std::ostringstream v;
+            v << *chroma_offset;
+            throw ParamError("chroma_offset", "{chroma_offset} " + v.str() + " must be a finite number > 0");
+        }
+        if (!ratio_chroma || !*ratio_chroma)
+            throw ParamError("chroma_offset", "{chroma_offset} is the ratio-chroma offset e (spec 6.11): it needs "
+                                              "{ratio_chroma} on (the command line's --chroma ratio)");
+        if (!ensemble.empty())
+            throw ParamError("chroma_offset", "{chroma_offset}: {ensemble} fixes the working space it was trained in; "
+                                              "the offset is for the material's own or random dictionaries");
+    }
     if (border_refit_auto && parse_channels("channels", channels).size() != 3)
         throw ParamError("border_refit", "{border_refit} auto measures seams in RGB: it needs {channels} YUV");
     if (!budget_space.empty() && budget_space != "log-rgb" && budget_space != "normalised" && budget_space != "linear-rgb")
@@ -379,6 +392,7 @@ CompressReport compress(io::Source& src, const std::string& out_path, const Comp
     if (patches64 > 0xffffffffull) throw std::invalid_argument(src.describe() + ": more than 2^32 patches");
     if (prm.ratio_chroma) po.ratio_chroma = *prm.ratio_chroma;
     if (po.ratio_chroma && !po.yuv) throw ParamError("ratio_chroma", "{ratio_chroma} needs the YUV transform (leave {yuv} on)");
+    if (prm.chroma_offset) po.log_epsilon = float(*prm.chroma_offset);  // validate(): ratio chroma, no ensemble
     note(src.describe() + ", statistics pass...");
     // Spec 6.12: with the f16 table (NRMH) the encoder normalises with the rounded statistics, those a
     // reader decodes, so decode(encode(x)) holds for the file as written.

@@ -226,6 +226,10 @@ TEST_CASE("cli budget: bad budgets are refused without leaving a file") {
          "--seam-target -1 must be a finite number >= 0"},
         {src + " --budget-latents 20 --border-refit auto --seam-pairs 0" + out, "--seam-pairs 0 must be at least 1"},
         {src + " --budget-latents 20 --border-refit auto --channels Y" + out, "it needs --channels YUV"},
+        {src + " --budget-latents 20 --chroma-offset 0.1" + out, "it needs --ratio-chroma on (the command line's --chroma ratio)"},
+        {src + " --budget-latents 20 --chroma auto --chroma-offset 0.1" + out, "--chroma-offset is the ratio-chroma offset"},
+        {src + " --budget-latents 20 --chroma ratio --chroma-offset 0" + out, "--chroma-offset 0 must be a finite number > 0"},
+        {src + " --budget-latents 20 --chroma ratio --chroma-offset big" + out, "--chroma-offset: 'big' is not a number"},
         {"compress synth:leather,size=20,sampling=rings:2 --ensemble " + ens + " --budget-latents 20" + out,
          "do not match the source's data points 10x10x7x7"},
     };

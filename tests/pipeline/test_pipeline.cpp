@@ -250,6 +250,16 @@ TEST_CASE("pipeline: bad parameters throw ParamError naming the parameter", "[pi
          "seam_pairs", "seam_pairs must be at least 1", "--seam-pairs must be at least 1"},
         {[](auto& p) { p.tau.reset(); p.budget_latents = 8; p.border_refit_auto = true; p.channels = "Y"; },
          "border_refit", "border_refit auto measures seams in RGB: it needs channels YUV", "--channels YUV"},
+        {[](auto& p) { p.chroma_offset = 0.1; }, "chroma_offset", "chroma_offset is the ratio-chroma offset e",
+         "--chroma-offset is the ratio-chroma offset e"},
+        {[](auto& p) { p.ratio_chroma = true; p.chroma_offset = 0; }, "chroma_offset",
+         "chroma_offset 0 must be a finite number > 0", "--chroma-offset 0 must be"},
+        {[](auto& p) { p.ratio_chroma = true; p.chroma_offset = INFINITY; }, "chroma_offset",
+         "chroma_offset inf must be a finite number > 0", "--chroma-offset inf must be"},
+        {[](auto& p) { p.ratio_chroma = true; p.chroma_offset = 1e-300; }, "chroma_offset",
+         "must be a finite number > 0", "--chroma-offset 1e-300 must be"},
+        {[](auto& p) { p.ratio_chroma = true; p.chroma_offset = 0.1; p.ensemble = "some.btfz"; }, "chroma_offset",
+         "ensemble fixes the working space", "--ensemble fixes the working space"},
         {[](auto& p) { p.patch = {0, 4}; }, "patch", "patch 0x4", "--patch 0x4"},
         {[](auto& p) { p.channels = "Y,Q"; }, "channels", "'Q' is not one of YUV", "--channels: 'Q'"},
         {[](auto& p) { p.epsilon = -1; }, "epsilon", "epsilon -1 must be >= 0", "--epsilon -1"},
@@ -345,6 +355,30 @@ TEST_CASE("pipeline: an ensemble trained with ratio chroma records it, and compr
     tp.yuv = false;
     CHECK_THROWS_AS(pipeline::train(tp, (d / "x.btfz").string()), pipeline::ParamError);
     CHECK(!fs::exists(d / "x.btfz"));
+}
+
+TEST_CASE("pipeline compress: chroma_offset is the file's ratio-chroma offset, and its files decode", "[pipeline]") {
+    const auto d = scratch("chroma_offset");
+    const std::string src = "synth:fabric,size=30,sampling=rings:2,seed=7";
+    auto p = own_joint_params({48, 16, 16}, 16);
+    p.ratio_chroma = true;
+    auto measure = [&](const char* name) {
+        const std::string out = (d / name).string();
+        pipeline::compress(src, out, p);
+        const Material m = read_material(out);
+        pipeline::CompareParams cp;  // every pair
+        return std::make_pair(m.pre.log_epsilon, pipeline::compare(src, out, cp).result.btfz.psnr_rgb);
+    };
+    const auto [e_default, psnr_default] = measure("e_default.btfz");
+    CHECK(e_default == 1e-5f);
+    p.chroma_offset = 0.1;
+    const auto [e_big, psnr_big] = measure("e_big.btfz");
+    CHECK(e_big == 0.1f);
+    // Decoded with the offset the encoder used (a reader that took another e would tint every
+    // texel), and on fabric, whose red threads' ratios step with every shadow, better at the same
+    // budget: 34.9 against 32.3 dB when written.
+    INFO("psnr at e = 1e-5: " << psnr_default << " dB, at e = 0.1: " << psnr_big << " dB");
+    CHECK(psnr_big > psnr_default + 1);
 }
 
 TEST_CASE("pipeline compress: not normalised, epsilon is scaled by the mean per-pair variance", "[pipeline]") {

@@ -190,6 +190,19 @@ def test_budget_quantises_values_by_default_and_chroma_ratio(tmp_path):
         btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, zstd_level=23)
 
 
+def test_chroma_offset(tmp_path):
+    # Ratio chroma's offset e is the file's log_epsilon (spec 6.11); it needs ratio chroma.
+    r = tmp_path / "e.btfz"
+    btfz.compress(SYNTH, r, tau=8, ratio_chroma=True, log=False, chroma_offset=0.25)
+    assert btfz.info(str(r))["preprocess"]["log_epsilon"] == 0.25
+    with pytest.raises(btfz.ParamError, match="ratio_chroma on") as e:
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, log=False, chroma_offset=0.25)
+    assert e.value.param == "chroma_offset"
+    with pytest.raises(btfz.ParamError, match="chroma_offset -1 must be a finite number > 0"):
+        btfz.compress(SYNTH, str(tmp_path / "x.btfz"), tau=8, ratio_chroma=True, log=False, chroma_offset=-1)
+    assert not (tmp_path / "x.btfz").exists()
+
+
 def test_border_refit(tmp_path):
     # Issue 14's border-aware values through the module: recorded in the settings; refused without
     # a budget, naming the parameter (not the command line's flag).

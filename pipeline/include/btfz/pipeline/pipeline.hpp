@@ -94,6 +94,11 @@ struct CompressParams {
     // Needs yuv; the budget allocation then weighs errors in linear RGB per patch (its default
     // log-rgb weights assume plain YUV). Unset: as the ensemble was trained (its training JSON), else off.
     std::optional<bool> ratio_chroma;
+    // Ratio chroma's offset e (spec 6.11: the file's log_epsilon) in the source's linear units; unset:
+    // 1e-5. A larger e makes U / (Y + e) a plain difference below Y ~ e, where a ratio steps with
+    // every shadow and highlight: fabric's own joint dictionaries, 400 x 400, 40 x 40 patches, 32
+    // latents (README, "Fabric's colour"). Needs ratio_chroma on and no ensemble; finite, > 0.
+    std::optional<double> chroma_offset;
     bool early_stop = true;
     StreamEncoding stream_encoding = StreamEncoding::Layered;
     // Spec 6.10: low f16 mantissa bits dropped from each value (LAYQ codes, a v1.3 file); 0 = exact
