@@ -185,14 +185,17 @@ TEST_CASE("GPU decode: a joint slot beside separable slots decodes each by its o
     CHECK(test::context().validation_errors() == 0);
 }
 
-TEST_CASE("GPU decode of ratio-chroma materials (spec 6.11) equals the CPU evaluator, linear and log") {
+TEST_CASE("GPU decode of ratio-chroma materials (spec 6.11) equals the CPU evaluator, linear and log, any offset") {
     std::random_device rd;
     const uint64_t seed = (uint64_t(rd()) << 32) ^ rd();
     INFO("seed " << seed);
-    for (bool log : {false, true}) {
-        Material m = test::random_material(13, 7, 4, 3, 5, 6, 2, 20, seed + log);
+    for (int run = 0; run < 3; ++run) {  // linear and log at the default offset, linear at e = 0.1 (--chroma-offset)
+        const bool log = run == 1;
+        Material m = test::random_material(13, 7, 4, 3, 5, 6, 2, 20, seed + run);
         m.pre.log = log;
         m.pre.ratio_chroma = true;
+        if (run == 2) m.pre.log_epsilon = 0.1f;
+        INFO("log " << log << ", e " << m.pre.log_epsilon);
         Material plain = m;
         plain.pre.ratio_chroma = false;
         const Evaluator ev(m), ep(plain);
