@@ -68,7 +68,7 @@ SynthParams parse_synth_spec(const std::string& spec) {
         } else if (key == "scale") {
             char* end = nullptr;
             const double v = value.empty() ? 0 : std::strtod(value.c_str(), &end);
-            if (value.empty() || *end != '\0' || !(v >= 0.25 && v <= 16))
+            if (value.empty() || *end != '\0' || !(v >= kSynthScaleMin && v <= kSynthScaleMax))
                 bad(spec, "key 'scale': '" + value + "' is not a number in [0.25, 16]");
             p.scale = v;
         } else {

@@ -284,7 +284,7 @@ SyntheticSource::SyntheticSource(SynthParams p) : p_(std::move(p)), preset_(null
         throw std::runtime_error("synth: unknown preset '" + p_.preset + "' (known: " + list + ")");
     }
     if (p_.width == 0 || p_.height == 0) throw std::runtime_error("synth: size must be at least 1 x 1 texels");
-    if (!(p_.scale >= 0.25 && p_.scale <= 16))  // also NaN
+    if (!(p_.scale >= kSynthScaleMin && p_.scale <= kSynthScaleMax))  // also NaN
         throw std::runtime_error("synth: scale must be a finite number in [0.25, 16]");
     validate_directions(p_.lights, "synth: light directions");
     validate_directions(p_.views, "synth: view directions");
@@ -298,7 +298,6 @@ std::string SyntheticSource::describe() const {
 }
 
 float SyntheticSource::amplitude() const { return preset_->amplitude; }
-
 
 float SyntheticSource::surface_height(int64_t x, int64_t y) const {
     Attr a;

@@ -217,10 +217,11 @@ void CompressParams::validate() const {
                          std::string(seam_target != 0.04 ? "{seam_target}" : "{seam_pairs}") +
                              " is for {border_refit} auto");
     if (chroma_offset) {
-        if (!(*chroma_offset > 0) || !std::isfinite(*chroma_offset) || !(float(*chroma_offset) > 0)) {
+        check_positive("chroma_offset", *chroma_offset);
+        if (!(float(*chroma_offset) > 0)) {  // the file's log_epsilon is a float
             std::ostringstream v;
             v << *chroma_offset;
-            throw ParamError("chroma_offset", "{chroma_offset} " + v.str() + " must be a finite number > 0");
+            throw ParamError("chroma_offset", "{chroma_offset} " + v.str() + " must be a finite number > 0 as a float");
         }
         if (!ratio_chroma || !*ratio_chroma)
             throw ParamError("chroma_offset", "{chroma_offset} is the ratio-chroma offset e (spec 6.11): it needs "

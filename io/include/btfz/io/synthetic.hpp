@@ -14,6 +14,8 @@
 namespace btfz::io {
 
 // Preset names: "leather", "fabric", "brushed_metal", "stone".
+// SynthParams::scale's range (the parser's and the constructor's check).
+constexpr double kSynthScaleMin = 0.25, kSynthScaleMax = 16;
 const std::vector<std::string>& synthetic_presets();
 
 struct SynthParams {
@@ -24,7 +26,7 @@ struct SynthParams {
     // The pattern's size in texels relative to the preset's own: the material is evaluated at
     // (x / scale, y / scale), so features (fabric's 8-texel weave period, cells, streaks) are scale
     // times larger; heights stay in texels. A non-integer scale gives a period that is not a whole
-    // number of texels, as in a measured material. Finite, in [0.25, 16].
+    // number of texels, as in a measured material. Finite, in [kSynthScaleMin, kSynthScaleMax].
     double scale = 1;
     bool shadows = true;   // false: no self-shadowing (only for tests that isolate its effect)
 };
