@@ -48,6 +48,7 @@ const char* kHelp =
     "                   codings at equal bytes, what a file's coded streams store per coefficient\n"
     "                   (btfz info: stored bytes of the value and location streams / coefficients)\n"
     "  --value-drop-bits D  the kept values as a LAYQ reader decodes them (spec 6.10; 0 = exact f16)\n"
+    "  --chroma-weight W  the U and V weights times W (default 1), as `btfz compress --budget-chroma W`\n"
     "  --weighting W    channel (default): w = the channel's mean |d rgb / d c|^2; coefficient: w = the\n"
     "                   sum over the patch's samples of |d rgb / d c|^2 times the basis function squared;\n"
     "                   none: w = 1 (|s| in the normalised working space)\n"
@@ -67,7 +68,7 @@ const char* kHelp =
 
 int bench_ceiling(const Argv& argv) {
     cli::Args a(argv, {"json", "help", "no-pca", "no-dictionaries", "ratio-chroma", "no-normalize"});
-    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "border-refit", "coefficient-bytes", "value-drop-bits"});
+    a.allow_only({"json", "help", "weighting", "no-pca", "no-dictionaries", "latents", "patch", "cache-mb", "ratio-chroma", "no-normalize", "space", "epsilon", "overlap", "border-refit", "coefficient-bytes", "value-drop-bits", "chroma-weight"});
     if (a.has("help")) {
         std::printf("%s", kHelp);
         return 0;
@@ -108,6 +109,7 @@ int bench_ceiling(const Argv& argv) {
     else if (wt == "channel") p.weighting = engine::CeilingWeighting::Channel;
     else if (wt == "none") p.weighting = engine::CeilingWeighting::None;
     else throw cli::UsageError("--weighting " + wt + ": expected coefficient, channel or none");
+    if (a.has("chroma-weight")) p.chroma_weight = pipeline::parse_number("chroma_weight", a.get("chroma-weight"));
     p.pca = !a.has("no-pca");
     p.ratio_chroma = a.has("ratio-chroma");
     p.normalize = !a.has("no-normalize");
@@ -153,6 +155,7 @@ int bench_ceiling(const Argv& argv) {
                         ", \"coefficient_bytes\": " + json::num(p.coefficient_bytes) +
                         ", \"value_drop_bits\": " + std::to_string(p.value_drop_bits) +
                         ", \"weighting\": " + json::str(engine::ceiling_weighting_name(p.weighting)) +
+                        ", \"chroma_weight\": " + json::num(p.chroma_weight) +
                         ", \"ratio_chroma\": " + (p.ratio_chroma ? "true" : "false") +
                         ", \"normalize\": " + (p.normalize ? "true" : "false") + ", \"seconds\": " + json::num(r.seconds) +
                         ", \"pca_seconds\": " + json::num(r.pca_seconds) + ", \"pca\": [";

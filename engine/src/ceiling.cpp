@@ -283,6 +283,8 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
     if (p.latents.empty() && p.counts.empty()) throw std::invalid_argument("ceiling: no budget given");
     if (!(p.coefficient_bytes > 0) || !std::isfinite(p.coefficient_bytes) || p.coefficient_bytes > 64)
         throw std::invalid_argument("ceiling: coefficient bytes must be a number in (0, 64]");
+    if (!(p.chroma_weight > 0) || !std::isfinite(p.chroma_weight))
+        throw std::invalid_argument("ceiling: the chroma weight must be a finite number > 0");
     if (p.value_drop_bits > 10)
         throw std::invalid_argument("ceiling: value drop bits " + std::to_string(p.value_drop_bits) +
                                     " is not 0 (exact f16) or 1..10 (spec 6.10)");
@@ -444,6 +446,8 @@ CeilingResult ceiling(const io::Source& src, const CeilingParams& p) {
                 }
             }
             for (double& x : w) x /= double(T) * A;
+            w[1] *= p.chroma_weight;  // `btfz compress --budget-chroma`: more of the budget to colour
+            w[2] *= p.chroma_weight;
             if (o > 0 && p.weighting == CeilingWeighting::Channel)
                 for (int k = 0; k < 3; ++k)
                     for (float& x : J2[k]) x = float(x * w[k]);

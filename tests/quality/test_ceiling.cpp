@@ -108,7 +108,8 @@ std::vector<double> jacobi(std::vector<double> a, int n) {
 // patches cover a texel along an axis, 1 where one does).
 double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n,
                    engine::CeilingWeighting wt = engine::CeilingWeighting::Channel, bool ratio = false,
-                   int overlap = 0, unsigned drop_bits = 0, bool normalize = true) {
+                   int overlap = 0, unsigned drop_bits = 0, bool normalize = true,
+                   double chroma_weight = 1) {
     const int W = int(src.width()), H = int(src.height()), m1 = 2, m2 = 2, nL = 3, nV = 3, A = 9;
     const int stride = overlap ? 1 : 2;
     const int px = (W - m1) / stride + 1, P = px * ((H - m2) / stride + 1), D = m1 * m2 * A;
@@ -192,6 +193,8 @@ double direct_psnr(const io::Source& src, bool log_space, bool joint, uint64_t n
                 }
             }
     for (double& x : w) x /= double(W) * H * A;
+    w[1] *= chroma_weight;
+    w[2] *= chroma_weight;
     if (overlap && wt != engine::CeilingWeighting::Coefficient)  // a^2 times w_c (channel) or 1 (none)
         for (int k = 0; k < 3; ++k)
             for (int q = 0; q < P * D; ++q) {
@@ -456,6 +459,44 @@ TEST_CASE("ceiling: a coefficient price and quantised values equal the direct co
     bad = p;
     bad.value_drop_bits = 11;
     CHECK_THROWS_WITH(engine::ceiling(src, bad), Catch::Contains("drop bits 11"));
+}
+
+TEST_CASE("ceiling: a chroma weight moves coefficients to U and V as the direct computation does", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p;
+    p.m1 = p.m2 = 2;
+    p.pca = false;
+    p.count_dictionaries = false;
+    p.log_space = false;
+    p.latents.clear();
+    p.counts = {20, 60};
+    const engine::CeilingResult plain = engine::ceiling(src, p);
+    p.chroma_weight = 16;
+    const engine::CeilingResult more = engine::ceiling(src, p);
+    uint64_t moved = 0;
+    for (auto rep : {engine::CeilingRepresentation::Separable, engine::CeilingRepresentation::JointAngular}) {
+        const auto& a = series(plain, rep, false);
+        const auto& b = series(more, rep, false);
+        const bool joint = rep == engine::CeilingRepresentation::JointAngular;
+        for (size_t i = 0; i < 2; ++i) {
+            INFO(engine::ceiling_representation_name(rep) << " n " << p.counts[i]);
+            CHECK(b.points[i].coefficients == p.counts[i]);
+            const uint64_t ca = a.points[i].per_channel[1] + a.points[i].per_channel[2],
+                           cb = b.points[i].per_channel[1] + b.points[i].per_channel[2];
+            CHECK(cb >= ca);
+            moved += cb - ca;
+            CHECK(b.points[i].psnr_rgb ==
+                  Approx(direct_psnr(src, false, joint, p.counts[i], engine::CeilingWeighting::Channel, false, 0, 0,
+                                     true, 16))
+                      .margin(0.01));
+        }
+    }
+    CHECK(moved > 0);
+    for (double w : {0.0, -1.0, std::nan(""), HUGE_VAL}) {
+        engine::CeilingParams bad = p;
+        bad.chroma_weight = w;
+        CHECK_THROWS_WITH(engine::ceiling(src, bad), Catch::Contains("chroma weight"));
+    }
 }
 
 TEST_CASE("ceiling: the joint mode holds the separable one and more latents never lower PSNR", "[ceiling]") {

@@ -74,6 +74,8 @@ struct CeilingParams {
     float epsilon = 1e-5f;         // Preprocess::log_epsilon: the log's offset, and ratio chroma's
     bool separable = true, joint = true;
     CeilingWeighting weighting = CeilingWeighting::Channel;
+    // The U and V weights of the channel weighting times this (as `btfz compress --budget-chroma W`). > 0.
+    double chroma_weight = 1;
     bool pca = true;               // the PCA baseline at each latent budget
     bool count_dictionaries = true;  // also the points with the truncated bases' bytes counted
     // Issue 14's border-aware values (border_refit.hpp): > 0 refits the kept values of every patch
