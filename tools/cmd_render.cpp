@@ -2,6 +2,7 @@
 // shape) to EXR or PNG, optionally beside its source, rendered by the same renderer (the source
 // evaluated with the same interpolation), with an error map and SNR/PSNR.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -21,7 +22,7 @@ namespace {
 const char* kHelp =
     "btfz render FILE.btfz --out IMAGE.exr|IMAGE.png (--light L --view V | --light-dir T,P --view-dir T,P)\n"
     "             [--compare SRC [--error-map ERR.exr|ERR.png] [--side-by-side]] [--png] [--exposure E]\n"
-    "             [--cpu] [--device SEL] [--json] [--quiet]\n"
+    "             [--crop X,Y,W,H] [--cpu] [--device SEL] [--json] [--quiet]\n"
     "  --light/--view        sampled direction indices into the file's tables\n"
     "  --light-dir/--view-dir  any directions, theta,phi in degrees (Eq. 1 angular interpolation)\n"
     "  --out X.png (or --png) a tone-mapped 8-bit sRGB PNG: linear RGB times the exposure, clipped\n"
@@ -38,6 +39,8 @@ const char* kHelp =
     "                        unit shape lit from --light-dir (world frame, z up); each pixel evaluates\n"
     "                        the BTF (Eq. 1) at its texture coordinates in its local frame; no cosine\n"
     "                        is added; pixels that miss or face away from the light or camera are black\n"
+    "  --crop X,Y,W,H        only the W x H pixels from (X, Y) (texels, or pixels of a shape's\n"
+    "                        picture) are written and measured: a detail of a large material\n"
     "  --cpu                 decode with the CPU evaluator instead of the GPU\n"
     "  --json                only a JSON object on stdout (out, size, pair, snr_db, psnr_db, rmse)\n";
 
@@ -57,7 +60,7 @@ int render(const Argv& argv) {
         return 0;
     }
     a.allow_only({"help", "out", "light", "view", "light-dir", "view-dir", "compare", "error-map", "cpu", "device",
-                  "json", "quiet", "png", "side-by-side", "exposure", "shape", "size"});
+                  "json", "quiet", "png", "side-by-side", "exposure", "shape", "size", "crop"});
     if (a.positional().size() != 1) throw cli::UsageError("expected one .btfz file");
     const std::string file = a.positional()[0], out = a.need("out");
     const std::string compare = a.get("compare"), error_map = a.get("error-map");
@@ -121,7 +124,20 @@ int render(const Argv& argv) {
     rp.device = a.get("device");
     rp.validate();
     const bool shaped = a.has("shape");
-    const uint32_t img_w = shaped ? out_w : m.width, img_h = shaped ? out_h : m.height;
+    uint32_t img_w = shaped ? out_w : m.width, img_h = shaped ? out_h : m.height;
+    std::array<uint32_t, 4> window{0, 0, img_w, img_h};
+    if (a.has("crop")) {
+        unsigned long long q[4];
+        char extra;
+        if (std::sscanf(a.get("crop").c_str(), "%llu,%llu,%llu,%llu%c", &q[0], &q[1], &q[2], &q[3], &extra) != 4 ||
+            a.get("crop").find('-') != std::string::npos || *std::max_element(q, q + 4) > 8192)
+            throw cli::UsageError("--crop '" + a.get("crop") + "': expected X,Y,W,H in pixels, each 0..8192");
+        for (int i = 0; i < 4; ++i) window[i] = uint32_t(q[i]);
+        pipeline::check_crop(img_w, img_h, window[0], window[1], window[2], window[3]);
+        img_w = window[2];
+        img_h = window[3];
+    }
+    const bool cropped = a.has("crop");
     const uint64_t texels = uint64_t(img_w) * img_h;
     std::vector<float> ref;  // planar R, G, B of the source, rendered as the material is
     std::string ref_name;
@@ -138,6 +154,7 @@ int render(const Argv& argv) {
         // The same renderer on the source: the sampled image, or each pixel's directions
         // interpolated over the source's own tables (too many images to hold: refused here).
         pipeline::RenderResult sr = pipeline::render_source(*src, m.pre, rp);
+        if (cropped) sr = pipeline::crop(sr, window[0], window[1], window[2], window[3]);
         ref = std::move(sr.rgb);
         ref_pairs = sr.source_pairs;
         ref_name = src->describe();
@@ -147,6 +164,7 @@ int render(const Argv& argv) {
     img.height = img_h;
     img.channels = {"R", "G", "B"};
     pipeline::RenderResult rr = pipeline::render(m, rp);
+    if (cropped) rr = pipeline::crop(rr, window[0], window[1], window[2], window[3]);
     img.data = std::move(rr.rgb);
     float err_scale = 0;
     const pipeline::ImageFigures fig = ref.empty() ? pipeline::ImageFigures{} : pipeline::image_figures(img.data, ref, &rr.covered);
@@ -191,6 +209,7 @@ int render(const Argv& argv) {
         std::printf("{\"out\": \"%s\", \"format\": \"%s\", \"width\": %u, \"height\": %u", cli::json_escape(out).c_str(),
                     side ? "png-side-by-side" : png ? "png" : "exr", img_w, img_h);
         if (shaped) std::printf(", \"shape\": \"%s\"", shape.c_str());
+        if (cropped) std::printf(", \"crop\": [%u, %u, %u, %u]", window[0], window[1], window[2], window[3]);
         if (sampled) std::printf(", \"light\": %u, \"view\": %u", rp.light, rp.view);
         if (png) std::printf(", \"exposure\": %.6g", exposure);
         if (!ref.empty())
@@ -199,7 +218,8 @@ int render(const Argv& argv) {
         if (err_scale > 0) std::printf(", \"error_scale\": %.6g", err_scale);
         std::printf("}\n");
     } else if (!quiet) {
-        std::printf("%s: %u x %u, %s%s\n", out.c_str(), img_w, img_h, pair.c_str(),
+        const std::string where = cropped ? " from (" + std::to_string(window[0]) + ", " + std::to_string(window[1]) + ")" : "";
+        std::printf("%s: %u x %u%s, %s%s\n", out.c_str(), img_w, img_h, where.c_str(), pair.c_str(),
                     side ? " (original | decoded | error)" : "");
         if (!ref.empty())
             std::printf("compared with %s (rendered the same way, %llu of its light/view images): SNR %.2f dB, PSNR %.2f dB, "

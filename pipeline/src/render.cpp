@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <memory>
+#include <stdexcept>
 
 #include "btfz/engine/backend.hpp"
 #include "btfz/engine/context.hpp"
@@ -135,6 +136,33 @@ void RenderParams::validate() const {
         if (!sampled && !(d->theta >= 0 && d->theta <= float(M_PI / 2) + 1e-6f) )
             throw ParamError(d == &light_dir ? "light_dir" : "view_dir",
                              std::string("{") + (d == &light_dir ? "light_dir" : "view_dir") + "}: theta must be 0..90 degrees");
+}
+
+void check_crop(uint32_t width, uint32_t height, uint32_t x0, uint32_t y0, uint32_t w, uint32_t h) {
+    if (w < 1 || h < 1 || x0 >= width || y0 >= height || w > width - x0 || h > height - y0)
+        throw ParamError("crop", "{crop} " + std::to_string(x0) + "," + std::to_string(y0) + "," + std::to_string(w) +
+                                     "," + std::to_string(h) + " is not a non-empty window inside the " +
+                                     std::to_string(width) + " x " + std::to_string(height) + " image");
+}
+
+RenderResult crop(const RenderResult& r, uint32_t x0, uint32_t y0, uint32_t w, uint32_t h) {
+    check_crop(r.width, r.height, x0, y0, w, h);
+    const uint64_t plane = uint64_t(r.width) * r.height;
+    if (r.rgb.size() != 3 * plane || (!r.covered.empty() && r.covered.size() != plane))
+        throw std::logic_error("crop: the render's planes do not match its size");
+    RenderResult o;
+    o.width = w;
+    o.height = h;
+    o.source_pairs = r.source_pairs;
+    o.rgb.resize(3 * uint64_t(w) * h);
+    if (!r.covered.empty()) o.covered.resize(uint64_t(w) * h);
+    for (uint32_t y = 0; y < h; ++y) {
+        const uint64_t from = uint64_t(y0 + y) * r.width + x0, to = uint64_t(y) * w;
+        for (int c = 0; c < 3; ++c)
+            std::copy_n(r.rgb.begin() + c * plane + from, w, o.rgb.begin() + c * uint64_t(w) * h + to);
+        if (!r.covered.empty()) std::copy_n(r.covered.begin() + from, w, o.covered.begin() + to);
+    }
+    return o;
 }
 
 RenderResult render(const Material& m, const RenderParams& p) {

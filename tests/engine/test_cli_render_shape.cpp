@@ -149,3 +149,45 @@ TEST_CASE("cli render shape: refusals come before any output") {
     CHECK(run_in(d, shape + "--compare " + kSrc + " --side-by-side --out c.exr").rc == 1);  // a PNG named .exr
     for (const char* f : {"a.png", "b.png", "c.png", "c.exr"}) CHECK_FALSE(fs::exists(d / f));
 }
+
+TEST_CASE("cli render: --crop writes and measures only its window, the same pixels as the whole render") {
+    if (!fs::exists(kBtfz)) { WARN("skipped: " << kBtfz << " not built"); return; }
+    const auto d = scratch("crop");
+    const std::string m = lossless_material(d);
+    const std::string pair = "render " + m + " --light 3 --view 5 --cpu ";
+    Run r = run_in(d, pair + "--out whole.exr");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    r = run_in(d, pair + "--crop 5,3,7,9 --compare " + kSrc + " --json --out part.exr");
+    INFO(r.err);
+    REQUIRE(r.rc == 0);
+    CHECK(r.out.find("\"crop\": [5, 3, 7, 9]") != std::string::npos);
+    CHECK(json_number(r.out, "width") == 7);
+    CHECK(json_number(r.out, "height") == 9);
+    CHECK(json_number(r.out, "psnr_db") > 40);
+    const io::ExrImage whole = io::read_exr_rgb((d / "whole.exr").string()), part = io::read_exr_rgb((d / "part.exr").string());
+    REQUIRE(whole.width == 16);
+    REQUIRE(part.width == 7);
+    REQUIRE(part.height == 9);
+    size_t same = 0;
+    for (uint32_t y = 0; y < 9; ++y)
+        for (uint32_t x = 0; x < 7; ++x)
+            for (int c = 0; c < 3; ++c)
+                same += part.data[(size_t(c) * 9 + y) * 7 + x] == whole.data[(size_t(c) * 16 + y + 3) * 16 + x + 5];  // planar
+    CHECK(same == 7 * 9 * 3);
+    // A side-by-side of the window: panels scaled by ceil(256 / 9) = 16 (the most), 112 x 144 each.
+    r = run_in(d, pair + "--crop 5,3,7,9 --compare " + kSrc + " --side-by-side --out part.png");
+    REQUIRE(r.rc == 0);
+    uint32_t w = 0, h = 0;
+    REQUIRE(png_size(d / "part.png", w, h));
+    CHECK(h == 144);
+    CHECK(w == 3 * 112 + 8 + 3 * 4);
+    // Windows that leave the image or are empty, and malformed ones: usage errors, nothing written.
+    for (const char* bad : {"10,0,7,9", "0,0,0,4", "0,15,16,2", "1,2,3", "a,b,c,d", "-1,0,4,4", "0,0,4,4,4"}) {
+        r = run_in(d, pair + "--crop " + bad + " --out bad.exr");
+        INFO(bad << ": " << r.err);
+        CHECK(r.rc == 1);
+        CHECK(r.err.find("crop") != std::string::npos);
+    }
+    CHECK_FALSE(fs::exists(d / "bad.exr"));
+}

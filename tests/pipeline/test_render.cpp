@@ -227,3 +227,29 @@ TEST_CASE("render source: more images than the limit are refused before any is r
     sp.view = 7;
     CHECK_THROWS_AS(pipeline::render_source(counted, Preprocess{}, sp), pipeline::ParamError);
 }
+
+TEST_CASE("render crop: the window's pixels and coverage, refusals naming the window", "[pipeline][render]") {
+    pipeline::RenderResult r;
+    r.width = 4;
+    r.height = 3;
+    r.source_pairs = 2;
+    for (int c = 0; c < 3; ++c)
+        for (int i = 0; i < 12; ++i) r.rgb.push_back(float(100 * c + i));
+    for (int i = 0; i < 12; ++i) r.covered.push_back(uint8_t(i % 3 == 0));
+    const pipeline::RenderResult o = pipeline::crop(r, 1, 1, 2, 2);
+    CHECK(o.width == 2);
+    CHECK(o.height == 2);
+    CHECK(o.source_pairs == 2);
+    // Texels (1, 1), (2, 1), (1, 2), (2, 2): indices 5, 6, 9, 10 of each plane.
+    CHECK(o.rgb == std::vector<float>{5, 6, 9, 10, 105, 106, 109, 110, 205, 206, 209, 210});
+    CHECK(o.covered == std::vector<uint8_t>{0, 1, 1, 0});
+    CHECK(pipeline::crop(r, 0, 0, 4, 3).rgb == r.rgb);
+    for (auto w : {std::array<uint32_t, 4>{4, 0, 1, 1}, {0, 0, 5, 1}, {0, 2, 1, 2}, {0, 0, 0, 1}, {3, 2, 1, 1}}) {
+        if (w[0] == 3) {
+            CHECK(pipeline::crop(r, w[0], w[1], w[2], w[3]).rgb == std::vector<float>{11, 111, 211});
+            continue;
+        }
+        CHECK_THROWS_AS(pipeline::crop(r, w[0], w[1], w[2], w[3]), pipeline::ParamError);
+        CHECK_THROWS_WITH(pipeline::crop(r, w[0], w[1], w[2], w[3]), Catch::Contains("inside the 4 x 3 image"));
+    }
+}

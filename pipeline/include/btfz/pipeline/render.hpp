@@ -82,6 +82,13 @@ private:
 // any image is read.
 RenderResult render_source(const io::Source& src, const Preprocess& pre, const RenderParams& p);
 
+// The window of x0..x0+w-1, y0..y0+h-1 of a render (rgb and covered; source_pairs kept), so a
+// detail of a large material can be looked at and measured on its own (`btfz render --crop`).
+// Throws ParamError ("crop") for an empty window or one that leaves the image.
+RenderResult crop(const RenderResult& r, uint32_t x0, uint32_t y0, uint32_t w, uint32_t h);
+// crop's check alone, for a caller that refuses a window before rendering.
+void check_crop(uint32_t width, uint32_t height, uint32_t x0, uint32_t y0, uint32_t w, uint32_t h);
+
 // Linear-RGB figures of `decoded` against `reference` (same planar layout): SNR, RMSE, and PSNR
 // with the reference's largest value as the peak. With `covered` (one byte per pixel), only the
 // pixels marked 1 count (a shape's background is black in both).
