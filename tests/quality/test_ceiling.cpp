@@ -422,13 +422,19 @@ TEST_CASE("ceiling: tiny material equals the direct computation", "[ceiling]") {
     for (const auto& s : all.series) CHECK(s.points[0].psnr_rgb > 60);
 }
 
-TEST_CASE("ceiling: a coefficient price and quantised values equal the direct computation", "[ceiling]") {
-    const TinySource src(4, 2);
+// The tiny material's 2 x 2 patches, the linear space only, no PCA and no counted dictionaries.
+static engine::CeilingParams linear_tiny_params() {
     engine::CeilingParams p;
     p.m1 = p.m2 = 2;
     p.pca = false;
     p.count_dictionaries = false;
     p.log_space = false;
+    return p;
+}
+
+TEST_CASE("ceiling: a coefficient price and quantised values equal the direct computation", "[ceiling]") {
+    const TinySource src(4, 2);
+    engine::CeilingParams p = linear_tiny_params();
     // 8 texels: a budget of 2 x 8 x L bytes; 18 of them membership and counts.
     p.latents = {4, 7};
     p.coefficient_bytes = 1.25;
@@ -463,11 +469,7 @@ TEST_CASE("ceiling: a coefficient price and quantised values equal the direct co
 
 TEST_CASE("ceiling: a chroma weight moves coefficients to U and V as the direct computation does", "[ceiling]") {
     const TinySource src(4, 2);
-    engine::CeilingParams p;
-    p.m1 = p.m2 = 2;
-    p.pca = false;
-    p.count_dictionaries = false;
-    p.log_space = false;
+    engine::CeilingParams p = linear_tiny_params();
     p.latents.clear();
     p.counts = {20, 60};
     const engine::CeilingResult plain = engine::ceiling(src, p);
