@@ -244,11 +244,8 @@ TEST_CASE("render crop: the window's pixels and coverage, refusals naming the wi
     CHECK(o.rgb == std::vector<float>{5, 6, 9, 10, 105, 106, 109, 110, 205, 206, 209, 210});
     CHECK(o.covered == std::vector<uint8_t>{0, 1, 1, 0});
     CHECK(pipeline::crop(r, 0, 0, 4, 3).rgb == r.rgb);
-    for (auto w : {std::array<uint32_t, 4>{4, 0, 1, 1}, {0, 0, 5, 1}, {0, 2, 1, 2}, {0, 0, 0, 1}, {3, 2, 1, 1}}) {
-        if (w[0] == 3) {
-            CHECK(pipeline::crop(r, w[0], w[1], w[2], w[3]).rgb == std::vector<float>{11, 111, 211});
-            continue;
-        }
+    CHECK(pipeline::crop(r, 3, 2, 1, 1).rgb == std::vector<float>{11, 111, 211});  // the last texel
+    for (auto w : {std::array<uint32_t, 4>{4, 0, 1, 1}, {0, 0, 5, 1}, {0, 2, 1, 2}, {0, 0, 0, 1}}) {
         CHECK_THROWS_AS(pipeline::crop(r, w[0], w[1], w[2], w[3]), pipeline::ParamError);
         CHECK_THROWS_WITH(pipeline::crop(r, w[0], w[1], w[2], w[3]), Catch::Contains("inside the 4 x 3 image"));
     }
